@@ -1,0 +1,1 @@
+"""Bringup of the FTC graph: process management, scenario runner, recorder, bag analysis."""

@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'ftc_bringup'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='FTC PUMA maintainers',
+    maintainer_email='maintainers@ftc-puma.example.org',
+    description='Bringup of the Van and Kang FTC graph: process management, runner, recorder and bag analysis.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'plant_demo = ftc_bringup.plant_demo:main',
+        ],
+    },
+)

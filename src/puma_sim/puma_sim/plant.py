@@ -1,0 +1,195 @@
+"""The paper's plant: PUMA 560 joints 1-3 with uncertainty and an additive fault.
+
+Van & Kang (ICIC 2013), eq. 1 and 3::
+
+    qdd = M(q)^-1 [tau - V_m(q, qd) qd - G(q) - Delta'(q, qd)] + beta(t - T_f) phi
+
+``Delta'`` is the uncertainty of eq. 27 (friction and backlash, N*m), here a named
+term that can be scaled or switched off; ``beta phi`` arrives as one fault
+acceleration per joint (rad/s^2), computed by the fault injector.  Torque and
+fault are held constant over a graph tick (zero-order hold) and the state is
+integrated with fixed-step RK4 at an internal step finer than the tick.
+
+Eq. 27 as printed lost the dots of its derivatives.  Friction is a velocity term,
+so this implementation reads it as::
+
+    Delta'(q, qd) = [qd1 + sin(3 q1), 1.1 qd2 + 0.8 sin(2 q2), 0.8 qd3 + 1.1 sin(q3)]  (N*m)
+
+viscous friction plus a position-dependent disturbance.  ``uncertainty_scale``
+multiplies it (1 = the paper, 0 = the nominal model).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from puma_sim.akb_model import N_JOINTS, mass_and_bias, solve_inertia
+
+#: Peak joint torques of the PUMA 560, joints 1-3 (N*m), as commonly quoted after
+#: Armstrong, Khatib & Burdick (1986) in trajectory-planning studies.
+PUMA560_TORQUE_LIMITS = (97.6, 186.4, 89.4)
+
+
+def uncertainty_torque(q, qd, scale: float = 1.0):
+    """Delta'(q, qd) of eq. 27 (N*m) times ``scale``, as a 3-tuple."""
+    return (scale * (qd[0] + math.sin(3.0 * q[0])),
+            scale * (1.1 * qd[1] + 0.8 * math.sin(2.0 * q[1])),
+            scale * (0.8 * qd[2] + 1.1 * math.sin(q[2])))
+
+
+def uncertainty_acceleration(q, qd, scale: float = 1.0) -> np.ndarray:
+    """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) in rad/s^2 (paper eq. 3): what the NN learns."""
+    m, _ = mass_and_bias(q, qd)
+    d = uncertainty_torque(q, qd, scale)
+    return -np.array(solve_inertia(m, d))
+
+
+@dataclass
+class PlantParams:
+    """Parameters of :class:`PumaPlant` (units in the names' docs)."""
+
+    #: Graph tick, the zero-order-hold period of torque and fault (s).
+    tick: float = 1e-3
+    #: Internal RK4 step (s); ``tick`` must be an integer multiple of it.
+    internal_step: float = 1e-4
+    #: Scale of the eq. 27 uncertainty (1 = paper, 0 = off).
+    uncertainty_scale: float = 1.0
+    #: Symmetric torque limits per joint (N*m); commands beyond are saturated.
+    torque_limits: tuple = PUMA560_TORQUE_LIMITS
+    #: Initial joint positions (rad) and velocities (rad/s).
+    q0: tuple = (0.0, 0.0, 0.0)
+    qd0: tuple = (0.0, 0.0, 0.0)
+    #: Measurement noise, standard deviation of white Gaussian noise on q (rad); 0 = off.
+    noise_std: float = 0.0
+    #: Encoder resolution (rad per count); 0 = no quantization.
+    quantization: float = 0.0
+    #: Seed of the measurement-noise generator (runs repeat bit for bit).
+    noise_seed: int = 0
+    #: A joint speed beyond this (rad/s) counts as divergence: the plant stops integrating.
+    max_speed: float = 100.0
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.tick / self.internal_step))
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first parameter that is out of range."""
+        def finite_pos(name, v):
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+        finite_pos("tick", self.tick)
+        finite_pos("internal_step", self.internal_step)
+        if self.internal_step > self.tick:
+            raise ValueError("internal_step must not exceed tick")
+        if abs(self.substeps * self.internal_step - self.tick) > 1e-9 * self.tick:
+            raise ValueError(f"tick ({self.tick} s) must be an integer multiple of "
+                             f"internal_step ({self.internal_step} s)")
+        if not (math.isfinite(self.uncertainty_scale) and self.uncertainty_scale >= 0.0):
+            raise ValueError("uncertainty_scale must be finite and >= 0")
+        for name in ("torque_limits", "q0", "qd0"):
+            v = getattr(self, name)
+            if len(v) != N_JOINTS or not all(math.isfinite(x) for x in v):
+                raise ValueError(f"{name} must be {N_JOINTS} finite numbers, got {list(v)!r}")
+        if not all(x > 0.0 for x in self.torque_limits):
+            raise ValueError("torque_limits must all be > 0")
+        for name in ("noise_std", "quantization"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        finite_pos("max_speed", self.max_speed)
+
+
+class PumaPlant:
+    """Fixed-step simulation of the paper's plant, advanced one graph tick at a time.
+
+    >>> plant = PumaPlant(PlantParams(uncertainty_scale=0.0))
+    >>> plant.step((0.0, 0.0, 0.0))          # torque in N*m; fault defaults to zero
+    >>> round(plant.time, 6)
+    0.001
+    """
+
+    def __init__(self, params: PlantParams | None = None):
+        self.params = params or PlantParams()
+        self.params.validate()
+        p = self.params
+        self._h = p.internal_step
+        self._n = p.substeps
+        self._scale = p.uncertainty_scale
+        self._limits = tuple(float(x) for x in p.torque_limits)
+        self.q = tuple(float(x) for x in p.q0)
+        self.qd = tuple(float(x) for x in p.qd0)
+        self.k = 0                      # graph ticks taken
+        self.applied_torque = (0.0, 0.0, 0.0)
+        self.saturated = (False, False, False)
+        self.diverged = False
+        self._rng = np.random.default_rng(p.noise_seed)
+
+    @property
+    def time(self) -> float:
+        """Simulation time t_k = k * tick (s)."""
+        return self.k * self.params.tick
+
+    def saturate(self, tau):
+        """Clip a torque command to the limits; return (clipped, which joints were clipped)."""
+        out, sat = [], []
+        for x, lim in zip(tau, self._limits):
+            c = min(max(x, -lim), lim)
+            out.append(c)
+            sat.append(c != x)
+        return tuple(out), tuple(sat)
+
+    def acceleration(self, q, qd, tau, fault):
+        """True joint acceleration (rad/s^2) at (q, qd) under torque ``tau`` and ``fault``."""
+        m, h = mass_and_bias(q, qd)
+        d = uncertainty_torque(q, qd, self._scale)
+        a = solve_inertia(m, (tau[0] - h[0] - d[0], tau[1] - h[1] - d[1], tau[2] - h[2] - d[2]))
+        return a[0] + fault[0], a[1] + fault[1], a[2] + fault[2]
+
+    def step(self, tau, fault=(0.0, 0.0, 0.0)) -> None:
+        """Advance one graph tick with torque ``tau`` (N*m) and fault acceleration (rad/s^2)."""
+        tau, self.saturated = self.saturate(tau)
+        self.applied_torque = tau
+        fault = tuple(float(x) for x in fault)
+        if self.diverged:
+            self.k += 1
+            return
+        # RK4, unrolled over the three joints: tuples and comprehensions cost more than the model.
+        q1, q2, q3 = self.q
+        v1, v2, v3 = self.qd
+        h, hh, h6, acc = self._h, 0.5 * self._h, self._h / 6.0, self.acceleration
+        for _ in range(self._n):
+            a1 = acc((q1, q2, q3), (v1, v2, v3), tau, fault)
+            b1 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
+            a2 = acc((q1 + hh * v1, q2 + hh * v2, q3 + hh * v3), b1, tau, fault)
+            b2 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
+            a3 = acc((q1 + hh * b1[0], q2 + hh * b1[1], q3 + hh * b1[2]), b2, tau, fault)
+            b3 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
+            a4 = acc((q1 + h * b2[0], q2 + h * b2[1], q3 + h * b2[2]), b3, tau, fault)
+            q1 += h6 * (v1 + 2.0 * (b1[0] + b2[0]) + b3[0])
+            q2 += h6 * (v2 + 2.0 * (b1[1] + b2[1]) + b3[1])
+            q3 += h6 * (v3 + 2.0 * (b1[2] + b2[2]) + b3[2])
+            v1 += h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0])
+            v2 += h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1])
+            v3 += h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])
+        q, qd = (q1, q2, q3), (v1, v2, v3)
+        self.k += 1
+        if all(math.isfinite(x) for x in q + qd) and max(map(abs, qd)) <= self.params.max_speed:
+            self.q, self.qd = q, qd
+        else:
+            # Keep the last finite state rather than integrate garbage; the node reports it.
+            self.diverged = True
+
+    def measure(self):
+        """The measurement y = x1 (rad): positions, with optional noise and quantization."""
+        p = self.params
+        y = self.q
+        if p.noise_std > 0.0:
+            n = self._rng.standard_normal(3)
+            y = tuple(y[i] + p.noise_std * n[i] for i in range(3))
+        if p.quantization > 0.0:
+            r = p.quantization
+            y = tuple(round(x / r) * r for x in y)
+        return y

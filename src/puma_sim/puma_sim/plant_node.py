@@ -1,0 +1,231 @@
+"""plant: the PUMA 560 simulation as a ROS 2 node, and the graph's clock.
+
+Publishes ``/joint_states`` (the measurement: positions only), ``/puma_sim/ground_truth``
+(true q, qd and applied torque, for evaluation only), ``/clock`` and, once per simulated
+second, ``/diagnostics``.  Subscribes to the torque command (JointState, effort in N*m,
+stamped with the measurement it answers) and the fault acceleration (Float64MultiArray,
+rad/s^2).  Services: ``~/start`` (std_srvs/Trigger) starts a lockstep run that was not
+auto-started; ``~/reset`` is not offered: a run is one process.
+
+Timing modes (parameter ``timing``):
+
+* ``lockstep``: the plant publishes step k, then advances to k+1 only when the torque
+  stamped t_k has arrived (and, with ``wait_for_fault``, one fault message sent after
+  clock k).  Deterministic whatever the machine's load.
+* ``realtime``: a wall-clock timer at ``rate`` Hz; each tick applies the newest valid
+  inputs, as a real robot would.  Ticks whose command had not arrived are counted late.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from puma_sim import ros_io
+from puma_sim.akb_model import JOINT_NAMES
+from puma_sim.plant import PUMA560_TORQUE_LIMITS, PlantParams, PumaPlant
+
+ZERO = (0.0, 0.0, 0.0)
+
+
+class PlantNode(Node):
+
+    def __init__(self, **kwargs):
+        super().__init__("puma_sim", **kwargs)
+        d = functools.partial(ros_io.declare, self)
+        rate = d("rate", 1000.0, "Graph rate (Hz): one measurement per tick.", lo=1.0, hi=10000.0)
+        self.timing = d("timing", "lockstep", "lockstep: advance when the command for the "
+                        "current step has arrived; realtime: wall-clock timer.",
+                        choices=("lockstep", "realtime"))
+        params = PlantParams(
+            tick=1.0 / rate,
+            internal_step=d("internal_step", 1e-4, "RK4 step inside a tick (s).", lo=1e-6, hi=0.1),
+            uncertainty_scale=d("uncertainty_scale", 1.0, "Scale of the eq. 27 uncertainty "
+                                "(1 = paper, 0 = off).", lo=0.0, hi=100.0),
+            torque_limits=tuple(d("torque_limits", list(PUMA560_TORQUE_LIMITS),
+                                  "Symmetric torque limits per joint (N*m).")),
+            q0=tuple(d("q0", [0.0, 0.0, 0.0], "Initial joint positions (rad).")),
+            qd0=tuple(d("qd0", [0.0, 0.0, 0.0], "Initial joint velocities (rad/s).")),
+            noise_std=d("noise_std", 0.0, "Std. dev. of Gaussian noise on measured q (rad).",
+                        lo=0.0, hi=1.0),
+            quantization=d("quantization", 0.0, "Encoder resolution (rad/count), 0 = off.",
+                           lo=0.0, hi=1.0),
+            noise_seed=d("noise_seed", 0, "Seed of the measurement noise.", lo=0, hi=2**31 - 1),
+            max_speed=d("max_speed", 100.0, "Joint speed (rad/s) taken as divergence.",
+                        lo=1e-3, hi=1e6))
+        self.duration = d("duration", 0.0, "Stop advancing at this simulation time (s); "
+                          "0 = run until shut down.", lo=0.0, hi=1e7)
+        self.wait_for_fault = d("wait_for_fault", False, "Lockstep: also wait for one fault "
+                                "message per step (set when a fault injector is in the graph).")
+        autostart = d("autostart", True, "Lockstep: start at once (else on ~/start).")
+        self.max_fault = d("max_fault", 1000.0, "Fault accelerations beyond this (rad/s^2) "
+                           "are refused.", lo=0.0, hi=1e9)
+        self.plant = PumaPlant(params)        # raises ValueError naming a bad parameter
+        self.tick_ns = int(round(1e9 / rate))
+        self.max_torque = 1e6                 # finite but absurd commands are refused, not clipped
+
+        self.torque = ZERO                    # last valid command (held when one is refused)
+        self.fault = ZERO
+        self.torque_stamp_ns = -1
+        self.faults_since_clock = 0
+        self.late_ticks = 0
+        self.running = False
+        self.finished = False
+        self.refused_torque = ros_io.Refusals(self.get_logger(), ros_io.TORQUE)
+        self.refused_fault = ros_io.Refusals(self.get_logger(), ros_io.FAULT)
+
+        qos = ros_io.DATA_QOS
+        self.pub_meas = self.create_publisher(JointState, ros_io.JOINT_STATES, qos)
+        self.pub_truth = self.create_publisher(JointState, ros_io.GROUND_TRUTH, qos)
+        self.pub_clock = self.create_publisher(Clock, ros_io.CLOCK, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
+        self.create_subscription(JointState, ros_io.TORQUE, self.on_torque, qos)
+        self.create_subscription(Float64MultiArray, ros_io.FAULT, self.on_fault, qos)
+        self.create_service(Trigger, "~/start", self.on_start)
+        self.meas = JointState(name=list(JOINT_NAMES))
+        self.truth = JointState(name=list(JOINT_NAMES))
+        self.clock = Clock()
+        self.diag_every = max(1, int(round(rate)))  # once per simulated second
+
+        if self.timing == "realtime":
+            self.running = True
+            self.publish_step()
+            self.timer = self.create_timer(1.0 / rate, self.realtime_tick)
+        elif autostart:
+            self.start()
+        self.get_logger().info(
+            f"PUMA 560 plant: {rate:g} Hz {self.timing}, RK4 {params.internal_step:g} s, "
+            f"uncertainty x{params.uncertainty_scale:g}, noise {params.noise_std:g} rad, "
+            f"quantization {params.quantization:g} rad")
+
+    # --- inputs --------------------------------------------------------------------
+    def on_torque(self, msg: JointState) -> None:
+        try:
+            tau = ros_io.joint_vector(msg, "effort", limit=self.max_torque)
+        except ros_io.BadMessage as err:
+            self.refused_torque.refuse(err)
+            return
+        self.torque = tau
+        self.torque_stamp_ns = ros_io.stamp_ns(msg.header.stamp)
+        if self.timing == "lockstep":
+            self.try_advance()
+
+    def on_fault(self, msg: Float64MultiArray) -> None:
+        try:
+            self.fault = ros_io.array_vector(msg, limit=self.max_fault)
+        except ros_io.BadMessage as err:
+            self.refused_fault.refuse(err)
+            return
+        self.faults_since_clock += 1
+        if self.timing == "lockstep":
+            self.try_advance()
+
+    def on_start(self, request, response):
+        if self.timing != "lockstep":
+            response.success, response.message = False, "realtime mode runs from start-up"
+        elif self.running:
+            response.success, response.message = False, f"already running (t = {self.plant.time:g} s)"
+        else:
+            self.start()
+            response.success, response.message = True, "started at t = 0"
+        return response
+
+    # --- stepping --------------------------------------------------------------------
+    def start(self) -> None:
+        self.running = True
+        self.publish_step()
+
+    def try_advance(self) -> None:
+        """Lockstep: take step k -> k+1 once the command for step k (and its fault) is here."""
+        if not self.running or self.finished:
+            return
+        if self.torque_stamp_ns != self.plant.k * self.tick_ns:
+            return
+        if self.wait_for_fault and self.faults_since_clock == 0:
+            return
+        self.advance()
+
+    def realtime_tick(self) -> None:
+        if self.finished:
+            return
+        if self.torque_stamp_ns != self.plant.k * self.tick_ns:
+            self.late_ticks += 1
+        self.advance()
+
+    def advance(self) -> None:
+        self.plant.step(self.torque, self.fault)
+        self.publish_step()
+
+    def publish_step(self) -> None:
+        p = self.plant
+        t = ros_io.stamp(p.k * self.tick_ns)
+        self.faults_since_clock = 0
+        self.clock.clock = t
+        self.pub_clock.publish(self.clock)
+        self.truth.header.stamp = t
+        self.truth.position, self.truth.velocity = list(p.q), list(p.qd)
+        self.truth.effort = list(p.applied_torque)
+        self.pub_truth.publish(self.truth)
+        if p.k % self.diag_every == 0 or p.diverged:
+            self.publish_diagnostics(t)
+        if self.duration and p.time >= self.duration - 0.5 * p.params.tick:
+            self.finished = True
+            self.get_logger().info(f"reached duration {self.duration:g} s; holding")
+        self.meas.header.stamp = t
+        self.meas.position = list(p.measure())
+        # The measurement goes last: it triggers the observers and the controller.
+        self.pub_meas.publish(self.meas)
+
+    def publish_diagnostics(self, t) -> None:
+        p = self.plant
+        if p.diverged:
+            level, text = DiagnosticStatus.ERROR, "diverged: integration stopped, state held"
+        elif any(p.saturated):
+            level, text = DiagnosticStatus.WARN, "torque saturated"
+        elif self.refused_torque.total or self.refused_fault.total:
+            level, text = DiagnosticStatus.WARN, "inputs refused"
+        else:
+            level, text = DiagnosticStatus.OK, "running"
+        kv = [KeyValue(key="time_s", value=f"{p.time:.6f}"),
+              KeyValue(key="timing", value=self.timing),
+              KeyValue(key="saturated", value=str(list(p.saturated))),
+              KeyValue(key="late_ticks", value=str(self.late_ticks)),
+              KeyValue(key="refused_torque", value=str(self.refused_torque.counts)),
+              KeyValue(key="refused_fault", value=str(self.refused_fault.counts))]
+        status = DiagnosticStatus(level=level, name="puma_sim: plant", message=text,
+                                  hardware_id="puma560_sim", values=kv)
+        self.pub_diag.publish(DiagnosticArray(header=self.truth.header, status=[status]))
+        if p.diverged:
+            self.get_logger().error(text, throttle_duration_sec=1.0)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = PlantNode()
+    except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
+        print(f"puma_sim plant: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,137 @@
+"""Graph contract shared by every node: topic names, QoS, and message conversion.
+
+This is the one rclpy-facing module of ``puma_sim``; the numerical cores never
+import it.  Every node validates what it receives with :func:`joint_vector` or
+:func:`array_vector`, which raise :class:`BadMessage` with the reason, and counts
+refusals with :class:`Refusals`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from builtin_interfaces.msg import Time
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from puma_sim.akb_model import JOINT_NAMES, N_JOINTS
+
+# --- topics of the graph contract (README, "Graph") -------------------------------
+JOINT_STATES = "/joint_states"                     # sensor_msgs/JointState, positions only
+GROUND_TRUTH = "/puma_sim/ground_truth"            # sensor_msgs/JointState, q, qd, applied tau
+CLOCK = "/clock"                                   # rosgraph_msgs/Clock
+TORQUE = "/ftc_controller/torque"                  # sensor_msgs/JointState, effort = tau (N*m)
+REFERENCE = "/ftc_controller/reference"            # sensor_msgs/JointState, q_d, qd_d, qdd_d
+FAULT = "/fault_injector/fault"                    # std_msgs/Float64MultiArray (rad/s^2)
+FAULT_STATE = "/fault_injector/state"              # diagnostic_msgs/DiagnosticStatus-like state
+VELOCITY_ESTIMATE = "/ftc_observers/velocity"      # sensor_msgs/JointState, x1_hat, x2_hat
+UNCERTAINTY_ESTIMATE = "/ftc_observers/uncertainty"  # std_msgs/Float64MultiArray (rad/s^2)
+FAULT_ESTIMATE = "/ftc_observers/fault"            # std_msgs/Float64MultiArray (rad/s^2)
+DIAGNOSTICS = "/diagnostics"                       # diagnostic_msgs/DiagnosticArray
+
+#: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost,
+#: and the depth covers a recorder or a slow subscriber falling behind for a moment.
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: Latched state topics (the fault injector's state): late joiners get the last value.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def stamp(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def stamp_ns(t: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return t.sec * 1_000_000_000 + t.nanosec
+
+
+class BadMessage(ValueError):
+    """A message refused at the graph's boundary; ``reason`` is a short counter key."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+def _finite_vector(values, what: str, limit: float | None = None):
+    if len(values) != N_JOINTS:
+        raise BadMessage("wrong_length", f"{what} has {len(values)} values, expected {N_JOINTS}")
+    out = tuple(float(v) for v in values)
+    if not all(math.isfinite(v) for v in out):
+        raise BadMessage("non_finite", f"{what} contains NaN or inf: {list(out)}")
+    if limit is not None and max(abs(v) for v in out) > limit:
+        raise BadMessage("out_of_range", f"{what} exceeds {limit:g} in magnitude: {list(out)}")
+    return out
+
+
+def joint_vector(msg, field: str, limit: float | None = None):
+    """The ``field`` ('position', 'velocity' or 'effort') of a JointState, in joint order.
+
+    The message must name exactly ``joint_1..joint_3`` (any order: values are
+    reordered by name) and carry three finite values in ``field``.
+    """
+    names = list(msg.name)
+    if sorted(names) != sorted(JOINT_NAMES):
+        raise BadMessage("wrong_names", f"joint names {names}, expected {list(JOINT_NAMES)}")
+    values = _finite_vector(getattr(msg, field), f"JointState.{field}", limit)
+    if names != list(JOINT_NAMES):
+        by_name = dict(zip(names, values))
+        values = tuple(by_name[n] for n in JOINT_NAMES)
+    return values
+
+
+def array_vector(msg, limit: float | None = None):
+    """The three finite values of a Float64MultiArray, one per joint."""
+    return _finite_vector(msg.data, "Float64MultiArray.data", limit)
+
+
+class Refusals:
+    """Counts refused messages by reason and warns, throttled, through a node's logger."""
+
+    def __init__(self, logger, topic: str, throttle_s: float = 1.0):
+        self.counts: dict[str, int] = {}
+        self._logger = logger
+        self._topic = topic
+        self._throttle = throttle_s
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def refuse(self, err: BadMessage) -> None:
+        self.counts[err.reason] = self.counts.get(err.reason, 0) + 1
+        self._logger.warning(
+            f"refused message on {self._topic} ({err}); holding the last valid value "
+            f"[{self.total} refused so far]",
+            throttle_duration_sec=self._throttle)
+
+
+def declare(node, name: str, default, description: str, *, lo=None, hi=None,
+            read_only: bool = True, choices=None):
+    """Declare a parameter with its description and range and return its value.
+
+    ``lo``/``hi`` become a Floating-point or Integer range, which rclpy enforces on
+    start-up overrides and on later ``set_parameters`` calls.  ``choices`` is
+    documented in the descriptor and checked here.
+    """
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if lo is not None or hi is not None:
+        if isinstance(default, bool) or not isinstance(default, (int, float)):
+            raise TypeError(f"range given for non-numeric parameter {name}")
+        if isinstance(default, int):
+            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                            to_value=float(hi), step=0.0)]
+    if choices is not None:
+        desc.additional_constraints = "one of: " + ", ".join(choices)
+    value = node.declare_parameter(name, default, desc).value
+    if choices is not None and value not in choices:
+        raise ValueError(f"parameter {name} = {value!r}: must be one of {', '.join(choices)}")
+    return value
