@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from puma_sim.akb_model import N_JOINTS, mass_and_bias, solve_inertia
+from puma_sim.parameters import Param
 
 #: Peak joint torques of the PUMA 560, joints 1-3 (N*m), as commonly quoted after
 #: Armstrong, Khatib & Burdick (1986) in trajectory-planning studies.
@@ -193,3 +194,46 @@ class PumaPlant:
             r = p.quantization
             y = tuple(round(x / r) * r for x in y)
         return y
+
+
+#: Parameters of the ``plant`` node (``ros2 param describe /puma_sim <name>``).
+NODE_PARAMETERS = (
+    Param("rate", 1000.0, "Graph rate (Hz): one measurement, one command per tick.", 1.0, 10000.0),
+    Param("timing", "lockstep", "lockstep: advance when the command for the current step has "
+          "arrived (deterministic); realtime: wall-clock timer, newest inputs.",
+          choices=("lockstep", "realtime")),
+    Param("internal_step", 1e-4, "RK4 step inside a tick (s).", 1e-6, 0.1),
+    Param("uncertainty_scale", 1.0, "Scale of the eq. 27 uncertainty (1 = paper, 0 = off).",
+          0.0, 100.0),
+    Param("torque_limits", list(PUMA560_TORQUE_LIMITS), "Symmetric torque limits per joint (N*m).",
+          1e-3, 1e6, length=N_JOINTS),
+    Param("q0", [0.0, 0.0, 0.0], "Initial joint positions (rad).", -10.0, 10.0, length=N_JOINTS),
+    Param("qd0", [0.0, 0.0, 0.0], "Initial joint velocities (rad/s).", -100.0, 100.0,
+          length=N_JOINTS),
+    Param("noise_std", 0.0, "Std. dev. of white Gaussian noise on measured q (rad); 0 = off.",
+          0.0, 1.0),
+    Param("quantization", 0.0, "Encoder resolution (rad per count); 0 = off.", 0.0, 1.0),
+    Param("noise_seed", 0, "Seed of the measurement noise (runs repeat bit for bit).", 0, 2**31 - 1),
+    Param("max_speed", 100.0, "A joint speed beyond this (rad/s) is divergence: integration stops.",
+          1e-3, 1e6),
+    Param("max_fault", 1000.0, "Fault accelerations beyond this (rad/s^2) are refused.", 0.0, 1e9),
+    Param("duration", 0.0, "Stop advancing at this simulation time (s); 0 = until shut down.",
+          0.0, 1e7),
+    Param("wait_for_fault", False, "Lockstep: also wait for one fault message per step "
+          "(set when a fault injector is in the graph)."),
+    Param("autostart", True, "Lockstep: start by itself once /joint_states has start_subscribers "
+          "matched subscriptions (else on the ~/start service)."),
+    Param("start_subscribers", 1, "Lockstep autostart: matched /joint_states subscriptions to "
+          "wait for before publishing step 0.", 0, 100),
+)
+
+
+def params_from_values(values: dict) -> PlantParams:
+    """PlantParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
+    return PlantParams(
+        tick=1.0 / values["rate"], internal_step=values["internal_step"],
+        uncertainty_scale=values["uncertainty_scale"],
+        torque_limits=tuple(values["torque_limits"]), q0=tuple(values["q0"]),
+        qd0=tuple(values["qd0"]), noise_std=values["noise_std"],
+        quantization=values["quantization"], noise_seed=values["noise_seed"],
+        max_speed=values["max_speed"])

@@ -18,7 +18,6 @@ Timing modes (parameter ``timing``):
 
 from __future__ import annotations
 
-import functools
 import sys
 
 import rclpy
@@ -33,7 +32,8 @@ from std_srvs.srv import Trigger
 
 from puma_sim import ros_io
 from puma_sim.akb_model import JOINT_NAMES
-from puma_sim.plant import PUMA560_TORQUE_LIMITS, PlantParams, PumaPlant
+from puma_sim.plant import NODE_PARAMETERS, PumaPlant, params_from_values
+from puma_sim.timebase import tick_ns
 
 ZERO = (0.0, 0.0, 0.0)
 
@@ -42,36 +42,17 @@ class PlantNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("puma_sim", **kwargs)
-        d = functools.partial(ros_io.declare, self)
-        rate = d("rate", 1000.0, "Graph rate (Hz): one measurement per tick.", lo=1.0, hi=10000.0)
-        self.timing = d("timing", "lockstep", "lockstep: advance when the command for the "
-                        "current step has arrived; realtime: wall-clock timer.",
-                        choices=("lockstep", "realtime"))
-        params = PlantParams(
-            tick=1.0 / rate,
-            internal_step=d("internal_step", 1e-4, "RK4 step inside a tick (s).", lo=1e-6, hi=0.1),
-            uncertainty_scale=d("uncertainty_scale", 1.0, "Scale of the eq. 27 uncertainty "
-                                "(1 = paper, 0 = off).", lo=0.0, hi=100.0),
-            torque_limits=tuple(d("torque_limits", list(PUMA560_TORQUE_LIMITS),
-                                  "Symmetric torque limits per joint (N*m).")),
-            q0=tuple(d("q0", [0.0, 0.0, 0.0], "Initial joint positions (rad).")),
-            qd0=tuple(d("qd0", [0.0, 0.0, 0.0], "Initial joint velocities (rad/s).")),
-            noise_std=d("noise_std", 0.0, "Std. dev. of Gaussian noise on measured q (rad).",
-                        lo=0.0, hi=1.0),
-            quantization=d("quantization", 0.0, "Encoder resolution (rad/count), 0 = off.",
-                           lo=0.0, hi=1.0),
-            noise_seed=d("noise_seed", 0, "Seed of the measurement noise.", lo=0, hi=2**31 - 1),
-            max_speed=d("max_speed", 100.0, "Joint speed (rad/s) taken as divergence.",
-                        lo=1e-3, hi=1e6))
-        self.duration = d("duration", 0.0, "Stop advancing at this simulation time (s); "
-                          "0 = run until shut down.", lo=0.0, hi=1e7)
-        self.wait_for_fault = d("wait_for_fault", False, "Lockstep: also wait for one fault "
-                                "message per step (set when a fault injector is in the graph).")
-        autostart = d("autostart", True, "Lockstep: start at once (else on ~/start).")
-        self.max_fault = d("max_fault", 1000.0, "Fault accelerations beyond this (rad/s^2) "
-                           "are refused.", lo=0.0, hi=1e9)
+        v = ros_io.declare_table(self, NODE_PARAMETERS)
+        rate = v["rate"]
+        self.timing = v["timing"]
+        self.duration = v["duration"]
+        self.wait_for_fault = v["wait_for_fault"]
+        self.max_fault = v["max_fault"]
+        autostart = v["autostart"]
+        self.start_subscribers = v["start_subscribers"]
+        params = params_from_values(v)
         self.plant = PumaPlant(params)        # raises ValueError naming a bad parameter
-        self.tick_ns = int(round(1e9 / rate))
+        self.tick_ns = tick_ns(rate)
         self.max_torque = 1e6                 # finite but absurd commands are refused, not clipped
 
         self.torque = ZERO                    # last valid command (held when one is refused)
@@ -102,7 +83,9 @@ class PlantNode(Node):
             self.publish_step()
             self.timer = self.create_timer(1.0 / rate, self.realtime_tick)
         elif autostart:
-            self.start()
+            # Step 0 published before anyone listens would be lost and the lockstep loop
+            # would never begin: poll the matched subscriptions instead.
+            self.start_poll = self.create_timer(0.02, self.autostart_when_subscribed)
         self.get_logger().info(
             f"PUMA 560 plant: {rate:g} Hz {self.timing}, RK4 {params.internal_step:g} s, "
             f"uncertainty x{params.uncertainty_scale:g}, noise {params.noise_std:g} rad, "
@@ -144,6 +127,13 @@ class PlantNode(Node):
     def start(self) -> None:
         self.running = True
         self.publish_step()
+
+    def autostart_when_subscribed(self) -> None:
+        if self.running:
+            self.start_poll.cancel()
+        elif self.pub_meas.get_subscription_count() >= self.start_subscribers:
+            self.start_poll.cancel()
+            self.start()
 
     def try_advance(self) -> None:
         """Lockstep: take step k -> k+1 once the command for step k (and its fault) is here."""

@@ -110,28 +110,34 @@ class Refusals:
             throttle_duration_sec=self._throttle)
 
 
-def declare(node, name: str, default, description: str, *, lo=None, hi=None,
-            read_only: bool = True, choices=None):
-    """Declare a parameter with its description and range and return its value.
 
-    ``lo``/``hi`` become a Floating-point or Integer range, which rclpy enforces on
-    start-up overrides and on later ``set_parameters`` calls.  ``choices`` is
-    documented in the descriptor and checked here.
+def declare_table(node, table) -> dict:
+    """Declare every :class:`puma_sim.parameters.Param` of ``table`` on ``node``; return the values.
+
+    Descriptions, ranges and choices go into the ParameterDescriptor (``ros2 param
+    describe`` shows them); numeric ranges are enforced by rclpy on start-up overrides,
+    and every value is checked again with :func:`puma_sim.parameters.check`, which
+    raises ValueError naming the parameter.  Parameters are read-only: a run is one
+    configuration.
     """
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-    desc = ParameterDescriptor(description=description, read_only=read_only)
-    if lo is not None or hi is not None:
-        if isinstance(default, bool) or not isinstance(default, (int, float)):
-            raise TypeError(f"range given for non-numeric parameter {name}")
-        if isinstance(default, int):
-            desc.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
-        else:
-            desc.floating_point_range = [FloatingPointRange(from_value=float(lo),
-                                                            to_value=float(hi), step=0.0)]
-    if choices is not None:
-        desc.additional_constraints = "one of: " + ", ".join(choices)
-    value = node.declare_parameter(name, default, desc).value
-    if choices is not None and value not in choices:
-        raise ValueError(f"parameter {name} = {value!r}: must be one of {', '.join(choices)}")
-    return value
+    from puma_sim.parameters import check
+
+    values = {}
+    for p in table:
+        desc = ParameterDescriptor(description=p.description, read_only=True)
+        scalar = isinstance(p.default, (int, float)) and not isinstance(p.default, bool)
+        if scalar and (p.lo is not None or p.hi is not None):
+            if isinstance(p.default, int):
+                desc.integer_range = [IntegerRange(from_value=int(p.lo), to_value=int(p.hi), step=0)]
+            else:
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(p.lo), to_value=float(p.hi), step=0.0)]
+        if p.choices:
+            desc.additional_constraints = "one of: " + ", ".join(p.choices)
+        elif p.lo is not None or p.hi is not None:
+            desc.additional_constraints = f"range [{p.lo:g}, {p.hi:g}]"
+        default = list(p.default) if isinstance(p.default, tuple) else p.default
+        values[p.name] = check(p, node.declare_parameter(p.name, default, desc).value)
+    return values
