@@ -39,7 +39,7 @@ run: $(BUILT)
 ## Tests: unit, node and process tests (pytest, no launch_testing).
 PYTEST_ARGS ?=
 test: $(BUILT)
-	$(WS_ENV) python -m pytest test $(PYTEST_ARGS)
+	$(WS_ENV) python -m pytest $(PYTEST_ARGS)
 
 ## Re-pin the transitive dependencies after changing requirements.txt.
 lock: $(STAMP)

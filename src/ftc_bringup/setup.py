@@ -21,7 +21,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'plant_demo = ftc_bringup.plant_demo:main',
+            'recorder = ftc_bringup.recorder_node:main',
         ],
     },
 )

@@ -221,10 +221,10 @@ NODE_PARAMETERS = (
           0.0, 1e7),
     Param("wait_for_fault", False, "Lockstep: also wait for one fault message per step "
           "(set when a fault injector is in the graph)."),
-    Param("autostart", True, "Lockstep: start by itself once /joint_states has start_subscribers "
-          "matched subscriptions (else on the ~/start service)."),
-    Param("start_subscribers", 1, "Lockstep autostart: matched /joint_states subscriptions to "
-          "wait for before publishing step 0.", 0, 100),
+    Param("autostart", True, "Start by itself once /joint_states has start_subscribers matched "
+          "subscriptions (else on the ~/start service)."),
+    Param("start_subscribers", 1, "Autostart: matched /joint_states subscriptions to wait for "
+          "before publishing step 0.", 0, 100),
 )
 
 

@@ -78,13 +78,10 @@ class PlantNode(Node):
         self.clock = Clock()
         self.diag_every = max(1, int(round(rate)))  # once per simulated second
 
-        if self.timing == "realtime":
-            self.running = True
-            self.publish_step()
-            self.timer = self.create_timer(1.0 / rate, self.realtime_tick)
-        elif autostart:
-            # Step 0 published before anyone listens would be lost and the lockstep loop
-            # would never begin: poll the matched subscriptions instead.
+        self.period = 1.0 / rate
+        if autostart:
+            # Step 0 published before anyone listens would be lost (and a lockstep loop would
+            # never begin): start once enough subscriptions have matched.
             self.start_poll = self.create_timer(0.02, self.autostart_when_subscribed)
         self.get_logger().info(
             f"PUMA 560 plant: {rate:g} Hz {self.timing}, RK4 {params.internal_step:g} s, "
@@ -114,9 +111,7 @@ class PlantNode(Node):
             self.try_advance()
 
     def on_start(self, request, response):
-        if self.timing != "lockstep":
-            response.success, response.message = False, "realtime mode runs from start-up"
-        elif self.running:
+        if self.running:
             response.success, response.message = False, f"already running (t = {self.plant.time:g} s)"
         else:
             self.start()
@@ -127,6 +122,8 @@ class PlantNode(Node):
     def start(self) -> None:
         self.running = True
         self.publish_step()
+        if self.timing == "realtime":
+            self.create_timer(self.period, self.realtime_tick)
 
     def autostart_when_subscribed(self) -> None:
         if self.running:
