@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'injector = fault_injector.injector_node:main',
+            'inject_fault = fault_injector.cli:main',
         ],
     },
 )

@@ -25,6 +25,13 @@ COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD,
 
 _TYPESTORE = None
 
+_INFINITE = {"sec": 9223372036, "nsec": 854775807}
+#: Defaults of a QoS profile entry in metadata.yaml version 9 (rosbag2's for unknown fields).
+QOS_DEFAULTS = {"history": "unknown", "depth": 0, "reliability": "reliable",
+                "durability": "volatile", "deadline": _INFINITE, "lifespan": _INFINITE,
+                "liveliness": "automatic", "liveliness_lease_duration": _INFINITE,
+                "avoid_ros_namespace_conventions": False}
+
 
 def typestore():
     """The rosbags type store of ROS 2 Jazzy (message definitions and RIHS01 hashes)."""
@@ -80,6 +87,7 @@ class BagWriter:
             self._schemas[msgtype] = self._mcap.register_schema(
                 name=msgtype, encoding="ros2msg", data=message_definition(msgtype).encode())
         digest = type_description_hash or type_hash(msgtype)
+        offered_qos = [{**QOS_DEFAULTS, **q} for q in offered_qos]
         qos_text = yaml.safe_dump(offered_qos, default_flow_style=False, sort_keys=False)
         channel = self._mcap.register_channel(
             topic=topic, message_encoding="cdr", schema_id=self._schemas[msgtype],
@@ -168,22 +176,27 @@ def recover(path) -> dict:
     dropped), writes them to a new, finished MCAP file in place of the old one, and writes
     metadata.yaml.  Returns the metadata.
     """
-    from mcap.reader import NonSeekingReader
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
 
     path = Path(path)
     files = sorted(path.glob("*.mcap"))
     if len(files) != 1:
         raise FileNotFoundError(f"{path}: expected one .mcap file, found {len(files)}")
     src = files[0]
-    data = src.read_bytes()
     schemas, channels, messages = {}, {}, []
-    try:
-        for schema, channel, message in NonSeekingReader(io.BytesIO(data)).iter_messages():
-            schemas[schema.id] = schema
-            channels[channel.id] = channel
-            messages.append((channel.id, message.log_time, message.data))
-    except Exception:   # noqa: BLE001 - a truncated tail: keep everything complete before it
-        pass
+    with open(src, "rb") as f:
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append((record.channel_id, record.log_time, record.data))
+        except (McapError, EOFError):
+            pass                # the interrupted tail: everything complete before it is kept
     tmpdir = path.parent / (path.name + ".recovering")
     writer = BagWriter(tmpdir, file_name=src.name)
     for ch in channels.values():

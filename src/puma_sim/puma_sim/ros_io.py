@@ -27,6 +27,8 @@ VELOCITY_ESTIMATE = "/ftc_observers/velocity"      # sensor_msgs/JointState, x1_
 UNCERTAINTY_ESTIMATE = "/ftc_observers/uncertainty"  # std_msgs/Float64MultiArray (rad/s^2)
 FAULT_ESTIMATE = "/ftc_observers/fault"            # std_msgs/Float64MultiArray (rad/s^2)
 DIAGNOSTICS = "/diagnostics"                       # diagnostic_msgs/DiagnosticArray
+FAULT_STATUS = "/ftc_observers/fault_status"      # std_msgs/Float64MultiArray, 0/1 per joint (latched)
+FAULT_ONSET = "/ftc_observers/fault_onset"        # std_msgs/Float64MultiArray, onset (s) or NaN (latched)
 
 #: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost,
 #: and the depth covers a recorder or a slow subscriber falling behind for a moment.

@@ -1,0 +1,118 @@
+"""inject_fault: inject or clear a fault in one step, without ros2cli.
+
+Each call describes the whole fault: the options given, and the defaults of the
+``fault.*`` parameter table for the others (``ros2 param describe`` lists them).  The tool
+sets them atomically with the node's standard ``rcl_interfaces/srv/SetParametersAtomically``
+service, then calls ``~/inject`` (std_srvs/Trigger) and prints the answer::
+
+    inject_fault --shape paper --onset 10          # the paper's fault at t = 10 s
+    inject_fault --shape constant --joints 2 --magnitude 0 6 0 --profile incipient --rate 2
+    inject_fault --clear
+
+A vector option takes one value per joint, or one value for all joints.  Exit code 0 when
+the injector accepted the request, 1 when it refused it (the reason names the field), 2
+when the injector could not be reached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import rclpy
+from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from fault_injector.faults import SHAPES
+from fault_injector.injector import FAULT_PARAMETERS
+from fault_injector.profiles import PROFILES
+
+VECTORS = {"magnitude": "fault.magnitude", "frequency": "fault.frequency",
+           "phase": "fault.phase", "rate": "fault.evolution_rate"}
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="inject_fault", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--node", default="/fault_injector", help="injector node (default %(default)s)")
+    ap.add_argument("--timeout", type=float, default=5.0, help="s to wait for the node")
+    ap.add_argument("--clear", action="store_true", help="clear the armed or active fault")
+    ap.add_argument("--shape", choices=SHAPES, help="fault shape (default paper)")
+    ap.add_argument("--joints", type=int, nargs="+", help="faulty joints, 1-based (default all)")
+    ap.add_argument("--magnitude", type=float, nargs="+",
+                    help="rad/s^2 (constant, sinusoid), N*m (torque_bias), fraction (loss_of_effectiveness)")
+    ap.add_argument("--frequency", type=float, nargs="+", help="sinusoid frequency (Hz)")
+    ap.add_argument("--phase", type=float, nargs="+", help="sinusoid phase (rad)")
+    ap.add_argument("--profile", choices=PROFILES, help="time profile of eq. 2 (default abrupt)")
+    ap.add_argument("--rate", type=float, nargs="+", help="evolution rate of eq. 2 (1/s)")
+    ap.add_argument("--onset", default="now",
+                    help="onset T_f in s of simulation time, or 'now' (default)")
+    return ap.parse_args(argv)
+
+
+def requested_parameters(args) -> list:
+    """The full fault description: table defaults updated with the options given."""
+    values = {p.name: p.default for p in FAULT_PARAMETERS}
+    if args.shape is not None:
+        values["fault.shape"] = args.shape
+    if args.profile is not None:
+        values["fault.profile"] = args.profile
+    if args.joints is not None:
+        values["fault.joints"] = list(args.joints)
+    for opt, name in VECTORS.items():
+        given = getattr(args, opt)
+        if given is not None:
+            # One value means every joint; other lengths go through for the node to refuse.
+            values[name] = given * 3 if len(given) == 1 else list(given)
+    if args.onset != "now":
+        try:
+            values["fault.onset"] = float(args.onset)
+        except ValueError:
+            raise SystemExit(f"inject_fault: --onset must be a number of seconds or 'now', "
+                             f"got {args.onset!r}") from None
+    return [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+
+
+def call(node, client, request, timeout: float):
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise TimeoutError(f"service {client.srv_name} not available after {timeout:g} s")
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    if not future.done():
+        raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")
+    return future.result()
+
+
+def run(args, node) -> int:
+    base = args.node.rstrip("/")
+    if not args.clear:
+        client = node.create_client(SetParametersAtomically, base + "/set_parameters_atomically")
+        req = SetParametersAtomically.Request(parameters=requested_parameters(args))
+        result = call(node, client, req, args.timeout).result
+        if not result.successful:
+            print(f"refused: {result.reason}")
+            return 1
+    trigger = node.create_client(Trigger, base + ("/clear" if args.clear else "/inject"))
+    answer = call(node, trigger, Trigger.Request(), args.timeout)
+    print(("ok: " if answer.success else "refused: ") + answer.message)
+    return 0 if answer.success else 1
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    rclpy.init()
+    node = rclpy.create_node("inject_fault")
+    try:
+        return run(args, node)
+    except TimeoutError as err:
+        print(f"inject_fault: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

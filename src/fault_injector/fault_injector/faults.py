@@ -1,0 +1,191 @@
+"""Fault shapes phi(q, qd, tau) of Van & Kang eq. 1, and the validated fault description.
+
+The plant takes the fault as an additive joint acceleration (rad/s^2), eq. 1/3::
+
+    qdd = M(q)^-1 [tau - H(q, qd) - Delta'] + beta(t - T_f) phi(q, qd, tau)
+
+Shapes (``FaultSpec.shape``), with ``a`` = ``magnitude``, ``f`` = ``frequency`` (Hz),
+``p`` = ``phase`` (rad) per joint and t the absolute simulation time (s):
+
+* ``constant``:   phi_i = a_i                                  (rad/s^2)
+* ``sinusoid``:   phi_i = a_i sin(2 pi f_i t + p_i)            (rad/s^2)
+* ``paper``:      phi   = [0, 6, 4 sin(t)]                     (rad/s^2; the paper's test
+  case, sin of t in s read as rad, i.e. 1 rad/s; magnitude/frequency/phase are ignored)
+* ``torque_bias``: an actuator adds a constant torque b_i = a_i (N*m)::
+
+      fault acceleration = M(q)^-1 (beta * b)
+
+* ``loss_of_effectiveness``: a fraction eta_i = a_i in [0, 1] of the (saturated) commanded
+  torque does not reach joint i::
+
+      fault acceleration = -M(q)^-1 (beta * eta * sat(tau))
+
+For the two actuator faults the profile beta_i acts on actuator i's torque, where the
+physical fault is; M(q)^-1 then spreads it over the coupled joints.  For the others it acts
+on joint i's acceleration, as eq. 1 writes it.  ``joints`` (1-based) selects the faulty
+joints (or actuators); the others get beta_i = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from puma_sim.akb_model import N_JOINTS, inertia_terms, solve_inertia
+
+from fault_injector.profiles import INCIPIENT, PROFILES, beta_vector
+
+NONE, CONSTANT, SINUSOID, PAPER = "none", "constant", "sinusoid", "paper"
+TORQUE_BIAS, LOSS_OF_EFFECTIVENESS = "torque_bias", "loss_of_effectiveness"
+SHAPES = (NONE, CONSTANT, SINUSOID, PAPER, TORQUE_BIAS, LOSS_OF_EFFECTIVENESS)
+#: Unit of ``magnitude`` per shape (docs, state reports).
+MAGNITUDE_UNIT = {NONE: "-", CONSTANT: "rad/s^2", SINUSOID: "rad/s^2", PAPER: "(preset)",
+                  TORQUE_BIAS: "N*m", LOSS_OF_EFFECTIVENESS: "fraction of torque"}
+ZERO = (0.0, 0.0, 0.0)
+
+
+def paper_fault(t: float) -> tuple:
+    """The paper's phi = [0, 6, 4 sin(t)] (rad/s^2) at simulation time ``t`` (s)."""
+    return 0.0, 6.0, 4.0 * math.sin(t)
+
+
+def _numbers(name: str, value, lo: float | None = None) -> tuple:
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise ValueError(f"fault.{name} must be a list of {N_JOINTS} numbers, got {value!r}")
+    if len(value) != N_JOINTS:
+        raise ValueError(f"fault.{name} must have {N_JOINTS} values (one per joint), "
+                         f"got {len(value)}: {list(value)!r}")
+    if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+        raise ValueError(f"fault.{name} must be numbers, got {list(value)!r}")
+    out = tuple(float(x) for x in value)
+    if not all(math.isfinite(x) for x in out):
+        raise ValueError(f"fault.{name} must be finite (no NaN or inf), got {list(out)!r}")
+    if lo is not None and min(out) < lo:
+        raise ValueError(f"fault.{name} must be >= {lo:g}, got {list(out)!r}")
+    return out
+
+
+def check_field(name: str, value):
+    """One field of a fault description, normalised; ValueError naming ``fault.<name>``.
+
+    These checks need no other field, so they also guard each ``fault.*`` parameter as it
+    is set; :meth:`FaultSpec.validate` adds the checks that combine fields.
+    """
+    if name in ("shape", "profile"):
+        choices = SHAPES if name == "shape" else PROFILES
+        if not isinstance(value, str) or value not in choices:
+            raise ValueError(f"fault.{name} = {value!r}: must be one of {', '.join(choices)}")
+        return value
+    if name == "joints":
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+            raise ValueError(f"fault.joints must be a list of joint indices, got {value!r}")
+        if not all(isinstance(j, int) and not isinstance(j, bool) for j in value):
+            raise ValueError(f"fault.joints must be integers (1-based joint indices), "
+                             f"got {list(value)!r}")
+        bad = [j for j in value if not 1 <= j <= N_JOINTS]
+        if bad:
+            raise ValueError(f"fault.joints: joint index {bad[0]} out of range "
+                             f"1..{N_JOINTS}")
+        if not value:
+            raise ValueError("fault.joints must name at least one joint")
+        if len(set(value)) != len(value):
+            raise ValueError(f"fault.joints lists a joint twice: {list(value)!r}")
+        return tuple(sorted(value))
+    if name in ("magnitude", "phase"):
+        return _numbers(name, value)
+    if name in ("frequency", "evolution_rate"):
+        return _numbers(name, value, lo=0.0)
+    if name == "onset":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"fault.onset must be a number of seconds, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"fault.onset must be finite, got {value!r}")
+        return float(value)
+    raise ValueError(f"unknown fault field {name!r}")
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """A fault as requested: shape, faulty joints, magnitudes, profile of eq. 2, onset."""
+
+    shape: str = PAPER
+    #: Faulty joints (actuators for the actuator faults), 1-based.
+    joints: tuple = (1, 2, 3)
+    #: Per joint: rad/s^2 (constant, sinusoid), N*m (torque_bias), fraction (loss_of_effectiveness).
+    magnitude: tuple = ZERO
+    #: Sinusoid frequency per joint (Hz).
+    frequency: tuple = ZERO
+    #: Sinusoid phase per joint (rad).
+    phase: tuple = ZERO
+    #: "abrupt" (step) or "incipient" (eq. 2 with rate evolution_rate).
+    profile: str = "abrupt"
+    #: phi_i of eq. 2 per joint (1/s); > 0 on the faulty joints of an incipient fault.
+    evolution_rate: tuple = (1.0, 1.0, 1.0)
+    #: Onset T_f in s of simulation time; negative = when the fault is injected.
+    onset: float = -1.0
+
+    FIELDS = ("shape", "joints", "magnitude", "frequency", "phase", "profile",
+              "evolution_rate", "onset")
+
+    @classmethod
+    def from_values(cls, values: dict) -> "FaultSpec":
+        """A FaultSpec from ``{field: value}`` (missing fields take the defaults), validated."""
+        unknown = sorted(set(values) - set(cls.FIELDS))
+        if unknown:
+            raise ValueError(f"unknown fault field(s) {', '.join(unknown)}")
+        spec = cls(**{k: check_field(k, v) for k, v in values.items()})
+        return spec.validate()
+
+    def validate(self, max_fault: float = math.inf) -> "FaultSpec":
+        """Return the spec normalised, or raise ValueError naming the first bad field.
+
+        ``max_fault`` (rad/s^2) bounds the magnitudes of the acceleration shapes (the plant
+        refuses larger fault messages).
+        """
+        s = FaultSpec(**{k: check_field(k, getattr(self, k)) for k in self.FIELDS})
+        faulty = [j - 1 for j in s.joints]
+        if s.shape == NONE:
+            raise ValueError("fault.shape = 'none': nothing to inject; choose one of "
+                             + ", ".join(SHAPES[1:]))
+        if s.shape in (CONSTANT, SINUSOID):
+            big = [s.magnitude[i] for i in faulty if abs(s.magnitude[i]) > max_fault]
+            if big:
+                raise ValueError(f"fault.magnitude {big[0]:g} rad/s^2 exceeds max_fault "
+                                 f"{max_fault:g} rad/s^2")
+        if s.shape == LOSS_OF_EFFECTIVENESS:
+            bad = [s.magnitude[i] for i in faulty if not 0.0 <= s.magnitude[i] <= 1.0]
+            if bad:
+                raise ValueError(f"fault.magnitude {bad[0]:g}: a loss of effectiveness is a "
+                                 "fraction in [0, 1]")
+        if s.profile == INCIPIENT:
+            zero = [i + 1 for i in faulty if s.evolution_rate[i] <= 0.0]
+            if zero:
+                raise ValueError(f"fault.evolution_rate of joint {zero[0]} must be > 0 for an "
+                                 "incipient fault (eq. 2: phi_i > 0)")
+        return s
+
+    def acceleration(self, t: float, onset: float, q, tau, torque_limits) -> tuple:
+        """beta(t - T_f) phi(q, qd, tau) in rad/s^2 at simulation time ``t`` (s).
+
+        ``onset`` is the resolved T_f (s); ``q`` the true joint positions (rad), ``tau`` the
+        commanded torque (N*m), clipped to ``torque_limits`` (N*m) as the plant does.
+        """
+        b = beta_vector(t, onset, self.profile, self.evolution_rate, self.joints)
+        if b == ZERO:
+            return ZERO
+        a = self.magnitude
+        if self.shape == CONSTANT:
+            return b[0] * a[0], b[1] * a[1], b[2] * a[2]
+        if self.shape == SINUSOID:
+            return tuple(b[i] * a[i] * math.sin(2.0 * math.pi * self.frequency[i] * t
+                                                + self.phase[i]) for i in range(3))
+        if self.shape == PAPER:
+            phi = paper_fault(t)
+            return b[0] * phi[0], b[1] * phi[1], b[2] * phi[2]
+        m = inertia_terms(q)
+        if self.shape == TORQUE_BIAS:
+            return solve_inertia(m, (b[0] * a[0], b[1] * a[1], b[2] * a[2]))
+        if self.shape == LOSS_OF_EFFECTIVENESS:
+            sat = [min(max(x, -lim), lim) for x, lim in zip(tau, torque_limits)]
+            return solve_inertia(m, tuple(-b[i] * a[i] * sat[i] for i in range(3)))
+        return ZERO

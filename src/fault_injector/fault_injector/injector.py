@@ -1,0 +1,150 @@
+"""The fault injector's core: idle -> armed -> active -> cleared, and the fault of each tick.
+
+ROS-free, so the headless run uses it exactly as the node does (docs/graph_contract.md)::
+
+    fault = injector.acceleration(t, plant.q, plant.qd, tau)   # rad/s^2, held over [t, t+tick]
+
+States: ``idle`` (nothing requested), ``armed`` (onset T_f in the future), ``active``
+(t >= T_f: the fault of eq. 1-2 is applied), ``cleared`` (a fault was removed).  A new
+request replaces the armed or active fault only if it is valid; a refused one changes
+nothing.
+"""
+
+from __future__ import annotations
+
+import math
+
+from puma_sim.akb_model import N_JOINTS
+from puma_sim.parameters import Param
+from puma_sim.plant import PUMA560_TORQUE_LIMITS
+
+from fault_injector.faults import MAGNITUDE_UNIT, SHAPES, ZERO, FaultSpec
+from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
+
+IDLE, ARMED, ACTIVE, CLEARED = "idle", "armed", "active", "cleared"
+
+
+class FaultInjector:
+    """Holds at most one fault and evaluates it per tick.
+
+    >>> inj = FaultInjector()
+    >>> inj.arm(FaultSpec(shape="constant", joints=(2,), magnitude=(0.0, 6.0, 0.0), onset=1.0), now=0.0)
+    'armed: constant on joints [2], abrupt, onset 1 s'
+    >>> inj.acceleration(0.5, (0, 0, 0), (0, 0, 0), (0, 0, 0)), inj.state
+    ((0.0, 0.0, 0.0), 'armed')
+    >>> inj.acceleration(1.0, (0, 0, 0), (0, 0, 0), (0, 0, 0)), inj.state
+    ((0.0, 6.0, 0.0), 'active')
+    """
+
+    def __init__(self, torque_limits=PUMA560_TORQUE_LIMITS, max_fault: float = math.inf):
+        if len(torque_limits) != N_JOINTS or not all(
+                math.isfinite(x) and x > 0.0 for x in torque_limits):
+            raise ValueError(f"torque_limits must be {N_JOINTS} finite numbers > 0, "
+                             f"got {list(torque_limits)!r}")
+        if not max_fault > 0.0:
+            raise ValueError(f"max_fault must be > 0, got {max_fault!r}")
+        self.torque_limits = tuple(float(x) for x in torque_limits)
+        self.max_fault = max_fault
+        self.state = IDLE
+        self.spec: FaultSpec | None = None
+        self.onset: float | None = None       # resolved T_f (s)
+        self.cleared_at: float | None = None  # s
+
+    def arm(self, spec: FaultSpec, now: float) -> str:
+        """Request ``spec`` at simulation time ``now`` (s); return a one-line summary.
+
+        Onset < 0 means ``now``; an onset in the future arms the fault, one at ``now``
+        activates it (it shows from the next tick).  Raises ValueError naming the field,
+        with the current fault left exactly as it was.
+        """
+        spec = spec.validate(self.max_fault)
+        if spec.onset < 0.0:
+            onset = now
+        elif spec.onset < now - ONSET_TOLERANCE:
+            raise ValueError(f"fault.onset = {spec.onset:g} s is in the past (simulation time "
+                             f"is {now:g} s): give a later time, or a negative onset for now")
+        else:
+            onset = spec.onset
+        replaced = self.state in (ARMED, ACTIVE)
+        self.spec, self.onset, self.cleared_at = spec, onset, None
+        self.state = ACTIVE if has_started(now, onset) else ARMED
+        return ("replaced the previous fault; " if replaced else "") + self.summary()
+
+    def clear(self, now: float) -> str:
+        """Remove the armed or active fault at ``now`` (s); ValueError if there is none."""
+        if self.state not in (ARMED, ACTIVE):
+            raise ValueError(f"nothing to clear: no fault armed or active (state {self.state})")
+        self.state, self.cleared_at = CLEARED, now
+        return f"cleared {self.spec.shape} at t = {now:g} s"
+
+    def acceleration(self, t: float, q, qd, tau) -> tuple:
+        """The fault acceleration beta(t - T_f) phi(q, qd, tau) (rad/s^2) for the tick at ``t``.
+
+        ``q`` (rad), ``qd`` (rad/s): the true state at t; ``tau``: the commanded torque at t
+        (N*m).  An armed fault becomes active on the first tick with t >= T_f.
+        """
+        if self.state == ARMED and has_started(t, self.onset):
+            self.state = ACTIVE
+        if self.state != ACTIVE:
+            return ZERO
+        return tuple(self.spec.acceleration(t, self.onset, q, tau, self.torque_limits))
+
+    def summary(self) -> str:
+        if self.spec is None:
+            return self.state
+        s = self.spec
+        text = (f"{self.state}: {s.shape} on joints {list(s.joints)}, {s.profile}, "
+                f"onset {self.onset:g} s")
+        if self.state == CLEARED:
+            text += f", cleared at {self.cleared_at:g} s"
+        return text
+
+    def report(self) -> dict:
+        """The state as strings (keys and values of a diagnostic_msgs/KeyValue list)."""
+        out = {"state": self.state}
+        if self.spec is not None:
+            s = self.spec
+            out.update(shape=s.shape, joints=str(list(s.joints)),
+                       magnitude=str(list(s.magnitude)),
+                       magnitude_unit=MAGNITUDE_UNIT[s.shape],
+                       frequency_hz=str(list(s.frequency)), phase_rad=str(list(s.phase)),
+                       profile=s.profile, evolution_rate_per_s=str(list(s.evolution_rate)),
+                       onset_s=f"{self.onset:.9f}")
+        if self.cleared_at is not None:
+            out["cleared_s"] = f"{self.cleared_at:.9f}"
+        return out
+
+
+#: Start-up parameters of the ``fault_injector`` node (read-only).
+NODE_PARAMETERS = (
+    Param("torque_limits", list(PUMA560_TORQUE_LIMITS), "Torque limits per joint (N*m) that "
+          "the loss of effectiveness applies to; must match the plant's torque_limits.",
+          1e-3, 1e6, length=N_JOINTS),
+    Param("max_fault", 1000.0, "Largest constant/sinusoid magnitude accepted (rad/s^2); "
+          "the plant refuses larger fault messages (its max_fault).", 1e-6, 1e9),
+    Param("arm_on_start", False, "Arm the fault described by the fault.* parameters at "
+          "start-up (unattended runs: the paper's fault at 10 s)."),
+)
+
+_D = FaultSpec()
+#: Fault description, settable at run time; takes effect on the next ~/inject call.
+FAULT_PARAMETERS = (
+    Param("fault.shape", _D.shape, "Fault shape phi.", choices=SHAPES),
+    Param("fault.joints", list(_D.joints), "Faulty joints (actuators), 1-based indices."),
+    Param("fault.magnitude", list(_D.magnitude), "Per joint: rad/s^2 (constant, sinusoid), "
+          "N*m (torque_bias), fraction in [0, 1] (loss_of_effectiveness); unused by paper.",
+          length=N_JOINTS),
+    Param("fault.frequency", list(_D.frequency), "Sinusoid frequency per joint (Hz), >= 0.",
+          length=N_JOINTS),
+    Param("fault.phase", list(_D.phase), "Sinusoid phase per joint (rad).", length=N_JOINTS),
+    Param("fault.profile", _D.profile, "Time profile beta of eq. 2.", choices=PROFILES),
+    Param("fault.evolution_rate", list(_D.evolution_rate), "Evolution rate phi_i of eq. 2 per "
+          "joint (1/s), > 0 for incipient faults.", length=N_JOINTS),
+    Param("fault.onset", _D.onset, "Onset T_f (s of simulation time); negative = now."),
+)
+
+
+def spec_from_values(values: dict) -> FaultSpec:
+    """A FaultSpec from ``fault.*`` parameter values (other names are ignored), unvalidated."""
+    return FaultSpec(**{name[len("fault."):]: v for name, v in values.items()
+                        if name.startswith("fault.")})

@@ -1,0 +1,219 @@
+"""fault_injector: the fault of Van & Kang eq. 1-2 as a ROS 2 node of the simulated world.
+
+Publishes ``/fault_injector/fault`` (std_msgs/Float64MultiArray, one fault acceleration per
+joint in rad/s^2, zeros while no fault is active): exactly one message per step k, once it
+has both the torque command stamped t_k (``/ftc_controller/torque``) and the ground truth
+stamped t_k (``/puma_sim/ground_truth``), in either timing mode (docs/graph_contract.md,
+step 4).  It is part of the simulated world, so it may read the ground truth.
+
+The fault is described by the ``fault.*`` parameters, which may be set at run time (each
+value is checked as it is set) and take effect only on ``~/inject`` (std_srvs/Trigger):
+onset in the future -> armed, otherwise active now.  ``~/clear`` removes it.  A refused
+request answers ``success: false`` with the reason naming the field and changes nothing.
+The state (idle, armed, active, cleared, with onset) goes on ``/fault_injector/state``
+(diagnostic_msgs/DiagnosticStatus, latched) on every change, and on ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from puma_sim import ros_io
+from puma_sim.timebase import seconds
+
+from fault_injector.faults import check_field
+from fault_injector.injector import (ACTIVE, ARMED, FAULT_PARAMETERS, NODE_PARAMETERS,
+                                     FaultInjector, spec_from_values)
+
+#: Unmatched stamps kept per input: enough for one input to run a few ticks ahead.
+PENDING = 100
+LEVEL = {ARMED: DiagnosticStatus.WARN, ACTIVE: DiagnosticStatus.WARN}
+
+
+def _plain(value):
+    """Parameter values as plain Python (array.array -> list)."""
+    return list(value) if hasattr(value, "typecode") else value
+
+
+class FaultInjectorNode(Node):
+
+    def __init__(self, **kwargs):
+        super().__init__("fault_injector", **kwargs)
+        v = ros_io.declare_table(self, NODE_PARAMETERS)
+        self.core = FaultInjector(v["torque_limits"], v["max_fault"])
+        # The fault description must be settable at run time, so it is declared here and not
+        # with declare_table (read-only).  Dynamic typing: `ros2 param set ... fault.onset 10`
+        # (an integer) is accepted and converted; check_field refuses what is not a number.
+        for p in FAULT_PARAMETERS:
+            desc = ParameterDescriptor(description=p.description, dynamic_typing=True,
+                                       additional_constraints=(
+                                           "one of: " + ", ".join(p.choices) if p.choices else ""))
+            value = _plain(self.declare_parameter(p.name, p.default, desc).value)
+            check_field(p.name[len("fault."):], value)   # a bad start-up value: exit 2
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+        self.last_ns = -1                   # stamp of the last published fault
+        self.torques: dict[int, tuple] = {}
+        self.truths: dict[int, tuple] = {}
+        self.published = 0
+        self.diag_second = -1
+        self.refused_torque = ros_io.Refusals(self.get_logger(), ros_io.TORQUE)
+        self.refused_truth = ros_io.Refusals(self.get_logger(), ros_io.GROUND_TRUTH)
+
+        qos = ros_io.DATA_QOS
+        self.pub_fault = self.create_publisher(Float64MultiArray, ros_io.FAULT, qos)
+        self.pub_state = self.create_publisher(DiagnosticStatus, ros_io.FAULT_STATE,
+                                               ros_io.LATCHED_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
+        self.create_subscription(JointState, ros_io.TORQUE, self.on_torque, qos)
+        self.create_subscription(JointState, ros_io.GROUND_TRUTH, self.on_truth, qos)
+        self.create_service(Trigger, "~/inject", self.on_inject)
+        self.create_service(Trigger, "~/clear", self.on_clear)
+        self.msg = Float64MultiArray()
+
+        if v["arm_on_start"]:
+            text = self.core.arm(self.requested_spec(), now=0.0)  # ValueError: exit 2
+            self.get_logger().info(f"arm_on_start: {text}")
+        self.publish_state()
+        self.get_logger().info(f"fault injector ready, {self.core.summary()}")
+
+    # --- fault description ---------------------------------------------------------------
+    def on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name.startswith("fault."):
+                try:
+                    check_field(p.name[len("fault."):], _plain(p.value))
+                except ValueError as err:
+                    return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def requested_spec(self):
+        return spec_from_values({p.name: _plain(self.get_parameter(p.name).value)
+                                 for p in FAULT_PARAMETERS})
+
+    @property
+    def now(self) -> float:
+        """Simulation time (s) of the last published step; 0 before the first."""
+        return seconds(max(self.last_ns, 0))
+
+    def on_inject(self, request, response):
+        try:
+            response.message = self.core.arm(self.requested_spec(), self.now)
+            response.success = True
+        except ValueError as err:
+            response.success, response.message = False, str(err)
+            self.get_logger().warning(f"inject refused: {err}")
+            return response
+        self.get_logger().info(f"inject at t = {self.now:g} s: {response.message}")
+        self.publish_state()
+        return response
+
+    def on_clear(self, request, response):
+        try:
+            response.message = self.core.clear(self.now)
+            response.success = True
+        except ValueError as err:
+            response.success, response.message = False, str(err)
+            return response
+        self.get_logger().info(response.message)
+        self.publish_state()
+        return response
+
+    # --- lockstep inputs -------------------------------------------------------------------
+    def on_torque(self, msg: JointState) -> None:
+        try:
+            tau = ros_io.joint_vector(msg, "effort")
+        except ros_io.BadMessage as err:
+            self.refused_torque.refuse(err)
+            return
+        self.remember(self.torques, ros_io.stamp_ns(msg.header.stamp), tau)
+
+    def on_truth(self, msg: JointState) -> None:
+        try:
+            q = ros_io.joint_vector(msg, "position")
+            qd = ros_io.joint_vector(msg, "velocity")
+        except ros_io.BadMessage as err:
+            self.refused_truth.refuse(err)
+            return
+        self.remember(self.truths, ros_io.stamp_ns(msg.header.stamp), (q, qd))
+
+    def remember(self, pending: dict, ns: int, value) -> None:
+        if ns <= self.last_ns:
+            return                                  # duplicate or stale: already answered
+        pending[ns] = value
+        if len(pending) > PENDING:
+            del pending[min(pending)]
+        if ns in self.torques and ns in self.truths:
+            self.publish_fault(ns)
+
+    def publish_fault(self, ns: int) -> None:
+        tau = self.torques[ns]
+        q, qd = self.truths[ns]
+        for pending in (self.torques, self.truths):
+            for old in [k for k in pending if k <= ns]:
+                del pending[old]
+        self.last_ns = ns
+        before = self.core.state
+        t = seconds(ns)
+        self.msg.data = list(self.core.acceleration(t, q, qd, tau))
+        self.pub_fault.publish(self.msg)
+        self.published += 1
+        if self.core.state != before:
+            self.get_logger().info(f"t = {t:g} s: {self.core.summary()}")
+            self.publish_state()
+        elif int(t) != self.diag_second:            # else once per simulated second
+            self.publish_diagnostics(self.make_status())
+        self.diag_second = int(t)
+
+    # --- state reporting ---------------------------------------------------------------------
+    def make_status(self) -> DiagnosticStatus:
+        kv = dict(self.core.report(), time_s=f"{self.now:.9f}",
+                  published=str(self.published),
+                  refused_torque=str(self.refused_torque.counts),
+                  refused_ground_truth=str(self.refused_truth.counts))
+        level = LEVEL.get(self.core.state, DiagnosticStatus.OK)
+        return DiagnosticStatus(level=level, name="fault_injector: fault",
+                                message=self.core.summary(), hardware_id="puma560_sim",
+                                values=[KeyValue(key=k, value=v) for k, v in kv.items()])
+
+    def publish_state(self) -> None:
+        status = self.make_status()
+        self.pub_state.publish(status)
+        self.publish_diagnostics(status)
+
+    def publish_diagnostics(self, status: DiagnosticStatus) -> None:
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = ros_io.stamp(max(self.last_ns, 0))
+        self.pub_diag.publish(array)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = FaultInjectorNode()
+    except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
+        print(f"fault_injector: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

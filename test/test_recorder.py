@@ -1,0 +1,145 @@
+"""Bags: the writer read back by two independent readers, recovery, the recorder process."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+import rclpy
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+from rosutil import spin_until
+from sensor_msgs.msg import JointState
+
+from ftc_bringup.bag import BagWriter, recover, typestore
+from ftc_bringup.processes import NodeProcess, ros_args
+from puma_sim import ros_io
+
+QOS = [{"history": "keep_last", "depth": 100, "reliability": "reliable", "durability": "volatile"}]
+
+
+def joint_state_cdr(k):
+    store = typestore()
+    JS = store.types["sensor_msgs/msg/JointState"]
+    Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
+    import numpy as np
+    msg = JS(header=Header(stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000), frame_id=""),
+             name=["joint_1", "joint_2", "joint_3"], position=np.array([k, 2.0 * k, 3.0 * k]),
+             velocity=np.array([], dtype=float), effort=np.array([], dtype=float))
+    return bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+
+
+def rosbags_read(path):
+    with AnyReader([Path(path)], default_typestore=typestore()) as r:
+        return [(c.topic, t, r.deserialize(raw, c.msgtype)) for c, t, raw in r.messages()]
+
+
+def write_bag(path, n, compression="none"):
+    w = BagWriter(path, compression=compression)
+    w.add_topic("/joint_states", "sensor_msgs/msg/JointState", QOS)
+    for k in range(n):
+        w.write("/joint_states", 1_000_000_000 + k * 1_000_000, joint_state_cdr(k))
+    return w
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd", "lz4"])
+def test_bag_read_back_by_rosbags_and_mcap(tmp_path, compression):
+    w = write_bag(tmp_path / "bag", 500, compression)
+    w.close()
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["message_count"] == 500
+    assert info["starting_time"]["nanoseconds_since_epoch"] == 1_000_000_000
+    assert info["duration"]["nanoseconds"] == 499 * 1_000_000
+    topic = info["topics_with_message_count"][0]
+    assert topic["message_count"] == 500 and topic["topic_metadata"]["type_description_hash"] \
+        .startswith("RIHS01_")
+    msgs = rosbags_read(tmp_path / "bag")
+    assert [m.position[1] for _, _, m in msgs] == [2.0 * k for k in range(500)]
+    with open(tmp_path / "bag" / "bag_0.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        decoded = list(reader.iter_decoded_messages())
+    assert decoded[0][0].encoding == "ros2msg" and decoded[0][1].message_encoding == "cdr"
+    assert "MSG: std_msgs/Header" in decoded[0][0].data.decode()      # definitions embedded
+    assert [d.header.stamp.nanosec for *_, d in decoded][:3] == [0, 1_000_000, 2_000_000]
+
+
+def test_flushed_data_survives_a_hard_kill_and_recovers(tmp_path):
+    w = write_bag(tmp_path / "bag", 300)
+    w.flush()                                   # what the recorder does once a second
+    for k in range(300, 350):                   # written after the last flush: may be lost
+        w.write("/joint_states", 1_000_000_000 + k * 1_000_000, joint_state_cdr(k))
+    # A hard kill leaves the file as it is on disk now: no summary, no metadata.yaml.
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    shutil.copy(tmp_path / "bag" / "bag_0.mcap", killed / "killed_0.mcap")
+    assert not (killed / "metadata.yaml").exists()
+    meta = recover(killed)
+    count = meta["rosbag2_bagfile_information"]["message_count"]
+    assert 300 <= count <= 350
+    msgs = rosbags_read(killed)
+    assert [m.position[0] for _, _, m in msgs] == list(range(count))
+
+
+def test_recorder_process_records_every_message_and_closes_on_sigterm(
+        ros_context, executor, ros_env, tmp_path):
+    bag = tmp_path / "run"
+    rec = NodeProcess("ftc_bringup", "recorder", ros_args({"output": str(bag)}), env=ros_env,
+                      log_path=tmp_path / "recorder.log").start()
+    plant = NodeProcess("puma_sim", "plant", ros_args(
+        {"timing": "realtime", "rate": 200.0, "start_subscribers": 2}), env=ros_env,
+        log_path=tmp_path / "plant.log")
+    probe = rclpy.create_node("probe", context=ros_context)
+    seen = []
+    probe.create_subscription(JointState, ros_io.JOINT_STATES, seen.append, ros_io.DATA_QOS)
+    executor.add_node(probe)
+    try:
+        plant.start()                             # starts once probe and recorder listen
+        spin_until(executor, lambda: len(seen) >= 300, timeout=30, what="300 ticks")
+        assert plant.stop() == 0
+        rec_code = rec.stop()                    # SIGINT
+    finally:
+        plant.stop()
+        rec.stop()
+    assert rec_code == 0, rec.output()
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in info["topics_with_message_count"]}
+    msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs]
+    assert stamps == [k * 5_000_000 for k in range(len(stamps))]     # from step 0, no gap
+    assert counts["/joint_states"] == len(stamps) >= len(seen) - 5
+    # SIGINT may land inside a real-time tick: at most that one tick is partly published.
+    assert 0 <= counts["/clock"] - counts["/joint_states"] <= 1
+    assert 0 <= counts["/puma_sim/ground_truth"] - counts["/joint_states"] <= 1
+
+
+def test_recorder_killed_hard_loses_at_most_the_last_second(
+        ros_context, executor, ros_env, tmp_path):
+    bag = tmp_path / "run"
+    rec = NodeProcess("ftc_bringup", "recorder", ros_args({"output": str(bag)}), env=ros_env,
+                      log_path=tmp_path / "recorder.log").start()
+    plant = NodeProcess("puma_sim", "plant", ros_args(
+        {"timing": "realtime", "rate": 200.0, "start_subscribers": 2}), env=ros_env,
+        log_path=tmp_path / "plant.log").start()
+    probe = rclpy.create_node("probe", context=ros_context)
+    seen = []
+    probe.create_subscription(JointState, ros_io.JOINT_STATES, seen.append, ros_io.DATA_QOS)
+    executor.add_node(probe)
+    try:
+        spin_until(executor, lambda: len(seen) >= 500, timeout=30, what="500 ticks")
+        rec.proc.kill()                            # SIGKILL: no chance to close the bag
+        rec.proc.wait(10)
+        last = seen[-1].header.stamp
+    finally:
+        plant.stop()
+        rec.stop()
+    assert not (bag / "metadata.yaml").exists()
+    meta = recover(bag)["rosbag2_bagfile_information"]
+    msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
+    lost_s = (last.sec + last.nanosec * 1e-9) - (msgs[-1].header.stamp.sec
+                                                   + msgs[-1].header.stamp.nanosec * 1e-9)
+    assert meta["message_count"] > 0 and lost_s <= 1.5   # flush every 1 s, + delivery slack
