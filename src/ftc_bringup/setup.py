@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'recorder = ftc_bringup.recorder_node:main',
+            'paper_report = ftc_bringup.paper:main',
         ],
     },
 )

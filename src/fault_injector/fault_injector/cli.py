@@ -21,6 +21,7 @@ import sys
 
 import rclpy
 from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
@@ -77,7 +78,9 @@ def call(node, client, request, timeout: float):
     if not client.wait_for_service(timeout_sec=timeout):
         raise TimeoutError(f"service {client.srv_name} not available after {timeout:g} s")
     future = client.call_async(request)
-    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    # Spin the node's own executor (a caller with its own Context has no global one).
+    executor = node.executor or SingleThreadedExecutor(context=node.context)
+    rclpy.spin_until_future_complete(node, future, executor=executor, timeout_sec=timeout)
     if not future.done():
         raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")
     return future.result()

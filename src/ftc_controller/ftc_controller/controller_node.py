@@ -1,0 +1,277 @@
+"""controller: the fault tolerant control law (eq. 24-26) as a ROS 2 node.
+
+Subscribes to ``/joint_states`` (measured q), ``/ftc_observers/velocity`` (x1_hat, x2_hat,
+stamped t_k), ``/ftc_observers/uncertainty`` (Delta_hat) and ``/ftc_observers/fault``
+(phi_hat).  Publishes ``/ftc_controller/reference`` (q_d, qd_d, effort = qdd_d) and then
+``/ftc_controller/torque`` (effort = tau_k in N*m, stamped t_k, the measurement it
+answers), and ``/diagnostics`` (10 Hz of simulation time, and at once on a state change).
+
+A measurement t_k is answered with the law when its estimates are here: the velocity
+stamped t_k and one uncertainty and one fault message since the last command
+(docs/graph_contract.md, lockstep step 3).  Missing estimates (parameters
+``stale_ticks`` = N, ``stale_timeout`` = T):
+
+* a measurement counts as a *missed tick* when a newer measurement arrives before its
+  estimates (real time: the plant keeps ticking), or when it has waited T s of wall
+  time (lockstep: the plant waits for this torque, so simulation time stands still);
+  a timed-out measurement is answered with the newest estimates, at most N ticks old;
+* from the N-th consecutive missed tick on, the controller is in *safe hold*
+  (:class:`ftc_controller.law.SafeHold`): every measurement is answered at once with
+  PD + gravity compensation about the position where the hold began, and
+  ``/diagnostics`` says so (level ERROR);
+* fresh estimates for the newest measurement end the hold: the reference blends back
+  to q_d(t) over ``resume_blend`` s and ``/diagnostics`` returns to OK.
+
+The node never reads the plant's true state.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from puma_sim import ros_io
+from puma_sim.akb_model import JOINT_NAMES
+from puma_sim.timebase import seconds
+
+from ftc_controller.law import (NODE_PARAMETERS, FTCController, SafeHold, params_from_values)
+
+ZERO = (0.0, 0.0, 0.0)
+TRACKING, HOLDING, SAFE = "tracking", "holding_estimates", "safe_hold"
+
+
+class ControllerNode(Node):
+
+    def __init__(self, **kwargs):
+        super().__init__("ftc_controller", **kwargs)
+        v = ros_io.declare_table(self, NODE_PARAMETERS)
+        self.params = params_from_values(v)
+        self.law = FTCController(self.params)          # raises ValueError naming a bad parameter
+        self.hold = SafeHold(self.params)
+        self.stale_ticks = v["stale_ticks"]
+        self.stale_timeout = v["stale_timeout"]
+        self.max_estimate = v["max_estimate"]
+        self.diag_period = v["diagnostics_period"]
+
+        # Newest measurement and whether it has been answered.
+        self.y, self.y_ns, self.answered, self.y_wall = None, -1, True, 0.0
+        # Newest valid estimates; counts since the last command (count-matched lockstep).
+        self.x2, self.vel_ns, self.delta, self.fault = ZERO, -1, ZERO, ZERO
+        self.n_unc = self.n_fault = 0
+        self.missed = 0                  # consecutive missed ticks
+        self.state = TRACKING
+        self.safe_entries = 0
+        self.missed_total = 0
+        self.commands = 0
+        self.saturated = (False, False, False)
+        self.last_diag_t = None
+        self.refused = {t: ros_io.Refusals(self.get_logger(), t) for t in (
+            ros_io.JOINT_STATES, ros_io.VELOCITY_ESTIMATE, ros_io.UNCERTAINTY_ESTIMATE,
+            ros_io.FAULT_ESTIMATE)}
+        self.old_stamps = 0
+
+        qos = ros_io.DATA_QOS
+        self.pub_tau = self.create_publisher(JointState, ros_io.TORQUE, qos)
+        self.pub_ref = self.create_publisher(JointState, ros_io.REFERENCE, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
+        self.create_subscription(JointState, ros_io.JOINT_STATES, self.on_measurement, qos)
+        self.create_subscription(JointState, ros_io.VELOCITY_ESTIMATE, self.on_velocity, qos)
+        self.create_subscription(Float64MultiArray, ros_io.UNCERTAINTY_ESTIMATE,
+                                 self.on_uncertainty, qos)
+        self.create_subscription(Float64MultiArray, ros_io.FAULT_ESTIMATE, self.on_fault, qos)
+        if self.stale_timeout > 0.0:
+            # Steady wall clock: in lockstep simulation time stops when the estimates do.
+            self.create_timer(min(self.stale_timeout / 4.0, 0.05), self.on_timer,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.tau_msg = JointState(name=list(JOINT_NAMES))
+        self.ref_msg = JointState(name=list(JOINT_NAMES))
+        p = self.params
+        self.get_logger().info(
+            f"controller: mode {p.mode}, K_P {list(p.kp)}, K_V {list(p.kv)}, safe hold after "
+            f"{self.stale_ticks} missed ticks (wall timeout {self.stale_timeout:g} s)")
+
+    # --- inputs --------------------------------------------------------------------------
+    def _newer(self, ns: int, last: int) -> bool:
+        if ns <= last:
+            self.old_stamps += 1
+            return False
+        return True
+
+    def on_measurement(self, msg: JointState) -> None:
+        try:
+            y = ros_io.joint_vector(msg, "position")
+        except ros_io.BadMessage as err:
+            self.refused[ros_io.JOINT_STATES].refuse(err)
+            return
+        ns = ros_io.stamp_ns(msg.header.stamp)
+        if not self._newer(ns, self.y_ns):
+            return
+        if not self.answered:
+            self._miss()                 # its estimates did not come before the next tick
+        self.y, self.y_ns, self.answered, self.y_wall = y, ns, False, time.monotonic()
+        self.hold.update(seconds(ns), y)
+        self._try_answer()               # its estimates may have been delivered first
+        if not self.answered and self.missed >= self.stale_ticks:
+            self._answer(SAFE)
+
+    def on_velocity(self, msg: JointState) -> None:
+        try:
+            ros_io.joint_vector(msg, "position", limit=self.max_estimate)
+            x2 = ros_io.joint_vector(msg, "velocity", limit=self.max_estimate)
+        except ros_io.BadMessage as err:
+            self.refused[ros_io.VELOCITY_ESTIMATE].refuse(err)
+            return
+        ns = ros_io.stamp_ns(msg.header.stamp)
+        if not self._newer(ns, self.vel_ns):
+            return
+        self.x2, self.vel_ns = x2, ns
+        self._try_answer()
+
+    def on_uncertainty(self, msg: Float64MultiArray) -> None:
+        try:
+            self.delta = ros_io.array_vector(msg, limit=self.max_estimate)
+        except ros_io.BadMessage as err:
+            self.refused[ros_io.UNCERTAINTY_ESTIMATE].refuse(err)
+            return
+        self.n_unc += 1
+        self._try_answer()
+
+    def on_fault(self, msg: Float64MultiArray) -> None:
+        try:
+            self.fault = ros_io.array_vector(msg, limit=self.max_estimate)
+        except ros_io.BadMessage as err:
+            self.refused[ros_io.FAULT_ESTIMATE].refuse(err)
+            return
+        self.n_fault += 1
+        self._try_answer()
+
+    def on_timer(self) -> None:
+        if self.answered or self.y is None:
+            return
+        if time.monotonic() - self.y_wall < self.stale_timeout:
+            return
+        self._miss()
+        self.get_logger().warning(
+            f"no estimates for t = {seconds(self.y_ns):.3f} s after {self.stale_timeout:g} s "
+            f"(wall); {self.missed} consecutive missed ticks", throttle_duration_sec=1.0)
+        self._answer(SAFE if self.missed >= self.stale_ticks else HOLDING)
+
+    # --- decisions -----------------------------------------------------------------------
+    def _miss(self) -> None:
+        self.missed += 1
+        self.missed_total += 1
+
+    def _try_answer(self) -> None:
+        if self.y is None:
+            return
+        fresh = self.vel_ns == self.y_ns and self.n_unc >= 1 and self.n_fault >= 1
+        if not fresh:
+            return
+        self.missed = 0
+        if self.state == SAFE:
+            self._resume()
+        if not self.answered:
+            self._answer(TRACKING)
+
+    def _resume(self) -> None:
+        t = seconds(self.y_ns)
+        self.law.resume_from(t, self.hold.q_hold)
+        self.hold.release()
+        self.get_logger().info(f"estimates are back at t = {t:.3f} s: leaving the safe hold, "
+                               f"blending to the reference over {self.params.resume_blend:g} s")
+        self._set_state(TRACKING, t)
+
+    def _answer(self, kind: str) -> None:
+        t = seconds(self.y_ns)
+        if kind == SAFE:
+            if self.state != SAFE:
+                self.hold.engage(self.y)
+                self.safe_entries += 1
+                self.get_logger().error(
+                    f"estimates stale for {self.missed} ticks at t = {t:.3f} s: safe hold at "
+                    f"q = {[round(x, 4) for x in self.y]} rad")
+            tau = self.hold.torque(self.y)
+            ref, saturated = (self.hold.q_hold, ZERO, ZERO), self.hold.saturated
+        else:
+            tau = self.law.torque(t, self.y, (self.x2, self.delta, self.fault))
+            ref, saturated = self.law.reference, self.law.saturated
+        self.ref_msg.header.stamp = self.tau_msg.header.stamp = ros_io.stamp(self.y_ns)
+        self.ref_msg.position, self.ref_msg.velocity, self.ref_msg.effort = (
+            list(ref[0]), list(ref[1]), list(ref[2]))
+        self.tau_msg.effort = list(tau)
+        self.pub_ref.publish(self.ref_msg)
+        self.pub_tau.publish(self.tau_msg)      # last: it triggers the injector and the plant
+        self.answered = True
+        self.n_unc = self.n_fault = 0
+        self.commands += 1
+        self.saturated = saturated
+        self._set_state(kind, t)
+
+    # --- diagnostics ---------------------------------------------------------------------
+    def _set_state(self, state: str, t: float) -> None:
+        changed = state != self.state
+        self.state = state
+        if changed or self.last_diag_t is None or t - self.last_diag_t >= self.diag_period - 1e-9:
+            self.publish_diagnostics(t)
+
+    def publish_diagnostics(self, t: float) -> None:
+        self.last_diag_t = t
+        sat = self.saturated
+        if self.state == SAFE:
+            level = DiagnosticStatus.ERROR
+            text = f"safe hold: estimates stale for {self.missed} ticks"
+        elif self.state == HOLDING:
+            level, text = DiagnosticStatus.WARN, f"estimates late ({self.missed} ticks): newest used"
+        elif any(sat):
+            level, text = DiagnosticStatus.WARN, "tracking, torque saturated"
+        else:
+            level, text = DiagnosticStatus.OK, f"tracking ({self.params.mode})"
+        kv = [KeyValue(key="time_s", value=f"{t:.6f}"),
+              KeyValue(key="state", value=self.state),
+              KeyValue(key="mode", value=self.params.mode),
+              KeyValue(key="missed_ticks", value=str(self.missed)),
+              KeyValue(key="stale_ticks", value=str(self.stale_ticks)),
+              KeyValue(key="missed_total", value=str(self.missed_total)),
+              KeyValue(key="safe_entries", value=str(self.safe_entries)),
+              KeyValue(key="commands", value=str(self.commands)),
+              KeyValue(key="saturated", value=str(list(sat))),
+              KeyValue(key="saturation_counts", value=str(self.law.saturation_counts)),
+              KeyValue(key="old_stamps", value=str(self.old_stamps)),
+              KeyValue(key="refused", value=str({k: r.counts for k, r in self.refused.items()
+                                                  if r.total}))]
+        status = DiagnosticStatus(level=level, name="ftc_controller: controller", message=text,
+                                  hardware_id="puma560_sim", values=kv)
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = ros_io.stamp(max(self.y_ns, 0))
+        self.pub_diag.publish(msg)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = ControllerNode()
+    except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
+        print(f"ftc_controller controller: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

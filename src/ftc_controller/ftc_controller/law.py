@@ -1,0 +1,267 @@
+"""The fault tolerant control law of Van & Kang (ICIC 2013), eq. 24-26, and its safe fallback.
+
+With y = x1 the measured position (rad) and the observers' estimates x2_hat (velocity,
+rad/s), Delta_hat (NN uncertainty, rad/s^2) and phi_hat (filtered EOI fault estimate
+z_eq_bar, rad/s^2)::
+
+    tau   = tau0 + tau_u + tau_f                                           (eq. 24)
+    tau0  = M(y) (qdd_d + K_V (qd_d - x2_hat) + K_P (q_d - y)) + H(y, x2_hat)
+    tau_u = -M(y) Delta_hat                                                (eq. 25)
+    tau_f = -M(y) phi_hat                                                  (eq. 26)
+
+Modes: ``ctc`` = tau0, ``ctc_nn`` = tau0 + tau_u (the paper's Fig. 3), ``ftc`` =
+tau0 + tau_u + tau_f (Fig. 5).  With exact estimates and eq. 3, the tracking error
+e = q_d - q obeys e'' + K_V e' + K_P e = -(uncompensated part of Delta + beta phi), so
+``ftc`` leaves only the estimation errors.  The command is saturated to the torque
+limits (N*m); which joints were clipped is reported.
+
+The law knows nothing of the observer package: an estimate is any object with
+attributes ``x2_hat``, ``delta_hat``, ``fault_hat`` (e.g. ``ftc_observers``'
+``Estimate``), or a plain tuple ``(x2_hat, delta_hat, fault_hat)``.
+
+:class:`SafeHold` is what the node does when estimates stop (see its docstring).
+Pure-Python floats throughout: this runs at 1 kHz and numpy calls cost ~1 us each.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from puma_sim.akb_model import N_JOINTS, bias_torque, mass_and_bias, mass_times
+from puma_sim.parameters import Param
+from puma_sim.plant import PUMA560_TORQUE_LIMITS
+
+from ftc_controller.trajectory import (DEFAULT_AMPLITUDE, DEFAULT_FREQUENCY, ResumeBlend,
+                                       Trajectory, TrajectoryParams)
+
+MODES = ("ctc", "ctc_nn", "ftc")
+ZERO = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Parameters of :class:`FTCController` and :class:`SafeHold` (units in the table below)."""
+
+    mode: str = "ftc"
+    #: Position and velocity gains (1/s^2, 1/s).  Defaults: critically damped,
+    #: omega_n = 10 rad/s per joint (K_P = omega_n^2, K_V = 2 omega_n).
+    kp: tuple = (100.0, 100.0, 100.0)
+    kv: tuple = (20.0, 20.0, 20.0)
+    torque_limits: tuple = PUMA560_TORQUE_LIMITS
+    trajectory: TrajectoryParams = TrajectoryParams()
+    #: Safe behaviour: PD gains in torque units (N*m/rad, N*m*s/rad) and the time
+    #: constant (s) of the low-pass on the finite-difference velocity.
+    safe_kp: tuple = (400.0, 700.0, 120.0)
+    safe_kd: tuple = (80.0, 140.0, 24.0)
+    safe_velocity_filter: float = 0.005
+    #: Duration (s) of the blend from the held position back to q_d(t) on resuming.
+    resume_blend: float = 1.0
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first parameter that is out of range."""
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        for name in ("kp", "kv", "torque_limits", "safe_kp", "safe_kd"):
+            v = getattr(self, name)
+            if len(v) != N_JOINTS or not all(math.isfinite(x) and x > 0.0 for x in v):
+                raise ValueError(f"{name} must be {N_JOINTS} finite numbers > 0, got {list(v)!r}")
+        for name in ("safe_velocity_filter", "resume_blend"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+
+
+#: Parameters of the ``ftc_controller`` node (``ros2 param describe /ftc_controller <name>``).
+#: The headless run reads the same table from the scenario YAML.
+NODE_PARAMETERS = (
+    Param("mode", "ftc", "Control law: ctc = tau0 (eq. 24 without compensation); ctc_nn = "
+          "tau0 + tau_u (eq. 25, paper Fig. 3); ftc = tau0 + tau_u + tau_f (eq. 26, Fig. 5).",
+          choices=MODES),
+    Param("kp", [100.0, 100.0, 100.0], "Position gain K_P per joint (1/s^2).", 1e-6, 1e6,
+          length=N_JOINTS),
+    Param("kv", [20.0, 20.0, 20.0], "Velocity gain K_V per joint (1/s).", 1e-6, 1e4,
+          length=N_JOINTS),
+    Param("torque_limits", list(PUMA560_TORQUE_LIMITS),
+          "Symmetric torque limits per joint (N*m); the command is saturated and reported.",
+          1e-3, 1e6, length=N_JOINTS),
+    Param("q0", [0.0, 0.0, 0.0], "Start of the reference (rad); set equal to the plant's q0.",
+          -10.0, 10.0, length=N_JOINTS),
+    Param("traj_amplitude", list(DEFAULT_AMPLITUDE),
+          "Reference amplitude A per joint (rad): q_d = q0 + A (1 - cos(2 pi f t)).",
+          -5.0, 5.0, length=N_JOINTS),
+    Param("traj_frequency", list(DEFAULT_FREQUENCY),
+          "Reference frequency f per joint (Hz); 0.1/0.2/0.3 repeat every 10 s.", 0.0, 10.0,
+          length=N_JOINTS),
+    Param("stale_ticks", 5, "Consecutive ticks without fresh estimates after which the "
+          "controller switches to the safe hold (until then it uses the newest estimates).",
+          1, 100000),
+    Param("stale_timeout", 0.5, "Wall-clock seconds a measurement may wait for its estimates "
+          "before it counts as a missed tick and is answered anyway (lockstep: the plant waits "
+          "for the torque); 0 = never (pure lockstep).", 0.0, 3600.0),
+    Param("safe_kp", [400.0, 700.0, 120.0], "Safe hold: PD position gain per joint (N*m/rad).",
+          1e-6, 1e6, length=N_JOINTS),
+    Param("safe_kd", [80.0, 140.0, 24.0], "Safe hold: PD damping per joint (N*m*s/rad).",
+          1e-6, 1e6, length=N_JOINTS),
+    Param("safe_velocity_filter", 0.005, "Safe hold: time constant of the low-pass on the "
+          "finite-difference velocity of y (s); 0 = raw difference.", 0.0, 10.0),
+    Param("resume_blend", 1.0, "After a safe hold: seconds to blend the reference from the "
+          "held position back to q_d(t); 0 = jump.", 0.0, 100.0),
+    Param("max_estimate", 1000.0, "Estimates beyond this magnitude (rad/s, rad/s^2) are refused.",
+          1e-3, 1e9),
+    Param("diagnostics_period", 0.1, "Period of the /diagnostics status in simulation time (s); "
+          "mode changes are published at once.", 1e-3, 3600.0),
+)
+
+
+def params_from_values(values: dict) -> ControllerParams:
+    """ControllerParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
+    return ControllerParams(
+        mode=values["mode"], kp=tuple(values["kp"]), kv=tuple(values["kv"]),
+        torque_limits=tuple(values["torque_limits"]),
+        trajectory=TrajectoryParams(q0=tuple(values["q0"]),
+                                    amplitude=tuple(values["traj_amplitude"]),
+                                    frequency=tuple(values["traj_frequency"])),
+        safe_kp=tuple(values["safe_kp"]), safe_kd=tuple(values["safe_kd"]),
+        safe_velocity_filter=values["safe_velocity_filter"],
+        resume_blend=values["resume_blend"])
+
+
+def unpack_estimate(est):
+    """(x2_hat, delta_hat, fault_hat) of an ``Estimate``-like object or a 3-tuple of 3-tuples."""
+    try:
+        return est.x2_hat, est.delta_hat, est.fault_hat
+    except AttributeError:
+        x2, d, f = est
+        return x2, d, f
+
+
+def saturate(tau, limits):
+    """(clipped torque, per-joint clipped flags) for symmetric ``limits`` (N*m)."""
+    out, sat = [], []
+    for x, lim in zip(tau, limits):
+        c = min(max(x, -lim), lim)
+        out.append(c)
+        sat.append(c != x)
+    return tuple(out), tuple(sat)
+
+
+class FTCController:
+    """Eq. 24-26 on the reference of :mod:`ftc_controller.trajectory`.
+
+    After each :meth:`torque` call, ``reference`` holds (q_d, qd_d, qdd_d) used,
+    ``saturated`` the per-joint clip flags, ``raw_torque`` the unclipped command and
+    ``saturation_counts`` the number of clipped ticks per joint.
+    """
+
+    def __init__(self, params: ControllerParams | None = None):
+        self.params = params or ControllerParams()
+        self.params.validate()
+        p = self.params
+        self.trajectory = Trajectory(p.trajectory)
+        self._kp = tuple(float(x) for x in p.kp)
+        self._kv = tuple(float(x) for x in p.kv)
+        self._limits = tuple(float(x) for x in p.torque_limits)
+        self._use_nn = p.mode in ("ctc_nn", "ftc")
+        self._use_fault = p.mode == "ftc"
+        self._blend: ResumeBlend | None = None
+        self.reference = self.trajectory.sample(0.0)
+        self.raw_torque = ZERO
+        self.saturated = (False, False, False)
+        self.saturation_counts = [0, 0, 0]
+
+    def reference_at(self, t: float):
+        """(q_d, qd_d, qdd_d) at t (s), including a resume blend if one is running."""
+        ref = self.trajectory.sample(t)
+        if self._blend is not None:
+            if self._blend.done(t):
+                self._blend = None
+            else:
+                ref = self._blend.apply(t, ref)
+        return ref
+
+    def resume_from(self, t: float, q_hold) -> None:
+        """Blend the reference from ``q_hold`` (rad) back to q_d(t) over ``resume_blend`` s."""
+        blend = ResumeBlend(t, q_hold, self.params.resume_blend)
+        self._blend = None if blend.done(t) else blend
+
+    def torque(self, t: float, y, estimate):
+        """Torque command tau (N*m, 3-tuple, saturated) at time t (s) for measurement y (rad)."""
+        x2, dh, fh = unpack_estimate(estimate)
+        qd_, vd, ad = ref = self.reference_at(t)
+        self.reference = ref
+        kp, kv = self._kp, self._kv
+        # Commanded acceleration of eq. 24 minus the compensated disturbance (eq. 25, 26).
+        v = [ad[i] + kv[i] * (vd[i] - x2[i]) + kp[i] * (qd_[i] - y[i]) for i in range(3)]
+        if self._use_nn:
+            v = [v[i] - dh[i] for i in range(3)]
+        if self._use_fault:
+            v = [v[i] - fh[i] for i in range(3)]
+        m, h = mass_and_bias(y, x2)
+        mv = mass_times(m, v)
+        raw = (mv[0] + h[0], mv[1] + h[1], mv[2] + h[2])
+        self.raw_torque = raw
+        tau, self.saturated = saturate(raw, self._limits)
+        for i in range(3):
+            self.saturation_counts[i] += self.saturated[i]
+        return tau
+
+
+class SafeHold:
+    """What the controller does without fresh estimates: brake and hold where the arm is.
+
+    ``tau = G(y) + K_s (q_hold - y) - D_s v_fd``, clipped to the torque limits, where
+    q_hold is the measured position when the hold engaged and v_fd a low-passed finite
+    difference of y (the observers' x2_hat is exactly what is missing).
+
+    Why this is safe: it needs neither estimates nor the reference, and PD plus gravity
+    compensation with positive diagonal gains makes the set point q_hold globally
+    asymptotically stable for any inertia (Takegaki & Arimoto 1981: the energy
+    0.5 qd'M qd + 0.5 e'K_s e decreases at rate -qd'D_s qd); the friction of eq. 27 only
+    adds dissipation, and a bounded fault or position disturbance leaves a bounded offset
+    ~ K_s^-1 M phi.  Freezing the moving reference instead would keep the computed-torque
+    law, which is the part that needs the missing velocity estimate.  The defaults are
+    about M_ii(0) x (100, 20): the same stiffness as the tracking gains.
+    """
+
+    def __init__(self, params: ControllerParams | None = None):
+        p = params or ControllerParams()
+        self._kp = tuple(float(x) for x in p.safe_kp)
+        self._kd = tuple(float(x) for x in p.safe_kd)
+        self._tf = float(p.safe_velocity_filter)
+        self._limits = tuple(float(x) for x in p.torque_limits)
+        self.velocity = ZERO           # low-passed finite difference of y (rad/s)
+        self.q_hold = None
+        self._y, self._t = None, None
+        self.saturated = (False, False, False)
+
+    def update(self, t: float, y) -> None:
+        """Feed every measurement y (rad) at t (s), so the velocity is current when needed."""
+        if self._y is not None and t > self._t:
+            dt = t - self._t
+            raw = [(y[i] - self._y[i]) / dt for i in range(3)]
+            g = dt / (self._tf + dt)
+            self.velocity = tuple(self.velocity[i] + g * (raw[i] - self.velocity[i])
+                                  for i in range(3))
+        self._y, self._t = tuple(y), t
+
+    def engage(self, y) -> None:
+        """Start holding at the measured position y (rad)."""
+        self.q_hold = tuple(y)
+
+    def release(self) -> None:
+        self.q_hold = None
+
+    @property
+    def engaged(self) -> bool:
+        return self.q_hold is not None
+
+    def torque(self, y):
+        """Hold torque (N*m, 3-tuple, saturated) at measurement y; engages at y if not held."""
+        if self.q_hold is None:
+            self.engage(y)
+        g = bias_torque(y, ZERO)        # H(y, 0) = G(y)
+        raw = [g[i] + self._kp[i] * (self.q_hold[i] - y[i]) - self._kd[i] * self.velocity[i]
+               for i in range(3)]
+        tau, self.saturated = saturate(raw, self._limits)
+        return tau

@@ -1,0 +1,232 @@
+"""The observer pipeline of one graph tick: NN observer, super-twisting observer, diagnosis.
+
+One :class:`ObserverPipeline` serves the ``observer`` node and the headless run
+(docs/graph_contract.md, "The same loop without ROS")::
+
+    est = pipe.reset(y0)                         # k = 0: x̂1 = y0, x̂2 = 0
+    est = pipe.update(y_k, tau_{k-1}, t_k)       # every tick
+
+Within ``update`` (t_{k-1} -> t_k, step h):
+
+1. Δ̂ = Ŵσ(V̂ x̄_{k-1}), x̄_{k-1} = [y_{k-1}, x̂2_{k-1}, τ_{k-1}] (eq. 9/14): the uncertainty
+   estimate used over the step, and the value published for t_k.
+2. super-twisting step (eq. 15) with y_k; EOI z_eq (eq. 20) and z̄ (eq. 21) = φ̂ (eq. 23).
+3. NN observer state ω (eq. 8) and, during the learning phase, eq. 10-11 with
+   ω̃ = x̂2_k - ω_k: the STO's velocity estimate stands in for the unmeasured x2.
+4. diagnosis of φ̂ (:mod:`ftc_observers.diagnosis`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from puma_sim.parameters import Param
+
+from ftc_observers.diagnosis import FaultDiagnoser
+from ftc_observers.nn_observer import NNUncertaintyObserver
+from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
+
+
+@dataclass
+class ObserverParams:
+    """All parameters of the pipeline; defaults are the paper's values where it gives one."""
+
+    #: Graph step (s).
+    tick: float = 1e-3
+    #: STO discretization: 'implicit' (set-valued, chattering-free) or 'explicit' (paper's Euler).
+    scheme: str = "implicit"
+    #: Sliding gains of eq. 15 (paper Sec. 6: α = 12, λ = 8; the paper calls λ "β").
+    alpha: float = 12.0
+    lam: float = 8.0
+    #: Time constant a of the EOI filter, eq. 21 (s) (paper: 0.002).
+    filter_time_constant: float = 0.002
+    #: NN: hidden units (paper: 20), learning rates ρ1..ρ4 (paper: 5, 0.03, 5, 0.03).
+    hidden: int = 20
+    rho: tuple = (5.0, 0.03, 5.0, 0.03)
+    #: NN observer gains k of A = -diag(k) (1/s) (the paper gives none).
+    nn_k: tuple = (3.0, 3.0, 3.0)
+    #: NN input scales: position (rad), velocity (rad/s), torque (N·m).
+    nn_input_scale: tuple = (1.0, 1.0, 100.0)
+    #: V̂(0) ~ U[-init, init] (seeded); Ŵ(0) = 0.
+    nn_init_scale: float = 1.0
+    nn_seed: int = 0
+    #: Learning phase: starts at learning_start (s, after the STO has converged) and lasts
+    #: learning_duration (s); then the weights freeze (eq. 13-14).  0 = no learning.
+    learning_start: float = 0.2
+    learning_duration: float = 6.0
+    #: Weights to load at start (.npz from save_weights); loaded weights are frozen.
+    weights_file: str = ""
+    #: Diagnosis (ftc_observers.diagnosis): start-up (s), calibration window (s), factor,
+    #: floor (rad/s²), persistence (ticks).
+    diag_startup_time: float = 0.5
+    diag_calibration_time: float = 2.0
+    diag_factor: float = 2.0
+    diag_floor: float = 0.1
+    diag_persistence: int = 5
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad parameter."""
+        if not (math.isfinite(self.tick) and self.tick > 0.0):
+            raise ValueError(f"tick must be > 0, got {self.tick!r}")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
+        for name in ("learning_start", "learning_duration"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be >= 0")
+
+
+#: Parameters of the ``observer`` node (``ros2 param describe /ftc_observers <name>``).
+NODE_PARAMETERS = (
+    Param("rate", 1000.0, "Graph rate (Hz); the observer steps 1/rate s per measurement.",
+          1.0, 10000.0),
+    Param("timing", "lockstep", "lockstep: step on /joint_states t_k and the torque stamped "
+          "t_{k-1}; realtime: step on /joint_states with the newest torque.",
+          choices=("lockstep", "realtime")),
+    Param("scheme", "implicit", "Super-twisting discretization: implicit (set-valued, no "
+          "chattering at the graph rate) or explicit (Euler with sign(), as the paper).",
+          choices=SCHEMES),
+    Param("alpha", 12.0, "Super-twisting gain alpha of eq. 15 (rad/s^2); paper 12.", 1e-6, 1e6),
+    Param("lambda", 8.0, "Super-twisting gain lambda of eq. 15 (rad^0.5/s); paper 8.", 1e-6, 1e6),
+    Param("filter_time_constant", 0.002, "EOI low-pass time constant a of eq. 21 (s); paper "
+          "0.002; 0 = unfiltered.", 0.0, 10.0),
+    Param("hidden", 20, "NN sigmoid hidden units; paper 20.", 1, 1000),
+    Param("rho", [5.0, 0.03, 5.0, 0.03], "NN rates rho1..rho4 of eq. 10-11 (back-propagation, "
+          "e-modification); paper 5, 0.03, 5, 0.03.", 0.0, 1e4, length=4),
+    Param("nn_k", [3.0, 3.0, 3.0], "NN observer gains k, A = -diag(k) in eq. 8 (1/s).",
+          1e-3, 1e4, length=3),
+    Param("nn_input_scale", [1.0, 1.0, 100.0], "NN input scales: position (rad), velocity "
+          "(rad/s), torque (N*m).", 1e-6, 1e6, length=3),
+    Param("nn_init_scale", 1.0, "Initial hidden weights uniform in [-s, s]; output weights 0.",
+          0.0, 100.0),
+    Param("nn_seed", 0, "Seed of the initial hidden weights.", 0, 2**31 - 1),
+    Param("learning_start", 0.2, "NN learning starts at this time (s), after the STO has "
+          "converged.", 0.0, 1e6),
+    Param("learning_duration", 6.0, "NN learning phase length (s); then the weights freeze "
+          "(eq. 13-14). 0 = no learning.", 0.0, 1e6),
+    Param("weights_file", "", "NN weights (.npz) to load at start; loaded weights are frozen. "
+          "Empty = learn from the initial weights."),
+    Param("save_weights_file", "", "Where ~/save_weights (and save_weights_on_exit) write the "
+          "weights (.npz); empty = weights_file."),
+    Param("save_weights_on_exit", False, "Save the weights to save_weights_file at shutdown."),
+    Param("diag_startup_time", 0.5, "Diagnosis ignores residuals before this time (s).",
+          0.0, 1e6),
+    Param("diag_calibration_time", 2.0, "Fault-free window after learning from which the "
+          "thresholds are taken (s).", 0.0, 1e6),
+    Param("diag_factor", 2.0, "Threshold = factor * max |fault estimate| in the window + floor.",
+          0.0, 1e6),
+    Param("diag_floor", 0.1, "Threshold floor (rad/s^2).", 0.0, 1e6),
+    Param("diag_persistence", 5, "Consecutive ticks above threshold for a detection.", 1, 100000),
+)
+
+
+def params_from_values(values: dict) -> ObserverParams:
+    """ObserverParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
+    return ObserverParams(
+        tick=1.0 / values["rate"], scheme=values["scheme"], alpha=values["alpha"],
+        lam=values["lambda"], filter_time_constant=values["filter_time_constant"],
+        hidden=values["hidden"], rho=tuple(values["rho"]), nn_k=tuple(values["nn_k"]),
+        nn_input_scale=tuple(values["nn_input_scale"]), nn_init_scale=values["nn_init_scale"],
+        nn_seed=values["nn_seed"], learning_start=values["learning_start"],
+        learning_duration=values["learning_duration"], weights_file=values["weights_file"],
+        diag_startup_time=values["diag_startup_time"],
+        diag_calibration_time=values["diag_calibration_time"],
+        diag_factor=values["diag_factor"], diag_floor=values["diag_floor"],
+        diag_persistence=values["diag_persistence"])
+
+
+@dataclass
+class Estimate:
+    """The observer's outputs at t_k."""
+
+    x1_hat: tuple                 #: position estimate (rad)
+    x2_hat: tuple                 #: velocity estimate (rad/s)
+    delta_hat: tuple              #: NN uncertainty estimate Δ̂ used over [t_{k-1}, t_k] (rad/s²)
+    fault_hat: tuple              #: filtered EOI z̄_eq = φ̂ (eq. 22/23, rad/s²)
+    z_eq: tuple                   #: raw EOI α s (eq. 20, rad/s²)
+    status: tuple                 #: per joint: 0 normal, 1 fault detected and isolated
+    detection_time: tuple         #: per joint: onset estimate (s), or nan
+    learning: bool                #: NN still learning
+    thresholds: tuple = field(default=(math.inf,) * 3)  #: detection thresholds (rad/s²)
+
+
+ZERO = (0.0, 0.0, 0.0)
+
+
+class ObserverPipeline:
+    """NN observer + super-twisting observer + diagnosis, advanced once per graph tick."""
+
+    def __init__(self, params: ObserverParams | None = None, tick: float | None = None):
+        self.params = p = params or ObserverParams()
+        if tick is not None:
+            p.tick = float(tick)
+        p.validate()
+        self.tick = p.tick
+        self.sto = SuperTwistingObserver(p.alpha, p.lam, p.filter_time_constant, p.scheme)
+        self.nn = NNUncertaintyObserver(p.hidden, p.nn_k, p.rho, p.nn_input_scale,
+                                        p.nn_init_scale, p.nn_seed)
+        self.diag = FaultDiagnoser(p.diag_startup_time, p.diag_calibration_time,
+                                   p.diag_factor, p.diag_floor, p.diag_persistence)
+        self.trained = False      # weights loaded: frozen from the start
+        if p.weights_file:
+            self.load_weights(p.weights_file)
+        self.reset(ZERO)
+
+    # --- weights ----------------------------------------------------------------------
+    def save_weights(self, path) -> None:
+        """Save the NN weights (.npz, see NNUncertaintyObserver.save)."""
+        self.nn.save(path)
+
+    def load_weights(self, path) -> None:
+        """Load trained weights; they are frozen (W0, V0 of eq. 13-14) from now on."""
+        self.nn.load(path)
+        self.trained = True
+
+    # --- stepping ---------------------------------------------------------------------
+    def _learning(self, t: float) -> bool:
+        p = self.params
+        return (not self.trained and p.learning_duration > 0.0
+                and t - self.t0 < p.learning_start + p.learning_duration)
+
+    def reset(self, y0, t0: float = 0.0, nn_velocity=None) -> Estimate:
+        """k = 0: x̂1 = y0 (rad), x̂2 = 0, ω = 0, filters and diagnosis cleared.
+
+        ``nn_velocity`` (core-only analysis): feed the NN this velocity instead of x̂2.
+        """
+        self.t0 = self.t = float(t0)
+        self.sto.reset(y0)
+        self.nn.reset(ZERO)
+        self.diag.reset()
+        self._v_nn = tuple(nn_velocity) if nn_velocity is not None else ZERO
+        self.learning = self._learning(self.t)
+        return Estimate(self.sto.x1, ZERO, ZERO, ZERO, ZERO, (0, 0, 0),
+                        (math.nan,) * 3, self.learning)
+
+    def update(self, y, u_prev, t: float, nn_velocity=None) -> Estimate:
+        """Advance t_{k-1} -> t_k with y_k (rad) and the torque applied over the step (N·m).
+
+        ``nn_velocity`` (core-only analysis): the true velocity at t_k to train the NN on,
+        to measure what using x̂2 instead costs.  The node never passes it.
+        """
+        dt = t - self.t
+        if not dt > 0.0:
+            raise ValueError(f"time must increase: t = {t!r} after {self.t!r}")
+        h = self.tick if abs(dt - self.tick) <= 1e-6 * self.tick else dt
+        sto, nn = self.sto, self.nn
+        y_prev, v_prev = sto.y, self._v_nn
+        learning = self.learning
+        u = (float(u_prev[0]), float(u_prev[1]), float(u_prev[2]))
+        delta_hat = nn.output(y_prev, v_prev, u)
+        x1, x2, z_eq, z_bar = sto.step(y, u, delta_hat, h)
+        omega = nn.step_state(y_prev, v_prev, u, delta_hat, h)
+        v_new = x2 if nn_velocity is None else tuple(nn_velocity)
+        if learning:
+            nn.learn((v_new[0] - omega[0], v_new[1] - omega[1], v_new[2] - omega[2]), h)
+        self._v_nn = v_new
+        self.t = float(t)
+        self.learning = self._learning(self.t)
+        status, onset = self.diag.update(self.t - self.t0, z_bar, self.learning)
+        if self.t0:
+            onset = tuple(o + self.t0 for o in onset)
+        return Estimate(x1, x2, delta_hat, z_bar, z_eq, status, onset, self.learning,
+                        self.diag.thresholds)

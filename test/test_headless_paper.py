@@ -1,0 +1,64 @@
+"""A short headless run of the paper's loop from the cores: the FTC's advantage, with margins."""
+
+import numpy as np
+import pytest
+
+from ftc_bringup import headless, metrics
+
+# 3 s with the fault at 1.5 s; the NN learns briefly, the diagnosis calibrates in time.
+SHORT = {"puma_sim": {"duration": 3.0},
+         "fault_injector": {"fault.onset": 1.5},
+         "ftc_observers": {"learning_duration": 0.8, "diag_startup_time": 0.3,
+                           "diag_calibration_time": 0.4}}
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {mode: headless.run_mode(mode, overrides=SHORT) for mode in ("ctc_nn", "ftc")}
+
+
+def test_fault_compensation_keeps_tracking_under_the_paper_fault(runs):
+    m = {mode: metrics.compute(s.t, s.q, s.q_ref, fault=s.fault, settle=0.5)
+         for mode, s in runs.items()}
+    for j in (1, 2):   # joints 2 and 3 carry the fault
+        # without tau_f the fault shows (joint 2: ~ phi/K_P = 0.06 rad) ...
+        assert m["ctc_nn"]["rms_error_post"][j] > 5 * m["ctc_nn"]["rms_error_pre"][j]
+        # ... with it the error stays a small fraction (measured: < 1 %), near the pre-fault level
+        assert m["ftc"]["rms_error_post"][j] < 0.1 * m["ctc_nn"]["rms_error_post"][j]
+        assert m["ftc"]["rms_error_post"][j] < 3 * m["ftc"]["rms_error_pre"][j]
+
+
+def test_observer_detects_and_isolates_the_fault(runs):
+    s = runs["ftc"]
+    m = metrics.of_series(s, settle=0.5)
+    assert m["faulty_joints"] == [2, 3]
+    assert m["flagged_joints"] == [2, 3] and m["false_alarm_joints"] == []
+    assert all(0.0 <= m["detection_delay"][j] < 0.1 for j in (1, 2))
+    # the velocity estimate the law runs on is close to the true velocity
+    assert max(m["rms_velocity_error"]) < 0.01
+
+
+def test_constant_fault_steady_state_error_removed_with_the_observer():
+    hold = {"puma_sim": {"duration": 2.5},
+            "fault_injector": {"fault.shape": "constant", "fault.magnitude": [0.0, 6.0, 4.0],
+                               "fault.onset": 1.0},
+            "ftc_observers": {"learning_duration": 0.0},
+            "ftc_controller": {"traj_amplitude": [0.0, 0.0, 0.0]}}
+    e = {mode: (lambda s: s.q_ref[-1] - s.q[-1])(headless.run_mode(mode, overrides=hold))
+         for mode in ("ctc_nn", "ftc")}
+    # ctc_nn: e_ss = -phi/K_P (plus the uncompensated eq. 27 offset); ftc: the estimate removes it
+    np.testing.assert_allclose(e["ctc_nn"][1:], [-0.06, -0.04], atol=0.01)
+    assert np.abs(e["ftc"]).max() < 1e-3
+
+
+def test_headless_is_deterministic_and_follows_the_scenario_file(runs):
+    again = headless.run_mode("ftc", overrides=SHORT)
+    np.testing.assert_array_equal(again.q, runs["ftc"].q)
+    np.testing.assert_array_equal(again.tau, runs["ftc"].tau)
+    sc = headless.Scenario.load()
+    assert sc.plant["duration"] == 20.0 and sc.injector["fault.onset"] == 10.0
+    assert sc.injector["fault.joints"] == [2, 3]
+    with pytest.raises(ValueError, match="ftc_controller"):
+        headless.Scenario.load(overrides={"ftc_controller": {"no_such_gain": 1.0}})
+    with pytest.raises(ValueError, match="q0"):
+        headless.run(headless.Scenario.load(overrides={"puma_sim": {"q0": [0.1, 0.0, 0.0]}}))
