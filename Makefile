@@ -13,7 +13,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 # The workspace environment, as `source install/setup.bash` gives it.
 WS_ENV  := . $(VENV)/bin/activate && . install/setup.sh &&
 
-.PHONY: run test build venv lock clean
+.PHONY: run report test build venv lock clean
 .DEFAULT_GOAL := run
 
 $(STAMP): requirements.txt constraints.txt
@@ -31,10 +31,15 @@ $(BUILT): $(STAMP) $(PKG_FILES)
 
 build: $(BUILT)
 
-## Main job (until the whole graph exists: the plant node, as `ros2 run puma_sim plant` starts it).
+## Main job: the paper's scenario over ROS 2 (five node processes), recorded to bags/<run>/,
+## then analysed into results/<run>/.  Options: make run RUN_ARGS="--mode ctc_nn --timing realtime"
 RUN_ARGS ?=
 run: $(BUILT)
-	$(WS_ENV) python -m puma_sim.demo $(RUN_ARGS)
+	$(WS_ENV) python -m ftc_bringup.run_scenario $(RUN_ARGS)
+
+## The paper's scenario headless in each mode (ctc, ctc_nn, ftc): report and figures.
+report: $(BUILT)
+	$(WS_ENV) python -m ftc_bringup.paper $(RUN_ARGS)
 
 ## Tests: unit, node and process tests (pytest, no launch_testing).
 PYTEST_ARGS ?=

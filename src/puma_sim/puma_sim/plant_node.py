@@ -163,11 +163,11 @@ class PlantNode(Node):
         self.truth.position, self.truth.velocity = list(p.q), list(p.qd)
         self.truth.effort = list(p.applied_torque)
         self.pub_truth.publish(self.truth)
-        if p.k % self.diag_every == 0 or p.diverged:
-            self.publish_diagnostics(t)
         if self.duration and p.time >= self.duration - 0.5 * p.params.tick:
             self.finished = True
             self.get_logger().info(f"reached duration {self.duration:g} s; holding")
+        if p.k % self.diag_every == 0 or p.diverged or self.finished:
+            self.publish_diagnostics(t)
         self.meas.header.stamp = t
         self.meas.position = list(p.measure())
         # The measurement goes last: it triggers the observers and the controller.
@@ -181,6 +181,8 @@ class PlantNode(Node):
             level, text = DiagnosticStatus.WARN, "torque saturated"
         elif self.refused_torque.total or self.refused_fault.total:
             level, text = DiagnosticStatus.WARN, "inputs refused"
+        elif self.finished:
+            level, text = DiagnosticStatus.OK, f"finished: holding at t = {p.time:g} s"
         else:
             level, text = DiagnosticStatus.OK, "running"
         kv = [KeyValue(key="time_s", value=f"{p.time:.6f}"),

@@ -1,0 +1,259 @@
+"""run_scenario: the paper's scenario over ROS 2, recorded to MCAP, then analysed.
+
+Starts the recorder, fault injector, observer, controller and plant as separate processes,
+each resolved through the ament index as ``ros2 run`` does and given the scenario's
+parameter file; waits until the graph is connected (polling the ROS graph); schedules the
+fault with the injector's services, as a user would with ``inject_fault``; starts the plant;
+shows progress; stops every process cleanly (the recorder last, once it has written every
+message); and analyses the bag.  On a full ROS 2 install the same nodes run the same way
+with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>``.
+
+    python -m ftc_bringup.run_scenario --mode ftc            # the paper's Fig. 5 run
+    python -m ftc_bringup.run_scenario --mode ctc_nn --timing realtime
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from std_srvs.srv import Trigger
+
+from ftc_bringup.processes import NodeProcess, ros_args, share_path
+from puma_sim import ros_io
+from puma_sim.parameters import load_node_parameters
+
+#: (package, executable) of the graph's nodes, in start order: the recorder first, so it
+#: sees every topic from the first message; the plant last (it is the clock).
+NODES = (("ftc_bringup", "recorder"), ("fault_injector", "injector"),
+         ("ftc_observers", "observer"), ("ftc_controller", "controller"), ("puma_sim", "plant"))
+
+#: (topic, minimum publishers, minimum subscribers) once every node is up, recorder included.
+EDGES = (
+    (ros_io.JOINT_STATES, 1, 3), (ros_io.GROUND_TRUTH, 1, 2), (ros_io.CLOCK, 1, 1),
+    (ros_io.TORQUE, 1, 4), (ros_io.FAULT, 1, 2), (ros_io.VELOCITY_ESTIMATE, 1, 2),
+    (ros_io.UNCERTAINTY_ESTIMATE, 1, 2), (ros_io.FAULT_ESTIMATE, 1, 2),
+    (ros_io.REFERENCE, 1, 1),
+)
+
+
+#: Topics that keep changing while the graph is stopped (not counted for quiescence).
+QUIET = (ros_io.DIAGNOSTICS, "/rosout", "/parameter_events")
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="run_scenario", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc",
+                    help="controller mode (default %(default)s)")
+    ap.add_argument("--timing", choices=("lockstep", "realtime"), default="lockstep",
+                    help="plant timing mode (default %(default)s)")
+    ap.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
+    ap.add_argument("--scenario", type=Path, help="scenario parameter file (default: "
+                    "share/ftc_bringup/config/paper_scenario.yaml)")
+    ap.add_argument("--fault-onset", default=None,
+                    help="onset of the scenario's fault in s, 'none' for no fault "
+                         "(default: the scenario's fault.onset)")
+    ap.add_argument("--name", help="run name (default: <date>_<time>_<mode>)")
+    ap.add_argument("--bags", type=Path, default=Path("bags"), help="bag folder (default bags/)")
+    ap.add_argument("--results", type=Path, default=Path("results"),
+                    help="folder for logs, report and figures (default results/)")
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID of the run (default: one of its own, printed)")
+    ap.add_argument("--no-analysis", action="store_true", help="record only")
+    ap.add_argument("--timeout", type=float, default=30.0,
+                    help="s to wait for the graph to connect (default %(default)s)")
+    args = ap.parse_args(argv)
+    if args.duration is not None and not args.duration > 0:
+        ap.error("--duration must be > 0")
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        ap.error("--domain-id must be in 0..232")
+    return args
+
+
+class Progress:
+    """One line that rewrites itself on a terminal, a line per 10 % elsewhere."""
+
+    def __init__(self, total: float):
+        self.total, self.tty, self.shown, self.t0 = total, sys.stdout.isatty(), -1, time.monotonic()
+
+    def update(self, t: float) -> None:
+        tenth = int(10 * t / self.total)
+        wall = time.monotonic() - self.t0
+        line = f"  t = {t:6.2f} / {self.total:g} s simulated, {wall:5.1f} s wall"
+        if self.tty:
+            print("\r" + line, end="", flush=True)
+        elif tenth > self.shown:
+            print(line, flush=True)
+        self.shown = tenth
+
+    def done(self) -> None:
+        if self.tty:
+            print()
+
+
+class Watcher:
+    """The runner's own node: graph checks, service calls, progress from /diagnostics."""
+
+    def __init__(self, ctx):
+        self.node = rclpy.create_node("run_scenario", context=ctx)
+        self.executor = SingleThreadedExecutor(context=ctx)
+        self.executor.add_node(self.node)
+        self.sim_time = 0.0
+        self.recorded: list[int] = []
+        self.node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
+                                      ros_io.DATA_QOS)
+
+    def on_diag(self, msg):
+        for s in msg.status:
+            values = {kv.key: kv.value for kv in s.values}
+            if s.name == "puma_sim: plant" and "time_s" in values:
+                self.sim_time = max(self.sim_time, float(values["time_s"]))
+            elif s.name == "recorder":
+                # Data topics only: the recorder records its own reports and the log.
+                self.recorded.append(sum(int(v) for k, v in values.items() if k not in QUIET))
+
+    def wait_quiet(self) -> None:
+        """Until two successive recorder reports (1 s apart) show the same data count."""
+        seen = len(self.recorded)
+        while len(self.recorded) < seen + 2 or self.recorded[-1] != self.recorded[-2]:
+            self.spin(0.1)
+
+    def spin(self, seconds: float = 0.05):
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def missing_edges(self):
+        out = []
+        for topic, pubs, subs in EDGES:
+            p, s = self.node.count_publishers(topic), self.node.count_subscribers(topic)
+            if p < pubs or s < subs:
+                out.append(f"{topic} ({p}/{pubs} publishers, {s}/{subs} subscribers)")
+        return out
+
+    def trigger(self, service: str, timeout: float = 5.0):
+        client = self.node.create_client(Trigger, service)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError(f"service {service} not available")
+        future = client.call_async(Trigger.Request())
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            self.spin()
+        if not future.done():
+            raise RuntimeError(f"no answer from {service}")
+        return future.result()
+
+
+def fail(procs, message: str) -> int:
+    print(f"run_scenario: {message}", file=sys.stderr)
+    for p in procs:
+        if not p.alive() and p.proc is not None:
+            tail = "\n    ".join(p.output().strip().splitlines()[-8:])
+            print(f"  {p.name} exited with {p.proc.returncode}:\n    {tail}", file=sys.stderr)
+    return 1
+
+
+def run(args) -> int:
+    scenario = args.scenario or share_path("ftc_bringup", "config", "paper_scenario.yaml")
+    if not Path(scenario).is_file():
+        print(f"run_scenario: no scenario file {scenario}", file=sys.stderr)
+        return 2
+    plant_cfg = load_node_parameters(scenario, "puma_sim")
+    duration = args.duration or float(plant_cfg.get("duration") or 20.0)
+    name = args.name or f"{datetime.now():%Y%m%d_%H%M%S}_{args.mode}"
+    bag, results = args.bags / name, args.results / name
+    domain = args.domain_id if args.domain_id is not None else 1 + os.getpid() % 100
+    env = {"ROS_DOMAIN_ID": str(domain),
+           "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                                           "LOCALHOST")}
+    os.environ.update(env)
+    overrides = {
+        ("ftc_bringup", "recorder"): {"output": str(bag)},
+        ("fault_injector", "injector"): {"arm_on_start": False},   # the service call arms it
+        ("ftc_controller", "controller"): {"mode": args.mode},
+        ("puma_sim", "plant"): {"timing": args.timing, "duration": duration,
+                                "autostart": False, "wait_for_fault": args.timing == "lockstep"},
+    }
+    print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
+          f"ROS_DOMAIN_ID={domain}, scenario {scenario}")
+    procs = [NodeProcess(pkg, exe, ros_args(overrides.get((pkg, exe)), [scenario]), env=env,
+                         log_path=results / "logs" / f"{exe}.log") for pkg, exe in NODES]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    watcher = Watcher(ctx)
+    try:
+        for p in procs:
+            p.start()
+        # 1. wait until every edge of the graph is matched (and nobody died)
+        deadline = time.monotonic() + args.timeout
+        while (missing := watcher.missing_edges()):
+            if not all(p.alive() for p in procs):
+                return fail(procs, "a node exited during start-up")
+            if time.monotonic() > deadline:
+                return fail(procs, "graph not connected after "
+                            f"{args.timeout:g} s: {'; '.join(missing)}")
+            watcher.spin(0.05)
+        print(f"  graph connected: {len(procs)} processes")
+        # 2. the fault, by the injector's services, as a user would
+        if args.fault_onset != "none":
+            from fault_injector import cli
+            inj = load_node_parameters(scenario, "fault_injector")
+            onset = args.fault_onset if args.fault_onset is not None \
+                else str(inj.get("fault.onset", 10.0))
+            fault_args = cli.parse_args(["--shape", str(inj.get("fault.shape", "paper")),
+                                         "--onset", onset])
+            print(f"  inject_fault --shape {fault_args.shape} --onset {onset}: ", end="")
+            if cli.run(fault_args, watcher.node) != 0:
+                return fail(procs, "the injector refused the scenario's fault")
+        # 3. go
+        answer = watcher.trigger("/puma_sim/start")
+        if not answer.success:
+            return fail(procs, f"plant did not start: {answer.message}")
+        progress = Progress(duration)
+        while watcher.sim_time < duration - 1e-9:
+            if not all(p.alive() for p in procs):
+                progress.done()
+                return fail(procs, "a node exited during the run")
+            watcher.spin(0.1)
+            progress.update(watcher.sim_time)
+        progress.done()
+        # 4. the plant holds at the end: wait until the last step has gone round the graph
+        # and into the bag, stop the nodes, then the recorder.
+        watcher.wait_quiet()
+        for p in procs[1:]:
+            code = p.stop()
+            if code not in (0, None):
+                print(f"  warning: {p.name} exited with {code} (see {p.log_path})")
+        watcher.wait_quiet()
+        code = procs[0].stop()
+        if code != 0:
+            return fail(procs, f"recorder exited with {code}")
+    finally:
+        for p in procs:
+            p.stop()
+        watcher.node.destroy_node()
+        ctx.try_shutdown()
+    print(f"  bag: {bag} ({watcher.recorded[-1]} messages)")
+    print(f"  logs: {results / 'logs'}")
+    if args.no_analysis:
+        return 0
+    from ftc_bringup import analyze
+    return analyze.main([str(bag), "--out", str(results), "--mode", args.mode,
+                         "--scenario", str(scenario)])
+
+
+def main(argv=None):
+    try:
+        return run(parse_args(argv))
+    except KeyboardInterrupt:
+        print("\nrun_scenario: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
