@@ -1,0 +1,149 @@
+#!/usr/bin/env python3
+"""Lockstep rate of the full graph with its recorder, read back from the bag it wrote.
+
+What is measured: one run of the lead's graph runner, exactly as a user starts it::
+
+    python -m ftc_bringup.run_scenario --mode ftc --duration 5 --no-analysis ...
+
+(five node processes resolved through the ament index, the recorder among them), then
+the bag it recorded is read with ``mcap``:
+
+* lockstep ticks/s: ``/joint_states`` messages per second of recorder receive time
+  (log_time), over the whole run and as the median of 1000-tick blocks (start-up and
+  shutdown excluded by construction), and its ratio to the transport floor's 3-hop
+  ceiling (bench/results/transport_floor.json, SingleThreadedExecutor, if present);
+* recorder losses: per stamped topic, the stamps 0..N missing from the bag; per
+  unstamped topic, the count against ``/joint_states``;
+* bag size per simulated second, the bag's compression setting, and what whole-file
+  zstd (level 3) would make of it (an upper bound for MCAP chunk compression).
+
+Why: the ring ceiling of transport_floor.py says what three bare hops allow; this says how
+much of it the real graph (computation, five processes on the machine's cores, recording)
+achieves.  The run's wall time also covers discovery and shutdown, so it is not used.
+
+    python bench/graph_lockstep.py                   # 5 s simulated, ftc
+    python bench/graph_lockstep.py --duration 20 --mode ctc_nn
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchinfo import RESULTS, machine_info, median, write_results  # noqa: E402
+
+STAMPED = ("/joint_states", "/puma_sim/ground_truth", "/ftc_observers/velocity",
+           "/ftc_controller/torque", "/ftc_controller/reference")
+UNSTAMPED = ("/fault_injector/fault", "/ftc_observers/uncertainty", "/ftc_observers/fault")
+
+
+def read_bag(bag: Path, tick_ns: int) -> dict:
+    from mcap.reader import make_reader
+    from rosbags.typesys import Stores, get_typestore
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    counts, stamps, js_log = {}, {t: set() for t in STAMPED}, []
+    for f in sorted(bag.glob("*.mcap")):
+        with open(f, "rb") as fh:
+            for schema, channel, msg in make_reader(fh).iter_messages():
+                topic = channel.topic
+                counts[topic] = counts.get(topic, 0) + 1
+                if topic in stamps:
+                    m = ts.deserialize_cdr(msg.data, schema.name)
+                    stamps[topic].add((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
+                                      // tick_ns)
+                if topic == "/joint_states":
+                    js_log.append(msg.log_time)
+    js_log.sort()
+    return {"counts": counts, "stamps": stamps, "js_log_ns": js_log}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=5.0, help="simulated s (default %(default)s)")
+    ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc")
+    ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80,
+                    help="ROS_DOMAIN_ID of the run (default 150 + pid %% 80)")
+    ap.add_argument("--timeout", type=float, default=600.0, help="kill the run after this many s")
+    ap.add_argument("--keep", type=Path, help="keep the bag under this folder")
+    ap.add_argument("--out", type=Path, help="JSON output (default bench/results/graph_lockstep.json)")
+    args = ap.parse_args(argv)
+    machine = machine_info()
+    rate, tick_ns = 1000.0, 1_000_000
+    with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
+        base = args.keep or Path(tmp)
+        cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--mode", args.mode,
+               "--duration", repr(args.duration), "--no-analysis", "--bags", str(base / "bags"),
+               "--results", str(base / "results"), "--name", "bench",
+               "--domain-id", str(args.domain_id)]
+        env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        print("running: " + " ".join(cmd[1:]), flush=True)
+        t0 = time.monotonic()
+        run = subprocess.run(cmd, env=env, timeout=args.timeout, capture_output=True, text=True)
+        wall = time.monotonic() - t0
+        print("\n".join("  | " + ln for ln in run.stdout.strip().splitlines()[-4:]))
+        if run.returncode != 0:
+            print(run.stderr[-2000:], file=sys.stderr)
+            return 1
+        bag = base / "bags" / "bench"
+        data = read_bag(bag, tick_ns)
+        files = list(bag.glob("*.mcap"))
+        size = sum(f.stat().st_size for f in files)
+        meta = (bag / "metadata.yaml").read_text()
+        compression = [ln.strip() for ln in meta.splitlines()
+                       if "compression" in ln and ":" in ln]
+        import zstandard
+        zsize = sum(len(zstandard.ZstdCompressor(level=3).compress(f.read_bytes())) for f in files)
+
+    n_ticks = int(round(args.duration * rate))
+    log = data["js_log_ns"]
+    overall = (len(log) - 1) / ((log[-1] - log[0]) * 1e-9)
+    blocks = [1000 / ((log[i + 1000] - log[i]) * 1e-9) for i in range(0, len(log) - 1000, 1000)]
+    losses = {t: n_ticks + 1 - len(s) if s else None for t, s in data["stamps"].items()}
+    span = {t: (min(s), max(s)) if s else None for t, s in data["stamps"].items()}
+    unstamped = {t: data["counts"].get(t, 0) for t in UNSTAMPED}
+    floor = None
+    tf = RESULTS / "transport_floor.json"
+    if tf.exists():
+        floor = json.loads(tf.read_text())["results"]["single"]["ring_ceiling_ticks_per_s"]["3"]
+    fig = {
+        "lockstep_ticks_per_s_overall": overall,
+        "lockstep_ticks_per_s_median_1000_tick_blocks": median(blocks),
+        "blocks_ticks_per_s": blocks,
+        "ratio_to_floor_3hop_single": (median(blocks) / floor) if floor else None,
+        "floor_3hop_single_ticks_per_s": floor,
+        "stamped_topics_missing_stamps": losses, "stamp_span_ticks": span,
+        "unstamped_topic_counts": unstamped, "joint_states_count": len(log),
+        "all_counts": data["counts"],
+        "bag_bytes": size, "bag_bytes_per_sim_s": size / args.duration,
+        "bag_compression_settings": compression,
+        "zstd3_whole_file_bytes": zsize, "zstd3_ratio": size / zsize,
+        "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
+    }
+    print(f"lockstep ticks/s (recorder log time of /joint_states): overall {overall:.0f}, "
+          f"median of 1000-tick blocks {median(blocks):.0f} (blocks: "
+          + ", ".join(f"{b:.0f}" for b in blocks) + ")")
+    if floor:
+        print(f"  ratio to the 3-hop transport ceiling (single, {floor:.0f}/s): "
+              f"{median(blocks) / floor:.3f}")
+    print(f"recorder: stamps missing per stamped topic (of {n_ticks + 1}): {losses}")
+    print(f"  unstamped topic counts (vs {len(log)} /joint_states): {unstamped}")
+    print(f"bag: {size / 1e6:.2f} MB for {args.duration:g} s simulated = "
+          f"{size / args.duration / 1e6:.3f} MB per simulated s; settings {compression}; "
+          f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})")
+    print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown)")
+    path = write_results("graph_lockstep", {
+        "command": "python bench/graph_lockstep.py " + " ".join(argv or sys.argv[1:]),
+        "runner_command": " ".join(cmd[1:]), "results": fig}, machine, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
