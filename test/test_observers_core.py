@@ -137,7 +137,10 @@ def test_nn_error_falls_during_training_and_weights_round_trip(tmp_path, monkeyp
     monkeypatch.setattr(NNUncertaintyObserver, "learn", learn_and_snapshot)
     p = ObserverParams(learning_duration=19.8)
     rec = simulate(p, 20.0, fault=lambda t: (0.0, 0.0, 0.0), controller=_ctc)
-    assert rec["learning"][1] and not rec["learning"][-1]
+    # learning runs over [learning_start, learning_start + learning_duration) = [0.2, 20.0) s
+    lrn, t = rec["learning"], rec["t"]
+    assert not lrn[t < 0.2 - 1e-9].any() and lrn[(t > 0.2 - 1e-9) & (t < 20.0 - 1e-9)].all()
+    assert not lrn[-1]
     # generalisation error of each snapshot over the whole run's data
     nn = NNUncertaintyObserver()
     keep = rec["t"][1:] >= 0.5

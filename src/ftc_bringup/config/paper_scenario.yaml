@@ -33,6 +33,13 @@ ftc_observers:
     filter_time_constant: 0.002        # s, paper's a
     hidden: 20                         # paper
     rho: [5.0, 0.03, 5.0, 0.03]        # paper
+    # NN choices the paper leaves free (measured in src/ftc_observers/README.md):
+    nn_k: [1.2, 1.2, 1.2]              # 1/s; in-run learning must track Delta within 6 s
+    nn_input_scale: [0.5, 0.5, 50.0]   # rad, rad/s, N*m
+    nn_init_scale: 3.0                 # V(0) ~ U[-3, 3], seed nn_seed = 0
+    learning_start: 0.2                # s
+    learning_duration: 6.0             # s; frozen from 6.2 s, diagnosis armed at 8.2 s < T_f
+    weights_file: ""                   # python -m ftc_bringup.paper --pretrain 60 writes one
 ftc_controller:
   ros__parameters:
     mode: ftc                          # the headless report runs ctc, ctc_nn and ftc

@@ -40,18 +40,32 @@ def _save(fig, path) -> Path:
     return Path(path)
 
 
-def uncertainty(s, path) -> Path:
+def learning_span(s):
+    """(first, end) of the NN learning phase (s): s.learning[k] is True when eq. 10-11 run
+    over [t_k, t_{k+1}], so the span ends one tick after the last True sample; None if the
+    run did not learn (weights loaded, or learning off)."""
+    idx = np.flatnonzero(np.asarray(s.learning, dtype=bool))
+    if not len(idx):
+        return None
+    dt = float(s.t[1] - s.t[0]) if len(s.t) > 1 else 0.0
+    return float(s.t[idx[0]]), float(s.t[idx[-1]]) + dt
+
+
+def uncertainty(s, path, note: str = "") -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    span = learning_span(s)
     for i, ax in enumerate(axes):
         ax.plot(s.t, s.delta[:, i], "k", lw=1.2, label=f"uncertainty {i + 1} (true)")
         ax.plot(s.t, s.delta_hat[:, i], "r--", lw=1.0, label=f"NN output {i + 1}")
         ax.set_ylabel(f"{JOINTS[i]} (rad/s²)")
-        if s.learning.any():
-            t_learn = s.t[s.learning]
-            ax.axvspan(t_learn[0], t_learn[-1], color="tab:blue", alpha=0.07)
+        if span:
+            ax.axvspan(*span, color="tab:blue", alpha=0.07)
         _onset(ax, s)
         ax.legend(loc="upper right", fontsize=8)
-    axes[0].set_title(f"Fig. 2: uncertainty Δ and NN estimate Δ̂ ({s.mode}; shaded: NN learning)")
+    what = (f"shaded: NN learning {span[0]:g}–{span[1]:g} s, frozen after" if span
+            else "NN frozen throughout")
+    axes[0].set_title(f"Fig. 2: uncertainty Δ and NN estimate Δ̂ ({s.mode}{note}; {what})",
+                      fontsize=9)
     axes[-1].set_xlabel("t (s)")
     return _save(fig, path)
 

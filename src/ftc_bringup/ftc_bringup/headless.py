@@ -150,8 +150,12 @@ def build(sc: Scenario):
     return plant, inj, observer, ctrl
 
 
-def run(sc: Scenario, duration: float | None = None) -> Series:
-    """Run the loop of the module docstring for ``duration`` s (default puma_sim.duration)."""
+def run(sc: Scenario, duration: float | None = None, save_weights=None) -> Series:
+    """Run the loop of the module docstring for ``duration`` s (default puma_sim.duration).
+
+    ``save_weights``: a path to write the NN weights to after the loop
+    (``ObserverPipeline.save_weights``, .npz), e.g. for a pre-training run.
+    """
     plant, inj, observer, ctrl = build(sc)
     dt_ns = tick_ns(sc.plant["rate"])
     n = int(round((duration or sc.plant["duration"]) * 1e9 / dt_ns))
@@ -178,6 +182,8 @@ def run(sc: Scenario, duration: float | None = None) -> Series:
         y = plant.measure()
         est = observer.update(y, tau, seconds((k + 1) * dt_ns))
     wall = time.perf_counter() - wall0
+    if save_weights:
+        observer.save_weights(save_weights)
     # Evaluation only, after the loop (it does not cost loop time): the true Delta of eq. 3.
     r["d"] = [tuple(uncertainty(q, qd, scale)) for q, qd in zip(r["q"], r["qd"])]
     a = {k: np.array(v, dtype=float) for k, v in rec.items() if k not in ("sat", "st", "lrn")}
@@ -195,8 +201,8 @@ def run(sc: Scenario, duration: float | None = None) -> Series:
 
 
 def run_mode(mode: str, path=None, duration: float | None = None,
-             overrides: dict | None = None) -> Series:
+             overrides: dict | None = None, save_weights=None) -> Series:
     """The scenario in ``path`` (default: the paper's) with the controller in ``mode``."""
     ov = {k: dict(v) for k, v in (overrides or {}).items()}
     ov.setdefault("ftc_controller", {})["mode"] = mode
-    return run(Scenario.load(path, ov), duration)
+    return run(Scenario.load(path, ov), duration, save_weights)

@@ -11,8 +11,8 @@ ftc_observers:
     hidden: 20                   # NN hidden units (paper)
     rho: [5.0, 0.03, 5.0, 0.03]  # eq. 10-11 (paper)
     nn_k: [3.0, 3.0, 3.0]        # 1/s, A = -diag(k), eq. 8
-    nn_input_scale: [1.0, 1.0, 100.0]   # rad, rad/s, N*m
-    nn_init_scale: 1.0
+    nn_input_scale: [0.5, 0.5, 50.0]    # rad, rad/s, N*m (README: measured choice)
+    nn_init_scale: 3.0           # V(0) ~ U[-3, 3] (README: measured choice)
     nn_seed: 0
     learning_start: 0.2          # s
     learning_duration: 6.0       # s; then the weights freeze (eq. 13-14)

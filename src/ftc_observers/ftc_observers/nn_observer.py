@@ -63,7 +63,7 @@ class NNUncertaintyObserver:
     """
 
     def __init__(self, hidden: int = 20, k=(3.0, 3.0, 3.0), rho=(5.0, 0.03, 5.0, 0.03),
-                 input_scale=(1.0, 1.0, 100.0), init_scale: float = 1.0, seed: int = 0):
+                 input_scale=(0.5, 0.5, 50.0), init_scale: float = 3.0, seed: int = 0):
         if hidden < 1:
             raise ValueError("hidden must be >= 1")
         if len(k) != 3 or min(k) <= 0.0:

@@ -47,9 +47,9 @@ class ObserverParams:
     #: NN observer gains k of A = -diag(k) (1/s) (the paper gives none).
     nn_k: tuple = (3.0, 3.0, 3.0)
     #: NN input scales: position (rad), velocity (rad/s), torque (N·m).
-    nn_input_scale: tuple = (1.0, 1.0, 100.0)
+    nn_input_scale: tuple = (0.5, 0.5, 50.0)
     #: V̂(0) ~ U[-init, init] (seeded); Ŵ(0) = 0.
-    nn_init_scale: float = 1.0
+    nn_init_scale: float = 3.0
     nn_seed: int = 0
     #: Learning phase: starts at learning_start (s, after the STO has converged) and lasts
     #: learning_duration (s); then the weights freeze (eq. 13-14).  0 = no learning.
@@ -95,9 +95,9 @@ NODE_PARAMETERS = (
           "e-modification); paper 5, 0.03, 5, 0.03.", 0.0, 1e4, length=4),
     Param("nn_k", [3.0, 3.0, 3.0], "NN observer gains k, A = -diag(k) in eq. 8 (1/s).",
           1e-3, 1e4, length=3),
-    Param("nn_input_scale", [1.0, 1.0, 100.0], "NN input scales: position (rad), velocity "
+    Param("nn_input_scale", [0.5, 0.5, 50.0], "NN input scales: position (rad), velocity "
           "(rad/s), torque (N*m).", 1e-6, 1e6, length=3),
-    Param("nn_init_scale", 1.0, "Initial hidden weights uniform in [-s, s]; output weights 0.",
+    Param("nn_init_scale", 3.0, "Initial hidden weights uniform in [-s, s]; output weights 0.",
           0.0, 100.0),
     Param("nn_seed", 0, "Seed of the initial hidden weights.", 0, 2**31 - 1),
     Param("learning_start", 0.2, "NN learning starts at this time (s), after the STO has "
@@ -184,9 +184,17 @@ class ObserverPipeline:
 
     # --- stepping ---------------------------------------------------------------------
     def _learning(self, t: float) -> bool:
+        """True while eq. 10-11 run over the step from t: learning_start <= t - t0 < end."""
         p = self.params
+        rel = t - self.t0
         return (not self.trained and p.learning_duration > 0.0
-                and t - self.t0 < p.learning_start + p.learning_duration)
+                and p.learning_start - 1e-9 <= rel < p.learning_start + p.learning_duration)
+
+    def _frozen(self, t: float) -> bool:
+        """The weights are final (W0, V0 of eq. 13-14): loaded, no learning, or learning over."""
+        p = self.params
+        return (self.trained or p.learning_duration <= 0.0
+                or t - self.t0 >= p.learning_start + p.learning_duration)
 
     def reset(self, y0, t0: float = 0.0, nn_velocity=None) -> Estimate:
         """k = 0: x̂1 = y0 (rad), x̂2 = 0, ω = 0, filters and diagnosis cleared.
@@ -225,7 +233,9 @@ class ObserverPipeline:
         self._v_nn = v_new
         self.t = float(t)
         self.learning = self._learning(self.t)
-        status, onset = self.diag.update(self.t - self.t0, z_bar, self.learning)
+        # The diagnosis waits for the final weights (not only for the end of the learning
+        # steps: before learning_start the NN is not learning yet, but not trained either).
+        status, onset = self.diag.update(self.t - self.t0, z_bar, not self._frozen(self.t))
         if self.t0:
             onset = tuple(o + self.t0 for o in onset)
         return Estimate(x1, x2, delta_hat, z_bar, z_eq, status, onset, self.learning,
