@@ -11,7 +11,9 @@ fields: plain arrays) and writes one PNG; :func:`write_all` writes them all.
   fault, with the detection instants (Fig. 4);
 * ``fig5_joints_ftc.png``: the same with fault compensation, tau0 + tau_u + tau_f (Fig. 5);
 * ``fig_velocity.png``: velocity estimate x2_hat of the super-twisting observer;
-* ``fig_tracking_error.png``: |q_d - q| of the three modes on a log scale.
+* ``fig_tracking_error.png``: |q_d - q| of the three modes on a log scale;
+* ``fig_summary.png``: the result in one picture (README): tracking error of ``ctc_nn``
+  and ``ftc`` on the faulty joints, and the fault estimate against the true fault.
 """
 
 from __future__ import annotations
@@ -140,6 +142,35 @@ def tracking_error(runs: dict, path) -> Path:
     return _save(fig, path)
 
 
+def summary(runs: dict, path) -> Path:
+    """Joints 2 and 3: |q_d - q| without and with fault compensation, and phi_hat vs phi."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 5.5), sharex=True)
+    ref = runs.get("ftc") or next(iter(runs.values()))
+    for row, i in enumerate((1, 2)):
+        ax = axes[row, 0]
+        for mode, style in (("ctc_nn", "C1"), ("ftc", "C0")):
+            if mode in runs:
+                s = runs[mode]
+                ax.semilogy(s.t, np.abs(s.q_ref[:, i] - s.q[:, i]) + 1e-12, style, lw=1,
+                            label=mode)
+        ax.set_ylim(1e-7, 1.0)
+        ax.set_ylabel(f"|e{i + 1}| (rad)")
+        _onset(ax, ref)
+        ax.legend(loc="upper left", fontsize=8)
+        ax = axes[row, 1]
+        ax.plot(ref.t, ref.fault[:, i], "k", lw=1.2, label="fault φ (true)")
+        ax.plot(ref.t, ref.fault_hat[:, i], "r--", lw=1, label="estimate φ̂ = z̄_eq")
+        ax.set_ylabel(f"joint {i + 1} (rad/s²)")
+        _onset(ax, ref)
+        ax.legend(loc="upper left", fontsize=8)
+    axes[0, 0].set_title("tracking error: without (ctc_nn) and with (ftc) fault compensation",
+                         fontsize=10)
+    axes[0, 1].set_title(f"fault reconstruction ({ref.mode})", fontsize=10)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    return _save(fig, path)
+
+
 def write_all(runs: dict, outdir) -> list:
     """All figures for ``runs`` = {mode: Series}; returns the paths written."""
     out = Path(outdir)
@@ -156,4 +187,5 @@ def write_all(runs: dict, outdir) -> list:
                             "Fig. 5: fault with fault compensation (τ = τ0 + τu + τf)"))
     paths.append(velocity(ref, out / "fig_velocity.png"))
     paths.append(tracking_error(runs, out / "fig_tracking_error.png"))
+    paths.append(summary(runs, out / "fig_summary.png"))
     return paths
