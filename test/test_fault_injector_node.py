@@ -240,3 +240,30 @@ def test_bad_parameter_set_at_run_time_is_refused(ros_context, executor):
     assert results[1].successful and inj.requested_spec().validate().onset == 12.0
     assert not results[2].successful                        # start-up parameters are read-only
     assert inj.get_parameter("fault.joints").value == [1, 2, 3]
+
+
+def test_torque_is_awaited_only_by_a_fault_that_needs_it(ros_context, executor):
+    inj, d = make(ros_context, executor)
+    truth = lambda k: d.msg(k * TICK_NS, {"position": Q, "velocity": QD,  # noqa: E731
+                                          "effort": [0.0] * 3})
+    # idle, then the paper's fault: the fault of step k follows from t_k (and q_k) alone, so it
+    # is published on the ground truth, off the critical path of the loop
+    for fields in ({}, dict(shape="paper", onset=-1.0)):
+        if fields:
+            assert d.request(**fields)[0]
+        n = len(d.faults)
+        d.pub_truth.publish(truth(d.k))
+        spin_until(executor, lambda: len(d.faults) > n, what="a fault from the truth alone")
+        d.k += 1
+    assert d.faults.last.data.tolist() == [0.0, 6.0, 4.0 * math.sin((d.k - 1) * 1e-3)]
+    # a loss of effectiveness depends on tau_k: nothing until the torque of the step is here
+    assert d.request(shape="loss_of_effectiveness", joints=[2], magnitude=[0.0, 0.5, 0.0])[0]
+    n = len(d.faults)
+    d.pub_truth.publish(truth(d.k))
+    executor.spin_once(timeout_sec=0.2)
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+    assert len(d.faults) == n
+    d.pub_tau.publish(d.msg(d.k * TICK_NS, {"effort": TAU}))
+    spin_until(executor, lambda: len(d.faults) > n, what="the fault once the torque arrived")
+    assert d.faults.last.data[1] != 0.0

@@ -1,6 +1,7 @@
 """Bags: the writer read back by two independent readers, recovery, the recorder process."""
 
 import shutil
+import signal
 from pathlib import Path
 
 import pytest
@@ -10,7 +11,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosutil import spin_until
+from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from ftc_bringup.bag import BagWriter, recover, typestore
 from ftc_bringup.processes import NodeProcess, ros_args
@@ -84,23 +87,52 @@ def test_flushed_data_survives_a_hard_kill_and_recovers(tmp_path):
     assert [m.position[0] for _, _, m in msgs] == list(range(count))
 
 
+def start_when_recorded(executor, probe, plant):
+    """Start the plant (autostart off) once the recorder subscribes to all its topics.
+
+    The recorder subscribes topic by topic as it discovers them; a plant that started on the
+    first matched subscription could publish before the others are matched.
+    """
+    plant.start()
+    topics = (ros_io.CLOCK, ros_io.GROUND_TRUTH, ros_io.JOINT_STATES)
+    spin_until(executor, lambda: all(probe.count_subscribers(t) >= (2 if t == ros_io.JOINT_STATES
+                                                                    else 1) for t in topics),
+               timeout=30, what="the recorder to subscribe to the plant's topics")
+    client = probe.create_client(Trigger, "/puma_sim/start")
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(Trigger.Request())
+    spin_until(executor, future.done, what="/puma_sim/start")
+    assert future.result().success, future.result().message
+
+
 def test_recorder_process_records_every_message_and_closes_on_sigterm(
         ros_context, executor, ros_env, tmp_path):
     bag = tmp_path / "run"
     rec = NodeProcess("ftc_bringup", "recorder", ros_args({"output": str(bag)}), env=ros_env,
                       log_path=tmp_path / "recorder.log").start()
     plant = NodeProcess("puma_sim", "plant", ros_args(
-        {"timing": "realtime", "rate": 200.0, "start_subscribers": 2}), env=ros_env,
+        {"timing": "realtime", "rate": 200.0, "autostart": False}), env=ros_env,
         log_path=tmp_path / "plant.log")
     probe = rclpy.create_node("probe", context=ros_context)
     seen = []
     probe.create_subscription(JointState, ros_io.JOINT_STATES, seen.append, ros_io.DATA_QOS)
     executor.add_node(probe)
+    reports = []                                  # the recorder's /joint_states count, 1 Hz
+    probe.create_subscription(
+        DiagnosticArray, ros_io.DIAGNOSTICS,
+        lambda m: reports.extend(int(kv.value) for s in m.status if s.name == "recorder"
+                                 for kv in s.values if kv.key == ros_io.JOINT_STATES),
+        ros_io.DATA_QOS)
     try:
-        plant.start()                             # starts once probe and recorder listen
+        start_when_recorded(executor, probe, plant)
         spin_until(executor, lambda: len(seen) >= 300, timeout=30, what="300 ticks")
         assert plant.stop() == 0
-        rec_code = rec.stop()                    # SIGINT
+        # What the recorder received is what it must write: let it take its queue first
+        # (as the runner does), then SIGTERM.
+        spin_until(executor, lambda: len(reports) >= 2 and reports[-1] == reports[-2] > 0,
+                   timeout=30, what="the recorder's count to settle")
+        rec.proc.send_signal(signal.SIGTERM)
+        rec_code = rec.proc.wait(30)
     finally:
         plant.stop()
         rec.stop()
@@ -110,8 +142,12 @@ def test_recorder_process_records_every_message_and_closes_on_sigterm(
               for t in info["topics_with_message_count"]}
     msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs]
-    assert stamps == [k * 5_000_000 for k in range(len(stamps))]     # from step 0, no gap
-    assert counts["/joint_states"] == len(stamps) >= len(seen) - 5
+    # No gap, and everything the recorder had received when it got SIGTERM is in the bag.
+    # (Whether its subscriptions matched before step 0 is the starter's business: the graph
+    # runner waits for that, and test_graph.py checks the bag from step 0.)
+    first = stamps[0] // 5_000_000
+    assert stamps == [(first + k) * 5_000_000 for k in range(len(stamps))]
+    assert counts["/joint_states"] == len(stamps) >= max(reports) >= len(seen) - 1 - first
     # SIGINT may land inside a real-time tick: at most that one tick is partly published.
     assert 0 <= counts["/clock"] - counts["/joint_states"] <= 1
     assert 0 <= counts["/puma_sim/ground_truth"] - counts["/joint_states"] <= 1
@@ -123,13 +159,14 @@ def test_recorder_killed_hard_loses_at_most_the_last_second(
     rec = NodeProcess("ftc_bringup", "recorder", ros_args({"output": str(bag)}), env=ros_env,
                       log_path=tmp_path / "recorder.log").start()
     plant = NodeProcess("puma_sim", "plant", ros_args(
-        {"timing": "realtime", "rate": 200.0, "start_subscribers": 2}), env=ros_env,
-        log_path=tmp_path / "plant.log").start()
+        {"timing": "realtime", "rate": 200.0, "autostart": False}), env=ros_env,
+        log_path=tmp_path / "plant.log")
     probe = rclpy.create_node("probe", context=ros_context)
     seen = []
     probe.create_subscription(JointState, ros_io.JOINT_STATES, seen.append, ros_io.DATA_QOS)
     executor.add_node(probe)
     try:
+        start_when_recorded(executor, probe, plant)
         spin_until(executor, lambda: len(seen) >= 500, timeout=30, what="500 ticks")
         rec.proc.kill()                            # SIGKILL: no chance to close the bag
         rec.proc.wait(10)

@@ -17,6 +17,7 @@ when the injector could not be reached.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 import rclpy
@@ -48,7 +49,11 @@ def parse_args(argv=None):
     ap.add_argument("--rate", type=float, nargs="+", help="evolution rate of eq. 2 (1/s)")
     ap.add_argument("--onset", default="now",
                     help="onset T_f in s of simulation time, or 'now' (default)")
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if not (args.timeout > 0 and math.isfinite(args.timeout)):
+        # rclpy waits forever for a service with a negative timeout: refuse it here.
+        ap.error(f"--timeout must be a finite number of seconds > 0, got {args.timeout!r}")
+    return args
 
 
 def requested_parameters(args) -> list:

@@ -18,7 +18,7 @@ from puma_sim.akb_model import N_JOINTS
 from puma_sim.parameters import Param
 from puma_sim.plant import PUMA560_TORQUE_LIMITS
 
-from fault_injector.faults import MAGNITUDE_UNIT, SHAPES, ZERO, FaultSpec
+from fault_injector.faults import LOSS_OF_EFFECTIVENESS, MAGNITUDE_UNIT, SHAPES, ZERO, FaultSpec
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
 
 IDLE, ARMED, ACTIVE, CLEARED = "idle", "armed", "active", "cleared"
@@ -76,6 +76,12 @@ class FaultInjector:
             raise ValueError(f"nothing to clear: no fault armed or active (state {self.state})")
         self.state, self.cleared_at = CLEARED, now
         return f"cleared {self.spec.shape} at t = {now:g} s"
+
+    def needs_torque(self) -> bool:
+        """Whether the armed or active fault depends on the commanded torque (loss of
+        effectiveness).  Only then must a tick wait for the torque command; every other fault
+        is known from the time and the true state, off the loop's critical path."""
+        return self.state in (ARMED, ACTIVE) and self.spec.shape == LOSS_OF_EFFECTIVENESS
 
     def acceleration(self, t: float, q, qd, tau) -> tuple:
         """The fault acceleration beta(t - T_f) phi(q, qd, tau) (rad/s^2) for the tick at ``t``.

@@ -31,7 +31,7 @@ from std_srvs.srv import Trigger
 from puma_sim import ros_io
 from puma_sim.timebase import seconds
 
-from fault_injector.faults import check_field
+from fault_injector.faults import ZERO, check_field
 from fault_injector.injector import (ACTIVE, ARMED, FAULT_PARAMETERS, NODE_PARAMETERS,
                                      FaultInjector, spec_from_values)
 
@@ -153,11 +153,13 @@ class FaultInjectorNode(Node):
         pending[ns] = value
         if len(pending) > PENDING:
             del pending[min(pending)]
-        if ns in self.torques and ns in self.truths:
+        # A fault that does not depend on the torque is published on the ground truth alone,
+        # in parallel with the observer and the controller rather than one hop after them.
+        if ns in self.truths and (ns in self.torques or not self.core.needs_torque()):
             self.publish_fault(ns)
 
     def publish_fault(self, ns: int) -> None:
-        tau = self.torques[ns]
+        tau = self.torques.get(ns, ZERO)      # unused unless the fault needs it
         q, qd = self.truths[ns]
         for pending in (self.torques, self.truths):
             for old in [k for k in pending if k <= ns]:
@@ -198,7 +200,11 @@ class FaultInjectorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
+        print(f"fault_injector: {err}", file=sys.stderr)
+        return 2
     try:
         node = FaultInjectorNode()
     except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
@@ -206,7 +212,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        ros_io.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -24,6 +24,8 @@ COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD,
                "lz4": CompressionType.LZ4}
 
 _TYPESTORE = None
+#: The first bytes of every MCAP file.
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 #: Defaults of a QoS profile entry in metadata.yaml version 9 (rosbag2's for unknown fields).
@@ -185,7 +187,13 @@ def recover(path) -> dict:
     if len(files) != 1:
         raise FileNotFoundError(f"{path}: expected one .mcap file, found {len(files)}")
     src = files[0]
+    with open(src, "rb") as f:
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            # Not ours to rewrite: replacing it with an empty bag would destroy the evidence.
+            raise ValueError(f"{src}: not an MCAP file (no MCAP magic at its start); "
+                             "left as it is")
     schemas, channels, messages = {}, {}, []
+    stopped = None
     with open(src, "rb") as f:
         try:
             for record in StreamReader(f, skip_magic=False).records:
@@ -195,8 +203,11 @@ def recover(path) -> dict:
                     channels[record.id] = record
                 elif isinstance(record, Message):
                     messages.append((record.channel_id, record.log_time, record.data))
-        except (McapError, EOFError):
-            pass                # the interrupted tail: everything complete before it is kept
+        except (McapError, EOFError, ValueError, OverflowError, MemoryError) as err:
+            # the interrupted tail, or damage (a garbage length reads as 2^64 - 1):
+            # everything complete before it is kept
+            stopped = {"byte": f.tell(), "file_bytes": src.stat().st_size,
+                       "reason": str(err) or type(err).__name__}
     tmpdir = path.parent / (path.name + ".recovering")
     writer = BagWriter(tmpdir, file_name=src.name)
     for ch in channels.values():
@@ -209,4 +220,7 @@ def recover(path) -> dict:
     (tmpdir / src.name).replace(src)
     (tmpdir / "metadata.yaml").replace(path / "metadata.yaml")
     tmpdir.rmdir()
-    return writer.metadata()
+    meta = writer.metadata()
+    if stopped is not None:
+        meta["recovery_stopped"] = stopped      # not part of metadata.yaml: for the report
+    return meta

@@ -51,6 +51,10 @@ def read_topics(path) -> dict:
                 out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
     except (AnyReaderError, OSError, KeyError, ValueError, EOFError) as err:
         raise BagError(f"{path}: cannot read the bag ({err})") from None
+    except Exception as err:  # noqa: BLE001 - a corrupted file fails in the reader's depths
+        raise BagError(f"{path}: cannot read the bag, the file is damaged "
+                       f"({type(err).__name__}: {err}); try "
+                       f"python -m ftc_bringup.bag_tools recover {path}") from None
     return out
 
 

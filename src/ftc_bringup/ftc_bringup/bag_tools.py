@@ -49,9 +49,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         if args.command == "recover":
-            m = recover(args.bag)["rosbag2_bagfile_information"]
+            meta = recover(args.bag)
+            m = meta["rosbag2_bagfile_information"]
             print(f"recovered {args.bag}: {m['message_count']} messages, "
                   f"{m['duration']['nanoseconds'] * 1e-9:.3f} s")
+            if "recovery_stopped" in meta:
+                s = meta["recovery_stopped"]
+                print(f"  the file was read up to byte {s['byte']} of {s['file_bytes']} "
+                      f"({s['reason']}): later data, if any, is lost")
         print(info(args.bag))
     except (FileNotFoundError, FileExistsError, ValueError) as err:
         print(f"bag_tools: {err}", file=sys.stderr)

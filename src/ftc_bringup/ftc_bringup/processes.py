@@ -90,6 +90,15 @@ class NodeProcess:
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
+    def cpu_seconds(self) -> float | None:
+        """User + system CPU time the running process has used (s), from /proc; None if gone."""
+        try:
+            fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (AttributeError, OSError, IndexError):
+            return None
+        # fields[11], fields[12]: utime, stime in clock ticks (proc(5), counted after the name)
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
     def stop(self, timeout: float = 10.0) -> int | None:
         """Stop the process; return its exit code (negative: the signal that ended it)."""
         if self.proc is None:

@@ -135,7 +135,11 @@ class Recorder(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
+        print(f"recorder: {err}", file=sys.stderr)
+        return 2
     try:
         node = Recorder()
     except (ValueError, FileExistsError, rclpy.exceptions.ParameterException) as err:
@@ -143,7 +147,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        ros_io.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

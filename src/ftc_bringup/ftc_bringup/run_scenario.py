@@ -15,7 +15,10 @@ with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>``.
 from __future__ import annotations
 
 import argparse
+import fcntl
+import math
 import os
+import tempfile
 import sys
 import time
 from datetime import datetime
@@ -66,12 +69,23 @@ def parse_args(argv=None):
                     help="folder for logs, report and figures (default results/)")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID of the run (default: one of its own, printed)")
+    ap.add_argument("--executor", choices=ros_io.EXECUTORS, default=None,
+                    help="rclpy executor of every node (default: $FTC_EXECUTOR or single)")
     ap.add_argument("--no-analysis", action="store_true", help="record only")
     ap.add_argument("--timeout", type=float, default=30.0,
                     help="s to wait for the graph to connect (default %(default)s)")
     args = ap.parse_args(argv)
-    if args.duration is not None and not args.duration > 0:
-        ap.error("--duration must be > 0")
+    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
+        ap.error(f"--duration must be a finite number of seconds > 0, got {args.duration!r}")
+    if not (args.timeout > 0 and math.isfinite(args.timeout)):
+        ap.error(f"--timeout must be a finite number of seconds > 0, got {args.timeout!r}")
+    if args.fault_onset not in (None, "none"):
+        try:
+            onset = float(args.fault_onset)
+        except ValueError:
+            onset = math.nan
+        if not math.isfinite(onset):
+            ap.error(f"--fault-onset must be a number of seconds or 'none', got {args.fault_onset!r}")
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         ap.error("--domain-id must be in 0..232")
     return args
@@ -119,10 +133,14 @@ class Watcher:
                 # Data topics only: the recorder records its own reports and the log.
                 self.recorded.append(sum(int(v) for k, v in values.items() if k not in QUIET))
 
-    def wait_quiet(self) -> None:
+    def wait_quiet(self, recorder, timeout: float = 30.0) -> None:
         """Until two successive recorder reports (1 s apart) show the same data count."""
-        seen = len(self.recorded)
+        seen, deadline = len(self.recorded), time.monotonic() + timeout
         while len(self.recorded) < seen + 2 or self.recorded[-1] != self.recorded[-2]:
+            if not recorder.alive():
+                raise RuntimeError(f"the recorder exited with {recorder.proc.returncode}")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the recorder's count did not settle within {timeout:g} s")
             self.spin(0.1)
 
     def spin(self, seconds: float = 0.05):
@@ -149,6 +167,73 @@ class Watcher:
         return future.result()
 
 
+#: How long to listen for other nodes on a candidate domain before using it (s).
+DOMAIN_PROBE_S = 1.0
+
+
+def _lock_domain(domain: int):
+    """An exclusive lock on ``domain`` among this host's runners (open file), or None if taken.
+
+    Held for the life of the run: two runners on one host can never pick the same domain.
+    """
+    path = Path(tempfile.gettempdir()) / f"ftc_ros_domain_{domain}.lock"
+    try:
+        f = open(path, "a")
+    except OSError:
+        return None                      # another user's lock file: taken
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        return None
+    return f
+
+
+def domain_nodes(domain: int, probe_s: float = DOMAIN_PROBE_S) -> list:
+    """Names of the ROS nodes already on ``domain`` (listening ``probe_s`` s for them)."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        node = rclpy.create_node("run_scenario_domain_probe", context=ctx)
+        deadline = time.monotonic() + probe_s
+        while True:
+            others = sorted(ns.rstrip("/") + "/" + n for n, ns in
+                            node.get_node_names_and_namespaces()
+                            if n != "run_scenario_domain_probe")
+            if others or time.monotonic() > deadline:
+                node.destroy_node()
+                return others
+            time.sleep(0.05)
+    finally:
+        ctx.try_shutdown()
+
+
+def reserve_domain(requested: int | None):
+    """(domain, lock) for this run: ``requested``, or the first free one from 1 + pid % 100.
+
+    A domain is free when no other runner of this host holds its lock and no ROS node is
+    seen on it.  A requested domain that is not free is an error (ValueError) rather than a
+    silent mix of two graphs.
+    """
+    candidates = [requested] if requested is not None else \
+        [1 + (os.getpid() + i) % 100 for i in range(100)]
+    for domain in candidates:
+        lock = _lock_domain(domain)
+        if lock is None:
+            if requested is not None:
+                raise ValueError(f"ROS_DOMAIN_ID {domain} is in use by another run_scenario "
+                                 "on this host; choose another --domain-id")
+            continue
+        others = domain_nodes(domain)
+        if not others:
+            return domain, lock
+        lock.close()
+        if requested is not None:
+            raise ValueError(f"ROS_DOMAIN_ID {domain} is in use (nodes {', '.join(others[:5])}); "
+                             "choose another --domain-id")
+    raise ValueError("no free ROS_DOMAIN_ID in 1..100")
+
+
 def fail(procs, message: str) -> int:
     print(f"run_scenario: {message}", file=sys.stderr)
     for p in procs:
@@ -163,23 +248,48 @@ def run(args) -> int:
     if not Path(scenario).is_file():
         print(f"run_scenario: no scenario file {scenario}", file=sys.stderr)
         return 2
-    plant_cfg = load_node_parameters(scenario, "puma_sim")
-    duration = args.duration or float(plant_cfg.get("duration") or 20.0)
+    try:
+        plant_cfg = load_node_parameters(scenario, "puma_sim")
+        for node_name in ("fault_injector", "ftc_observers", "ftc_controller", "recorder"):
+            load_node_parameters(scenario, node_name)
+        duration = args.duration or float(plant_cfg.get("duration") or 20.0)
+        if not (duration > 0 and math.isfinite(duration)):
+            raise ValueError(f"puma_sim duration must be > 0 for a run, got {duration!r}")
+    except (ValueError, TypeError, OSError) as err:
+        print(f"run_scenario: scenario {scenario}: {err}", file=sys.stderr)
+        return 2
     name = args.name or f"{datetime.now():%Y%m%d_%H%M%S}_{args.mode}"
     bag, results = args.bags / name, args.results / name
-    domain = args.domain_id if args.domain_id is not None else 1 + os.getpid() % 100
+    if bag.exists() and any(bag.iterdir()):
+        print(f"run_scenario: bag directory {bag} exists and is not empty (choose another "
+              "--name or --bags)", file=sys.stderr)
+        return 2
+    try:
+        domain, domain_lock = reserve_domain(args.domain_id)   # held until the process exits
+    except ValueError as err:
+        print(f"run_scenario: {err}", file=sys.stderr)
+        return 2
     env = {"ROS_DOMAIN_ID": str(domain),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                            "LOCALHOST")}
+    if args.executor:
+        env["FTC_EXECUTOR"] = args.executor
     os.environ.update(env)
     overrides = {
         ("ftc_bringup", "recorder"): {"output": str(bag)},
         ("fault_injector", "injector"): {"arm_on_start": False},   # the service call arms it
+        # The observer follows the plant's timing: a lockstep observer in a real-time graph
+        # waits forever for the torque of a tick the controller skipped (it stops for good).
+        ("ftc_observers", "observer"): {"timing": args.timing},
         ("ftc_controller", "controller"): {"mode": args.mode},
+        # start_subscribers: the plant itself must have matched every /joint_states
+        # subscriber the runner checks for before it publishes step 0.
         ("puma_sim", "plant"): {"timing": args.timing, "duration": duration,
-                                "autostart": False, "wait_for_fault": args.timing == "lockstep"},
+                                "autostart": False, "wait_for_fault": args.timing == "lockstep",
+                                "start_subscribers": EDGES[0][2]},
     }
     print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
+          f"executor {env.get('FTC_EXECUTOR', os.environ.get('FTC_EXECUTOR', 'single'))}, "
           f"ROS_DOMAIN_ID={domain}, scenario {scenario}")
     procs = [NodeProcess(pkg, exe, ros_args(overrides.get((pkg, exe)), [scenario]), env=env,
                          log_path=results / "logs" / f"{exe}.log") for pkg, exe in NODES]
@@ -224,12 +334,12 @@ def run(args) -> int:
         progress.done()
         # 4. the plant holds at the end: wait until the last step has gone round the graph
         # and into the bag, stop the nodes, then the recorder.
-        watcher.wait_quiet()
+        watcher.wait_quiet(procs[0])
         for p in procs[1:]:
             code = p.stop()
             if code not in (0, None):
                 print(f"  warning: {p.name} exited with {code} (see {p.log_path})")
-        watcher.wait_quiet()
+        watcher.wait_quiet(procs[0])
         code = procs[0].stop()
         if code != 0:
             return fail(procs, f"recorder exited with {code}")
@@ -250,6 +360,9 @@ def run(args) -> int:
 def main(argv=None):
     try:
         return run(parse_args(argv))
+    except RuntimeError as err:           # a node or service that stopped answering
+        print(f"run_scenario: {err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("\nrun_scenario: interrupted", file=sys.stderr)
         return 130

@@ -256,7 +256,11 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
+        print(f"ftc_controller controller: {err}", file=sys.stderr)
+        return 2
     try:
         node = ControllerNode()
     except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
@@ -264,7 +268,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        ros_io.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -123,8 +123,11 @@ class ObserverNode(Node):
     def try_step(self) -> None:
         if self.pending is None:
             return
-        if self.timing == "lockstep" and self.torque_ns != self.last_ns:
+        if self.timing == "lockstep" and self.torque_ns < self.last_ns:
             return                     # the torque applied over [t_{k-1}, t_k] is not here yet
+        # torque_ns > last_ns: the loop went on without this observer (it was restarted, the
+        # controller held safe): the torque it waits for will never come; catch up with the
+        # newest, as in real time.  In an ordinary lockstep run this never happens.
         ns, y = self.pending
         self.pending = None
         est = self.pipe.update(y, self.torque, seconds(ns))
@@ -207,7 +210,11 @@ class ObserverNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
+        print(f"ftc_observers observer: {err}", file=sys.stderr)
+        return 2
     try:
         node = ObserverNode()
     except (ValueError, OSError, ParameterException) as err:  # bad parameter or weights file
@@ -215,7 +222,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        ros_io.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -60,6 +60,7 @@ class PlantNode(Node):
         self.torque_stamp_ns = -1
         self.faults_since_clock = 0
         self.late_ticks = 0
+        self.old_torque = 0                   # torque commands not newer than the last
         self.running = False
         self.finished = False
         self.refused_torque = ros_io.Refusals(self.get_logger(), ros_io.TORQUE)
@@ -79,10 +80,9 @@ class PlantNode(Node):
         self.diag_every = max(1, int(round(rate)))  # once per simulated second
 
         self.period = 1.0 / rate
+        self.start_poll = None
         if autostart:
-            # Step 0 published before anyone listens would be lost (and a lockstep loop would
-            # never begin): start once enough subscriptions have matched.
-            self.start_poll = self.create_timer(0.02, self.autostart_when_subscribed)
+            self.request_start()
         self.get_logger().info(
             f"PUMA 560 plant: {rate:g} Hz {self.timing}, RK4 {params.internal_step:g} s, "
             f"uncertainty x{params.uncertainty_scale:g}, noise {params.noise_std:g} rad, "
@@ -95,8 +95,18 @@ class PlantNode(Node):
         except ros_io.BadMessage as err:
             self.refused_torque.refuse(err)
             return
+        ns = ros_io.stamp_ns(msg.header.stamp)
+        if ns > self.plant.k * self.tick_ns:
+            # It cannot answer a measurement not yet published (kept, it would hide the
+            # real command for this step behind the next rule).
+            self.refused_torque.refuse(ros_io.BadMessage(
+                "future_stamp", f"stamp {ns} ns is after step {self.plant.k}"))
+            return
+        if ns <= self.torque_stamp_ns:
+            self.old_torque += 1          # duplicate or late: the newest command stays
+            return
         self.torque = tau
-        self.torque_stamp_ns = ros_io.stamp_ns(msg.header.stamp)
+        self.torque_stamp_ns = ns
         if self.timing == "lockstep":
             self.try_advance()
 
@@ -114,8 +124,10 @@ class PlantNode(Node):
         if self.running:
             response.success, response.message = False, f"already running (t = {self.plant.time:g} s)"
         else:
-            self.start()
-            response.success, response.message = True, "started at t = 0"
+            self.request_start()
+            response.success = True
+            response.message = ("started at t = 0" if self.running else
+                                "starting: step 0 goes out once every subscriber is matched")
         return response
 
     # --- stepping --------------------------------------------------------------------
@@ -125,12 +137,29 @@ class PlantNode(Node):
         if self.timing == "realtime":
             self.create_timer(self.period, self.realtime_tick)
 
-    def autostart_when_subscribed(self) -> None:
+    def request_start(self) -> None:
+        """Start once ``/joint_states`` has ``start_subscribers`` matched subscriptions and
+        every publisher has matched every subscription the ROS graph shows for its topic.
+
+        A message published before a subscription is matched is lost to it: step 0 would be
+        missing from a bag, and a lockstep loop would never begin.  Discovery is per
+        participant, so a subscription seen in the graph may still be unmatched here.
+        """
+        if self.start_poll is None:
+            self.start_poll = self.create_timer(0.02, self.start_when_matched)
+        self.start_when_matched()
+
+    def start_when_matched(self) -> None:
         if self.running:
             self.start_poll.cancel()
-        elif self.pub_meas.get_subscription_count() >= self.start_subscribers:
-            self.start_poll.cancel()
-            self.start()
+            return
+        if self.pub_meas.get_subscription_count() < self.start_subscribers:
+            return
+        for pub in (self.pub_meas, self.pub_truth, self.pub_clock, self.pub_diag):
+            if pub.get_subscription_count() < self.count_subscribers(pub.topic_name):
+                return
+        self.start_poll.cancel()
+        self.start()
 
     def try_advance(self) -> None:
         """Lockstep: take step k -> k+1 once the command for step k (and its fault) is here."""
@@ -189,6 +218,7 @@ class PlantNode(Node):
               KeyValue(key="timing", value=self.timing),
               KeyValue(key="saturated", value=str(list(p.saturated))),
               KeyValue(key="late_ticks", value=str(self.late_ticks)),
+              KeyValue(key="old_torque", value=str(self.old_torque)),
               KeyValue(key="refused_torque", value=str(self.refused_torque.counts)),
               KeyValue(key="refused_fault", value=str(self.refused_fault.counts))]
         status = DiagnosticStatus(level=level, name="puma_sim: plant", message=text,
@@ -199,7 +229,11 @@ class PlantNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
+        print(f"puma_sim plant: {err}", file=sys.stderr)
+        return 2
     try:
         node = PlantNode()
     except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
@@ -207,7 +241,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        ros_io.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

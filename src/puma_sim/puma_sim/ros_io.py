@@ -143,3 +143,44 @@ def declare_table(node, table) -> dict:
         default = list(p.default) if isinstance(p.default, tuple) else p.default
         values[p.name] = check(p, node.declare_parameter(p.name, default, desc).value)
     return values
+
+
+#: Executors a node can spin with (environment variable FTC_EXECUTOR, default "single").
+EXECUTORS = ("single", "events")
+
+
+def spin(node, kind: str | None = None) -> None:
+    """Spin ``node`` until its context shuts down, with the executor ``kind``.
+
+    ``single``: rclpy's SingleThreadedExecutor (``rclpy.spin``).  ``events``:
+    rclpy.experimental.EventsExecutor, measured cheaper per message here (BENCHMARKS.md);
+    with these wheels its ``spin()`` without a timeout never runs a callback nor returns on
+    SIGINT, so it is driven by ``spin_once`` with a timeout, which does both.
+    """
+    import os
+
+    import rclpy
+
+    from rclpy._rclpy_pybind11 import RCLError
+
+    kind = kind or os.environ.get("FTC_EXECUTOR", "single")
+    if kind not in EXECUTORS:
+        raise ValueError(f"FTC_EXECUTOR={kind!r}: must be one of {', '.join(EXECUTORS)}")
+    try:
+        if kind == "single":
+            rclpy.spin(node)
+            return
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor(context=node.context)
+        executor.add_node(node)
+        try:
+            while node.context.ok():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.shutdown()
+    except RCLError:
+        # A signal that shuts the context down while the executor builds its wait set
+        # surfaces as "context is not valid" rather than ExternalShutdownException.
+        if node.context.ok():
+            raise

@@ -1,0 +1,269 @@
+"""soak: the full graph for a long real-time run; recorder losses, memory, diagnosis drift.
+
+    python scripts/soak.py                       # 10 min wall, real time, 1 kHz
+    python scripts/soak.py --minutes 2 --rate 500 --out /tmp/soak
+
+Not part of the default test run (it takes --minutes).  Starts the five node processes as
+``run_scenario`` does (same executables, scenario file, fault by the injector's services,
+its own free ROS domain), lets the plant tick on the wall clock until the time is up, then
+stops them (plant first, recorder last) and checks, printing each figure:
+
+* recorder losses: every /joint_states tick the plant published is in the bag (stamps
+  0..K without a gap, K >= the newest tick this script saw), and for every fixed-rate topic
+  the bag holds at least as many messages as this script's own subscription received;
+* memory: RSS of each process sampled every --sample s; growth between the first minute
+  after --warmup and the last minute must stay under --max-growth-mb;
+* diagnosis: the paper's fault (joints 2 and 3, from --onset) is flagged on exactly joints 2
+  and 3 in the first and in the last --window s of the run, and the RMS error of the fault
+  estimate against phi = [0, 6, 4 sin t] at the end is no worse than twice the start's
+  (+ 0.2 rad/s^2).
+
+Exit 0 when every check passes, 1 otherwise; the figures also go to <out>/soak.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import struct
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from fault_injector import cli
+from ftc_bringup import run_scenario as rs
+from ftc_bringup.headless import scenario_file
+from ftc_bringup.processes import NodeProcess, ros_args
+from puma_sim import ros_io
+
+TYPES = {ros_io.JOINT_STATES: JointState, ros_io.GROUND_TRUTH: JointState,
+         ros_io.CLOCK: Clock, ros_io.TORQUE: JointState, ros_io.REFERENCE: JointState,
+         ros_io.FAULT: Float64MultiArray, ros_io.VELOCITY_ESTIMATE: JointState,
+         ros_io.UNCERTAINTY_ESTIMATE: Float64MultiArray, ros_io.FAULT_ESTIMATE: Float64MultiArray}
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="soak", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--minutes", type=float, default=10.0, help="wall minutes (default 10)")
+    ap.add_argument("--rate", type=float, default=1000.0, help="graph rate, Hz (default 1000)")
+    ap.add_argument("--timing", choices=("realtime", "lockstep"), default="realtime")
+    ap.add_argument("--onset", type=float, default=10.0, help="fault onset, s simulated")
+    ap.add_argument("--sample", type=float, default=5.0, help="RSS sampling period, s")
+    ap.add_argument("--warmup", type=float, default=60.0, help="s before the RSS baseline")
+    ap.add_argument("--window", type=float, default=30.0, help="diagnosis windows, s simulated")
+    ap.add_argument("--max-growth-mb", type=float, default=10.0)
+    ap.add_argument("--out", type=Path, default=Path("results/soak"))
+    args = ap.parse_args(argv)
+    for name in ("minutes", "rate", "sample", "window"):
+        v = getattr(args, name)
+        if not (v > 0 and math.isfinite(v)):
+            ap.error(f"--{name} must be a finite number > 0, got {v!r}")
+    return args
+
+
+def rss_mb(pid: int) -> float:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return math.nan
+
+
+class Counter:
+    """This script's own view of the graph: counts per topic, observer and controller reports."""
+
+    def __init__(self, node):
+        self.count = dict.fromkeys(TYPES, 0)
+        self.max_ns = -1
+        self.observer = []          # (t, flagged joints, fault estimates)
+        self.controller = {}        # newest controller key/values
+        self.safe_entries = 0
+        for topic, cls in TYPES.items():
+            node.create_subscription(cls, topic, lambda m, t=topic: self.on_msg(t, m),
+                                     ros_io.DATA_QOS)
+        node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
+                                 ros_io.DATA_QOS)
+
+    def on_msg(self, topic, msg):
+        self.count[topic] += 1
+        if topic == ros_io.JOINT_STATES:
+            self.max_ns = max(self.max_ns, ros_io.stamp_ns(msg.header.stamp))
+
+    def on_diag(self, msg):
+        joints = {s.name: s for s in msg.status if s.name.startswith("ftc_observers: joint_")}
+        if len(joints) == 3:
+            flagged = [i for i in (1, 2, 3) if joints[f"ftc_observers: joint_{i} fault"].level == 2]
+            est = [float({kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"]
+                          .values}["fault_estimate"]) for i in (1, 2, 3)]
+            self.observer.append((ros_io.stamp_ns(msg.header.stamp) * 1e-9, flagged, est))
+        for s in msg.status:
+            if s.name == "ftc_controller: controller":
+                self.controller = {kv.key: kv.value for kv in s.values}
+
+
+def bag_stamps(bag: Path, topic: str) -> list:
+    """Header stamps (ns) of a JointState topic, read straight from the CDR bytes."""
+    from mcap.reader import make_reader
+
+    (mcap_file,) = bag.glob("*.mcap")
+    out = []
+    with open(mcap_file, "rb") as f:
+        for _, _, m in make_reader(f).iter_messages(topics=[topic]):
+            sec, nsec = struct.unpack_from("<iI", m.data, 4)   # after the CDR header
+            out.append(sec * 1_000_000_000 + nsec)
+    return out
+
+
+def diagnosis_window(samples, t0, t1):
+    """(flagged joints at the window's end, RMS error of the fault estimate vs phi) on [t0, t1]."""
+    win = [s for s in samples if t0 <= s[0] <= t1]
+    if not win:
+        return None, math.nan
+    err = [(e[1] - 6.0) ** 2 + (e[2] - 4.0 * math.sin(t)) ** 2 + e[0] ** 2 for t, _, e in win]
+    return win[-1][1], math.sqrt(sum(err) / (3 * len(err)))
+
+
+def wait_quiet(watcher, recorder, timeout: float = 30.0) -> None:
+    """Until two recorder reports show the same count (bounded: the recorder may be dead)."""
+    seen, deadline = len(watcher.recorded), time.monotonic() + timeout
+    while recorder.alive() and time.monotonic() < deadline and (
+            len(watcher.recorded) < seen + 2 or watcher.recorded[-1] != watcher.recorded[-2]):
+        watcher.spin(0.1)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    out = args.out
+    if out.exists() and any(out.iterdir()):
+        print(f"soak: {out} exists and is not empty", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    sc = yaml.safe_load(scenario_file().read_text())
+    for node_name in ("puma_sim", "ftc_observers"):
+        sc[node_name]["ros__parameters"]["rate"] = args.rate
+    scenario = out / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(sc))
+    domain, _lock = rs.reserve_domain(None)
+    env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    bag = out / "bag"
+    overrides = {
+        ("ftc_bringup", "recorder"): {"output": str(bag)},
+        ("fault_injector", "injector"): {"arm_on_start": False},
+        ("ftc_observers", "observer"): {"timing": args.timing},
+        ("puma_sim", "plant"): {"timing": args.timing, "duration": 0.0, "autostart": False,
+                                "wait_for_fault": args.timing == "lockstep"},
+    }
+    procs = [NodeProcess(pkg, exe, ros_args(overrides.get((pkg, exe)), [scenario]), env=env,
+                         log_path=out / "logs" / f"{exe}.log") for pkg, exe in rs.NODES]
+    print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
+          f"ROS_DOMAIN_ID={domain}, out {out}", flush=True)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    watcher = rs.Watcher(ctx)
+    counter = Counter(watcher.node)
+    rss = {p.executable: [] for p in procs}
+    died = []
+    try:
+        for p in procs:
+            p.start()
+        deadline = time.monotonic() + 60.0
+        while watcher.missing_edges():
+            if time.monotonic() > deadline or not all(p.alive() for p in procs):
+                print(f"soak: graph did not connect: {watcher.missing_edges()}", file=sys.stderr)
+                return 1
+            watcher.spin(0.05)
+        fault = cli.parse_args(["--shape", "paper", "--onset", str(args.onset)])
+        fault.joints = [2, 3]
+        print("  inject_fault --shape paper --joints 2 3: ", end="", flush=True)
+        if cli.run(fault, watcher.node) != 0:
+            return 1
+        if not watcher.trigger("/puma_sim/start").success:
+            return 1
+        t_start = time.monotonic()
+        next_sample = t_start
+        while (wall := time.monotonic() - t_start) < args.minutes * 60.0:
+            if time.monotonic() >= next_sample:
+                for p in procs:
+                    rss[p.executable].append((wall, rss_mb(p.proc.pid)))
+                next_sample += args.sample
+                if int(wall) % 60 < args.sample:
+                    print(f"  {wall:6.0f} s wall, t = {watcher.sim_time:8.2f} s simulated, RSS "
+                          + ", ".join(f"{k} {v[-1][1]:.0f}" for k, v in rss.items()) + " MB",
+                          flush=True)
+            died = [p.name for p in procs if not p.alive()]
+            if died:
+                print(f"soak: {died} died", file=sys.stderr)
+                break
+            watcher.spin(0.05)
+        sim_end = watcher.sim_time
+        procs[-1].stop()                      # the plant: the clock stops
+        wait_quiet(watcher, procs[0])
+        for p in procs[1:-1]:
+            p.stop()
+        wait_quiet(watcher, procs[0])
+        rec_code = procs[0].stop()
+    finally:
+        for p in procs:
+            p.stop()
+        watcher.node.destroy_node()
+        ctx.try_shutdown()
+
+    tick = round(1e9 / args.rate)
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in meta["topics_with_message_count"]}
+    stamps = bag_stamps(bag, ros_io.JOINT_STATES)
+    expected = stamps[-1] // tick + 1 if stamps else 0
+    gaps = expected - len(set(stamps))
+    losses = {t: max(0, counter.count[t] - counts.get(t, 0)) for t in TYPES}
+    growth = {}
+    for exe, samples in rss.items():
+        base = [v for w, v in samples if args.warmup <= w < args.warmup + 60.0]
+        last = [v for w, v in samples if w >= samples[-1][0] - 60.0]
+        if base and last:
+            growth[exe] = round(sorted(last)[len(last) // 2] - sorted(base)[len(base) // 2], 2)
+    start_flags, start_rms = diagnosis_window(counter.observer, args.onset + 2.0,
+                                              args.onset + 2.0 + args.window)
+    end_flags, end_rms = diagnosis_window(counter.observer, sim_end - args.window, sim_end)
+    result = {
+        "wall_s": args.minutes * 60.0, "simulated_s": sim_end, "rate_hz": args.rate,
+        "timing": args.timing, "recorder_exit": rec_code, "died": died,
+        "bag_messages": meta["message_count"], "joint_states_ticks": len(stamps),
+        "joint_states_gaps": gaps, "newest_tick_seen": counter.max_ns // tick,
+        "seen_by_soak": counter.count, "in_bag": {t: counts.get(t, 0) for t in TYPES},
+        "recorder_losses": losses,
+        "rss_mb_first": {k: round(v[0][1], 1) for k, v in rss.items() if v},
+        "rss_mb_last": {k: round(v[-1][1], 1) for k, v in rss.items() if v},
+        "rss_growth_mb": growth,
+        "controller": counter.controller,
+        "diagnosis_start": {"flagged": start_flags, "rms_fault_error": start_rms},
+        "diagnosis_end": {"flagged": end_flags, "rms_fault_error": end_rms},
+    }
+    checks = {
+        "no node died": not died and rec_code == 0,
+        "recorder lost nothing": gaps == 0 and not any(losses.values())
+        and len(stamps) and stamps[-1] // tick >= counter.max_ns // tick,
+        "memory flat": bool(growth) and all(g < args.max_growth_mb for g in growth.values()),
+        "diagnosis as at the start": start_flags == [2, 3] and end_flags == [2, 3]
+        and end_rms <= 2.0 * start_rms + 0.2,
+    }
+    result["checks"] = checks
+    (out / "soak.json").write_text(json.dumps(result, indent=2, default=str))
+    print(json.dumps(result, indent=2, default=str))
+    for name, ok in checks.items():
+        print(f"  {'PASS' if ok else 'FAIL'}: {name}")
+    return 0 if all(checks.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,253 @@
+"""Issue 8, parts 2-5: a diverging plant, a dying observer, a killed recorder, two graphs.
+
+Real node processes (resolved through the ament index), lockstep, polling with timeouts.
+"""
+
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.parameter import Parameter
+from rosutil import Collector, spin_until
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from ftc_bringup import run_scenario as rs
+from ftc_bringup.processes import NodeProcess, ros_args, share_path
+from puma_sim import ros_io
+from puma_sim.akb_model import JOINT_NAMES
+from puma_sim.plant_node import PlantNode
+
+TICK = 1_000_000
+
+
+def stamps_of(msgs):
+    return [ros_io.stamp_ns(m.header.stamp) for m in msgs]
+
+
+# --- 4. a diverging plant -----------------------------------------------------------------
+def test_diverging_plant_holds_a_finite_state_reports_error_and_stays_responsive(
+        ros_context, executor):
+    node = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("wait_for_fault", value=True), Parameter("max_speed", value=5.0)])
+    drv = rclpy.create_node("diverger", context=ros_context)
+    tau = drv.create_publisher(JointState, ros_io.TORQUE, ros_io.DATA_QOS)
+    fault = drv.create_publisher(Float64MultiArray, ros_io.FAULT, ros_io.DATA_QOS)
+    diag = Collector(drv, DiagnosticArray, ros_io.DIAGNOSTICS)
+    truth = Collector(drv, JointState, ros_io.GROUND_TRUTH)
+
+    def answer(msg):   # huge torque (saturated) and the largest fault the plant accepts
+        fault.publish(Float64MultiArray(data=[0.0, 1000.0, -1000.0]))
+        tau.publish(JointState(header=msg.header, name=list(JOINT_NAMES), effort=[1e5] * 3))
+    meas = []
+    drv.create_subscription(JointState, ros_io.JOINT_STATES,
+                            lambda m: (meas.append(m), answer(m)), ros_io.DATA_QOS)
+    executor.add_node(node)
+    executor.add_node(drv)
+    spin_until(executor, lambda: node.plant.diverged, timeout=30, what="divergence")
+    k_div = node.plant.k
+    spin_until(executor, lambda: len(meas) >= k_div + 50, timeout=30, what="50 more ticks")
+    # the last finite state is held; nothing non-finite was ever published
+    assert all(math.isfinite(x) for m in meas for x in m.position)
+    assert all(math.isfinite(x) for m in truth.msgs for x in list(m.position) + list(m.velocity))
+    held = [tuple(m.position) for m in meas[k_div:]]
+    assert len(set(held)) == 1
+    spin_until(executor, lambda: any(s.level == DiagnosticStatus.ERROR and "diverged" in s.message
+                                     for m in diag.msgs for s in m.status),
+               what="ERROR on /diagnostics")
+    first_error = min(ros_io.stamp_ns(m.header.stamp) for m in diag.msgs
+                      if any(s.level == DiagnosticStatus.ERROR for s in m.status))
+    assert first_error == k_div * TICK          # flagged at the very tick it diverged
+    # responsive: its service answers
+    cli = drv.create_client(Trigger, "/puma_sim/start")
+    assert cli.wait_for_service(timeout_sec=10)
+    fut = cli.call_async(Trigger.Request())
+    spin_until(executor, fut.done, what="~/start answer")
+    assert fut.result().success is False and "already running" in fut.result().message
+
+
+# --- 2 + 3. the observer dies and comes back; the recorder stops on SIGTERM -----------------
+class Probe:
+    def __init__(self, ctx, executor):
+        self.node = rclpy.create_node("reliability_probe", context=ctx)
+        executor.add_node(self.node)
+        self.ex = executor
+        self.meas = Collector(self.node, JointState, ros_io.JOINT_STATES)
+        self.vel = Collector(self.node, JointState, ros_io.VELOCITY_ESTIMATE)
+        self.ctrl = []                      # (t, level, state, missed_ticks)
+        self.node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
+                                      ros_io.DATA_QOS)
+
+    def on_diag(self, msg):
+        for s in msg.status:
+            if s.name == "ftc_controller: controller":
+                kv = {x.key: x.value for x in s.values}
+                self.ctrl.append((float(kv["time_s"]), s.level, kv["state"],
+                                  int(kv["missed_ticks"]), int(kv["stale_ticks"])))
+
+    def trigger(self, service):
+        c = self.node.create_client(Trigger, service)
+        assert c.wait_for_service(timeout_sec=20), service
+        fut = c.call_async(Trigger.Request())
+        spin_until(self.ex, fut.done, timeout=20, what=service)
+        return fut.result()
+
+    def ticks(self):
+        return len(self.meas)
+
+
+def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
+        ros_context, executor, ros_env, tmp_path):
+    scenario = share_path("ftc_bringup", "config", "paper_scenario.yaml")
+    weights = tmp_path / "weights.npz"
+    bag = tmp_path / "bag"
+    obs_params = {"learning_start": 0.02, "learning_duration": 0.1,
+                  "save_weights_file": str(weights)}
+    params = {
+        ("ftc_bringup", "recorder"): {"output": str(bag)},
+        ("fault_injector", "injector"): {"arm_on_start": False},
+        ("ftc_observers", "observer"): obs_params,
+        ("ftc_controller", "controller"): {"stale_timeout": 0.2},
+        ("puma_sim", "plant"): {"duration": 0.0, "autostart": False},
+    }
+    logs = tmp_path / "logs"
+
+    def proc(pkg, exe, extra=None):
+        return NodeProcess(pkg, exe, ros_args({**params.get((pkg, exe), {}), **(extra or {})},
+                                              [scenario]),
+                           env=ros_env, log_path=logs / f"{exe}.log")
+    procs = {exe: proc(pkg, exe) for pkg, exe in rs.NODES}
+    watcher = rs.Watcher(ros_context)
+    restarted = None
+    try:
+        for p in procs.values():
+            p.start()
+        deadline = time.monotonic() + 60
+        while watcher.missing_edges():
+            assert time.monotonic() < deadline, watcher.missing_edges()
+            assert all(p.alive() for p in procs.values()), {n: p.output() for n, p in procs.items()}
+            watcher.spin(0.02)
+        # the probe only now: its subscriptions must not count as the graph's own edges
+        probe = Probe(ros_context, executor)
+        spin_until(executor, lambda: probe.meas.sub.get_publisher_count() >= 1
+                   and probe.vel.sub.get_publisher_count() >= 1, what="probe matched")
+        assert probe.trigger("/puma_sim/start").success
+        spin_until(executor, lambda: probe.ticks() > 300, timeout=60, what="300 ticks")
+        saved = probe.trigger("/ftc_observers/save_weights")
+        assert saved.success and weights.is_file(), saved.message
+
+        # the observer dies (SIGKILL: no goodbye)
+        procs["observer"].proc.kill()
+        procs["observer"].proc.wait(10)
+        spin_until(executor, lambda: any(c[2] == "safe_hold" for c in probe.ctrl), timeout=30,
+                   what="controller safe hold")
+        last_vel = max(stamps_of(probe.vel.msgs))
+        t_safe, level, _, missed, stale = next(c for c in probe.ctrl if c[2] == "safe_hold")
+        assert level == DiagnosticStatus.ERROR and missed == stale
+        # noticed within its documented number of ticks (+1: the probe may have missed
+        # the very last estimate the controller got)
+        ticks_late = round(t_safe * 1e9 - last_vel) // TICK
+        assert 1 <= ticks_late <= stale + 1, (t_safe, last_vel)
+        n_safe = probe.ticks()
+        spin_until(executor, lambda: probe.ticks() > n_safe + 300, timeout=60,
+                   what="the loop going on in the safe hold")
+        assert all(c[2] == "safe_hold" for c in probe.ctrl if c[0] > t_safe)
+
+        # restarted with the saved weights: the loop comes back
+        n_vel = len(probe.vel)
+        restarted = proc("ftc_observers", "observer", {"weights_file": str(weights)})
+        restarted.log_path = logs / "observer_restarted.log"
+        restarted.start()
+        spin_until(executor, lambda: len(probe.vel) > n_vel + 300, timeout=60,
+                   what="estimates from the restarted observer")
+        spin_until(executor, lambda: probe.ctrl[-1][2] == "tracking"
+                   and probe.ctrl[-1][0] > t_safe, timeout=30, what="tracking again")
+        assert "loaded from" in restarted.output()
+        # stop: the plant first, the recorder last with SIGTERM
+        assert procs["plant"].stop() == 0
+        for name in ("injector", "controller"):
+            procs[name].stop()
+        restarted.stop()
+        published = probe.ticks()
+        procs["recorder"].proc.send_signal(signal.SIGTERM)
+        assert procs["recorder"].proc.wait(30) == 0, procs["recorder"].output()
+    finally:
+        for p in list(procs.values()) + ([restarted] if restarted else []):
+            p.stop()
+        watcher.node.destroy_node()
+
+    from test_recorder import rosbags_read
+    msgs = rosbags_read(bag)
+    by = {}
+    for topic, _, m in msgs:
+        by.setdefault(topic, []).append(m)
+    js = [s // TICK for s in stamps_of(by["/joint_states"])]
+    assert js == list(range(len(js))) and len(js) >= published     # SIGTERM: nothing lost
+    tau = [s // TICK for s in stamps_of(by["/ftc_controller/torque"])]
+    assert tau == list(range(len(tau))) and len(js) - 1 <= len(tau) <= len(js)
+    vel = [s // TICK for s in stamps_of(by["/ftc_observers/velocity"])]
+    gaps = [(a, b) for a, b in zip(vel, vel[1:]) if b != a + 1]
+    # exactly one gap, honest: from the kill to the restart, while /joint_states has none
+    assert len(gaps) == 1 and gaps[0][1] - gaps[0][0] > 300, gaps
+    assert gaps[0][0] <= last_vel // TICK + 1 and gaps[0][1] > n_safe
+    safe = [m for m in by["/diagnostics"] for s in m.status
+            if s.name == "ftc_controller: controller" and s.level == 2    # rosbags: int
+            and "safe hold" in s.message]
+    assert safe and gaps[0][0] < ros_io.stamp_ns(safe[0].header.stamp) // TICK < gaps[0][1]
+    print(f"\nobserver gap in the bag: ticks {gaps[0][0]}..{gaps[0][1]} "
+          f"({gaps[0][1] - gaps[0][0] - 1} missing estimates), /joint_states {len(js)} "
+          f"contiguous, safe hold {ticks_late} ticks after the last estimate")
+
+
+# --- 5. two graphs at once ------------------------------------------------------------------
+def test_two_runners_at_once_do_not_cross_talk(tmp_path):
+    duration, ticks = 0.3, 301
+    sc = yaml.safe_load(share_path("ftc_bringup", "config", "paper_scenario.yaml").read_text())
+    sc["ftc_observers"]["ros__parameters"]["learning_duration"] = 0.0
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(sc))
+    env = {**{k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}, "PYTHONUNBUFFERED": "1"}
+
+    def runner(name, *extra):
+        return subprocess.Popen(
+            [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", str(duration),
+             "--scenario", str(scenario), "--name", name, "--bags", str(tmp_path / "bags"),
+             "--results", str(tmp_path / "results"), "--no-analysis", "--fault-onset", "0.1",
+             *extra], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    a = runner("a")
+    first = a.stdout.readline()                       # printed once its domain is reserved
+    domain_a = int(re.search(r"ROS_DOMAIN_ID=(\d+)", first).group(1))
+    b = runner("b")
+    clash = subprocess.run(
+        [sys.executable, "-m", "ftc_bringup.run_scenario", "--domain-id", str(domain_a),
+         "--bags", str(tmp_path / "bags"), "--name", "c", "--no-analysis"],
+        env=env, capture_output=True, text=True, timeout=60)
+    out_a = first + a.communicate(timeout=240)[0]
+    out_b = b.communicate(timeout=240)[0]
+    assert a.returncode == 0 and b.returncode == 0, out_a + out_b
+    assert clash.returncode == 2 and f"ROS_DOMAIN_ID {domain_a} is in use" in clash.stderr, \
+        clash.stderr
+    assert "Traceback" not in clash.stderr
+    domain_b = int(re.search(r"ROS_DOMAIN_ID=(\d+)", out_b).group(1))
+    assert domain_a != domain_b
+    from test_recorder import rosbags_read
+    for name in ("a", "b"):
+        msgs = rosbags_read(tmp_path / "bags" / name)
+        for topic in ("/joint_states", "/clock", "/ftc_controller/torque",
+                      "/ftc_observers/velocity"):
+            got = [m for t, _, m in msgs if t == topic]
+            stamps = [ros_io.stamp_ns(m.clock if topic == "/clock" else m.header.stamp) // TICK
+                      for m in got]
+            # exactly its own ticks: each once (a second graph would double them)
+            assert stamps == list(range(ticks)), (name, topic, len(stamps))
+        plants = {s.hardware_id for t, _, m in msgs if t == "/diagnostics" for s in m.status
+                  if s.name == "recorder"}
+        assert plants == {str(tmp_path / "bags" / name)}    # only its own recorder reports
