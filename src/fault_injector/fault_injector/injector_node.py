@@ -2,9 +2,10 @@
 
 Publishes ``/fault_injector/fault`` (std_msgs/Float64MultiArray, one fault acceleration per
 joint in rad/s^2, zeros while no fault is active): exactly one message per step k, once it
-has both the torque command stamped t_k (``/ftc_controller/torque``) and the ground truth
-stamped t_k (``/puma_sim/ground_truth``), in either timing mode (docs/graph_contract.md,
-step 4).  It is part of the simulated world, so it may read the ground truth.
+has the ground truth stamped t_k (``/puma_sim/ground_truth``) and, for a fault that depends
+on the command (loss of effectiveness), the torque stamped t_k (``/ftc_controller/torque``),
+in either timing mode (docs/graph_contract.md, step 4).  It is part of the simulated world,
+so it may read the ground truth.
 
 The fault is described by the ``fault.*`` parameters, which may be set at run time (each
 value is checked as it is set) and take effect only on ``~/inject`` (std_srvs/Trigger):

@@ -71,6 +71,10 @@ def parse_args(argv=None):
                     help="ROS_DOMAIN_ID of the run (default: one of its own, printed)")
     ap.add_argument("--executor", choices=ros_io.EXECUTORS, default=None,
                     help="rclpy executor of every node (default: $FTC_EXECUTOR or single)")
+    ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
+                    help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
+                         "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
+                         "recorder)")
     ap.add_argument("--no-analysis", action="store_true", help="record only")
     ap.add_argument("--timeout", type=float, default=30.0,
                     help="s to wait for the graph to connect (default %(default)s)")
@@ -86,9 +90,35 @@ def parse_args(argv=None):
             onset = math.nan
         if not math.isfinite(onset):
             ap.error(f"--fault-onset must be a number of seconds or 'none', got {args.fault_onset!r}")
+    try:
+        args.overrides = parse_sets(args.set)
+    except ValueError as err:
+        ap.error(str(err))
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         ap.error("--domain-id must be in 0..232")
     return args
+
+
+#: Node name -> (package, executable) of the graph's processes.
+NODE_NAMES = {"recorder": NODES[0], "fault_injector": NODES[1], "ftc_observers": NODES[2],
+              "ftc_controller": NODES[3], "puma_sim": NODES[4]}
+
+
+def parse_sets(items) -> dict:
+    """{(package, executable): {param: value}} from ``NODE.NAME=VALUE`` items (YAML values)."""
+    import yaml
+
+    out: dict = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        node, dot, name = key.partition(".")
+        if not sep or not dot or not name:
+            raise ValueError(f"--set takes NODE.NAME=VALUE, got {item!r}")
+        if node not in NODE_NAMES:
+            raise ValueError(f"--set {item!r}: unknown node {node!r}; "
+                             f"one of {', '.join(NODE_NAMES)}")
+        out.setdefault(NODE_NAMES[node], {})[name] = yaml.safe_load(value)
+    return out
 
 
 class Progress:
@@ -288,6 +318,8 @@ def run(args) -> int:
                                 "autostart": False, "wait_for_fault": args.timing == "lockstep",
                                 "start_subscribers": EDGES[0][2]},
     }
+    for key, values in args.overrides.items():     # --set, on top of the runner's own
+        overrides.setdefault(key, {}).update(values)
     print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
           f"executor {env.get('FTC_EXECUTOR', os.environ.get('FTC_EXECUTOR', 'single'))}, "
           f"ROS_DOMAIN_ID={domain}, scenario {scenario}")
@@ -335,6 +367,10 @@ def run(args) -> int:
         # 4. the plant holds at the end: wait until the last step has gone round the graph
         # and into the bag, stop the nodes, then the recorder.
         watcher.wait_quiet(procs[0])
+        wall = time.monotonic() - progress.t0
+        cpu = ", ".join(f"{p.executable} {c:.1f}" for p in procs
+                        if (c := p.cpu_seconds()) is not None)
+        print(f"  CPU time per process since start-up (s), over {wall:.1f} s of run: {cpu}")
         for p in procs[1:]:
             code = p.stop()
             if code not in (0, None):
