@@ -81,6 +81,30 @@ def _status_steps(diag_msgs):
     return steps
 
 
+def _learning_steps(diag_msgs):
+    """[(stamp_ns, learning)] from the observer's node status (published on every change)."""
+    steps = []
+    for _, m in diag_msgs:
+        for st in m.status:
+            if st.name == "ftc_observers: observer":
+                values = {kv.key: kv.value for kv in st.values}
+                if "learning" in values:
+                    steps.append((_stamp(m), values["learning"] == "True"))
+    steps.sort(key=lambda x: x[0])
+    return steps
+
+
+def _step_function(ticks, steps, initial):
+    """The value of a piecewise-constant signal, given by (stamp, value) changes, per tick."""
+    out, i, current = [], 0, initial
+    for k in ticks:
+        while i < len(steps) and steps[i][0] <= k:
+            current = steps[i][1]
+            i += 1
+        out.append(current)
+    return out
+
+
 def controller_mode(diag_msgs) -> str | None:
     """The controller's mode as its /diagnostics report it (None if it never did)."""
     for _, m in diag_msgs:
@@ -132,13 +156,10 @@ def series_from_bag(path, uncertainty_scale: float = 1.0, mode: str | None = Non
     mode = mode or controller_mode(topics.get(ros_io.DIAGNOSTICS, [])) or "recorded"
     zero = (0.0, 0.0, 0.0)
     arr = lambda d, default=None: np.array([d.get(k, default) for k in ticks], dtype=float)  # noqa: E731
-    steps = _status_steps(topics.get(ros_io.DIAGNOSTICS, []))
-    status, i, current = [], 0, (0, 0, 0)
-    for k in ticks:
-        while i < len(steps) and steps[i][0] <= k:
-            current = steps[i][1]
-            i += 1
-        status.append(current)
+    diag = topics.get(ros_io.DIAGNOSTICS, [])
+    steps = _status_steps(diag)
+    status = _step_function(ticks, [(ns, levels) for ns, levels, _ in steps], (0, 0, 0))
+    learning = _step_function(ticks, _learning_steps(diag), False)
     detection = steps[-1][2] if steps else (math.nan,) * 3
     qa, qda = arr(q), arr(qd)
     delta = np.array([uncertainty_acceleration(a, b, uncertainty_scale) for a, b in zip(qa, qda)])
@@ -151,7 +172,7 @@ def series_from_bag(path, uncertainty_scale: float = 1.0, mode: str | None = Non
         z_eq=nan3, fault=fault_arr,
         tau=arr(tau), saturated=np.zeros((len(ticks), 3), dtype=bool), q_ref=arr(q_ref),
         qd_ref=arr(qd_ref), qdd_ref=arr(qdd_ref), status=np.array(status, dtype=int),
-        detection_time=np.array(detection, dtype=float), learning=np.zeros(len(ticks), bool),
+        detection_time=np.array(detection, dtype=float), learning=np.array(learning, dtype=bool),
         fault_onset=fault_onset(t, fault_arr), wall_time=math.nan,
         info={"bag": str(path), "ticks": len(ticks),
               "counts": {t: len(v) for t, v in topics.items()},

@@ -264,6 +264,23 @@ def reserve_domain(requested: int | None):
     raise ValueError("no free ROS_DOMAIN_ID in 1..100")
 
 
+#: The inject_fault option of each fault.* parameter of the scenario file.
+FAULT_OPTIONS = {"fault.shape": "--shape", "fault.joints": "--joints",
+                 "fault.magnitude": "--magnitude", "fault.frequency": "--frequency",
+                 "fault.phase": "--phase", "fault.profile": "--profile",
+                 "fault.evolution_rate": "--rate"}
+
+
+def fault_argv(injector_params: dict, onset: str) -> list:
+    """The ``inject_fault`` arguments for the fault the scenario file describes."""
+    argv = []
+    for name, option in FAULT_OPTIONS.items():
+        if name in injector_params:
+            value = injector_params[name]
+            argv += [option, *map(str, value if isinstance(value, (list, tuple)) else [value])]
+    return argv + ["--onset", str(onset)]
+
+
 def fail(procs, message: str) -> int:
     print(f"run_scenario: {message}", file=sys.stderr)
     for p in procs:
@@ -347,9 +364,9 @@ def run(args) -> int:
             inj = load_node_parameters(scenario, "fault_injector")
             onset = args.fault_onset if args.fault_onset is not None \
                 else str(inj.get("fault.onset", 10.0))
-            fault_args = cli.parse_args(["--shape", str(inj.get("fault.shape", "paper")),
-                                         "--onset", onset])
-            print(f"  inject_fault --shape {fault_args.shape} --onset {onset}: ", end="")
+            argv = fault_argv(inj, onset)
+            fault_args = cli.parse_args(argv)
+            print(f"  inject_fault {' '.join(argv)}: ", end="")
             if cli.run(fault_args, watcher.node) != 0:
                 return fail(procs, "the injector refused the scenario's fault")
         # 3. go
