@@ -104,6 +104,10 @@ class Probe:
         return len(self.meas)
 
 
+#: Ticks after an observer restart within which the loop is back in step.
+RESYNC = 200
+
+
 def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
         ros_context, executor, ros_env, tmp_path):
     scenario = share_path("ftc_bringup", "config", "paper_scenario.yaml")
@@ -195,15 +199,19 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
     assert tau == list(range(len(tau))) and len(js) - 1 <= len(tau) <= len(js)
     vel = [s // TICK for s in stamps_of(by["/ftc_observers/velocity"])]
     gaps = [(a, b) for a, b in zip(vel, vel[1:]) if b != a + 1]
-    # exactly one gap, honest: from the kill to the restart, while /joint_states has none
-    assert len(gaps) == 1 and gaps[0][1] - gaps[0][0] > 300, gaps
+    # One long gap, honest: from the kill to the restart, while /joint_states has none.
+    # Right after the restart the cold observer may skip a few measurements while the loop,
+    # still in safe hold, runs ahead of it (short skips, within RESYNC ticks of the restart).
+    assert gaps and gaps[0][1] - gaps[0][0] > 300, gaps
+    assert all(b - a <= 20 and a - gaps[0][1] <= RESYNC for a, b in gaps[1:]), gaps
     assert gaps[0][0] <= last_vel // TICK + 1 and gaps[0][1] > n_safe
     safe = [m for m in by["/diagnostics"] for s in m.status
             if s.name == "ftc_controller: controller" and s.level == 2    # rosbags: int
             and "safe hold" in s.message]
     assert safe and gaps[0][0] < ros_io.stamp_ns(safe[0].header.stamp) // TICK < gaps[0][1]
     print(f"\nobserver gap in the bag: ticks {gaps[0][0]}..{gaps[0][1]} "
-          f"({gaps[0][1] - gaps[0][0] - 1} missing estimates), /joint_states {len(js)} "
+          f"({gaps[0][1] - gaps[0][0] - 1} missing estimates; then {len(gaps) - 1} short skips "
+          f"while resynchronising), /joint_states {len(js)} "
           f"contiguous, safe hold {ticks_late} ticks after the last estimate")
 
 
