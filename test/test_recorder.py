@@ -99,10 +99,8 @@ def start_when_recorded(executor, probe, plant):
                                                                     else 1) for t in topics),
                timeout=30, what="the recorder to subscribe to the plant's topics")
     client = probe.create_client(Trigger, "/puma_sim/start")
-    assert client.wait_for_service(timeout_sec=10.0)
-    future = client.call_async(Trigger.Request())
-    spin_until(executor, future.done, what="/puma_sim/start")
-    assert future.result().success, future.result().message
+    answer = ros_io.call_service(probe, client, Trigger.Request(), 30.0, executor=executor)
+    assert answer.success, answer.message
 
 
 def test_recorder_process_records_every_message_and_closes_on_sigterm(

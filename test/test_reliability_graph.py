@@ -71,7 +71,7 @@ def test_diverging_plant_holds_a_finite_state_reports_error_and_stays_responsive
     assert cli.wait_for_service(timeout_sec=10)
     fut = cli.call_async(Trigger.Request())
     spin_until(executor, fut.done, what="~/start answer")
-    assert fut.result().success is False and "already running" in fut.result().message
+    assert fut.result().success is True and "already running" in fut.result().message
 
 
 # --- 2 + 3. the observer dies and comes back; the recorder stops on SIGTERM -----------------
@@ -95,10 +95,7 @@ class Probe:
 
     def trigger(self, service):
         c = self.node.create_client(Trigger, service)
-        assert c.wait_for_service(timeout_sec=20), service
-        fut = c.call_async(Trigger.Request())
-        spin_until(self.ex, fut.done, timeout=20, what=service)
-        return fut.result()
+        return ros_io.call_service(self.node, c, Trigger.Request(), 20.0, executor=self.ex)
 
     def ticks(self):
         return len(self.meas)

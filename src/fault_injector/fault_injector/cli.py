@@ -22,9 +22,10 @@ import sys
 
 import rclpy
 from rcl_interfaces.srv import SetParametersAtomically
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
+
+from puma_sim import ros_io
 
 from fault_injector.faults import SHAPES
 from fault_injector.injector import FAULT_PARAMETERS
@@ -80,15 +81,7 @@ def requested_parameters(args) -> list:
 
 
 def call(node, client, request, timeout: float):
-    if not client.wait_for_service(timeout_sec=timeout):
-        raise TimeoutError(f"service {client.srv_name} not available after {timeout:g} s")
-    future = client.call_async(request)
-    # Spin the node's own executor (a caller with its own Context has no global one).
-    executor = node.executor or SingleThreadedExecutor(context=node.context)
-    rclpy.spin_until_future_complete(node, future, executor=executor, timeout_sec=timeout)
-    if not future.done():
-        raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")
-    return future.result()
+    return ros_io.call_service(node, client, request, timeout)
 
 
 def run(args, node) -> int:

@@ -19,11 +19,8 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -201,25 +198,7 @@ class FaultInjectorNode(Node):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
-        print(f"fault_injector: {err}", file=sys.stderr)
-        return 2
-    try:
-        node = FaultInjectorNode()
-    except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
-        print(f"fault_injector: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        ros_io.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_io.run_node(FaultInjectorNode, "fault_injector", args)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ the recorder calls it once a second, so a hard kill loses at most the last secon
 
 from __future__ import annotations
 
-import io
 import os
 from pathlib import Path
 

@@ -22,9 +22,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -135,26 +133,7 @@ class Recorder(Node):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
-        print(f"recorder: {err}", file=sys.stderr)
-        return 2
-    try:
-        node = Recorder()
-    except (ValueError, FileExistsError, rclpy.exceptions.ParameterException) as err:
-        print(f"recorder: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        ros_io.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_io.run_node(Recorder, "recorder", args, on_exit=Recorder.close)
 
 
 if __name__ == "__main__":

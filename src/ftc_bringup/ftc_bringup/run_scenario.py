@@ -184,17 +184,13 @@ class Watcher:
                 out.append(f"{topic} ({p}/{pubs} publishers, {s}/{subs} subscribers)")
         return out
 
-    def trigger(self, service: str, timeout: float = 5.0):
+    def trigger(self, service: str, timeout: float = 10.0):
         client = self.node.create_client(Trigger, service)
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise RuntimeError(f"service {service} not available")
-        future = client.call_async(Trigger.Request())
-        deadline = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < deadline:
-            self.spin()
-        if not future.done():
-            raise RuntimeError(f"no answer from {service}")
-        return future.result()
+        try:
+            return ros_io.call_service(self.node, client, Trigger.Request(), timeout,
+                                       executor=self.executor)
+        except TimeoutError as err:
+            raise RuntimeError(str(err)) from None
 
 
 #: How long to listen for other nodes on a candidate domain before using it (s).

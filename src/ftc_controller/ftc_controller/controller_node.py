@@ -30,11 +30,8 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -256,25 +253,7 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
-        print(f"ftc_controller controller: {err}", file=sys.stderr)
-        return 2
-    try:
-        node = ControllerNode()
-    except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
-        print(f"ftc_controller controller: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        ros_io.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_io.run_node(ControllerNode, "ftc_controller controller", args)
 
 
 if __name__ == "__main__":

@@ -24,10 +24,7 @@ from __future__ import annotations
 import math
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -192,6 +189,17 @@ class ObserverNode(Node):
         self.pub_diag.publish(msg)
 
     # --- weights -------------------------------------------------------------------
+    def save_if_asked(self) -> None:
+        """At shutdown: save the NN weights when ``save_weights_on_exit`` is set."""
+        if not self.save_on_exit:
+            return
+        try:
+            # The context may be shut down already (signal): print rather than log.
+            print(f"ftc_observers observer: weights saved to {self.save_weights()}",
+                  file=sys.stderr)
+        except (ValueError, OSError) as err:
+            print(f"ftc_observers observer: could not save weights: {err}", file=sys.stderr)
+
     def save_weights(self) -> str:
         if not self.save_path:
             raise ValueError("no save_weights_file (or weights_file) set")
@@ -210,30 +218,7 @@ class ObserverNode(Node):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
-        print(f"ftc_observers observer: {err}", file=sys.stderr)
-        return 2
-    try:
-        node = ObserverNode()
-    except (ValueError, OSError, ParameterException) as err:  # bad parameter or weights file
-        print(f"ftc_observers observer: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        ros_io.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node.save_on_exit:
-            try:
-                node.get_logger().info(f"weights saved to {node.save_weights()}")
-            except (ValueError, OSError) as err:
-                print(f"ftc_observers observer: could not save weights: {err}", file=sys.stderr)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_io.run_node(ObserverNode, "ftc_observers observer", args, on_exit=ObserverNode.save_if_asked)
 
 
 if __name__ == "__main__":

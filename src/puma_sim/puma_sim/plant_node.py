@@ -20,10 +20,7 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -121,8 +118,8 @@ class PlantNode(Node):
             self.try_advance()
 
     def on_start(self, request, response):
-        if self.running:
-            response.success, response.message = False, f"already running (t = {self.plant.time:g} s)"
+        if self.running:    # idempotent: a resent request finds the run going
+            response.success, response.message = True, f"already running (t = {self.plant.time:g} s)"
         else:
             self.request_start()
             response.success = True
@@ -229,25 +226,7 @@ class PlantNode(Node):
 
 
 def main(args=None):
-    try:
-        rclpy.init(args=args)
-    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
-        print(f"puma_sim plant: {err}", file=sys.stderr)
-        return 2
-    try:
-        node = PlantNode()
-    except (ValueError, ParameterException) as err:  # a bad parameter: say which, no traceback
-        print(f"puma_sim plant: {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        ros_io.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return ros_io.run_node(PlantNode, "puma_sim plant", args)
 
 
 if __name__ == "__main__":

@@ -184,3 +184,74 @@ def spin(node, kind: str | None = None) -> None:
         # surfaces as "context is not valid" rather than ExternalShutdownException.
         if node.context.ok():
             raise
+
+
+def run_node(make_node, label: str, args=None, on_exit=None) -> int:
+    """The whole life of a node process, as every node's ``main()`` runs it; the exit code.
+
+    Start-up errors (a parameter file rcl cannot parse, a parameter out of range, a file that
+    cannot be read) are printed on one line prefixed with ``label`` and exit with 2, without a
+    traceback.  The node then spins (:func:`spin`) until SIGINT/SIGTERM or shutdown;
+    ``on_exit(node)`` runs before the node is destroyed (e.g. to close a bag), and the
+    process exits with 0.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
+
+    try:
+        rclpy.init(args=args)
+    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
+        print(f"{label}: {err}", file=sys.stderr)
+        return 2
+    try:
+        node = make_node()
+    except (ValueError, OSError, ParameterException) as err:
+        print(f"{label}: {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if on_exit is not None:
+            on_exit(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def call_service(node, client, request, timeout: float = 10.0, resend_after: float = 1.0,
+                 executor=None):
+    """Call a service and return its response, resending the request if no answer comes.
+
+    Just after discovery a request can reach a server that has not yet matched the client's
+    response reader, and the answer is lost.  Resending every ``resend_after`` s until
+    ``timeout`` covers that, so the services called this way must be idempotent (the graph's
+    are: ``~/start``, ``~/inject`` with the same description, parameter sets).  Spins
+    ``executor`` (default: the node's own, or one on the node's context).  Raises
+    TimeoutError naming the service.
+    """
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = executor or node.executor
+    if executor is None:                  # a node that spins nowhere yet (a command-line tool)
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+    deadline = time.monotonic() + timeout
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise TimeoutError(f"service {client.srv_name} not available after {timeout:g} s")
+    while time.monotonic() < deadline:
+        future = client.call_async(request)
+        resend = min(deadline, time.monotonic() + resend_after)
+        while not future.done() and time.monotonic() < resend:
+            executor.spin_once(timeout_sec=0.02)
+        if future.done():
+            return future.result()
+        client.remove_pending_request(future)
+    raise TimeoutError(f"no answer from {client.srv_name} within {timeout:g} s")
