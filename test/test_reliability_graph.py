@@ -83,11 +83,14 @@ class Probe:
         self.meas = Collector(self.node, JointState, ros_io.JOINT_STATES)
         self.vel = Collector(self.node, JointState, ros_io.VELOCITY_ESTIMATE)
         self.ctrl = []                      # (t, level, state, missed_ticks)
+        self.recorded = {}                  # the recorder's latest per-topic counts
         self.node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
                                       ros_io.DATA_QOS)
 
     def on_diag(self, msg):
         for s in msg.status:
+            if s.name == "recorder":          # its per-topic counts, once a second
+                self.recorded = {x.key: int(x.value) for x in s.values}
             if s.name == "ftc_controller: controller":
                 kv = {x.key: x.value for x in s.values}
                 self.ctrl.append((float(kv["time_s"]), s.level, kv["state"],
@@ -101,7 +104,7 @@ class Probe:
         return len(self.meas)
 
 
-#: Ticks after an observer restart within which the loop is back in step.
+#: Estimates a restarted observer may publish while its subscriptions are being matched.
 RESYNC = 200
 
 
@@ -172,6 +175,10 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
         spin_until(executor, lambda: probe.ctrl[-1][2] == "tracking"
                    and probe.ctrl[-1][0] > t_safe, timeout=30, what="tracking again")
         assert "loaded from" in restarted.output()
+        # The recorder discovers the new observer process on its own, and under load later
+        # than the probe does: stop only once the bag has 300 of the restarted estimates.
+        spin_until(executor, lambda: probe.recorded.get(ros_io.VELOCITY_ESTIMATE, 0)
+                   > n_vel + 300, timeout=60, what="the recorder to get the restarted estimates")
         # stop: the plant first, the recorder last with SIGTERM
         assert procs["plant"].stop() == 0
         for name in ("injector", "controller"):
@@ -196,19 +203,22 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
     assert tau == list(range(len(tau))) and len(js) - 1 <= len(tau) <= len(js)
     vel = [s // TICK for s in stamps_of(by["/ftc_observers/velocity"])]
     gaps = [(a, b) for a, b in zip(vel, vel[1:]) if b != a + 1]
-    # One long gap, honest: from the kill to the restart, while /joint_states has none.
-    # Right after the restart the cold observer may skip a few measurements while the loop,
-    # still in safe hold, runs ahead of it (short skips, within RESYNC ticks of the restart).
-    assert gaps and gaps[0][1] - gaps[0][0] > 300, gaps
-    assert all(b - a <= 20 and a - gaps[0][1] <= RESYNC for a, b in gaps[1:]), gaps
-    assert gaps[0][0] <= last_vel // TICK + 1 and gaps[0][1] > n_safe
+    # The outage, honest: estimates stop at the kill and are continuous again once the
+    # restarted observer is connected, while /joint_states has no gap.  In between, the
+    # restarted observer may publish a few estimates (its reset, a re-synchronisation) before
+    # all its subscriptions are matched: at most RESYNC of them.
+    assert gaps, "no gap in the velocity estimates"
+    start, end = gaps[0][0], gaps[-1][1]
+    inside = [v for v in vel if start < v < end]
+    assert start <= last_vel // TICK + 1 and end - start > 300, gaps
+    assert len(inside) <= RESYNC, (len(inside), gaps)
+    assert vel[-1] - end >= 299 and end > n_safe, (vel[-1], end, n_safe)
     safe = [m for m in by["/diagnostics"] for s in m.status
             if s.name == "ftc_controller: controller" and s.level == 2    # rosbags: int
             and "safe hold" in s.message]
-    assert safe and gaps[0][0] < ros_io.stamp_ns(safe[0].header.stamp) // TICK < gaps[0][1]
-    print(f"\nobserver gap in the bag: ticks {gaps[0][0]}..{gaps[0][1]} "
-          f"({gaps[0][1] - gaps[0][0] - 1} missing estimates; then {len(gaps) - 1} short skips "
-          f"while resynchronising), /joint_states {len(js)} "
+    assert safe and start < ros_io.stamp_ns(safe[0].header.stamp) // TICK < end
+    print(f"\nobserver outage in the bag: ticks {start}..{end} ({end - start - 1 - len(inside)} "
+          f"missing estimates, {len(inside)} published while reconnecting), /joint_states {len(js)} "
           f"contiguous, safe hold {ticks_late} ticks after the last estimate")
 
 
