@@ -103,8 +103,9 @@ def start_when_recorded(executor, probe, plant):
     assert answer.success, answer.message
 
 
-def test_recorder_process_records_every_message_and_closes_on_sigterm(
-        ros_context, executor, ros_env, tmp_path):
+def recorder_and_plant(ros_context, executor, ros_env, tmp_path):
+    """A recorder process, a real-time 200 Hz plant process (not started yet), and a probe
+    node that keeps every /joint_states it receives: (bag, recorder, plant, probe, seen)."""
     bag = tmp_path / "run"
     rec = NodeProcess("ftc_bringup", "recorder", ros_args({"output": str(bag)}), env=ros_env,
                       log_path=tmp_path / "recorder.log").start()
@@ -115,6 +116,12 @@ def test_recorder_process_records_every_message_and_closes_on_sigterm(
     seen = []
     probe.create_subscription(JointState, ros_io.JOINT_STATES, seen.append, ros_io.DATA_QOS)
     executor.add_node(probe)
+    return bag, rec, plant, probe, seen
+
+
+def test_recorder_process_records_every_message_and_closes_on_sigterm(
+        ros_context, executor, ros_env, tmp_path):
+    bag, rec, plant, probe, seen = recorder_and_plant(ros_context, executor, ros_env, tmp_path)
     reports = []                                  # the recorder's /joint_states count, 1 Hz
     probe.create_subscription(
         DiagnosticArray, ros_io.DIAGNOSTICS,
@@ -153,16 +160,7 @@ def test_recorder_process_records_every_message_and_closes_on_sigterm(
 
 def test_recorder_killed_hard_loses_at_most_the_last_second(
         ros_context, executor, ros_env, tmp_path):
-    bag = tmp_path / "run"
-    rec = NodeProcess("ftc_bringup", "recorder", ros_args({"output": str(bag)}), env=ros_env,
-                      log_path=tmp_path / "recorder.log").start()
-    plant = NodeProcess("puma_sim", "plant", ros_args(
-        {"timing": "realtime", "rate": 200.0, "autostart": False}), env=ros_env,
-        log_path=tmp_path / "plant.log")
-    probe = rclpy.create_node("probe", context=ros_context)
-    seen = []
-    probe.create_subscription(JointState, ros_io.JOINT_STATES, seen.append, ros_io.DATA_QOS)
-    executor.add_node(probe)
+    bag, rec, plant, probe, seen = recorder_and_plant(ros_context, executor, ros_env, tmp_path)
     try:
         start_when_recorded(executor, probe, plant)
         spin_until(executor, lambda: len(seen) >= 500, timeout=30, what="500 ticks")
