@@ -72,24 +72,32 @@ def uncertainty(s, path, note: str = "") -> Path:
     return _save(fig, path)
 
 
-def joints(s, path, title) -> Path:
+def _with_error(s, path, ref, value, error, unit, labels, titles, title=None) -> Path:
+    """3 x 2 figure: per joint, ``ref`` (solid) and ``value`` (dashed) left, ``error`` right."""
     fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
     for i in range(3):
         a, b = axes[i]
-        a.plot(s.t, s.q_ref[:, i], "k", lw=1.2, label="reference q_d")
-        a.plot(s.t, s.q[:, i], "r--", lw=1.0, label="q")
-        a.set_ylabel(f"{JOINTS[i]} (rad)")
-        b.plot(s.t, s.q_ref[:, i] - s.q[:, i], "b", lw=1.0)
-        b.set_ylabel(f"error {i + 1} (rad)")
+        a.plot(s.t, ref[:, i], "k", lw=1.2, label=labels[0])
+        a.plot(s.t, value[:, i], "r--", lw=1.0, label=labels[1])
+        a.set_ylabel(f"{JOINTS[i]} ({unit})")
+        b.plot(s.t, error[:, i], "b", lw=1.0)
+        b.set_ylabel(f"error {i + 1} ({unit})")
         for ax in (a, b):
             _onset(ax, s)
         a.legend(loc="upper right", fontsize=8)
-    axes[0, 0].set_title("joint angles")
-    axes[0, 1].set_title("tracking error q_d − q")
+    axes[0, 0].set_title(titles[0])
+    axes[0, 1].set_title(titles[1])
     axes[-1, 0].set_xlabel("t (s)")
     axes[-1, 1].set_xlabel("t (s)")
-    fig.suptitle(title)
+    if title:
+        fig.suptitle(title)
     return _save(fig, path)
+
+
+def joints(s, path, title) -> Path:
+    """Joint angles against the reference, and the tracking error q_d - q."""
+    return _with_error(s, path, s.q_ref, s.q, s.q_ref - s.q, "rad", ("reference q_d", "q"),
+                       ("joint angles", "tracking error q_d − q"), title)
 
 
 def fault_estimate(s, path) -> Path:
@@ -108,22 +116,10 @@ def fault_estimate(s, path) -> Path:
 
 
 def velocity(s, path) -> Path:
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
-    for i in range(3):
-        a, b = axes[i]
-        a.plot(s.t, s.qd[:, i], "k", lw=1.2, label="velocity (true)")
-        a.plot(s.t, s.x2_hat[:, i], "r--", lw=1.0, label="estimate x̂2")
-        a.set_ylabel(f"{JOINTS[i]} (rad/s)")
-        b.plot(s.t, s.x2_hat[:, i] - s.qd[:, i], "b", lw=0.8)
-        b.set_ylabel(f"error {i + 1} (rad/s)")
-        for ax in (a, b):
-            _onset(ax, s)
-        a.legend(loc="upper right", fontsize=8)
-    axes[0, 0].set_title(f"super-twisting velocity estimate ({s.mode})")
-    axes[0, 1].set_title("x̂2 − q̇")
-    axes[-1, 0].set_xlabel("t (s)")
-    axes[-1, 1].set_xlabel("t (s)")
-    return _save(fig, path)
+    """The super-twisting velocity estimate against the true velocity, and its error."""
+    return _with_error(s, path, s.qd, s.x2_hat, s.x2_hat - s.qd, "rad/s",
+                       ("velocity (true)", "estimate x̂2"),
+                       (f"super-twisting velocity estimate ({s.mode})", "x̂2 − q̇"))
 
 
 def tracking_error(runs: dict, path) -> Path:
