@@ -48,7 +48,7 @@ def read_bag(bag: Path, tick_ns: int) -> dict:
     from mcap.reader import make_reader
     from rosbags.typesys import Stores, get_typestore
     ts = get_typestore(Stores.ROS2_JAZZY)
-    counts, stamps, js_log = {}, {t: set() for t in STAMPED}, []
+    counts, stamps, js_log, diag = {}, {t: set() for t in STAMPED}, [], {}
     for f in sorted(bag.glob("*.mcap")):
         with open(f, "rb") as fh:
             for schema, channel, msg in make_reader(fh).iter_messages():
@@ -60,38 +60,86 @@ def read_bag(bag: Path, tick_ns: int) -> dict:
                                       // tick_ns)
                 if topic == "/joint_states":
                     js_log.append(msg.log_time)
+                elif topic == "/diagnostics":     # the newest report of each status name
+                    for st in ts.deserialize_cdr(msg.data, schema.name).status:
+                        diag[st.name] = {kv.key: kv.value for kv in st.values}
     js_log.sort()
-    return {"counts": counts, "stamps": stamps, "js_log_ns": js_log}
+    return {"counts": counts, "stamps": stamps, "js_log_ns": js_log, "diagnostics": diag}
+
+
+#: Status names of the nodes' own reports on /diagnostics.
+NODE_STATUS = {"plant": "puma_sim: plant", "observer": "ftc_observers: observer",
+               "controller": "ftc_controller: controller", "injector": "fault_injector: fault"}
+
+
+def callback_times(diagnostics: dict) -> dict:
+    """Per node: mean callback time per tick and longest callback (µs), from /diagnostics."""
+    out = {}
+    for node, name in NODE_STATUS.items():
+        values = diagnostics.get(name, {})
+        if "callback_us_per_tick" in values:
+            out[node] = {"per_tick_us": float(values["callback_us_per_tick"]),
+                         "max_us": float(values["callback_us_max"])}
+    return out
+
+
+def cpu_per_process(line: str) -> dict:
+    """{process: CPU s} from the runner's 'CPU time per process' line."""
+    tail = line.split(":", 1)[1] if ":" in line else ""
+    return {name: float(v) for name, v in (item.split() for item in tail.split(",") if item.strip())}
+
+
+def run_graph(args, timing: str, base: Path) -> tuple:
+    """Run the scenario with the runner; return (bag path, runner stdout, wall s)."""
+    cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--mode", args.mode,
+           "--timing", timing, "--duration", repr(args.duration), "--no-analysis",
+           "--bags", str(base / "bags"), "--results", str(base / "results"), "--name", "bench",
+           "--domain-id", str(args.domain_id), "--layout", args.layout]
+    if args.executor:
+        cmd += ["--executor", args.executor]
+    sets = list(args.set) + ([f"recorder.compression={args.compression}"]
+                             if args.compression else [])
+    if sets:
+        cmd += ["--set", *sets]
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    print("running: " + " ".join(cmd[1:]), flush=True)
+    t0 = time.monotonic()
+    run = subprocess.run(cmd, env=env, timeout=args.timeout, capture_output=True, text=True)
+    wall = time.monotonic() - t0
+    print("\n".join("  | " + ln for ln in run.stdout.strip().splitlines()[-4:]))
+    if run.returncode != 0:
+        print(run.stderr[-2000:], file=sys.stderr)
+        raise SystemExit(1)
+    return base / "bags" / "bench", run.stdout, wall, cmd
+
+
+def add_graph_arguments(ap) -> None:
+    ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc")
+    ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80,
+                    help="ROS_DOMAIN_ID of the run (default 150 + pid %% 80)")
+    ap.add_argument("--timeout", type=float, default=900.0, help="kill the run after this many s")
+    ap.add_argument("--layout", choices=("processes", "container"), default=None,
+                    help="run_scenario --layout (default: the runner's)")
+    ap.add_argument("--executor", choices=("single", "events"), default=None,
+                    help="run_scenario --executor (default: $FTC_EXECUTOR or the runner's)")
+    ap.add_argument("--compression", choices=("none", "zstd", "lz4"), default=None,
+                    help="recorder chunk compression (default: the scenario's, none)")
+    ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
+                    help="run_scenario --set: node parameter overrides")
+    ap.add_argument("--keep", type=Path, help="keep the bag under this folder")
+    ap.add_argument("--out", type=Path, help="JSON output (default bench/results/<script>.json)")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=5.0, help="simulated s (default %(default)s)")
-    ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc")
-    ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80,
-                    help="ROS_DOMAIN_ID of the run (default 150 + pid %% 80)")
-    ap.add_argument("--timeout", type=float, default=600.0, help="kill the run after this many s")
-    ap.add_argument("--keep", type=Path, help="keep the bag under this folder")
-    ap.add_argument("--out", type=Path, help="JSON output (default bench/results/graph_lockstep.json)")
+    add_graph_arguments(ap)
     args = ap.parse_args(argv)
     machine = machine_info()
     rate, tick_ns = 1000.0, 1_000_000
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
-        base = args.keep or Path(tmp)
-        cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--mode", args.mode,
-               "--duration", repr(args.duration), "--no-analysis", "--bags", str(base / "bags"),
-               "--results", str(base / "results"), "--name", "bench",
-               "--domain-id", str(args.domain_id)]
-        env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-        print("running: " + " ".join(cmd[1:]), flush=True)
-        t0 = time.monotonic()
-        run = subprocess.run(cmd, env=env, timeout=args.timeout, capture_output=True, text=True)
-        wall = time.monotonic() - t0
-        print("\n".join("  | " + ln for ln in run.stdout.strip().splitlines()[-4:]))
-        if run.returncode != 0:
-            print(run.stderr[-2000:], file=sys.stderr)
-            return 1
-        bag = base / "bags" / "bench"
+        bag, stdout, wall, cmd = run_graph(args, "lockstep", args.keep or Path(tmp))
+        cpu_line = next((ln for ln in stdout.splitlines() if "CPU time per process" in ln), "")
         data = read_bag(bag, tick_ns)
         files = list(bag.glob("*.mcap"))
         size = sum(f.stat().st_size for f in files)
@@ -125,6 +173,9 @@ def main(argv=None) -> int:
         "bag_compression_settings": compression,
         "zstd3_whole_file_bytes": zsize, "zstd3_ratio": size / zsize,
         "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
+        "layout": args.layout, "executor": args.executor or os.environ.get("FTC_EXECUTOR"),
+        "cpu_s_per_process": cpu_per_process(cpu_line),
+        "callback_time_per_node": callback_times(data["diagnostics"]),
     }
     print(f"lockstep ticks/s (recorder log time of /joint_states): overall {overall:.0f}, "
           f"median of 1000-tick blocks {median(blocks):.0f} (blocks: "
@@ -138,6 +189,10 @@ def main(argv=None) -> int:
           f"{size / args.duration / 1e6:.3f} MB per simulated s; settings {compression}; "
           f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})")
     print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown)")
+    print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
+    print("callback time per tick (µs, mean / longest): " + ", ".join(
+        f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"
+        for n, c in fig["callback_time_per_node"].items()))
     path = write_results("graph_lockstep", {
         "command": "python bench/graph_lockstep.py " + " ".join(argv or sys.argv[1:]),
         "runner_command": " ".join(cmd[1:]), "results": fig}, machine, args.out)

@@ -28,8 +28,13 @@ FIXED_RATE = ("/clock", "/joint_states", "/puma_sim/ground_truth", "/ftc_control
               "/ftc_observers/uncertainty", "/ftc_observers/fault")
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
+#: (layout, executor) of the runs: the runner's default, and one process per node on the
+#: default executor of a standalone node.
+LAYOUTS = (("container", "events"), ("processes", "single"))
+
+
+@pytest.fixture(scope="module", params=LAYOUTS, ids=[f"{a}-{b}" for a, b in LAYOUTS])
+def run(tmp_path_factory, request):
     """A 3.5 s lockstep run of the paper's graph, fault at 2.6 s, NN learning off.
 
     The diagnosis calibrates its thresholds on [0.5 s, 2.5 s) once the NN is frozen; with
@@ -46,12 +51,13 @@ def run(tmp_path_factory):
     cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--mode", "ftc",
            "--duration", str(DURATION), "--scenario", str(scenario), "--name", "graph",
            "--bags", str(tmp / "bags"), "--results", str(tmp / "results"),
-           "--domain-id", str(DOMAIN_ID)]
+           "--domain-id", str(DOMAIN_ID), "--layout", request.param[0],
+           "--executor", request.param[1]]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
                          env={**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)})
     assert out.returncode == 0, out.stdout + out.stderr
     return {"bag": tmp / "bags" / "graph", "results": tmp / "results" / "graph",
-            "stdout": out.stdout, "scenario": scenario}
+            "stdout": out.stdout, "scenario": scenario, "layout": request.param[0]}
 
 
 def metadata(bag: Path) -> dict:
@@ -69,7 +75,8 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
         assert counts.get(topic, 0) > 0, topic
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
-    assert "bag: " in run["stdout"] and "graph connected: 5 processes" in run["stdout"]
+    processes = {"container": 2, "processes": 5}[run["layout"]]
+    assert "bag: " in run["stdout"] and f"graph connected: {processes} processes" in run["stdout"]
 
 
 def test_bag_read_by_mcap_with_ros2_decoder(run):

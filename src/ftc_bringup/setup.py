@@ -22,6 +22,7 @@ setup(
     entry_points={
         'console_scripts': [
             'recorder = ftc_bringup.recorder_node:main',
+            'graph_container = ftc_bringup.container:main',
             'paper_report = ftc_bringup.paper:main',
         ],
     },

@@ -68,13 +68,15 @@ class FaultInjectorNode(Node):
         self.refused_torque = ros_io.Refusals(self.get_logger(), ros_io.TORQUE)
         self.refused_truth = ros_io.Refusals(self.get_logger(), ros_io.GROUND_TRUTH)
 
+        self.callback_time = ros_io.CallbackTime()   # reported on /diagnostics
+        timed = self.callback_time.wrap
         qos = ros_io.DATA_QOS
         self.pub_fault = self.create_publisher(Float64MultiArray, ros_io.FAULT, qos)
         self.pub_state = self.create_publisher(DiagnosticStatus, ros_io.FAULT_STATE,
                                                ros_io.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.TORQUE, self.on_torque, qos)
-        self.create_subscription(JointState, ros_io.GROUND_TRUTH, self.on_truth, qos)
+        self.create_subscription(JointState, ros_io.TORQUE, timed(self.on_torque), qos)
+        self.create_subscription(JointState, ros_io.GROUND_TRUTH, timed(self.on_truth), qos)
         self.create_service(Trigger, "~/inject", self.on_inject)
         self.create_service(Trigger, "~/clear", self.on_clear)
         self.msg = Float64MultiArray()
@@ -184,7 +186,8 @@ class FaultInjectorNode(Node):
         level = LEVEL.get(self.core.state, DiagnosticStatus.OK)
         return DiagnosticStatus(level=level, name="fault_injector: fault",
                                 message=self.core.summary(), hardware_id="puma560_sim",
-                                values=[KeyValue(key=k, value=v) for k, v in kv.items()])
+                                values=[KeyValue(key=k, value=v) for k, v in kv.items()]
+                                + self.callback_time.key_values(self.published))
 
     def publish_state(self) -> None:
         status = self.make_status()

@@ -1,8 +1,9 @@
 """run_scenario: the paper's scenario over ROS 2, recorded to MCAP, then analysed.
 
-Starts the recorder, fault injector, observer, controller and plant as separate processes,
-each resolved through the ament index as ``ros2 run`` does and given the scenario's
-parameter file; waits until the graph is connected (polling the ROS graph); schedules the
+Starts the recorder and the graph's four nodes (fault injector, observer, controller,
+plant) -- by default in one ``graph_container`` process, with ``--layout processes`` each in
+its own -- every executable resolved through the ament index as ``ros2 run`` does and given
+the scenario's parameter file; waits until the graph is connected (polling the ROS graph); schedules the
 fault with the injector's services, as a user would with ``inject_fault``; starts the plant;
 shows progress; stops every process cleanly (the recorder last, once it has written every
 message); and analyses the bag.  On a full ROS 2 install the same nodes run the same way
@@ -10,6 +11,7 @@ with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>``.
 
     python -m ftc_bringup.run_scenario --mode ftc            # the paper's Fig. 5 run
     python -m ftc_bringup.run_scenario --mode ctc_nn --timing realtime
+    python -m ftc_bringup.run_scenario --layout processes --executor single
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ from puma_sim.parameters import load_node_parameters
 #: sees every topic from the first message; the plant last (it is the clock).
 NODES = (("ftc_bringup", "recorder"), ("fault_injector", "injector"),
          ("ftc_observers", "observer"), ("ftc_controller", "controller"), ("puma_sim", "plant"))
+
+#: Process layouts of the graph (``--layout``).
+LAYOUTS = ("processes", "container")
 
 #: (topic, minimum publishers, minimum subscribers) once every node is up, recorder included.
 EDGES = (
@@ -69,8 +74,14 @@ def parse_args(argv=None):
                     help="folder for logs, report and figures (default results/)")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID of the run (default: one of its own, printed)")
-    ap.add_argument("--executor", choices=ros_io.EXECUTORS, default=None,
-                    help="rclpy executor of every node (default: $FTC_EXECUTOR or single)")
+    ap.add_argument("--executor", choices=ros_io.EXECUTORS,
+                    default=os.environ.get("FTC_EXECUTOR", "events"),
+                    help="rclpy executor of every node (default: $FTC_EXECUTOR, else events: "
+                         "the fastest measured, BENCHMARKS.md)")
+    ap.add_argument("--layout", choices=LAYOUTS, default="container",
+                    help="container (default): the plant, injector, observer and controller in "
+                         "one graph_container process, the recorder apart (the fastest "
+                         "measured, BENCHMARKS.md); processes: one process per node")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
                     help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
                          "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
@@ -277,6 +288,30 @@ def fault_argv(injector_params: dict, onset: str) -> list:
     return argv + ["--onset", str(onset)]
 
 
+def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs: Path) -> list:
+    """The graph's processes, the recorder first: one per node, or the recorder and one
+    graph_container hosting the other four nodes.
+
+    In a container a ``-p`` override would reach every node declaring that name, so the
+    per-node overrides go into a parameter file of their own (``logs/overrides.yaml``), read
+    after the scenario's.
+    """
+    def proc(key, args):
+        return NodeProcess(*key, args, env=env, log_path=logs / f"{key[1]}.log")
+
+    if layout == "processes":
+        return [proc(key, ros_args(overrides.get(key), [scenario])) for key in NODES]
+    import yaml
+
+    logs.mkdir(parents=True, exist_ok=True)
+    hosted = {name: key for name, key in NODE_NAMES.items() if key != NODES[0]}
+    path = logs / "overrides.yaml"
+    path.write_text(yaml.safe_dump({name: {"ros__parameters": overrides[key]}
+                                    for name, key in hosted.items() if overrides.get(key)}))
+    return [proc(NODES[0], ros_args(overrides.get(NODES[0]), [scenario])),
+            proc(("ftc_bringup", "graph_container"), ros_args(None, [scenario, path]))]
+
+
 def fail(procs, message: str) -> int:
     print(f"run_scenario: {message}", file=sys.stderr)
     for p in procs:
@@ -315,8 +350,7 @@ def run(args) -> int:
     env = {"ROS_DOMAIN_ID": str(domain),
            "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                            "LOCALHOST")}
-    if args.executor:
-        env["FTC_EXECUTOR"] = args.executor
+    env["FTC_EXECUTOR"] = args.executor
     os.environ.update(env)
     overrides = {
         ("ftc_bringup", "recorder"): {"output": str(bag)},
@@ -334,10 +368,9 @@ def run(args) -> int:
     for key, values in args.overrides.items():     # --set, on top of the runner's own
         overrides.setdefault(key, {}).update(values)
     print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
-          f"executor {env.get('FTC_EXECUTOR', os.environ.get('FTC_EXECUTOR', 'single'))}, "
+          f"layout {args.layout}, executor {args.executor}, "
           f"ROS_DOMAIN_ID={domain}, scenario {scenario}")
-    procs = [NodeProcess(pkg, exe, ros_args(overrides.get((pkg, exe)), [scenario]), env=env,
-                         log_path=results / "logs" / f"{exe}.log") for pkg, exe in NODES]
+    procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     watcher = Watcher(ctx)

@@ -76,18 +76,20 @@ class ControllerNode(Node):
             ros_io.FAULT_ESTIMATE)}
         self.old_stamps = 0
 
+        self.callback_time = ros_io.CallbackTime()   # reported on /diagnostics
+        timed = self.callback_time.wrap
         qos = ros_io.DATA_QOS
         self.pub_tau = self.create_publisher(JointState, ros_io.TORQUE, qos)
         self.pub_ref = self.create_publisher(JointState, ros_io.REFERENCE, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.JOINT_STATES, self.on_measurement, qos)
-        self.create_subscription(JointState, ros_io.VELOCITY_ESTIMATE, self.on_velocity, qos)
+        self.create_subscription(JointState, ros_io.JOINT_STATES, timed(self.on_measurement), qos)
+        self.create_subscription(JointState, ros_io.VELOCITY_ESTIMATE, timed(self.on_velocity), qos)
         self.create_subscription(Float64MultiArray, ros_io.UNCERTAINTY_ESTIMATE,
-                                 self.on_uncertainty, qos)
-        self.create_subscription(Float64MultiArray, ros_io.FAULT_ESTIMATE, self.on_fault, qos)
+                                 timed(self.on_uncertainty), qos)
+        self.create_subscription(Float64MultiArray, ros_io.FAULT_ESTIMATE, timed(self.on_fault), qos)
         if self.stale_timeout > 0.0:
             # Steady wall clock: in lockstep simulation time stops when the estimates do.
-            self.create_timer(min(self.stale_timeout / 4.0, 0.05), self.on_timer,
+            self.create_timer(min(self.stale_timeout / 4.0, 0.05), timed(self.on_timer),
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.tau_msg = JointState(name=list(JOINT_NAMES))
         self.ref_msg = JointState(name=list(JOINT_NAMES))
@@ -244,7 +246,8 @@ class ControllerNode(Node):
               KeyValue(key="saturation_counts", value=str(self.law.saturation_counts)),
               KeyValue(key="old_stamps", value=str(self.old_stamps)),
               KeyValue(key="refused", value=str({k: r.counts for k, r in self.refused.items()
-                                                  if r.total}))]
+                                                  if r.total})),
+              *self.callback_time.key_values(self.commands)]
         status = DiagnosticStatus(level=level, name="ftc_controller: controller", message=text,
                                   hardware_id="puma560_sim", values=kv)
         msg = DiagnosticArray(status=[status])

@@ -63,6 +63,8 @@ class ObserverNode(Node):
         self.last_diag_t = -math.inf
         self.last_diag_key = None
 
+        self.callback_time = ros_io.CallbackTime()   # reported on /diagnostics
+        timed = self.callback_time.wrap
         qos = ros_io.DATA_QOS
         self.pub_unc = self.create_publisher(Float64MultiArray, ros_io.UNCERTAINTY_ESTIMATE, qos)
         self.pub_fault = self.create_publisher(Float64MultiArray, ros_io.FAULT_ESTIMATE, qos)
@@ -72,8 +74,8 @@ class ObserverNode(Node):
         self.pub_onset = self.create_publisher(Float64MultiArray, ros_io.FAULT_ONSET,
                                                ros_io.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.JOINT_STATES, self.on_measurement, qos)
-        self.create_subscription(JointState, ros_io.TORQUE, self.on_torque, qos)
+        self.create_subscription(JointState, ros_io.JOINT_STATES, timed(self.on_measurement), qos)
+        self.create_subscription(JointState, ros_io.TORQUE, timed(self.on_torque), qos)
         self.create_service(Trigger, "~/save_weights", self.on_save_weights)
         self.vel = JointState(name=list(JOINT_NAMES))
         self.unc, self.fault = Float64MultiArray(), Float64MultiArray()
@@ -179,7 +181,8 @@ class ObserverNode(Node):
                    KeyValue(key="steps", value=str(self.steps)),
                    KeyValue(key="ignored_stale", value=str(self.ignored)),
                    KeyValue(key="refused_joint_states", value=str(self.refused_meas.counts)),
-                   KeyValue(key="refused_torque", value=str(self.refused_torque.counts))]
+                   KeyValue(key="refused_torque", value=str(self.refused_torque.counts)),
+                   *self.callback_time.key_values(self.steps)]
         statuses.append(DiagnosticStatus(
             level=DiagnosticStatus.WARN if refused else DiagnosticStatus.OK,
             name="ftc_observers: observer", message="inputs refused" if refused else "running",

@@ -14,11 +14,15 @@ Timing modes (parameter ``timing``):
   clock k).  Deterministic whatever the machine's load.
 * ``realtime``: a wall-clock timer at ``rate`` Hz; each tick applies the newest valid
   inputs, as a real robot would.  Ticks whose command had not arrived are counted late.
+
+``/diagnostics`` reports the command latency (wall clock from publishing a measurement to
+receiving the command that answers it) and the time spent in callbacks.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -57,19 +61,24 @@ class PlantNode(Node):
         self.torque_stamp_ns = -1
         self.faults_since_clock = 0
         self.late_ticks = 0
+        # Wall time from publishing measurement k to receiving the torque that answers it.
+        self.command_latency = ros_io.LatencyHistogram("command_latency")
+        self.sent_ns = 0
         self.old_torque = 0                   # torque commands not newer than the last
         self.running = False
         self.finished = False
         self.refused_torque = ros_io.Refusals(self.get_logger(), ros_io.TORQUE)
         self.refused_fault = ros_io.Refusals(self.get_logger(), ros_io.FAULT)
 
+        self.callback_time = ros_io.CallbackTime()   # reported on /diagnostics
+        timed = self.callback_time.wrap
         qos = ros_io.DATA_QOS
         self.pub_meas = self.create_publisher(JointState, ros_io.JOINT_STATES, qos)
         self.pub_truth = self.create_publisher(JointState, ros_io.GROUND_TRUTH, qos)
         self.pub_clock = self.create_publisher(Clock, ros_io.CLOCK, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.TORQUE, self.on_torque, qos)
-        self.create_subscription(Float64MultiArray, ros_io.FAULT, self.on_fault, qos)
+        self.create_subscription(JointState, ros_io.TORQUE, timed(self.on_torque), qos)
+        self.create_subscription(Float64MultiArray, ros_io.FAULT, timed(self.on_fault), qos)
         self.create_service(Trigger, "~/start", self.on_start)
         self.meas = JointState(name=list(JOINT_NAMES))
         self.truth = JointState(name=list(JOINT_NAMES))
@@ -104,6 +113,8 @@ class PlantNode(Node):
             return
         self.torque = tau
         self.torque_stamp_ns = ns
+        if ns == self.plant.k * self.tick_ns:
+            self.command_latency.add(time.perf_counter_ns() - self.sent_ns)
         if self.timing == "lockstep":
             self.try_advance()
 
@@ -132,7 +143,7 @@ class PlantNode(Node):
         self.running = True
         self.publish_step()
         if self.timing == "realtime":
-            self.create_timer(self.period, self.realtime_tick)
+            self.create_timer(self.period, self.callback_time.wrap(self.realtime_tick))
 
     def request_start(self) -> None:
         """Start once ``/joint_states`` has ``start_subscribers`` matched subscriptions and
@@ -172,7 +183,7 @@ class PlantNode(Node):
         if self.finished:
             return
         if self.torque_stamp_ns != self.plant.k * self.tick_ns:
-            self.late_ticks += 1
+            self.late_ticks += 1          # the command for this step has not arrived
         self.advance()
 
     def advance(self) -> None:
@@ -197,6 +208,7 @@ class PlantNode(Node):
         self.meas.header.stamp = t
         self.meas.position = list(p.measure())
         # The measurement goes last: it triggers the observers and the controller.
+        self.sent_ns = time.perf_counter_ns()
         self.pub_meas.publish(self.meas)
 
     def publish_diagnostics(self, t) -> None:
@@ -217,7 +229,8 @@ class PlantNode(Node):
               KeyValue(key="late_ticks", value=str(self.late_ticks)),
               KeyValue(key="old_torque", value=str(self.old_torque)),
               KeyValue(key="refused_torque", value=str(self.refused_torque.counts)),
-              KeyValue(key="refused_fault", value=str(self.refused_fault.counts))]
+              KeyValue(key="refused_fault", value=str(self.refused_fault.counts)),
+              *self.callback_time.key_values(p.k), *self.command_latency.key_values()]
         status = DiagnosticStatus(level=level, name="puma_sim: plant", message=text,
                                   hardware_id="puma560_sim", values=kv)
         self.pub_diag.publish(DiagnosticArray(header=self.truth.header, status=[status]))

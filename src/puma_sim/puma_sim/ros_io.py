@@ -112,6 +112,75 @@ class Refusals:
             throttle_duration_sec=self._throttle)
 
 
+class CallbackTime:
+    """Wall time a node spends inside its callbacks, for its ``/diagnostics``.
+
+    Wrap every subscription and timer callback with :meth:`wrap`; :meth:`key_values` gives
+    the mean time per tick (all callbacks of the tick together, µs) and the longest single
+    callback (µs).  Taking and deserializing a message happen in the executor, before the
+    callback, and are not included: the process's CPU time covers them.
+    """
+
+    def __init__(self):
+        self.total_ns = 0
+        self.calls = 0
+        self.max_ns = 0
+
+    def wrap(self, callback):
+        import time
+
+        def timed(*args):
+            t0 = time.perf_counter_ns()
+            try:
+                return callback(*args)
+            finally:
+                dt = time.perf_counter_ns() - t0
+                self.total_ns += dt
+                self.calls += 1
+                self.max_ns = max(self.max_ns, dt)
+        return timed
+
+    def key_values(self, ticks: int) -> list:
+        from diagnostic_msgs.msg import KeyValue
+
+        return [KeyValue(key="callback_us_per_tick",
+                         value=f"{self.total_ns / 1e3 / max(ticks, 1):.1f}"),
+                KeyValue(key="callback_us_max", value=f"{self.max_ns / 1e3:.1f}"),
+                KeyValue(key="callbacks", value=str(self.calls))]
+
+
+class LatencyHistogram:
+    """Latencies in fixed-width bins (constant memory over any run length): count, mean,
+    percentiles (bin upper edges, µs) and max, for a node's ``/diagnostics``."""
+
+    def __init__(self, name: str, bin_us: float = 10.0, top_us: float = 100_000.0):
+        self.name, self.bin_ns = name, int(bin_us * 1e3)
+        self.bins = [0] * (int(top_us / bin_us) + 1)
+        self.count = self.total_ns = self.max_ns = 0
+
+    def add(self, ns: int) -> None:
+        self.bins[min(ns // self.bin_ns, len(self.bins) - 1)] += 1
+        self.count += 1
+        self.total_ns += ns
+        self.max_ns = max(self.max_ns, ns)
+
+    def percentile_us(self, p: float) -> float:
+        rank, seen = p / 100.0 * self.count, 0
+        for i, n in enumerate(self.bins):
+            seen += n
+            if seen >= rank and n:
+                return (i + 1) * self.bin_ns / 1e3
+        return 0.0
+
+    def key_values(self) -> list:
+        from diagnostic_msgs.msg import KeyValue
+
+        mean = self.total_ns / 1e3 / max(self.count, 1)
+        return [KeyValue(key=f"{self.name}_us_mean", value=f"{mean:.1f}"),
+                KeyValue(key=f"{self.name}_us_p50", value=f"{self.percentile_us(50):.0f}"),
+                KeyValue(key=f"{self.name}_us_p99", value=f"{self.percentile_us(99):.0f}"),
+                KeyValue(key=f"{self.name}_us_max", value=f"{self.max_ns / 1e3:.1f}")]
+
 
 def declare_table(node, table) -> dict:
     """Declare every :class:`puma_sim.parameters.Param` of ``table`` on ``node``; return the values.
@@ -149,51 +218,62 @@ def declare_table(node, table) -> dict:
 EXECUTORS = ("single", "events")
 
 
-def spin(node, kind: str | None = None) -> None:
-    """Spin ``node`` until its context shuts down, with the executor ``kind``.
+def spin(nodes, kind: str | None = None) -> None:
+    """Spin a node, or several nodes on one executor, until their context shuts down.
 
-    ``single``: rclpy's SingleThreadedExecutor (``rclpy.spin``).  ``events``:
-    rclpy.experimental.EventsExecutor, measured cheaper per message here (BENCHMARKS.md);
-    with these wheels its ``spin()`` without a timeout never runs a callback nor returns on
-    SIGINT, so it is driven by ``spin_once`` with a timeout, which does both.
+    ``kind`` (default: environment variable FTC_EXECUTOR, else ``single``): ``single`` is
+    rclpy's SingleThreadedExecutor; ``events`` is rclpy.experimental.EventsExecutor,
+    measured cheaper per message here (BENCHMARKS.md).  With these wheels EventsExecutor's
+    ``spin()`` without a timeout never runs a callback nor returns on SIGINT, so both are
+    driven by ``spin_once`` with a timeout, which does both.
     """
     import os
 
-    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
 
     from rclpy._rclpy_pybind11 import RCLError
 
+    nodes = list(nodes) if isinstance(nodes, (list, tuple)) else [nodes]
     kind = kind or os.environ.get("FTC_EXECUTOR", "single")
     if kind not in EXECUTORS:
         raise ValueError(f"FTC_EXECUTOR={kind!r}: must be one of {', '.join(EXECUTORS)}")
-    try:
-        if kind == "single":
-            rclpy.spin(node)
-            return
+    context = nodes[0].context
+    if kind == "single":
+        executor = SingleThreadedExecutor(context=context)
+    else:
         from rclpy.experimental import EventsExecutor
-
-        executor = EventsExecutor(context=node.context)
-        executor.add_node(node)
-        try:
-            while node.context.ok():
-                executor.spin_once(timeout_sec=0.1)
-        finally:
-            executor.shutdown()
+        executor = EventsExecutor(context=context)
+    try:
+        for node in nodes:
+            executor.add_node(node)
+        while context.ok():
+            executor.spin_once(timeout_sec=0.1)
     except RCLError:
         # A signal that shuts the context down while the executor builds its wait set
         # surfaces as "context is not valid" rather than ExternalShutdownException.
-        if node.context.ok():
+        if context.ok():
             raise
+    finally:
+        executor.shutdown()
 
 
 def run_node(make_node, label: str, args=None, on_exit=None) -> int:
     """The whole life of a node process, as every node's ``main()`` runs it; the exit code.
 
-    Start-up errors (a parameter file rcl cannot parse, a parameter out of range, a file that
-    cannot be read) are printed on one line prefixed with ``label`` and exit with 2, without a
-    traceback.  The node then spins (:func:`spin`) until SIGINT/SIGTERM or shutdown;
-    ``on_exit(node)`` runs before the node is destroyed (e.g. to close a bag), and the
-    process exits with 0.
+    One node: :func:`run_nodes` with ``[(make_node, on_exit)]``.
+    """
+    return run_nodes([(make_node, on_exit)], label, args)
+
+
+def run_nodes(factories, label: str, args=None) -> int:
+    """The whole life of a process of one or more nodes on one executor; the exit code.
+
+    ``factories`` is a sequence of ``(make_node, on_exit)``.  Start-up errors (a parameter
+    file rcl cannot parse, a parameter out of range, a file that cannot be read) are printed
+    on one line prefixed with ``label`` and exit with 2, without a traceback.  The nodes then
+    spin (:func:`spin`) until SIGINT/SIGTERM or shutdown; each ``on_exit(node)`` (may be
+    None) runs before its node is destroyed (e.g. to close a bag), and the process exits
+    with 0.
     """
     import sys
 
@@ -206,20 +286,25 @@ def run_node(make_node, label: str, args=None, on_exit=None) -> int:
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"{label}: {err}", file=sys.stderr)
         return 2
+    nodes = []
     try:
-        node = make_node()
+        for make_node, on_exit in factories:
+            nodes.append((make_node(), on_exit))
     except (ValueError, OSError, ParameterException) as err:
         print(f"{label}: {err}", file=sys.stderr)
+        for node, _ in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
         return 2
     try:
-        spin(node)
+        spin([node for node, _ in nodes])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if on_exit is not None:
-            on_exit(node)
-        node.destroy_node()
+        for node, on_exit in nodes:
+            if on_exit is not None:
+                on_exit(node)
+            node.destroy_node()
         rclpy.try_shutdown()
     return 0
 

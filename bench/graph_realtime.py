@@ -1,0 +1,95 @@
+#!/usr/bin/env python3
+"""Real-time mode at 1 kHz: late ticks, tick jitter and recorder losses, from the run's bag.
+
+What is measured: one run of the graph runner in real-time mode, as a user starts it::
+
+    python -m ftc_bringup.run_scenario --timing realtime --duration 60 --no-analysis ...
+
+The plant ticks on a 1 kHz wall timer and applies the newest command (docs/graph_contract.md).
+Read back from the bag:
+
+* late ticks: the plant's own count (``late_ticks`` on /diagnostics: ticks at which the
+  torque answering the previous measurement had not arrived), as a share of its ticks;
+* tick jitter: the intervals between successive ``/joint_states`` as the recorder received
+  them (log time), minus the 1 ms period: median, p99 and max of the absolute deviation.
+  This includes the delivery to the recorder, so it bounds the plant's own timer jitter;
+* recorder losses: per stamped topic, the ticks 0..K (K the newest tick in the bag) missing;
+* command latency: the plant's own histogram (wall clock from publishing measurement k to
+  receiving the torque stamped k), mean, p50, p99 (10 µs bins) and max;
+* the controller's safe-hold entries and missed ticks, the per-node callback time per tick
+  (from /diagnostics) and the CPU time of each process.
+
+    python bench/graph_realtime.py                      # 60 s, the runner's defaults
+    python bench/graph_realtime.py --duration 20 --layout processes --executor single
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchinfo import machine_info, median, percentile, write_results  # noqa: E402
+from graph_lockstep import (add_graph_arguments, callback_times, cpu_per_process,  # noqa: E402
+                            read_bag, run_graph)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="simulated = wall s (default %(default)s)")
+    add_graph_arguments(ap)
+    args = ap.parse_args(argv)
+    machine = machine_info()
+    period_ns = 1_000_000
+    with tempfile.TemporaryDirectory(prefix="bench_rt_") as tmp:
+        bag, stdout, wall, cmd = run_graph(args, "realtime", args.keep or Path(tmp))
+        cpu_line = next((ln for ln in stdout.splitlines() if "CPU time per process" in ln), "")
+        data = read_bag(bag, period_ns)
+
+    plant = data["diagnostics"].get("puma_sim: plant", {})
+    ctl = data["diagnostics"].get("ftc_controller: controller", {})
+    ticks = int(round(float(plant.get("time_s", "nan")) * 1000))
+    late = int(plant.get("late_ticks", -1))
+    log = data["js_log_ns"]
+    jitter = [abs((b - a) - period_ns) / 1e3 for a, b in zip(log, log[1:])]
+    newest = {t: max(s) for t, s in data["stamps"].items() if s}
+    missing = {t: newest[t] + 1 - len(s) for t, s in data["stamps"].items() if s}
+    fig = {
+        "ticks": ticks, "late_ticks": late, "late_share": late / ticks if ticks else None,
+        "jitter_us_median": median(jitter), "jitter_us_p99": percentile(jitter, 99),
+        "jitter_us_max": max(jitter), "intervals": len(jitter),
+        "recorder_missing_ticks_per_stamped_topic": missing,
+        "command_latency_us": {k: float(plant.get(f"command_latency_us_{k}", "nan"))
+                               for k in ("mean", "p50", "p99", "max")},
+        "controller_safe_entries": int(ctl.get("safe_entries", -1)),
+        "controller_missed_total": int(ctl.get("missed_total", -1)),
+        "cpu_s_per_process": cpu_per_process(cpu_line),
+        "callback_time_per_node": callback_times(data["diagnostics"]),
+        "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode, "layout": args.layout,
+        "executor": args.executor,
+    }
+    print(f"real time 1 kHz, {args.duration:g} s: {ticks} ticks, {late} late "
+          f"({100 * fig['late_share']:.3f} %); controller safe-hold entries "
+          f"{fig['controller_safe_entries']}, missed ticks {fig['controller_missed_total']}")
+    print(f"tick jitter |interval - 1 ms| at the recorder (µs): median {fig['jitter_us_median']:.1f}, "
+          f"p99 {fig['jitter_us_p99']:.1f}, max {fig['jitter_us_max']:.1f} "
+          f"({len(jitter)} intervals)")
+    lat = fig["command_latency_us"]
+    print(f"command latency, measurement published -> its torque received at the plant (µs): "
+          f"mean {lat['mean']:.0f}, p50 {lat['p50']:.0f}, p99 {lat['p99']:.0f}, max {lat['max']:.0f}")
+    print(f"recorder: ticks missing per stamped topic: {missing}")
+    print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
+    print("callback time per tick (µs, mean / longest): " + ", ".join(
+        f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"
+        for n, c in fig["callback_time_per_node"].items()))
+    path = write_results("graph_realtime", {
+        "command": "python bench/graph_realtime.py " + " ".join(argv or sys.argv[1:]),
+        "runner_command": " ".join(cmd[1:]), "results": fig}, machine, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""graph_container: the graph's nodes in one process, on one executor.
+
+The plant, fault injector, observer and controller are the same node classes their own
+executables run, with the same names, topics, services and parameters; only the process
+is shared.  Messages between them still go through the middleware (DDS delivers them
+within the process instead of through shared memory between processes), so every topic
+is on the ROS graph and the recorder, in its own process, records them as before.
+
+Why: on a 2-core machine the per-message cost of crossing processes (wake-ups, shared
+memory, semaphores) dominates the lockstep tick; one process removes it.  BENCHMARKS.md
+compares the two layouts.  Run it as ROS 2 runs any node executable::
+
+    ros2 run ftc_bringup graph_container --ros-args --params-file paper_scenario.yaml
+    ros2 run ftc_bringup graph_container --nodes observer controller --ros-args ...
+
+``--params-file`` is read by every node of the process, each taking its own section (the
+sections are node names: ``puma_sim``, ``fault_injector``, ``ftc_observers``,
+``ftc_controller``); a ``-p name:=value`` reaches every node that declares ``name``, so
+per-node values belong in a parameter file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+#: Node names of the container, in start order (the plant last: it is the clock).
+NODES = ("injector", "observer", "controller", "plant")
+
+
+def factories(names):
+    """``(make_node, on_exit)`` of each named node, as :func:`puma_sim.ros_io.run_nodes` takes."""
+    from fault_injector.injector_node import FaultInjectorNode
+    from ftc_controller.controller_node import ControllerNode
+    from ftc_observers.observer_node import ObserverNode
+    from puma_sim.plant_node import PlantNode
+
+    table = {"injector": (FaultInjectorNode, None),
+             "observer": (ObserverNode, ObserverNode.save_if_asked),
+             "controller": (ControllerNode, None),
+             "plant": (PlantNode, None)}
+    return [table[n] for n in NODES if n in names]
+
+
+def main(args=None):
+    from rclpy.utilities import remove_ros_args
+
+    from puma_sim import ros_io
+
+    argv = sys.argv if args is None else args
+    ap = argparse.ArgumentParser(prog="graph_container", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--nodes", nargs="+", choices=NODES, default=list(NODES),
+                    help="nodes to host (default: all four)")
+    opts = ap.parse_args(remove_ros_args(argv)[1:])
+    return ros_io.run_nodes(factories(opts.nodes), "graph_container", argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
