@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """Lockstep rate of the full graph with its recorder, read back from the bag it wrote.
 
-What is measured: one run of the lead's graph runner, exactly as a user starts it::
+What is measured: one run of the graph runner, exactly as a user starts it::
 
     python -m ftc_bringup.run_scenario --mode ftc --duration 5 --no-analysis ...
+        [--layout container|processes] [--executor events|single]
 
-(five node processes resolved through the ament index, the recorder among them), then
-the bag it recorded is read with ``mcap``:
+(the recorder and the four graph nodes, in one graph_container or one process each,
+resolved through the ament index), then the bag it recorded is read with ``mcap``:
 
 * lockstep ticks/s: ``/joint_states`` messages per second of recorder receive time
   (log_time), over the whole run and as the median of 1000-tick blocks (start-up and
@@ -14,15 +15,18 @@ the bag it recorded is read with ``mcap``:
   ceiling (bench/results/transport_floor.json, SingleThreadedExecutor, if present);
 * recorder losses: per stamped topic, the stamps 0..N missing from the bag; per
   unstamped topic, the count against ``/joint_states``;
+* CPU time of each process (the runner's figure) and each node's callback time per tick
+  (the nodes' own ``/diagnostics``);
 * bag size per simulated second, the bag's compression setting, and what whole-file
   zstd (level 3) would make of it (an upper bound for MCAP chunk compression).
 
 Why: the ring ceiling of transport_floor.py says what three bare hops allow; this says how
-much of it the real graph (computation, five processes on the machine's cores, recording)
+much of it the real graph (computation, the processes on the machine's cores, recording)
 achieves.  The run's wall time also covers discovery and shutdown, so it is not used.
 
-    python bench/graph_lockstep.py                   # 5 s simulated, ftc
-    python bench/graph_lockstep.py --duration 20 --mode ctc_nn
+    python bench/graph_lockstep.py                   # 5 s simulated, ftc, the runner's defaults
+    python bench/graph_lockstep.py --duration 20 --mode ctc_nn --layout processes
+    python bench/graph_lockstep.py --compression zstd
 """
 
 from __future__ import annotations
@@ -94,7 +98,9 @@ def run_graph(args, timing: str, base: Path) -> tuple:
     cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--mode", args.mode,
            "--timing", timing, "--duration", repr(args.duration), "--no-analysis",
            "--bags", str(base / "bags"), "--results", str(base / "results"), "--name", "bench",
-           "--domain-id", str(args.domain_id), "--layout", args.layout]
+           "--domain-id", str(args.domain_id)]
+    if args.layout:
+        cmd += ["--layout", args.layout]
     if args.executor:
         cmd += ["--executor", args.executor]
     sets = list(args.set) + ([f"recorder.compression={args.compression}"]
@@ -111,6 +117,14 @@ def run_graph(args, timing: str, base: Path) -> tuple:
         print(run.stderr[-2000:], file=sys.stderr)
         raise SystemExit(1)
     return base / "bags" / "bench", run.stdout, wall, cmd
+
+
+def layout_and_executor(stdout: str) -> tuple:
+    """(layout, executor) the runner used, from its first line ("... layout L, executor E, ...")."""
+    import re
+
+    m = re.search(r"layout (\w+), executor (\w+)", stdout)
+    return (m.group(1), m.group(2)) if m else (None, None)
 
 
 def add_graph_arguments(ap) -> None:
@@ -173,7 +187,7 @@ def main(argv=None) -> int:
         "bag_compression_settings": compression,
         "zstd3_whole_file_bytes": zsize, "zstd3_ratio": size / zsize,
         "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
-        "layout": args.layout, "executor": args.executor or os.environ.get("FTC_EXECUTOR"),
+        "layout_executor": layout_and_executor(stdout),
         "cpu_s_per_process": cpu_per_process(cpu_line),
         "callback_time_per_node": callback_times(data["diagnostics"]),
     }
@@ -188,7 +202,8 @@ def main(argv=None) -> int:
     print(f"bag: {size / 1e6:.2f} MB for {args.duration:g} s simulated = "
           f"{size / args.duration / 1e6:.3f} MB per simulated s; settings {compression}; "
           f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})")
-    print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown)")
+    print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown); "
+          "layout %s, executor %s" % fig["layout_executor"])
     print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
     print("callback time per tick (µs, mean / longest): " + ", ".join(
         f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"

@@ -10,6 +10,8 @@ Read back from the bag:
 
 * late ticks: the plant's own count (``late_ticks`` on /diagnostics: ticks at which the
   torque answering the previous measurement had not arrived), as a share of its ticks;
+* achieved rate: ticks per wall second at the recorder (a timer that falls behind skips the
+  periods it missed, so the simulation then runs slower than the wall clock);
 * tick jitter: the intervals between successive ``/joint_states`` as the recorder received
   them (log time), minus the 1 ms period: median, p99 and max of the absolute deviation.
   This includes the delivery to the recorder, so it bounds the plant's own timer jitter;
@@ -33,7 +35,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import machine_info, median, percentile, write_results  # noqa: E402
 from graph_lockstep import (add_graph_arguments, callback_times, cpu_per_process,  # noqa: E402
-                            read_bag, run_graph)
+                            layout_and_executor, read_bag, run_graph)
 
 
 def main(argv=None) -> int:
@@ -56,8 +58,9 @@ def main(argv=None) -> int:
     jitter = [abs((b - a) - period_ns) / 1e3 for a, b in zip(log, log[1:])]
     newest = {t: max(s) for t, s in data["stamps"].items() if s}
     missing = {t: newest[t] + 1 - len(s) for t, s in data["stamps"].items() if s}
+    achieved = (len(log) - 1) / ((log[-1] - log[0]) * 1e-9)
     fig = {
-        "ticks": ticks, "late_ticks": late, "late_share": late / ticks if ticks else None,
+        "ticks": ticks, "achieved_ticks_per_wall_s": achieved, "late_ticks": late, "late_share": late / ticks if ticks else None,
         "jitter_us_median": median(jitter), "jitter_us_p99": percentile(jitter, 99),
         "jitter_us_max": max(jitter), "intervals": len(jitter),
         "recorder_missing_ticks_per_stamped_topic": missing,
@@ -67,12 +70,15 @@ def main(argv=None) -> int:
         "controller_missed_total": int(ctl.get("missed_total", -1)),
         "cpu_s_per_process": cpu_per_process(cpu_line),
         "callback_time_per_node": callback_times(data["diagnostics"]),
-        "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode, "layout": args.layout,
-        "executor": args.executor,
+        "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
+        "layout_executor": layout_and_executor(stdout),
     }
+    print("layout %s, executor %s" % fig["layout_executor"])
     print(f"real time 1 kHz, {args.duration:g} s: {ticks} ticks, {late} late "
           f"({100 * fig['late_share']:.3f} %); controller safe-hold entries "
           f"{fig['controller_safe_entries']}, missed ticks {fig['controller_missed_total']}")
+    print(f"achieved rate (recorder receive times of /joint_states): {achieved:.1f} ticks/s "
+          "(below 1000: the plant's timer skipped periods it could not keep)")
     print(f"tick jitter |interval - 1 ms| at the recorder (µs): median {fig['jitter_us_median']:.1f}, "
           f"p99 {fig['jitter_us_p99']:.1f}, max {fig['jitter_us_max']:.1f} "
           f"({len(jitter)} intervals)")

@@ -1,6 +1,6 @@
 #!/bin/sh
-# Run every benchmark of bench/ with its defaults; figures go to stdout and bench/results/*.json.
-# Usage (from anywhere):  bench/run_all.sh
+# Run every benchmark of bench/ in one go, the transport floor first; figures go to stdout and
+# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 10 minutes)
 # Benchmarks are not tests: nothing here asserts a timing.  Run on an otherwise idle machine
 # and compare figures of one run with each other (ratios), not across machines.
 set -e
@@ -10,11 +10,28 @@ cd "$ROOT"
 . install/setup.sh
 set -u
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+R=bench/results
 echo "== bench/transport_floor.py"
 python bench/transport_floor.py
 echo "== bench/core_costs.py"
 python bench/core_costs.py
-if [ -f bench/graph_lockstep.py ]; then
-    echo "== bench/graph_lockstep.py"
-    python bench/graph_lockstep.py
-fi
+# Lockstep throughput with the recorder: each process layout with each executor.
+for layout in container processes; do
+    for executor in events single; do
+        echo "== bench/graph_lockstep.py --layout $layout --executor $executor"
+        python bench/graph_lockstep.py --duration 10 --layout "$layout" --executor "$executor" \
+            --out "$R/graph_lockstep_${layout}_${executor}.json"
+    done
+done
+# Bag size and recorder CPU with chunk compression (the runner's default layout and executor).
+for compression in zstd lz4; do
+    echo "== bench/graph_lockstep.py --compression $compression"
+    python bench/graph_lockstep.py --duration 10 --compression "$compression" \
+        --out "$R/graph_lockstep_${compression}.json"
+done
+# Real time at 1 kHz for 60 s: the runner's default, and one process per node.
+echo "== bench/graph_realtime.py"
+python bench/graph_realtime.py --duration 60
+echo "== bench/graph_realtime.py --layout processes --executor events"
+python bench/graph_realtime.py --duration 60 --layout processes --executor events \
+    --out "$R/graph_realtime_processes_events.json"

@@ -3,14 +3,16 @@
     python scripts/soak.py                       # 10 min wall, real time, 1 kHz
     python scripts/soak.py --minutes 2 --rate 500 --out /tmp/soak
 
-Not part of the default test run (it takes --minutes).  Starts the five node processes as
-``run_scenario`` does (same executables, scenario file, fault by the injector's services,
-its own free ROS domain), lets the plant tick on the wall clock until the time is up, then
-stops them (plant first, recorder last) and checks, printing each figure:
+Not part of the default test run (it takes --minutes).  Starts the graph as ``run_scenario``
+does (same executables and layout, by default the recorder plus one graph_container, same
+scenario file, fault by the injector's services, its own free ROS domain), lets the plant
+tick on the wall clock until the time is up, then stops it (plant first, recorder last) and
+checks, printing each figure:
 
 * recorder losses: every /joint_states tick the plant published is in the bag (stamps
-  0..K without a gap, K >= the newest tick this script saw), and for every fixed-rate topic
-  the bag holds at least as many messages as this script's own subscription received;
+  0..K without a gap, K >= the newest tick this script saw), every other stamped fixed-rate
+  topic holds every tick from 0 to its newest, and every unstamped one as many messages as
+  /joint_states less the ticks in flight when the plant stopped;
 * memory: RSS of each process sampled every --sample s; growth between the first minute
   after --warmup and the last minute must stay under --max-growth-mb;
 * diagnosis: the paper's fault (joints 2 and 3, from --onset) is flagged on exactly joints 2
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import struct
 import sys
 import time
@@ -33,21 +36,20 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
-from rosgraph_msgs.msg import Clock
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from fault_injector import cli
 from ftc_bringup import run_scenario as rs
 from ftc_bringup.headless import scenario_file
-from ftc_bringup.processes import NodeProcess, ros_args
 from puma_sim import ros_io
 
-TYPES = {ros_io.JOINT_STATES: JointState, ros_io.GROUND_TRUTH: JointState,
-         ros_io.CLOCK: Clock, ros_io.TORQUE: JointState, ros_io.REFERENCE: JointState,
-         ros_io.FAULT: Float64MultiArray, ros_io.VELOCITY_ESTIMATE: JointState,
-         ros_io.UNCERTAINTY_ESTIMATE: Float64MultiArray, ros_io.FAULT_ESTIMATE: Float64MultiArray}
+#: Fixed-rate topics: stamped (JointState, checked tick by tick) and unstamped (counted).
+STAMPED = (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.TORQUE, ros_io.REFERENCE,
+           ros_io.VELOCITY_ESTIMATE)
+UNSTAMPED = (ros_io.CLOCK, ros_io.FAULT, ros_io.UNCERTAINTY_ESTIMATE, ros_io.FAULT_ESTIMATE)
+#: Ticks that may still be between nodes when the plant is stopped.
+IN_FLIGHT = 2
 
 
 def parse_args(argv=None):
@@ -61,6 +63,11 @@ def parse_args(argv=None):
     ap.add_argument("--window", type=float, default=30.0, help="diagnosis windows, s simulated")
     ap.add_argument("--max-growth-mb", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=Path("results/soak"))
+    ap.add_argument("--layout", choices=rs.LAYOUTS, default="container",
+                    help="process layout, as run_scenario --layout (default %(default)s)")
+    ap.add_argument("--executor", choices=ros_io.EXECUTORS,
+                    default=os.environ.get("FTC_EXECUTOR", "events"),
+                    help="rclpy executor of every node (default: $FTC_EXECUTOR, else events)")
     args = ap.parse_args(argv)
     for name in ("minutes", "rate", "sample", "window"):
         v = getattr(args, name)
@@ -80,29 +87,31 @@ def rss_mb(pid: int) -> float:
 
 
 class Counter:
-    """This script's own view of the graph: counts per topic, observer and controller reports."""
+    """This script's own view of the graph: the newest tick, observer and controller reports.
+
+    ``/joint_states`` is taken raw and only its stamp decoded: a full subscription to every
+    fixed-rate topic here would cost the graph the CPU it needs to hold its rate.
+    """
 
     def __init__(self, node):
-        self.count = dict.fromkeys(TYPES, 0)
         self.max_ns = -1
         self.observer = []          # (t, flagged joints, fault estimates)
         self.controller = {}        # newest controller key/values
-        self.safe_entries = 0
-        for topic, cls in TYPES.items():
-            node.create_subscription(cls, topic, lambda m, t=topic: self.on_msg(t, m),
-                                     ros_io.DATA_QOS)
+        node.create_subscription(JointState, ros_io.JOINT_STATES, self.on_joint_states,
+                                 ros_io.DATA_QOS, raw=True)
         node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
                                  ros_io.DATA_QOS)
 
-    def on_msg(self, topic, msg):
-        self.count[topic] += 1
-        if topic == ros_io.JOINT_STATES:
-            self.max_ns = max(self.max_ns, ros_io.stamp_ns(msg.header.stamp))
+    def on_joint_states(self, data: bytes):
+        sec, nsec = struct.unpack_from("<iI", data, 4)     # after the CDR header
+        self.max_ns = max(self.max_ns, sec * 1_000_000_000 + nsec)
 
     def on_diag(self, msg):
         joints = {s.name: s for s in msg.status if s.name.startswith("ftc_observers: joint_")}
         if len(joints) == 3:
-            flagged = [i for i in (1, 2, 3) if joints[f"ftc_observers: joint_{i} fault"].level == 2]
+            # level is a byte (b'\x02'), not an int: compare with the constant.
+            flagged = [i for i in (1, 2, 3)
+                       if joints[f"ftc_observers: joint_{i} fault"].level == DiagnosticStatus.ERROR]
             est = [float({kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"]
                           .values}["fault_estimate"]) for i in (1, 2, 3)]
             self.observer.append((ros_io.stamp_ns(msg.header.stamp) * 1e-9, flagged, est))
@@ -163,9 +172,10 @@ def main(argv=None) -> int:
         ("puma_sim", "plant"): {"timing": args.timing, "duration": 0.0, "autostart": False,
                                 "wait_for_fault": args.timing == "lockstep"},
     }
-    procs = [NodeProcess(pkg, exe, ros_args(overrides.get((pkg, exe)), [scenario]), env=env,
-                         log_path=out / "logs" / f"{exe}.log") for pkg, exe in rs.NODES]
+    os.environ["FTC_EXECUTOR"] = env["FTC_EXECUTOR"] = args.executor
+    procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
     print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
+          f"layout {args.layout}, executor {args.executor}, "
           f"ROS_DOMAIN_ID={domain}, out {out}", flush=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -225,7 +235,15 @@ def main(argv=None) -> int:
     stamps = bag_stamps(bag, ros_io.JOINT_STATES)
     expected = stamps[-1] // tick + 1 if stamps else 0
     gaps = expected - len(set(stamps))
-    losses = {t: max(0, counter.count[t] - counts.get(t, 0)) for t in TYPES}
+    # Losses: a stamped topic must hold every tick from 0 to its newest; an unstamped one
+    # (one message per tick) as many messages as /joint_states, less the ticks in flight
+    # when the plant stopped.
+    losses = {}
+    for topic in STAMPED:
+        got = {ns // tick for ns in bag_stamps(bag, topic)}
+        losses[topic] = (max(got) + 1 - len(got)) if got else expected
+    for topic in UNSTAMPED:
+        losses[topic] = max(0, len(stamps) - IN_FLIGHT - counts.get(topic, 0))
     growth = {}
     for exe, samples in rss.items():
         base = [v for w, v in samples if args.warmup <= w < args.warmup + 60.0]
@@ -240,7 +258,7 @@ def main(argv=None) -> int:
         "timing": args.timing, "recorder_exit": rec_code, "died": died,
         "bag_messages": meta["message_count"], "joint_states_ticks": len(stamps),
         "joint_states_gaps": gaps, "newest_tick_seen": counter.max_ns // tick,
-        "seen_by_soak": counter.count, "in_bag": {t: counts.get(t, 0) for t in TYPES},
+        "in_bag": {t: counts.get(t, 0) for t in (*STAMPED, *UNSTAMPED)},
         "recorder_losses": losses,
         "rss_mb_first": {k: round(v[0][1], 1) for k, v in rss.items() if v},
         "rss_mb_last": {k: round(v[-1][1], 1) for k, v in rss.items() if v},

@@ -3,10 +3,10 @@
 Starts the recorder and the graph's four nodes (fault injector, observer, controller,
 plant) -- by default in one ``graph_container`` process, with ``--layout processes`` each in
 its own -- every executable resolved through the ament index as ``ros2 run`` does and given
-the scenario's parameter file; waits until the graph is connected (polling the ROS graph); schedules the
-fault with the injector's services, as a user would with ``inject_fault``; starts the plant;
-shows progress; stops every process cleanly (the recorder last, once it has written every
-message); and analyses the bag.  On a full ROS 2 install the same nodes run the same way
+the scenario's parameter file; waits until the graph is connected (polling the ROS graph);
+schedules the fault with the injector's services, as a user would with ``inject_fault``;
+starts the plant; shows progress; stops every process cleanly (the recorder last, once it
+has written every message); and analyses the bag.  On a full ROS 2 install the same nodes run the same way
 with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>``.
 
     python -m ftc_bringup.run_scenario --mode ftc            # the paper's Fig. 5 run
@@ -41,7 +41,7 @@ NODES = (("ftc_bringup", "recorder"), ("fault_injector", "injector"),
          ("ftc_observers", "observer"), ("ftc_controller", "controller"), ("puma_sim", "plant"))
 
 #: Process layouts of the graph (``--layout``).
-LAYOUTS = ("processes", "container")
+LAYOUTS = ("container", "processes")
 
 #: (topic, minimum publishers, minimum subscribers) once every node is up, recorder included.
 EDGES = (

@@ -1,0 +1,53 @@
+"""The nodes' own timing figures: callback time and latency histogram (ros_io)."""
+
+import pytest
+
+from puma_sim import ros_io
+
+
+def test_latency_histogram_percentiles_and_mean():
+    h = ros_io.LatencyHistogram("x", bin_us=10.0, top_us=1000.0)
+    for us in range(1, 101):                      # 1 .. 100 µs, one each
+        h.add(us * 1000)
+    assert h.count == 100
+    assert h.total_ns / h.count == pytest.approx(50_500)
+    assert h.max_ns == 100_000
+    # upper bin edges: the 50th value (50 µs) is in [50, 60) -> 60
+    assert h.percentile_us(50) == 60.0
+    assert h.percentile_us(99) == 100.0           # 99 values below 100 µs
+    kv = {k.key: k.value for k in h.key_values()}
+    assert kv["x_us_mean"] == "50.5" and kv["x_us_max"] == "100.0" and kv["x_us_p50"] == "60"
+
+
+def test_latency_histogram_clamps_beyond_top_and_keeps_its_size():
+    h = ros_io.LatencyHistogram("x", bin_us=10.0, top_us=100.0)
+    size = len(h.bins)
+    for _ in range(1000):
+        h.add(5_000_000)                           # 5 s: far beyond the top
+    assert len(h.bins) == size and h.bins[-1] == 1000
+    assert h.max_ns == 5_000_000
+    assert h.percentile_us(50) == pytest.approx(size * 10.0)
+
+
+def test_empty_histogram_reports_zero():
+    kv = {k.key: k.value for k in ros_io.LatencyHistogram("x").key_values()}
+    assert kv == {"x_us_mean": "0.0", "x_us_p50": "0", "x_us_p99": "0", "x_us_max": "0.0"}
+
+
+def test_callback_time_counts_every_call_even_one_that_raises():
+    ct = ros_io.CallbackTime()
+    calls = []
+    ok = ct.wrap(lambda msg: calls.append(msg))
+
+    def bad(msg):
+        raise RuntimeError("boom")
+
+    ok("a")
+    ok("b")
+    with pytest.raises(RuntimeError):
+        ct.wrap(bad)("c")
+    assert calls == ["a", "b"] and ct.calls == 3
+    assert ct.total_ns > 0 and ct.max_ns <= ct.total_ns
+    kv = {k.key: float(k.value) for k in ct.key_values(ticks=2)}
+    assert kv["callbacks"] == 3
+    assert kv["callback_us_per_tick"] == pytest.approx(ct.total_ns / 1e3 / 2, abs=0.05)
