@@ -87,6 +87,14 @@ def callback_times(diagnostics: dict) -> dict:
     return out
 
 
+def print_node_costs(fig: dict) -> None:
+    """The CPU time per process and the callback time per tick per node of a run."""
+    print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
+    print("callback time per tick (µs, mean / longest): " + ", ".join(
+        f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"
+        for n, c in fig["callback_time_per_node"].items()))
+
+
 def cpu_per_process(line: str) -> dict:
     """{process: CPU s} from the runner's 'CPU time per process' line."""
     tail = line.split(":", 1)[1] if ":" in line else ""
@@ -204,10 +212,7 @@ def main(argv=None) -> int:
           f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})")
     print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown); "
           "layout %s, executor %s" % fig["layout_executor"])
-    print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
-    print("callback time per tick (µs, mean / longest): " + ", ".join(
-        f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"
-        for n, c in fig["callback_time_per_node"].items()))
+    print_node_costs(fig)
     path = write_results("graph_lockstep", {
         "command": "python bench/graph_lockstep.py " + " ".join(argv or sys.argv[1:]),
         "runner_command": " ".join(cmd[1:]), "results": fig}, machine, args.out)

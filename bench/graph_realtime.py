@@ -16,6 +16,8 @@ Read back from the bag:
   them (log time), minus the 1 ms period: median, p99 and max of the absolute deviation.
   This includes the delivery to the recorder, so it bounds the plant's own timer jitter;
 * recorder losses: per stamped topic, the ticks 0..K (K the newest tick in the bag) missing;
+  for the controller's topics, up to its newest report, less the ticks it reports missed (it
+  publishes nothing for those);
 * command latency: the plant's own histogram (wall clock from publishing measurement k to
   receiving the torque stamped k), mean, p50, p99 (10 µs bins) and max;
 * the controller's safe-hold entries and missed ticks, the per-node callback time per tick
@@ -35,7 +37,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import machine_info, median, percentile, write_results  # noqa: E402
 from graph_lockstep import (add_graph_arguments, callback_times, cpu_per_process,  # noqa: E402
-                            layout_and_executor, read_bag, run_graph)
+                            layout_and_executor, print_node_costs, read_bag, run_graph)
+
+#: Topics the controller publishes once per tick it answers.
+CONTROLLER_TOPICS = ("/ftc_controller/torque", "/ftc_controller/reference")
 
 
 def main(argv=None) -> int:
@@ -58,12 +63,24 @@ def main(argv=None) -> int:
     jitter = [abs((b - a) - period_ns) / 1e3 for a, b in zip(log, log[1:])]
     newest = {t: max(s) for t, s in data["stamps"].items() if s}
     missing = {t: newest[t] + 1 - len(s) for t, s in data["stamps"].items() if s}
+    # The controller publishes nothing for a tick it missed (no estimates in time): those
+    # stamps were never sent, so they are not recorder losses.  Its count is the one of its
+    # newest report, so its topics are checked up to that report's tick.
+    missed = int(ctl.get("missed_total", 0))
+    k_report = int(round(float(ctl.get("time_s", "0")) * 1000))
+    lost = {}
+    for t, got in data["stamps"].items():
+        if t in CONTROLLER_TOPICS:
+            lost[t] = sum(1 for k in range(k_report + 1) if k not in got) - missed
+        elif got:
+            lost[t] = missing[t]
     achieved = (len(log) - 1) / ((log[-1] - log[0]) * 1e-9)
     fig = {
         "ticks": ticks, "achieved_ticks_per_wall_s": achieved, "late_ticks": late, "late_share": late / ticks if ticks else None,
         "jitter_us_median": median(jitter), "jitter_us_p99": percentile(jitter, 99),
         "jitter_us_max": max(jitter), "intervals": len(jitter),
-        "recorder_missing_ticks_per_stamped_topic": missing,
+        "stamps_missing_per_stamped_topic": missing,
+        "recorder_losses_per_stamped_topic": lost,
         "command_latency_us": {k: float(plant.get(f"command_latency_us_{k}", "nan"))
                                for k in ("mean", "p50", "p99", "max")},
         "controller_safe_entries": int(ctl.get("safe_entries", -1)),
@@ -85,11 +102,10 @@ def main(argv=None) -> int:
     lat = fig["command_latency_us"]
     print(f"command latency, measurement published -> its torque received at the plant (µs): "
           f"mean {lat['mean']:.0f}, p50 {lat['p50']:.0f}, p99 {lat['p99']:.0f}, max {lat['max']:.0f}")
-    print(f"recorder: ticks missing per stamped topic: {missing}")
-    print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
-    print("callback time per tick (µs, mean / longest): " + ", ".join(
-        f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"
-        for n, c in fig["callback_time_per_node"].items()))
+    print(f"recorder losses per stamped topic (ticks missing from the bag; for the controller's, "
+          f"up to its last report at tick {k_report}, less the {missed} ticks it missed and "
+          f"never sent): {lost}")
+    print_node_costs(fig)
     path = write_results("graph_realtime", {
         "command": "python bench/graph_realtime.py " + " ".join(argv or sys.argv[1:]),
         "runner_command": " ".join(cmd[1:]), "results": fig}, machine, args.out)

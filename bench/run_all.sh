@@ -35,3 +35,5 @@ python bench/graph_realtime.py --duration 60
 echo "== bench/graph_realtime.py --layout processes --executor events"
 python bench/graph_realtime.py --duration 60 --layout processes --executor events \
     --out "$R/graph_realtime_processes_events.json"
+echo "== bench/message_costs.py"
+python bench/message_costs.py

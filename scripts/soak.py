@@ -20,6 +20,9 @@ checks, printing each figure:
   estimate against phi = [0, 6, 4 sin t] at the end is no worse than twice the start's
   (+ 0.2 rad/s^2).
 
+Also reported, not checked: the plant's late ticks and command latency (its /diagnostics),
+and the simulated time reached (a real-time timer that falls behind skips periods).
+
 Exit 0 when every check passes, 1 otherwise; the figures also go to <out>/soak.json.
 """
 
@@ -97,6 +100,7 @@ class Counter:
         self.max_ns = -1
         self.observer = []          # (t, flagged joints, fault estimates)
         self.controller = {}        # newest controller key/values
+        self.plant = {}             # newest plant key/values (late ticks, command latency)
         node.create_subscription(JointState, ros_io.JOINT_STATES, self.on_joint_states,
                                  ros_io.DATA_QOS, raw=True)
         node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
@@ -118,6 +122,8 @@ class Counter:
         for s in msg.status:
             if s.name == "ftc_controller: controller":
                 self.controller = {kv.key: kv.value for kv in s.values}
+            elif s.name == "puma_sim: plant":
+                self.plant = {kv.key: kv.value for kv in s.values}
 
 
 def bag_stamps(bag: Path, topic: str) -> list:
@@ -264,6 +270,9 @@ def main(argv=None) -> int:
         "rss_mb_last": {k: round(v[-1][1], 1) for k, v in rss.items() if v},
         "rss_growth_mb": growth,
         "controller": counter.controller,
+        "plant": counter.plant,
+        "late_ticks": int(counter.plant.get("late_ticks", -1)),
+        "late_share": int(counter.plant.get("late_ticks", -1)) / max(1, round(sim_end * args.rate)),
         "diagnosis_start": {"flagged": start_flags, "rms_fault_error": start_rms},
         "diagnosis_end": {"flagged": end_flags, "rms_fault_error": end_rms},
     }

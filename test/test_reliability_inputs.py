@@ -369,18 +369,29 @@ def test_inject_fault_bad_options(capsys, argv, says):
     assert code not in (0, None) and says in text, text
 
 
+@pytest.mark.parametrize("executable", [("puma_sim", "plant"), ("ftc_bringup", "graph_container")],
+                         ids=["plant", "graph_container"])
 @pytest.mark.parametrize("content, says", [
     ("puma_sim:\n  ros__parameters:\n    rate: [1, 2\n", "params file"),
     ("puma_sim:\n  ros__parameters:\n    rate: fast\n", "rate"),
     ("puma_sim:\n  ros__parameters:\n    max_speed: -1.0\n", "max_speed"),
 ])
-def test_node_bad_parameter_file_exits_with_reason(ros_env, tmp_path, content, says):
+def test_node_bad_parameter_file_exits_with_reason(ros_env, tmp_path, content, says, executable):
+    """In the container the plant is created last: the nodes made before it are torn down."""
     f = tmp_path / "params.yaml"
     f.write_text(content)
-    cmd = [str(executable_path("puma_sim", "plant")), *ros_args(params_files=[f])]
+    cmd = [str(executable_path(*executable)), *ros_args(params_files=[f])]
     out = subprocess.run(cmd, env={**os.environ, **ros_env}, capture_output=True, text=True,
                          timeout=60)
     assert out.returncode == 2 and says in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_graph_container_refuses_an_unknown_node(ros_env):
+    cmd = [str(executable_path("ftc_bringup", "graph_container")), "--nodes", "plant", "planner"]
+    out = subprocess.run(cmd, env={**os.environ, **ros_env}, capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and "invalid choice: 'planner'" in out.stderr, out.stderr
     assert "Traceback" not in out.stderr
 
 

@@ -51,7 +51,12 @@ def main(args=None):
     ap = argparse.ArgumentParser(prog="graph_container", description=__doc__.split("\n\n")[0])
     ap.add_argument("--nodes", nargs="+", choices=NODES, default=list(NODES),
                     help="nodes to host (default: all four)")
-    opts = ap.parse_args(remove_ros_args(argv)[1:])
+    try:
+        own = remove_ros_args(argv)[1:]
+    except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
+        print(f"graph_container: {err}", file=sys.stderr)
+        return 2
+    opts = ap.parse_args(own)
     return ros_io.run_nodes(factories(opts.nodes), "graph_container", argv)
 
 

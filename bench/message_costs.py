@@ -1,0 +1,96 @@
+#!/usr/bin/env python3
+"""Cost of one publish + take of a JointState within one process, deserialized or raw.
+
+What is measured: one node on an EventsExecutor publishes a sensor_msgs/JointState (3 names,
+3 positions) on DATA_QOS and takes it back in its own callback, which publishes the next
+one, ``--messages`` times; wall and CPU time per message.  Variants: the subscription takes
+a Python message or the serialized bytes (``raw=True``); the publisher publishes a message
+or bytes; a second subscription on the same topic (one more take per message).
+
+Why: in the graph_container every tick is ~10 takes and 9 publications within one process;
+this says what raw (serialized) subscriptions and publications would save per message.
+
+    python bench/message_costs.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import struct
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from benchinfo import machine_info, write_results  # noqa: E402
+
+
+def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int) -> dict:
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from puma_sim import ros_io
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node("message_costs", context=ctx)
+    executor = EventsExecutor(context=ctx)
+    executor.add_node(node)
+    pub = node.create_publisher(JointState, "/message_costs", ros_io.DATA_QOS)
+    msg = JointState(name=["joint_1", "joint_2", "joint_3"], position=[0.1, 0.2, 0.3])
+    data = serialize_message(msg)
+    count = [0]
+
+    def on_message(m):
+        count[0] += 1
+        if raw_sub:
+            struct.unpack_from("<iI", m, 4)          # the stamp, as a raw reader would
+        else:
+            m.position[0]
+        if count[0] < n:
+            pub.publish(data if raw_pub else msg)
+
+    for i in range(subscribers):
+        node.create_subscription(JointState, "/message_costs",
+                                 on_message if i == 0 else (lambda m: None),
+                                 ros_io.DATA_QOS, raw=raw_sub)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    pub.publish(data if raw_pub else msg)
+    while count[0] < n:
+        executor.spin_once(timeout_sec=1.0)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    executor.shutdown()
+    node.destroy_node()
+    ctx.try_shutdown()
+    return {"raw_subscription": raw_sub, "raw_publish": raw_pub, "subscribers": subscribers,
+            "messages": n, "wall_us_per_message": wall / n * 1e6,
+            "cpu_us_per_message": cpu / n * 1e6}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--messages", type=int, default=20000)
+    ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80)
+    ap.add_argument("--out", type=Path, help="JSON output (default bench/results/message_costs.json)")
+    args = ap.parse_args(argv)
+    machine = machine_info()
+    rows = [one(rs, rp, k, args.messages, args.domain_id)
+            for rs, rp, k in ((False, False, 1), (True, False, 1), (False, True, 1),
+                              (True, True, 1), (False, False, 2))]
+    print("publish + take of one JointState in one process (EventsExecutor), per message:")
+    print("raw take  raw publish  subscribers  wall µs  CPU µs")
+    for r in rows:
+        print(f"{str(r['raw_subscription']):9s} {str(r['raw_publish']):12s} {r['subscribers']:11d}"
+              f"  {r['wall_us_per_message']:7.1f} {r['cpu_us_per_message']:7.1f}")
+    path = write_results("message_costs", {
+        "command": "python bench/message_costs.py " + " ".join(argv or sys.argv[1:]),
+        "results": rows}, machine, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
