@@ -98,7 +98,8 @@ def print_node_costs(fig: dict) -> None:
 def cpu_per_process(line: str) -> dict:
     """{process: CPU s} from the runner's 'CPU time per process' line."""
     tail = line.split(":", 1)[1] if ":" in line else ""
-    return {name: float(v) for name, v in (item.split() for item in tail.split(",") if item.strip())}
+    items = (item.split() for item in tail.split(",") if item.strip())
+    return {name: float(v) for name, v in items}
 
 
 def run_graph(args, timing: str, base: Path) -> tuple:

@@ -45,7 +45,8 @@ CONTROLLER_TOPICS = ("/ftc_controller/torque", "/ftc_controller/reference")
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--duration", type=float, default=60.0, help="simulated = wall s (default %(default)s)")
+    ap.add_argument("--duration", type=float, default=60.0,
+                    help="simulated = wall s (default %(default)s)")
     add_graph_arguments(ap)
     args = ap.parse_args(argv)
     machine = machine_info()
@@ -76,7 +77,8 @@ def main(argv=None) -> int:
             lost[t] = missing[t]
     achieved = (len(log) - 1) / ((log[-1] - log[0]) * 1e-9)
     fig = {
-        "ticks": ticks, "achieved_ticks_per_wall_s": achieved, "late_ticks": late, "late_share": late / ticks if ticks else None,
+        "ticks": ticks, "achieved_ticks_per_wall_s": achieved, "late_ticks": late,
+        "late_share": late / ticks if ticks else None,
         "jitter_us_median": median(jitter), "jitter_us_p99": percentile(jitter, 99),
         "jitter_us_max": max(jitter), "intervals": len(jitter),
         "stamps_missing_per_stamped_topic": missing,
@@ -96,12 +98,14 @@ def main(argv=None) -> int:
           f"{fig['controller_safe_entries']}, missed ticks {fig['controller_missed_total']}")
     print(f"achieved rate (recorder receive times of /joint_states): {achieved:.1f} ticks/s "
           "(below 1000: the plant's timer skipped periods it could not keep)")
-    print(f"tick jitter |interval - 1 ms| at the recorder (µs): median {fig['jitter_us_median']:.1f}, "
+    print(f"tick jitter |interval - 1 ms| at the recorder (µs): "
+          f"median {fig['jitter_us_median']:.1f}, "
           f"p99 {fig['jitter_us_p99']:.1f}, max {fig['jitter_us_max']:.1f} "
           f"({len(jitter)} intervals)")
     lat = fig["command_latency_us"]
     print(f"command latency, measurement published -> its torque received at the plant (µs): "
-          f"mean {lat['mean']:.0f}, p50 {lat['p50']:.0f}, p99 {lat['p99']:.0f}, max {lat['max']:.0f}")
+          f"mean {lat['mean']:.0f}, p50 {lat['p50']:.0f}, p99 {lat['p99']:.0f}, "
+          f"max {lat['max']:.0f}")
     print(f"recorder losses per stamped topic (ticks missing from the bag; for the controller's, "
           f"up to its last report at tick {k_report}, less the {missed} ticks it missed and "
           f"never sent): {lost}")

@@ -74,7 +74,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--messages", type=int, default=20000)
     ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80)
-    ap.add_argument("--out", type=Path, help="JSON output (default bench/results/message_costs.json)")
+    ap.add_argument("--out", type=Path,
+                    help="JSON output (default bench/results/message_costs.json)")
     args = ap.parse_args(argv)
     machine = machine_info()
     rows = [one(rs, rp, k, args.messages, args.domain_id)

@@ -6,8 +6,8 @@ its own -- every executable resolved through the ament index as ``ros2 run`` doe
 the scenario's parameter file; waits until the graph is connected (polling the ROS graph);
 schedules the fault with the injector's services, as a user would with ``inject_fault``;
 starts the plant; shows progress; stops every process cleanly (the recorder last, once it
-has written every message); and analyses the bag.  On a full ROS 2 install the same nodes run the same way
-with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>``.
+has written every message); and analyses the bag.  On a full ROS 2 install the same nodes
+run the same way with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>``.
 
     python -m ftc_bringup.run_scenario --mode ftc            # the paper's Fig. 5 run
     python -m ftc_bringup.run_scenario --mode ctc_nn --timing realtime

@@ -86,7 +86,8 @@ class ControllerNode(Node):
         self.create_subscription(JointState, ros_io.VELOCITY_ESTIMATE, timed(self.on_velocity), qos)
         self.create_subscription(Float64MultiArray, ros_io.UNCERTAINTY_ESTIMATE,
                                  timed(self.on_uncertainty), qos)
-        self.create_subscription(Float64MultiArray, ros_io.FAULT_ESTIMATE, timed(self.on_fault), qos)
+        self.create_subscription(Float64MultiArray, ros_io.FAULT_ESTIMATE, timed(self.on_fault),
+                                 qos)
         if self.stale_timeout > 0.0:
             # Steady wall clock: in lockstep simulation time stops when the estimates do.
             self.create_timer(min(self.stale_timeout / 4.0, 0.05), timed(self.on_timer),
