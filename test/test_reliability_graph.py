@@ -222,6 +222,54 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
           f"contiguous, safe hold {ticks_late} ticks after the last estimate")
 
 
+# --- 3. a recorder that stalls ---------------------------------------------------------------
+def pids_with(*words):
+    """PIDs of the processes whose command line contains every word (read from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        try:
+            cmd = open(f"/proc/{entry}/cmdline", "rb").read().replace(b"\0", b" ").decode()
+        except (OSError, ValueError):
+            continue
+        if entry.isdigit() and all(w in cmd for w in words):
+            out.append(int(entry))
+    return out
+
+
+def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
+    """SIGSTOP the recorder for 0.5 s (500 ticks) mid-run: the publishers keep the last 1,000
+    samples of each topic (DATA_QOS), so reliable delivery catches up once it resumes."""
+    duration, ticks = 3.0, 3001
+    bag = tmp_path / "bags" / "stall"
+    env = {**{k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}, "PYTHONUNBUFFERED": "1"}
+    run = subprocess.Popen(
+        [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", str(duration),
+         "--name", "stall", "--bags", str(tmp_path / "bags"), "--results", str(tmp_path / "results"),
+         "--no-analysis", "--fault-onset", "none"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines = []
+    try:
+        for line in run.stdout:                  # progress lines: one per 10 % of the run
+            lines.append(line)
+            if line.strip().startswith("t =") and not line.strip().startswith("t =   0.00"):
+                break
+        (recorder,) = pids_with("recorder", f"output:={bag}")
+        os.kill(recorder, signal.SIGSTOP)
+        time.sleep(0.5)                          # the stall itself, not a wait for readiness
+        os.kill(recorder, signal.SIGCONT)
+        lines += run.stdout.readlines()
+        assert run.wait(timeout=120) == 0, "".join(lines)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    from test_recorder import rosbags_read
+    msgs = rosbags_read(bag)
+    for topic in ("/joint_states", "/puma_sim/ground_truth", "/ftc_controller/torque",
+                  "/ftc_observers/velocity", "/ftc_controller/reference"):
+        stamps = sorted(ros_io.stamp_ns(m.header.stamp) // TICK for t, _, m in msgs if t == topic)
+        assert stamps == list(range(ticks)), (topic, len(stamps))
+
+
 # --- 5. two graphs at once ------------------------------------------------------------------
 def test_two_runners_at_once_do_not_cross_talk(tmp_path):
     duration, ticks = 0.3, 301

@@ -30,9 +30,11 @@ DIAGNOSTICS = "/diagnostics"                       # diagnostic_msgs/DiagnosticA
 FAULT_STATUS = "/ftc_observers/fault_status"      # std_msgs/Float64MultiArray, 0/1 per joint (latched)
 FAULT_ONSET = "/ftc_observers/fault_onset"        # std_msgs/Float64MultiArray, onset (s) or NaN (latched)
 
-#: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost,
-#: and the depth covers a recorder or a slow subscriber falling behind for a moment.
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+#: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost.
+#: The depth is what a publisher keeps for a subscriber that falls behind: 1000 samples, 1 s
+#: at 1 kHz.  With 100, a recorder stalled for 0.5 s lost ~300 ticks of every topic; with
+#: 1000 it lost none (test_reliability_graph, BENCHMARKS.md section 5).
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: Latched state topics (the fault injector's state): late joiners get the last value.
