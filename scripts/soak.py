@@ -271,8 +271,8 @@ def main(argv=None) -> int:
         "rss_growth_mb": growth,
         "controller": counter.controller,
         "plant": counter.plant,
-        "late_ticks": int(counter.plant.get("late_ticks", -1)),
-        "late_share": int(counter.plant.get("late_ticks", -1)) / max(1, round(sim_end * args.rate)),
+        "late_ticks": (late := int(counter.plant.get("late_ticks", -1))),
+        "late_share": late / max(1, round(sim_end * args.rate)),
         "diagnosis_start": {"flagged": start_flags, "rms_fault_error": start_rms},
         "diagnosis_end": {"flagged": end_flags, "rms_fault_error": end_rms},
     }

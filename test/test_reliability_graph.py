@@ -254,9 +254,11 @@ def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
             if line.strip().startswith("t =") and not line.strip().startswith("t =   0.00"):
                 break
         (recorder,) = pids_with("recorder", f"output:={bag}")
-        os.kill(recorder, signal.SIGSTOP)
-        time.sleep(0.5)                          # the stall itself, not a wait for readiness
-        os.kill(recorder, signal.SIGCONT)
+        try:
+            os.kill(recorder, signal.SIGSTOP)
+            time.sleep(0.5)                      # the stall itself, not a wait for readiness
+        finally:
+            os.kill(recorder, signal.SIGCONT)    # never leave it stopped
         lines += run.stdout.readlines()
         assert run.wait(timeout=120) == 0, "".join(lines)
     finally:
