@@ -87,6 +87,15 @@ def callback_times(diagnostics: dict) -> dict:
     return out
 
 
+def finish(script: str, argv, cmd: list, fig: dict, machine: dict, out) -> None:
+    """Print the per-node costs of a graph run and write its figures to the results file."""
+    print_node_costs(fig)
+    path = write_results(script, {
+        "command": f"python bench/{script}.py " + " ".join(argv or sys.argv[1:]),
+        "runner_command": " ".join(cmd[1:]), "results": fig}, machine, out)
+    print(f"wrote {path}")
+
+
 def print_node_costs(fig: dict) -> None:
     """The CPU time per process and the callback time per tick per node of a run."""
     print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
@@ -213,11 +222,7 @@ def main(argv=None) -> int:
           f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})")
     print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown); "
           "layout %s, executor %s" % fig["layout_executor"])
-    print_node_costs(fig)
-    path = write_results("graph_lockstep", {
-        "command": "python bench/graph_lockstep.py " + " ".join(argv or sys.argv[1:]),
-        "runner_command": " ".join(cmd[1:]), "results": fig}, machine, args.out)
-    print(f"wrote {path}")
+    finish("graph_lockstep", argv, cmd, fig, machine, args.out)
     return 0
 
 

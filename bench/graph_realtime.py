@@ -35,9 +35,9 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchinfo import machine_info, median, percentile, write_results  # noqa: E402
+from benchinfo import machine_info, median, percentile  # noqa: E402
 from graph_lockstep import (add_graph_arguments, callback_times, cpu_per_process,  # noqa: E402
-                            layout_and_executor, print_node_costs, read_bag, run_graph)
+                            finish, layout_and_executor, read_bag, run_graph)
 
 #: Topics the controller publishes once per tick it answers.
 CONTROLLER_TOPICS = ("/ftc_controller/torque", "/ftc_controller/reference")
@@ -109,11 +109,7 @@ def main(argv=None) -> int:
     print(f"recorder losses per stamped topic (ticks missing from the bag; for the controller's, "
           f"up to its last report at tick {k_report}, less the {missed} ticks it missed and "
           f"never sent): {lost}")
-    print_node_costs(fig)
-    path = write_results("graph_realtime", {
-        "command": "python bench/graph_realtime.py " + " ".join(argv or sys.argv[1:]),
-        "runner_command": " ".join(cmd[1:]), "results": fig}, machine, args.out)
-    print(f"wrote {path}")
+    finish("graph_realtime", argv, cmd, fig, machine, args.out)
     return 0
 
 

@@ -107,8 +107,7 @@ class Counter:
                                  ros_io.DATA_QOS)
 
     def on_joint_states(self, data: bytes):
-        sec, nsec = struct.unpack_from("<iI", data, 4)     # after the CDR header
-        self.max_ns = max(self.max_ns, sec * 1_000_000_000 + nsec)
+        self.max_ns = max(self.max_ns, cdr_stamp_ns(data))
 
     def on_diag(self, msg):
         joints = {s.name: s for s in msg.status if s.name.startswith("ftc_observers: joint_")}
@@ -126,6 +125,12 @@ class Counter:
                 self.plant = {kv.key: kv.value for kv in s.values}
 
 
+def cdr_stamp_ns(data: bytes) -> int:
+    """Header stamp (ns) of a serialized JointState: its first field, after the CDR header."""
+    sec, nsec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
 def bag_stamps(bag: Path, topic: str) -> list:
     """Header stamps (ns) of a JointState topic, read straight from the CDR bytes."""
     from mcap.reader import make_reader
@@ -134,8 +139,7 @@ def bag_stamps(bag: Path, topic: str) -> list:
     out = []
     with open(mcap_file, "rb") as f:
         for _, _, m in make_reader(f).iter_messages(topics=[topic]):
-            sec, nsec = struct.unpack_from("<iI", m.data, 4)   # after the CDR header
-            out.append(sec * 1_000_000_000 + nsec)
+            out.append(cdr_stamp_ns(m.data))
     return out
 
 
