@@ -11,9 +11,10 @@ import subprocess
 import sys
 import time
 
+import pytest
 import rclpy
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.parameter import Parameter
 from rosutil import Collector, spin_until
 from sensor_msgs.msg import JointState
@@ -272,6 +273,21 @@ def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
         assert stamps == list(range(ticks)), (topic, len(stamps))
 
 
+def test_runner_finds_plant_topics_the_recorder_missed(ros_context):
+    """The runner's end-of-run check reads the recorder's own per-topic counts."""
+    watcher = rs.Watcher(ros_context)
+    try:
+        counts = {"/joint_states": 301, "/puma_sim/ground_truth": 300, "/rosout": 9}
+        watcher.on_diag(DiagnosticArray(status=[DiagnosticStatus(
+            name="recorder", values=[KeyValue(key=k, value=str(v)) for k, v in counts.items()])]))
+        assert watcher.recorded == [601]                       # data topics only
+        assert watcher.unrecorded(301) == ["/puma_sim/ground_truth (300 of 301)",
+                                           "/clock (0 of 301)"]
+        assert watcher.unrecorded(300) == ["/clock (0 of 300)"]
+    finally:
+        watcher.node.destroy_node()
+
+
 # --- 5. two graphs at once ------------------------------------------------------------------
 def test_two_runners_at_once_do_not_cross_talk(tmp_path):
     duration, ticks = 0.3, 301
@@ -312,7 +328,11 @@ def test_two_runners_at_once_do_not_cross_talk(tmp_path):
             stamps = [ros_io.stamp_ns(m.clock if topic == "/clock" else m.header.stamp) // TICK
                       for m in got]
             # exactly its own ticks: each once (a second graph would double them)
-            assert stamps == list(range(ticks)), (name, topic, len(stamps))
+            if stamps != list(range(ticks)):
+                log = tmp_path / "results" / name / "logs" / "recorder.log"
+                pytest.fail(f"{name} {topic}: {len(stamps)} of {ticks} ticks in the bag\n"
+                            f"{out_a if name == 'a' else out_b}\nrecorder log:\n"
+                            f"{log.read_text() if log.exists() else '(none)'}")
         plants = {s.hardware_id for t, _, m in msgs if t == "/diagnostics" for s in m.status
                   if s.name == "recorder"}
         assert plants == {str(tmp_path / "bags" / name)}    # only its own recorder reports

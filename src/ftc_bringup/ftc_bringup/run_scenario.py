@@ -55,6 +55,9 @@ EDGES = (
 #: Topics that keep changing while the graph is stopped (not counted for quiescence).
 QUIET = (ros_io.DIAGNOSTICS, "/rosout", "/parameter_events")
 
+#: The plant's topics: one message per tick, in either timing, so the bag must hold every one.
+PER_TICK = (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.CLOCK)
+
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="run_scenario", description=__doc__.split("\n\n")[0])
@@ -162,6 +165,7 @@ class Watcher:
         self.executor.add_node(self.node)
         self.sim_time = 0.0
         self.recorded: list[int] = []
+        self.recorder_counts: dict[str, int] = {}     # the recorder's last per-topic report
         self.node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
                                       ros_io.DATA_QOS)
 
@@ -171,8 +175,15 @@ class Watcher:
             if s.name == "puma_sim: plant" and "time_s" in values:
                 self.sim_time = max(self.sim_time, float(values["time_s"]))
             elif s.name == "recorder":
+                self.recorder_counts = {k: int(v) for k, v in values.items()}
                 # Data topics only: the recorder records its own reports and the log.
-                self.recorded.append(sum(int(v) for k, v in values.items() if k not in QUIET))
+                self.recorded.append(sum(n for k, n in self.recorder_counts.items()
+                                         if k not in QUIET))
+
+    def unrecorded(self, ticks: int) -> list:
+        """The plant's topics of which the recorder reports fewer than ``ticks`` messages."""
+        return [f"{t} ({self.recorder_counts.get(t, 0)} of {ticks})" for t in PER_TICK
+                if self.recorder_counts.get(t, 0) < ticks]
 
     def wait_quiet(self, recorder, timeout: float = 30.0) -> None:
         """Until two successive recorder reports (1 s apart) show the same data count."""
@@ -188,11 +199,15 @@ class Watcher:
         self.executor.spin_once(timeout_sec=seconds)
 
     def missing_edges(self):
+        """The edges of EDGES not yet in the ROS graph, the recorder's subscriptions included."""
         out = []
         for topic, pubs, subs in EDGES:
             p, s = self.node.count_publishers(topic), self.node.count_subscribers(topic)
             if p < pubs or s < subs:
                 out.append(f"{topic} ({p}/{pubs} publishers, {s}/{subs} subscribers)")
+            elif not any(i.node_name == "recorder"
+                         for i in self.node.get_subscriptions_info_by_topic(topic)):
+                out.append(f"{topic} (not subscribed by the recorder yet)")
         return out
 
     def trigger(self, service: str, timeout: float = 10.0):
@@ -312,10 +327,15 @@ def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs
             proc(("ftc_bringup", "graph_container"), ros_args(None, [scenario, path]))]
 
 
-def fail(procs, message: str) -> int:
+def fail(procs, message: str, show_logs: bool = False) -> int:
+    """Print why the run failed, and the end of the log of every node that exited (of every
+    node with ``show_logs``); 1."""
     print(f"run_scenario: {message}", file=sys.stderr)
     for p in procs:
-        if not p.alive() and p.proc is not None:
+        if show_logs and p.proc is not None:
+            tail = "\n    ".join(p.output().strip().splitlines()[-8:])
+            print(f"  {p.name} (log {p.log_path}):\n    {tail}", file=sys.stderr)
+        elif not p.alive() and p.proc is not None:
             tail = "\n    ".join(p.output().strip().splitlines()[-8:])
             print(f"  {p.name} exited with {p.proc.returncode}:\n    {tail}", file=sys.stderr)
     return 1
@@ -414,6 +434,10 @@ def run(args) -> int:
         # and into the bag, stop the nodes, then the recorder.
         watcher.wait_quiet(procs[0])
         wall = time.monotonic() - progress.t0
+        ticks = round(watcher.sim_time * float(plant_cfg.get("rate") or 1000.0)) + 1
+        if (short := watcher.unrecorded(ticks)):
+            return fail(procs, f"the recorder missed messages: {', '.join(short)}; "
+                        f"see {procs[0].log_path}", show_logs=True)
         cpu = ", ".join(f"{p.executable} {c:.1f}" for p in procs
                         if (c := p.cpu_seconds()) is not None)
         print(f"  CPU time per process since start-up (s), over {wall:.1f} s of run: {cpu}")
