@@ -281,9 +281,10 @@ def test_runner_finds_plant_topics_the_recorder_missed(ros_context):
         watcher.on_diag(DiagnosticArray(status=[DiagnosticStatus(
             name="recorder", values=[KeyValue(key=k, value=str(v)) for k, v in counts.items()])]))
         assert watcher.recorded == [601]                       # data topics only
-        assert watcher.unrecorded(301) == ["/puma_sim/ground_truth (300 of 301)",
-                                           "/clock (0 of 301)"]
-        assert watcher.unrecorded(300) == ["/clock (0 of 300)"]
+        assert watcher.unrecorded(301, "realtime") == ["/puma_sim/ground_truth (300 of 301)",
+                                                       "/clock (0 of 301)"]
+        assert watcher.unrecorded(300, "realtime") == ["/clock (0 of 300)"]
+        assert len(watcher.unrecorded(300, "lockstep")) == len(rs.EDGES) - 2
     finally:
         watcher.node.destroy_node()
 

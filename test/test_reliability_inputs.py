@@ -26,7 +26,7 @@ from fault_injector.injector import FAULT_PARAMETERS, FaultInjector
 from fault_injector.injector_node import FaultInjectorNode
 from ftc_bringup.processes import executable_path, ros_args
 from ftc_controller.controller_node import ControllerNode
-from puma_sim import ros_io
+from puma_sim import cdr, ros_io
 from puma_sim.akb_model import JOINT_NAMES
 from puma_sim.plant_node import PlantNode
 from rosutil import spin_until
@@ -226,6 +226,31 @@ def test_plant_inputs_refused_or_applied_never_crash(ros_context, executor):
     assert node.plant.k == k + 1
 
 
+def test_plant_refuses_bytes_that_are_not_a_message_and_keeps_stepping(ros_context, executor):
+    """Raw bytes on /ftc_controller/torque (a typed publisher can send any): refused as
+    ``malformed``, and a well-formed command still advances the lockstep plant."""
+    import rclpy
+
+    node = PlantNode(context=ros_context, parameter_overrides=[
+        Parameter("start_subscribers", value=0), Parameter("wait_for_fault", value=False)])
+    sender = rclpy.create_node("garbage_sender", context=ros_context)
+    executor.add_node(node)
+    executor.add_node(sender)
+    pub = sender.create_publisher(JointState, ros_io.TORQUE, ros_io.DATA_QOS)
+    spin_until(executor, lambda: node.running and pub.get_subscription_count() >= 1,
+               what="plant started and matched")
+    garbage = [b"", b"\x00\x01\x00\x00", b"\x00\x01\x00\x00" + b"\xff" * 40,
+               cdr.encode_joint_state(0, JOINT_NAMES, effort=(1.0, 2.0, 3.0))[:-3]]
+    for data in garbage:
+        pub.publish(data)
+    spin_until(executor, lambda: node.refused_torque.counts.get("malformed", 0) == len(garbage),
+               what="every malformed command refused")
+    assert node.plant.k == 0 and node.torque == (0.0, 0.0, 0.0)
+    pub.publish(cdr.encode_joint_state(0, JOINT_NAMES, effort=(1.0, 2.0, 3.0)))
+    spin_until(executor, lambda: node.plant.k == 1, what="the valid command applied")
+    assert node.torque == (1.0, 2.0, 3.0)
+
+
 def ros_io_header(ns):
     m = JointState()
     m.header.stamp = ros_io.stamp(ns)
@@ -254,7 +279,8 @@ def test_controller_inputs_refused_or_used_every_torque_finite(ros_context, exec
         Parameter("stale_timeout", value=0.0), Parameter("stale_ticks", value=3)])
     torques = []
     real_publish = node.pub_tau.publish
-    node.pub_tau.publish = lambda m: (torques.append(tuple(m.effort)), real_publish(m))
+    node.pub_tau.publish = lambda m: (torques.append(cdr.decode_joint_state(m).effort),
+                                      real_publish(m))
     limits = node.params.torque_limits
     arrays = st.builds(Float64MultiArray, data=values)
     inputs = st.one_of(st.tuples(st.just("y"), joint_states("position")),

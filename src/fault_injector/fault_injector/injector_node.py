@@ -75,11 +75,12 @@ class FaultInjectorNode(Node):
         self.pub_state = self.create_publisher(DiagnosticStatus, ros_io.FAULT_STATE,
                                                ros_io.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.TORQUE, timed(self.on_torque), qos)
-        self.create_subscription(JointState, ros_io.GROUND_TRUTH, timed(self.on_truth), qos)
+        ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,
+                         qos, timed)
+        ros_io.subscribe(self, JointState, ros_io.GROUND_TRUTH, self.on_truth,
+                         self.refused_truth, qos, timed)
         self.create_service(Trigger, "~/inject", self.on_inject)
         self.create_service(Trigger, "~/clear", self.on_clear)
-        self.msg = Float64MultiArray()
 
         if v["arm_on_start"]:
             text = self.core.arm(self.requested_spec(), now=0.0)  # ValueError: exit 2
@@ -167,8 +168,7 @@ class FaultInjectorNode(Node):
         self.last_ns = ns
         before = self.core.state
         t = seconds(ns)
-        self.msg.data = list(self.core.acceleration(t, q, qd, tau))
-        self.pub_fault.publish(self.msg)
+        ros_io.publish_array(self.pub_fault, self.core.acceleration(t, q, qd, tau))
         self.published += 1
         if self.core.state != before:
             self.get_logger().info(f"t = {t:g} s: {self.core.summary()}")

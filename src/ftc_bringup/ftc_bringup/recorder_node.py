@@ -39,7 +39,8 @@ NODE_PARAMETERS = (
           0.01, 10.0),
     Param("flush_period", 1.0, "How often to flush to disk (s, wall clock): the most a hard "
           "kill can lose.", 0.05, 60.0),
-    Param("queue_depth", 1000, "Subscription queue depth per topic (messages).", 1, 100000),
+    Param("queue_depth", 2000, "Subscription queue depth per topic (messages): what the "
+          "recorder can fall behind by; as deep as the publishers' (ros_io.DATA_QOS).", 1, 100000),
 )
 
 

@@ -55,8 +55,10 @@ EDGES = (
 #: Topics that keep changing while the graph is stopped (not counted for quiescence).
 QUIET = (ros_io.DIAGNOSTICS, "/rosout", "/parameter_events")
 
-#: The plant's topics: one message per tick, in either timing, so the bag must hold every one.
-PER_TICK = (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.CLOCK)
+#: Topics with one message per tick, so the bag must hold every one: in lockstep all the
+#: data topics; in real time the plant's (the others skip the ticks their node missed).
+PER_TICK = {"lockstep": tuple(topic for topic, _, _ in EDGES),
+            "realtime": (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.CLOCK)}
 
 
 def parse_args(argv=None):
@@ -180,9 +182,9 @@ class Watcher:
                 self.recorded.append(sum(n for k, n in self.recorder_counts.items()
                                          if k not in QUIET))
 
-    def unrecorded(self, ticks: int) -> list:
-        """The plant's topics of which the recorder reports fewer than ``ticks`` messages."""
-        return [f"{t} ({self.recorder_counts.get(t, 0)} of {ticks})" for t in PER_TICK
+    def unrecorded(self, ticks: int, timing: str) -> list:
+        """The PER_TICK topics of which the recorder reports fewer than ``ticks`` messages."""
+        return [f"{t} ({self.recorder_counts.get(t, 0)} of {ticks})" for t in PER_TICK[timing]
                 if self.recorder_counts.get(t, 0) < ticks]
 
     def wait_quiet(self, recorder, timeout: float = 30.0) -> None:
@@ -435,7 +437,7 @@ def run(args) -> int:
         watcher.wait_quiet(procs[0])
         wall = time.monotonic() - progress.t0
         ticks = round(watcher.sim_time * float(plant_cfg.get("rate") or 1000.0)) + 1
-        if (short := watcher.unrecorded(ticks)):
+        if (short := watcher.unrecorded(ticks, args.timing)):
             return fail(procs, f"the recorder missed messages: {', '.join(short)}; "
                         f"see {procs[0].log_path}", show_logs=True)
         cpu = ", ".join(f"{p.executable} {c:.1f}" for p in procs

@@ -37,7 +37,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from puma_sim import ros_io
-from puma_sim.akb_model import JOINT_NAMES
 from puma_sim.timebase import seconds
 
 from ftc_controller.law import (NODE_PARAMETERS, FTCController, SafeHold, params_from_values)
@@ -82,18 +81,16 @@ class ControllerNode(Node):
         self.pub_tau = self.create_publisher(JointState, ros_io.TORQUE, qos)
         self.pub_ref = self.create_publisher(JointState, ros_io.REFERENCE, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.JOINT_STATES, timed(self.on_measurement), qos)
-        self.create_subscription(JointState, ros_io.VELOCITY_ESTIMATE, timed(self.on_velocity), qos)
-        self.create_subscription(Float64MultiArray, ros_io.UNCERTAINTY_ESTIMATE,
-                                 timed(self.on_uncertainty), qos)
-        self.create_subscription(Float64MultiArray, ros_io.FAULT_ESTIMATE, timed(self.on_fault),
-                                 qos)
+        for msg_type, topic, callback in (
+                (JointState, ros_io.JOINT_STATES, self.on_measurement),
+                (JointState, ros_io.VELOCITY_ESTIMATE, self.on_velocity),
+                (Float64MultiArray, ros_io.UNCERTAINTY_ESTIMATE, self.on_uncertainty),
+                (Float64MultiArray, ros_io.FAULT_ESTIMATE, self.on_fault)):
+            ros_io.subscribe(self, msg_type, topic, callback, self.refused[topic], qos, timed)
         if self.stale_timeout > 0.0:
             # Steady wall clock: in lockstep simulation time stops when the estimates do.
             self.create_timer(min(self.stale_timeout / 4.0, 0.05), timed(self.on_timer),
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.tau_msg = JointState(name=list(JOINT_NAMES))
-        self.ref_msg = JointState(name=list(JOINT_NAMES))
         p = self.params
         self.get_logger().info(
             f"controller: mode {p.mode}, K_P {list(p.kp)}, K_V {list(p.kv)}, safe hold after "
@@ -204,12 +201,9 @@ class ControllerNode(Node):
         else:
             tau = self.law.torque(t, self.y, (self.x2, self.delta, self.fault))
             ref, saturated = self.law.reference, self.law.saturated
-        self.ref_msg.header.stamp = self.tau_msg.header.stamp = ros_io.stamp(self.y_ns)
-        self.ref_msg.position, self.ref_msg.velocity, self.ref_msg.effort = (
-            list(ref[0]), list(ref[1]), list(ref[2]))
-        self.tau_msg.effort = list(tau)
-        self.pub_ref.publish(self.ref_msg)
-        self.pub_tau.publish(self.tau_msg)      # last: it triggers the injector and the plant
+        ros_io.publish_joint_state(self.pub_ref, self.y_ns, *ref)
+        # last: it triggers the injector and the plant
+        ros_io.publish_joint_state(self.pub_tau, self.y_ns, effort=tau)
         self.answered = True
         self.n_unc = self.n_fault = 0
         self.commands += 1

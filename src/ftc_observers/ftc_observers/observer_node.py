@@ -74,11 +74,11 @@ class ObserverNode(Node):
         self.pub_onset = self.create_publisher(Float64MultiArray, ros_io.FAULT_ONSET,
                                                ros_io.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.JOINT_STATES, timed(self.on_measurement), qos)
-        self.create_subscription(JointState, ros_io.TORQUE, timed(self.on_torque), qos)
+        ros_io.subscribe(self, JointState, ros_io.JOINT_STATES, self.on_measurement,
+                         self.refused_meas, qos, timed)
+        ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,
+                         qos, timed)
         self.create_service(Trigger, "~/save_weights", self.on_save_weights)
-        self.vel = JointState(name=list(JOINT_NAMES))
-        self.unc, self.fault = Float64MultiArray(), Float64MultiArray()
         p = self.params
         self.get_logger().info(
             f"observers: {1.0 / p.tick:g} Hz {self.timing}, {p.scheme} super-twisting "
@@ -136,19 +136,15 @@ class ObserverNode(Node):
 
     # --- outputs -------------------------------------------------------------------
     def publish(self, est, ns: int) -> None:
-        self.unc.data = list(est.delta_hat)
-        self.pub_unc.publish(self.unc)
-        self.fault.data = list(est.fault_hat)
-        self.pub_fault.publish(self.fault)
+        ros_io.publish_array(self.pub_unc, est.delta_hat)
+        ros_io.publish_array(self.pub_fault, est.fault_hat)
         t = seconds(ns)
         key = (est.status, self.pipe.diag.phase, est.learning)
         if key != self.last_diag_key or t - self.last_diag_t >= DIAG_PERIOD - 1e-9:
             self.publish_diagnosis(est, ns, key != self.last_diag_key)
             self.last_diag_key, self.last_diag_t = key, t
-        self.vel.header.stamp = ros_io.stamp(ns)
-        self.vel.position, self.vel.velocity = list(est.x1_hat), list(est.x2_hat)
         # The velocity goes last: the controller steps on it.
-        self.pub_vel.publish(self.vel)
+        ros_io.publish_joint_state(self.pub_vel, ns, est.x1_hat, est.x2_hat)
 
     def publish_diagnosis(self, est, ns: int, changed: bool) -> None:
         diag = self.pipe.diag

@@ -28,11 +28,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
-from puma_sim import ros_io
-from puma_sim.akb_model import JOINT_NAMES
+from puma_sim import cdr, ros_io
 from puma_sim.plant import NODE_PARAMETERS, PumaPlant, params_from_values
 from puma_sim.timebase import tick_ns
 
@@ -77,12 +76,11 @@ class PlantNode(Node):
         self.pub_truth = self.create_publisher(JointState, ros_io.GROUND_TRUTH, qos)
         self.pub_clock = self.create_publisher(Clock, ros_io.CLOCK, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.create_subscription(JointState, ros_io.TORQUE, timed(self.on_torque), qos)
-        self.create_subscription(Float64MultiArray, ros_io.FAULT, timed(self.on_fault), qos)
+        ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,
+                         qos, timed)
+        ros_io.subscribe(self, Float64MultiArray, ros_io.FAULT, self.on_fault,
+                         self.refused_fault, qos, timed)
         self.create_service(Trigger, "~/start", self.on_start)
-        self.meas = JointState(name=list(JOINT_NAMES))
-        self.truth = JointState(name=list(JOINT_NAMES))
-        self.clock = Clock()
         self.diag_every = max(1, int(round(rate)))  # once per simulated second
 
         self.period = 1.0 / rate
@@ -192,24 +190,18 @@ class PlantNode(Node):
 
     def publish_step(self) -> None:
         p = self.plant
-        t = ros_io.stamp(p.k * self.tick_ns)
+        ns = p.k * self.tick_ns
         self.faults_since_clock = 0
-        self.clock.clock = t
-        self.pub_clock.publish(self.clock)
-        self.truth.header.stamp = t
-        self.truth.position, self.truth.velocity = list(p.q), list(p.qd)
-        self.truth.effort = list(p.applied_torque)
-        self.pub_truth.publish(self.truth)
+        self.pub_clock.publish(cdr.encode_clock(ns))
+        ros_io.publish_joint_state(self.pub_truth, ns, p.q, p.qd, p.applied_torque)
         if self.duration and p.time >= self.duration - 0.5 * p.params.tick:
             self.finished = True
             self.get_logger().info(f"reached duration {self.duration:g} s; holding")
         if p.k % self.diag_every == 0 or p.diverged or self.finished:
-            self.publish_diagnostics(t)
-        self.meas.header.stamp = t
-        self.meas.position = list(p.measure())
+            self.publish_diagnostics(ros_io.stamp(ns))
         # The measurement goes last: it triggers the observers and the controller.
         self.sent_ns = time.perf_counter_ns()
-        self.pub_meas.publish(self.meas)
+        ros_io.publish_joint_state(self.pub_meas, ns, p.measure())
 
     def publish_diagnostics(self, t) -> None:
         p = self.plant
@@ -233,7 +225,7 @@ class PlantNode(Node):
               *self.callback_time.key_values(p.k), *self.command_latency.key_values()]
         status = DiagnosticStatus(level=level, name="puma_sim: plant", message=text,
                                   hardware_id="puma560_sim", values=kv)
-        self.pub_diag.publish(DiagnosticArray(header=self.truth.header, status=[status]))
+        self.pub_diag.publish(DiagnosticArray(header=Header(stamp=t), status=[status]))
         if p.diverged:
             self.get_logger().error(text, throttle_duration_sec=1.0)
 

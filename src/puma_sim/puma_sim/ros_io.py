@@ -12,7 +12,11 @@ import math
 
 from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
+from puma_sim import cdr
 from puma_sim.akb_model import JOINT_NAMES, N_JOINTS
 
 # --- topics of the graph contract (README, "Graph") -------------------------------
@@ -31,10 +35,11 @@ FAULT_STATUS = "/ftc_observers/fault_status"      # std_msgs/Float64MultiArray, 
 FAULT_ONSET = "/ftc_observers/fault_onset"        # std_msgs/Float64MultiArray, onset (s) or NaN (latched)
 
 #: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost.
-#: The depth is what a publisher keeps for a subscriber that falls behind: 1000 samples, 1 s
-#: at 1 kHz.  With 100, a recorder stalled for 0.5 s lost ~300 ticks of every topic; with
-#: 1000 it lost none (test_reliability_graph, BENCHMARKS.md section 5).
-DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+#: The depth is what a publisher keeps for a subscriber that falls behind: 2000 samples, 2 s
+#: at 1 kHz, 1.3 s of lockstep at 1,500 ticks/s.  A recorder stalled for 0.5 s lost ~300
+#: ticks of every topic with 100, and up to 18 with 1000 once lockstep ran at 1,500 ticks/s
+#: (test_reliability_graph, BENCHMARKS.md section 5).
+DATA_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 #: Latched state topics (the fault injector's state): late joiners get the last value.
@@ -114,13 +119,50 @@ class Refusals:
             throttle_duration_sec=self._throttle)
 
 
+#: Decoder of each message type the nodes subscribe to (raw, see :func:`subscribe`).
+DECODERS = {JointState: cdr.decode_joint_state,
+            Float64MultiArray: cdr.decode_float64_multi_array, Clock: cdr.decode_clock}
+
+
+def subscribe(node, msg_type, topic: str, callback, refusals: Refusals, qos=DATA_QOS,
+              wrap=None):
+    """A raw subscription whose bytes :mod:`puma_sim.cdr` decodes before ``callback``.
+
+    ``callback`` gets a view with the message's field names, as it would a message.  Bytes
+    that are not a well-formed ``msg_type`` are refused (reason ``malformed``) and counted
+    in ``refusals``.  ``wrap`` (e.g. :meth:`CallbackTime.wrap`) wraps decoding and callback.
+    rclpy's own conversion costs about 10 µs more per message (BENCHMARKS.md, section 6).
+    """
+    decode = DECODERS[msg_type]
+
+    def on_bytes(data: bytes) -> None:
+        try:
+            msg = decode(data)
+        except BadMessage as err:
+            refusals.refuse(err)
+            return
+        callback(msg)
+    return node.create_subscription(msg_type, topic, wrap(on_bytes) if wrap else on_bytes,
+                                    qos, raw=True)
+
+
+def publish_joint_state(publisher, stamp_ns: int, position=(), velocity=(), effort=()) -> None:
+    """Publish a JointState of the three joints, serialized by :mod:`puma_sim.cdr`."""
+    publisher.publish(cdr.encode_joint_state(stamp_ns, JOINT_NAMES, position, velocity, effort))
+
+
+def publish_array(publisher, values) -> None:
+    """Publish a Float64MultiArray (empty layout), serialized by :mod:`puma_sim.cdr`."""
+    publisher.publish(cdr.encode_float64_multi_array(values))
+
+
 class CallbackTime:
     """Wall time a node spends inside its callbacks, for its ``/diagnostics``.
 
     Wrap every subscription and timer callback with :meth:`wrap`; :meth:`key_values` gives
     the mean time per tick (all callbacks of the tick together, µs) and the longest single
-    callback (µs).  Taking and deserializing a message happen in the executor, before the
-    callback, and are not included: the process's CPU time covers them.
+    callback (µs).  Taking a message happens in the executor, before the callback, and is
+    not included; decoding a raw message (:func:`subscribe`) is.
     """
 
     def __init__(self):
@@ -226,8 +268,9 @@ def spin(nodes, kind: str | None = None) -> None:
     ``kind`` (default: environment variable FTC_EXECUTOR, else ``single``): ``single`` is
     rclpy's SingleThreadedExecutor; ``events`` is rclpy.experimental.EventsExecutor,
     measured cheaper per message here (BENCHMARKS.md).  With these wheels EventsExecutor's
-    ``spin()`` without a timeout never runs a callback nor returns on SIGINT, so both are
-    driven by ``spin_once`` with a timeout, which does both.
+    ``spin()`` without a timeout never runs a callback nor returns on SIGINT; its
+    ``spin_until_future_complete`` with a timeout does both and dispatches every event of
+    the timeout in C++ (``spin_once`` would return to Python after each one).
     """
     import os
 
@@ -248,8 +291,15 @@ def spin(nodes, kind: str | None = None) -> None:
     try:
         for node in nodes:
             executor.add_node(node)
-        while context.ok():
-            executor.spin_once(timeout_sec=0.1)
+        if kind == "single":
+            while context.ok():
+                executor.spin_once(timeout_sec=0.1)
+        else:
+            from rclpy.task import Future
+
+            never = Future()
+            while context.ok():
+                executor.spin_until_future_complete(never, timeout_sec=1.0)
     except RCLError:
         # A signal that shuts the context down while the executor builds its wait set
         # surfaces as "context is not valid" rather than ExternalShutdownException.
