@@ -121,6 +121,8 @@ def run_graph(args, timing: str, base: Path) -> tuple:
         cmd += ["--layout", args.layout]
     if args.executor:
         cmd += ["--executor", args.executor]
+    if args.rt_priority is not None:
+        cmd += ["--rt-priority", str(args.rt_priority)]
     sets = list(args.set) + ([f"recorder.compression={args.compression}"]
                              if args.compression else [])
     if sets:
@@ -137,12 +139,18 @@ def run_graph(args, timing: str, base: Path) -> tuple:
     return base / "bags" / "bench", run.stdout, wall, cmd
 
 
-def layout_and_executor(stdout: str) -> tuple:
-    """(layout, executor) the runner used, from its first line ("... layout L, executor E, ...")."""
+def runner_settings(stdout: str) -> dict:
+    """Layout, executor and rt priority the runner used, from its first line
+    ("... layout L, executor E, rt priority P, ...")."""
     import re
 
-    m = re.search(r"layout (\w+), executor (\w+)", stdout)
-    return (m.group(1), m.group(2)) if m else (None, None)
+    m = re.search(r"layout (\w+), executor (\w+), rt priority (\d+)", stdout)
+    return ({"layout": m.group(1), "executor": m.group(2), "rt_priority": int(m.group(3))}
+            if m else {})
+
+
+def describe(settings: dict) -> str:
+    return ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in settings.items())
 
 
 def add_graph_arguments(ap) -> None:
@@ -154,6 +162,8 @@ def add_graph_arguments(ap) -> None:
                     help="run_scenario --layout (default: the runner's)")
     ap.add_argument("--executor", choices=("single", "events"), default=None,
                     help="run_scenario --executor (default: $FTC_EXECUTOR or the runner's)")
+    ap.add_argument("--rt-priority", type=int, default=None,
+                    help="run_scenario --rt-priority (default: the runner's)")
     ap.add_argument("--compression", choices=("none", "zstd", "lz4"), default=None,
                     help="recorder chunk compression (default: the scenario's, none)")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
@@ -205,7 +215,7 @@ def main(argv=None) -> int:
         "bag_compression_settings": compression,
         "zstd3_whole_file_bytes": zsize, "zstd3_ratio": size / zsize,
         "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
-        "layout_executor": layout_and_executor(stdout),
+        "runner_settings": runner_settings(stdout),
         "cpu_s_per_process": cpu_per_process(cpu_line),
         "callback_time_per_node": callback_times(data["diagnostics"]),
     }
@@ -221,7 +231,7 @@ def main(argv=None) -> int:
           f"{size / args.duration / 1e6:.3f} MB per simulated s; settings {compression}; "
           f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})")
     print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown); "
-          "layout %s, executor %s" % fig["layout_executor"])
+          + describe(fig["runner_settings"]))
     finish("graph_lockstep", argv, cmd, fig, machine, args.out)
     return 0
 

@@ -37,7 +37,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import machine_info, median, percentile  # noqa: E402
 from graph_lockstep import (add_graph_arguments, callback_times, cpu_per_process,  # noqa: E402
-                            finish, layout_and_executor, read_bag, run_graph)
+                            describe, finish, read_bag, run_graph, runner_settings)
 
 #: Topics the controller publishes once per tick it answers.
 CONTROLLER_TOPICS = ("/ftc_controller/torque", "/ftc_controller/reference")
@@ -90,9 +90,9 @@ def main(argv=None) -> int:
         "cpu_s_per_process": cpu_per_process(cpu_line),
         "callback_time_per_node": callback_times(data["diagnostics"]),
         "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
-        "layout_executor": layout_and_executor(stdout),
+        "runner_settings": runner_settings(stdout),
     }
-    print("layout %s, executor %s" % fig["layout_executor"])
+    print(describe(fig["runner_settings"]))
     print(f"real time 1 kHz, {args.duration:g} s: {ticks} ticks, {late} late "
           f"({100 * fig['late_share']:.3f} %); controller safe-hold entries "
           f"{fig['controller_safe_entries']}, missed ticks {fig['controller_missed_total']}")

@@ -180,7 +180,7 @@ def main(argv=None) -> int:
         ("fault_injector", "injector"): {"arm_on_start": False},
         ("ftc_observers", "observer"): {"timing": args.timing},
         ("puma_sim", "plant"): {"timing": args.timing, "duration": 0.0, "autostart": False,
-                                "wait_for_fault": args.timing == "lockstep"},
+                                "wait_for_fault": True},
     }
     os.environ["FTC_EXECUTOR"] = env["FTC_EXECUTOR"] = args.executor
     procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")

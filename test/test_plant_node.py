@@ -91,6 +91,36 @@ def test_realtime_mode_ticks_on_wall_clock(ros_context, executor):
     assert node.late_ticks >= 40           # no controller: (almost) every tick was late
 
 
+def test_realtime_step_applies_the_answer_to_its_measurement_or_counts_it_late(
+        ros_context, executor):
+    """A responder answers every measurement k with a torque stamped t_k: step k+1 applies
+    it (integrated on arrival, published at the tick), or, for a tick it missed, the one
+    before, and exactly those ticks are counted late."""
+    node = plant(ros_context, timing="realtime", rate=200.0)
+    probe = rclpy.create_node("responder", context=ros_context)
+    pub = probe.create_publisher(JointState, ros_io.TORQUE, ros_io.DATA_QOS)
+
+    def answer(m):
+        k = ros_io.stamp_ns(m.header.stamp) // 5_000_000
+        pub.publish(JointState(header=m.header, name=list(JOINT_NAMES),
+                               effort=[0.01 * k, 0.0, 0.0]))
+    probe.create_subscription(JointState, ros_io.JOINT_STATES, answer, ros_io.DATA_QOS)
+    truth = Collector(probe, JointState, ros_io.GROUND_TRUTH)
+    executor.add_node(probe)
+    spin_until(executor, lambda: pub.get_subscription_count() >= 1, what="responder matched")
+    executor.add_node(node)
+    spin_until(executor, lambda: len(truth) >= 100, timeout=30, what="100 real-time ticks")
+    late = node.late_ticks
+    applied = {ros_io.stamp_ns(m.header.stamp) // 5_000_000: round(m.effort[0] / 0.01)
+               for m in truth.msgs}
+    ks = sorted(applied)[1:]
+    missed = [k for k in ks if applied[k] != k - 1]
+    # a missed tick holds the newest command: the answer to an earlier measurement
+    assert all(applied[k] < k - 1 for k in missed)
+    assert len(missed) <= late and node.published_ns // 5_000_000 >= ks[-1]
+    assert len(missed) < len(ks)          # answers did arrive in time (not all held)
+
+
 BAD_TORQUES = [
     ("non_finite", JointState(name=list(JOINT_NAMES), effort=[float("nan"), 0.0, 0.0])),
     ("non_finite", JointState(name=list(JOINT_NAMES), effort=[0.0, float("inf"), 0.0])),

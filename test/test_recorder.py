@@ -153,9 +153,10 @@ def test_recorder_process_records_every_message_and_closes_on_sigterm(
     first = stamps[0] // 5_000_000
     assert stamps == [(first + k) * 5_000_000 for k in range(len(stamps))]
     assert counts["/joint_states"] == len(stamps) >= max(reports) >= len(seen) - 1 - first
-    # SIGINT may land inside a real-time tick: at most that one tick is partly published.
-    assert 0 <= counts["/clock"] - counts["/joint_states"] <= 1
-    assert 0 <= counts["/puma_sim/ground_truth"] - counts["/joint_states"] <= 1
+    # SIGINT may land between a real-time step's measurement (first) and its ground truth
+    # and clock (once its command is here, or at the next tick): at most one tick apart.
+    assert abs(counts["/clock"] - counts["/joint_states"]) <= 1
+    assert abs(counts["/puma_sim/ground_truth"] - counts["/clock"]) <= 1
 
 
 def test_recorder_killed_hard_loses_at_most_the_last_second(

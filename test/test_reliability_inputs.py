@@ -262,7 +262,8 @@ def test_plant_ignores_an_older_torque_command(ros_context, executor):
     node = PlantNode(context=ros_context, parameter_overrides=[
         Parameter("timing", value="realtime"), Parameter("autostart", value=False)])
     for _ in range(6):
-        node.plant.step((0.0, 0.0, 0.0))          # step 6: stamps up to 6 ms answer something
+        node.plant.step((0.0, 0.0, 0.0))
+        node.publish_step()                       # step 6: stamps up to 6 ms answer something
     future = JointState(header=ros_io_header(7_000_000), name=list(JOINT_NAMES), effort=[1.0] * 3)
     node.on_torque(future)
     assert node.refused_torque.counts == {"future_stamp": 1} and node.torque == (0.0,) * 3

@@ -87,6 +87,10 @@ def parse_args(argv=None):
                     help="container (default): the plant, injector, observer and controller in "
                          "one graph_container process, the recorder apart (the fastest "
                          "measured, BENCHMARKS.md); processes: one process per node")
+    ap.add_argument("--rt-priority", type=int, default=None, metavar="0-99",
+                    help="SCHED_FIFO priority of the graph nodes' executor thread, 0 = normal "
+                         "scheduling (default: 50 in real time, as ros2_control asks for; 0 in "
+                         "lockstep); the recorder always runs at normal priority")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
                     help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
                          "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
@@ -97,6 +101,10 @@ def parse_args(argv=None):
     args = ap.parse_args(argv)
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         ap.error(f"--duration must be a finite number of seconds > 0, got {args.duration!r}")
+    if args.rt_priority is None:
+        args.rt_priority = 50 if args.timing == "realtime" else 0
+    if not 0 <= args.rt_priority <= 99:
+        ap.error(f"--rt-priority must be in 0..99, got {args.rt_priority}")
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         ap.error(f"--timeout must be a finite number of seconds > 0, got {args.timeout!r}")
     if args.fault_onset not in (None, "none"):
@@ -314,7 +322,10 @@ def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs
     after the scenario's.
     """
     def proc(key, args):
-        return NodeProcess(*key, args, env=env, log_path=logs / f"{key[1]}.log")
+        # The recorder stays at normal priority: it must not preempt the loop, and its
+        # queues absorb a delay (ros_io.DATA_QOS).
+        own = {**env, ros_io.RT_PRIORITY_ENV: "0"} if key == NODES[0] else env
+        return NodeProcess(*key, args, env=own, log_path=logs / f"{key[1]}.log")
 
     if layout == "processes":
         return [proc(key, ros_args(overrides.get(key), [scenario])) for key in NODES]
@@ -373,6 +384,7 @@ def run(args) -> int:
            "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                            "LOCALHOST")}
     env["FTC_EXECUTOR"] = args.executor
+    env[ros_io.RT_PRIORITY_ENV] = str(args.rt_priority)
     os.environ.update(env)
     overrides = {
         ("ftc_bringup", "recorder"): {"output": str(bag)},
@@ -382,15 +394,17 @@ def run(args) -> int:
         ("ftc_observers", "observer"): {"timing": args.timing},
         ("ftc_controller", "controller"): {"mode": args.mode},
         # start_subscribers: the plant itself must have matched every /joint_states
-        # subscriber the runner checks for before it publishes step 0.
+        # subscriber the runner checks for before it publishes step 0.  wait_for_fault:
+        # each step integrates the injector's fault for it (in real time, at the latest
+        # at the next tick).
         ("puma_sim", "plant"): {"timing": args.timing, "duration": duration,
-                                "autostart": False, "wait_for_fault": args.timing == "lockstep",
+                                "autostart": False, "wait_for_fault": True,
                                 "start_subscribers": EDGES[0][2]},
     }
     for key, values in args.overrides.items():     # --set, on top of the runner's own
         overrides.setdefault(key, {}).update(values)
     print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
-          f"layout {args.layout}, executor {args.executor}, "
+          f"layout {args.layout}, executor {args.executor}, rt priority {args.rt_priority}, "
           f"ROS_DOMAIN_ID={domain}, scenario {scenario}")
     procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
     ctx = rclpy.Context()

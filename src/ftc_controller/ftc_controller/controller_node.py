@@ -201,9 +201,9 @@ class ControllerNode(Node):
         else:
             tau = self.law.torque(t, self.y, (self.x2, self.delta, self.fault))
             ref, saturated = self.law.reference, self.law.saturated
-        ros_io.publish_joint_state(self.pub_ref, self.y_ns, *ref)
-        # last: it triggers the injector and the plant
+        # The torque first: the plant (and the injector) wait for it.
         ros_io.publish_joint_state(self.pub_tau, self.y_ns, effort=tau)
+        ros_io.publish_joint_state(self.pub_ref, self.y_ns, *ref)
         self.answered = True
         self.n_unc = self.n_fault = 0
         self.commands += 1

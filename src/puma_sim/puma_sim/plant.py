@@ -219,8 +219,9 @@ NODE_PARAMETERS = (
     Param("max_fault", 1000.0, "Fault accelerations beyond this (rad/s^2) are refused.", 0.0, 1e9),
     Param("duration", 0.0, "Stop advancing at this simulation time (s); 0 = until shut down.",
           0.0, 1e7),
-    Param("wait_for_fault", False, "Lockstep: also wait for one fault message per step "
-          "(set when a fault injector is in the graph)."),
+    Param("wait_for_fault", False, "Integrate a step only once one fault message has come "
+          "after it was published (set when a fault injector is in the graph; in real time "
+          "the next tick integrates without it)."),
     Param("autostart", True, "Start by itself once /joint_states has start_subscribers matched "
           "subscriptions (else on the ~/start service)."),
     Param("start_subscribers", 1, "Autostart: matched /joint_states subscriptions to wait for "

@@ -12,8 +12,12 @@ Timing modes (parameter ``timing``):
 * ``lockstep``: the plant publishes step k, then advances to k+1 only when the torque
   stamped t_k has arrived (and, with ``wait_for_fault``, one fault message sent after
   clock k).  Deterministic whatever the machine's load.
-* ``realtime``: a wall-clock timer at ``rate`` Hz; each tick applies the newest valid
-  inputs, as a real robot would.  Ticks whose command had not arrived are counted late.
+* ``realtime``: a wall-clock timer at ``rate`` Hz publishes each step, as a real robot's
+  sampling would.  The step is integrated as soon as its inputs are here (the torque of
+  the last measurement, and with ``wait_for_fault`` one fault message), so the tick itself
+  only publishes; a tick whose command had not arrived is counted late and integrates
+  with the newest valid inputs.  Either way step k+1 applies the torque answering
+  measurement k over [t_k, t_k+1] when it came in time.
 
 ``/diagnostics`` reports the command latency (wall clock from publishing a measurement to
 receiving the command that answers it) and the time spent in callbacks.
@@ -58,6 +62,9 @@ class PlantNode(Node):
         self.torque = ZERO                    # last valid command (held when one is refused)
         self.fault = ZERO
         self.torque_stamp_ns = -1
+        self.published_ns = -1                # stamp of the last step published
+        self.stepped = False                  # integrated past it, not yet published
+        self.truth_sent = True                # ground truth of the published step sent
         self.faults_since_clock = 0
         self.late_ticks = 0
         # Wall time from publishing measurement k to receiving the torque that answers it.
@@ -100,21 +107,21 @@ class PlantNode(Node):
             self.refused_torque.refuse(err)
             return
         ns = ros_io.stamp_ns(msg.header.stamp)
-        if ns > self.plant.k * self.tick_ns:
+        if ns > self.published_ns:
             # It cannot answer a measurement not yet published (kept, it would hide the
             # real command for this step behind the next rule).
             self.refused_torque.refuse(ros_io.BadMessage(
-                "future_stamp", f"stamp {ns} ns is after step {self.plant.k}"))
+                "future_stamp", f"stamp {ns} ns is after the last published step"))
             return
         if ns <= self.torque_stamp_ns:
             self.old_torque += 1          # duplicate or late: the newest command stays
             return
         self.torque = tau
         self.torque_stamp_ns = ns
-        if ns == self.plant.k * self.tick_ns:
+        if ns == self.published_ns:
             self.command_latency.add(time.perf_counter_ns() - self.sent_ns)
-        if self.timing == "lockstep":
-            self.try_advance()
+            self.publish_truth()
+        self.try_advance()
 
     def on_fault(self, msg: Float64MultiArray) -> None:
         try:
@@ -123,8 +130,7 @@ class PlantNode(Node):
             self.refused_fault.refuse(err)
             return
         self.faults_since_clock += 1
-        if self.timing == "lockstep":
-            self.try_advance()
+        self.try_advance()
 
     def on_start(self, request, response):
         if self.running:    # idempotent: a resent request finds the run going
@@ -168,40 +174,56 @@ class PlantNode(Node):
         self.start()
 
     def try_advance(self) -> None:
-        """Lockstep: take step k -> k+1 once the command for step k (and its fault) is here."""
-        if not self.running or self.finished:
+        """Integrate step k -> k+1 once the command for step k (and its fault) is here:
+        lockstep publishes step k+1 at once, real time at its tick."""
+        if not self.running or self.finished or self.stepped:
             return
-        if self.torque_stamp_ns != self.plant.k * self.tick_ns:
+        if self.torque_stamp_ns != self.published_ns:
             return
         if self.wait_for_fault and self.faults_since_clock == 0:
             return
-        self.advance()
+        self.plant.step(self.torque, self.fault)
+        self.stepped = True
+        if self.timing == "lockstep":
+            self.publish_step()
 
     def realtime_tick(self) -> None:
         if self.finished:
             return
-        if self.torque_stamp_ns != self.plant.k * self.tick_ns:
-            self.late_ticks += 1          # the command for this step has not arrived
-        self.advance()
-
-    def advance(self) -> None:
-        self.plant.step(self.torque, self.fault)
+        if not self.stepped:
+            if self.torque_stamp_ns != self.published_ns:
+                self.late_ticks += 1      # the command for this step has not arrived
+            self.publish_truth()
+            self.plant.step(self.torque, self.fault)
         self.publish_step()
 
     def publish_step(self) -> None:
         p = self.plant
         ns = p.k * self.tick_ns
-        self.faults_since_clock = 0
-        self.pub_clock.publish(cdr.encode_clock(ns))
-        ros_io.publish_joint_state(self.pub_truth, ns, p.q, p.qd, p.applied_torque)
+        self.published_ns, self.stepped, self.faults_since_clock = ns, False, 0
+        # The measurement first: it starts the observers and the controller.
+        self.sent_ns = time.perf_counter_ns()
+        ros_io.publish_joint_state(self.pub_meas, ns, p.measure())
+        self.truth_sent = False
         if self.duration and p.time >= self.duration - 0.5 * p.params.tick:
             self.finished = True
             self.get_logger().info(f"reached duration {self.duration:g} s; holding")
+        if self.timing == "lockstep" or self.finished:
+            self.publish_truth()
         if p.k % self.diag_every == 0 or p.diverged or self.finished:
             self.publish_diagnostics(ros_io.stamp(ns))
-        # The measurement goes last: it triggers the observers and the controller.
-        self.sent_ns = time.perf_counter_ns()
-        ros_io.publish_joint_state(self.pub_meas, ns, p.measure())
+
+    def publish_truth(self) -> None:
+        """Ground truth and clock of the step just published; in real time once its command
+        is here (at the latest at the next tick), so that the fault injector they start is
+        off the loop's critical path: measurement -> observers -> controller -> plant."""
+        if self.truth_sent:
+            return
+        self.truth_sent = True
+        p = self.plant
+        ros_io.publish_joint_state(self.pub_truth, self.published_ns, p.q, p.qd,
+                                   p.applied_torque)
+        self.pub_clock.publish(cdr.encode_clock(self.published_ns))
 
     def publish_diagnostics(self, t) -> None:
         p = self.plant

@@ -262,6 +262,41 @@ def declare_table(node, table) -> dict:
 EXECUTORS = ("single", "events")
 
 
+#: Environment variable: SCHED_FIFO priority (1-99) of the thread spinning a process's
+#: nodes; 0 or unset = the normal scheduler.  The runner sets it for real-time runs.
+RT_PRIORITY_ENV = "FTC_RT_PRIORITY"
+
+
+def raise_priority(logger, priority: int | None = None) -> bool:
+    """Run this thread, and the threads it creates afterwards, under SCHED_FIFO.
+
+    ``priority`` (default: $FTC_RT_PRIORITY, else 0 = leave the scheduler alone): what a
+    real-time control loop uses on Linux (ros2_control's controller manager asks for 50)
+    so that no ordinary process preempts it.  Without the permission (CAP_SYS_NICE or an
+    rtprio limit) it warns and runs at normal priority; True if the priority was set.
+    """
+    import os
+
+    if priority is None:
+        text = os.environ.get(RT_PRIORITY_ENV, "0") or "0"
+        try:
+            priority = int(text)
+        except ValueError:
+            raise ValueError(f"{RT_PRIORITY_ENV}={text!r}: must be an integer 0-99") from None
+    if not 0 <= priority <= 99:
+        raise ValueError(f"{RT_PRIORITY_ENV}={priority}: must be 0 (off) to 99")
+    if priority == 0:
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, OSError) as err:
+        logger.warning(f"could not run under SCHED_FIFO priority {priority} ({err}): "
+                       "normal priority, real-time timing will be worse")
+        return False
+    logger.info(f"spinning under SCHED_FIFO priority {priority}")
+    return True
+
+
 def spin(nodes, kind: str | None = None) -> None:
     """Spin a node, or several nodes on one executor, until their context shuts down.
 
@@ -283,6 +318,9 @@ def spin(nodes, kind: str | None = None) -> None:
     if kind not in EXECUTORS:
         raise ValueError(f"FTC_EXECUTOR={kind!r}: must be one of {', '.join(EXECUTORS)}")
     context = nodes[0].context
+    # Before the executor exists: its own threads inherit the policy; the middleware's,
+    # created with the context, keep the normal one (all under SCHED_FIFO was worse).
+    raise_priority(nodes[0].get_logger())
     if kind == "single":
         executor = SingleThreadedExecutor(context=context)
     else:
