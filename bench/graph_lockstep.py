@@ -53,6 +53,7 @@ def read_bag(bag: Path, tick_ns: int) -> dict:
     from rosbags.typesys import Stores, get_typestore
     ts = get_typestore(Stores.ROS2_JAZZY)
     counts, stamps, js_log, diag = {}, {t: set() for t in STAMPED}, [], {}
+    plant_late = []                      # (simulated s, the plant's late-tick count so far)
     for f in sorted(bag.glob("*.mcap")):
         with open(f, "rb") as fh:
             for schema, channel, msg in make_reader(fh).iter_messages():
@@ -67,8 +68,12 @@ def read_bag(bag: Path, tick_ns: int) -> dict:
                 elif topic == "/diagnostics":     # the newest report of each status name
                     for st in ts.deserialize_cdr(msg.data, schema.name).status:
                         diag[st.name] = {kv.key: kv.value for kv in st.values}
+                        if st.name == "puma_sim: plant":
+                            plant_late.append((float(diag[st.name]["time_s"]),
+                                               int(diag[st.name]["late_ticks"])))
     js_log.sort()
-    return {"counts": counts, "stamps": stamps, "js_log_ns": js_log, "diagnostics": diag}
+    return {"counts": counts, "stamps": stamps, "js_log_ns": js_log, "diagnostics": diag,
+            "plant_late": sorted(plant_late)}
 
 
 #: Status names of the nodes' own reports on /diagnostics.

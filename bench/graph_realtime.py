@@ -76,9 +76,17 @@ def main(argv=None) -> int:
         elif got:
             lost[t] = missing[t]
     achieved = (len(log) - 1) / ((log[-1] - log[0]) * 1e-9)
+    # Late ticks in each simulated second (the plant reports its count once a second):
+    # steady state against bursts.
+    series = data["plant_late"]
+    per_second = [b[1] - a[1] for a, b in zip(series, series[1:])
+                  if abs(b[0] - a[0] - 1.0) < 1e-6]
     fig = {
         "ticks": ticks, "achieved_ticks_per_wall_s": achieved, "late_ticks": late,
         "late_share": late / ticks if ticks else None,
+        "late_ticks_per_second": per_second,
+        "late_per_second_median": median(per_second) if per_second else None,
+        "seconds_with_at_most_10_late": sum(1 for n in per_second if n <= 10),
         "jitter_us_median": median(jitter), "jitter_us_p99": percentile(jitter, 99),
         "jitter_us_max": max(jitter), "intervals": len(jitter),
         "stamps_missing_per_stamped_topic": missing,
@@ -96,6 +104,11 @@ def main(argv=None) -> int:
     print(f"real time 1 kHz, {args.duration:g} s: {ticks} ticks, {late} late "
           f"({100 * fig['late_share']:.3f} %); controller safe-hold entries "
           f"{fig['controller_safe_entries']}, missed ticks {fig['controller_missed_total']}")
+    if per_second:
+        print(f"late ticks per simulated second: median {fig['late_per_second_median']:g}, "
+              f"max {max(per_second)}; {fig['seconds_with_at_most_10_late']} of "
+              f"{len(per_second)} seconds with at most 10 (1 %); per second: "
+              + " ".join(map(str, per_second)))
     print(f"achieved rate (recorder receive times of /joint_states): {achieved:.1f} ticks/s "
           "(below 1000: the plant's timer skipped periods it could not keep)")
     print(f"tick jitter |interval - 1 ms| at the recorder (µs): "

@@ -5,7 +5,8 @@ What is measured: one node on an EventsExecutor publishes a sensor_msgs/JointSta
 3 positions) on DATA_QOS and takes it back in its own callback, which publishes the next
 one, ``--messages`` times; wall and CPU time per message.  Variants: the subscription takes
 a Python message or the serialized bytes (``raw=True``); the publisher publishes a message
-or bytes; a second subscription on the same topic (one more take per message).
+or bytes; a second subscription on the same topic (one more take per message); and the
+graph's own path: raw take decoded by ``puma_sim.cdr``, bytes encoded by it for each publish.
 
 Why: in the graph_container every tick is ~10 takes and 9 publications within one process;
 this says what raw (serialized) subscriptions and publications would save per message.
@@ -26,13 +27,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import machine_info, write_results  # noqa: E402
 
 
-def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int) -> dict:
+def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int,
+        codec: bool = False) -> dict:
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from puma_sim import ros_io
+    from puma_sim import cdr, ros_io
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -46,12 +48,17 @@ def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int) -> 
 
     def on_message(m):
         count[0] += 1
-        if raw_sub:
+        if codec:
+            cdr.decode_joint_state(m).position[0]
+        elif raw_sub:
             struct.unpack_from("<iI", m, 4)          # the stamp, as a raw reader would
         else:
             m.position[0]
         if count[0] < n:
-            pub.publish(data if raw_pub else msg)
+            if codec:
+                pub.publish(cdr.encode_joint_state(count[0], msg.name, msg.position))
+            else:
+                pub.publish(data if raw_pub else msg)
 
     for i in range(subscribers):
         node.create_subscription(JointState, "/message_costs",
@@ -65,7 +72,8 @@ def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int) -> 
     executor.shutdown()
     node.destroy_node()
     ctx.try_shutdown()
-    return {"raw_subscription": raw_sub, "raw_publish": raw_pub, "subscribers": subscribers,
+    return {"raw_subscription": raw_sub, "raw_publish": raw_pub, "cdr_codec": codec,
+            "subscribers": subscribers,
             "messages": n, "wall_us_per_message": wall / n * 1e6,
             "cpu_us_per_message": cpu / n * 1e6}
 
@@ -78,13 +86,16 @@ def main(argv=None) -> int:
                     help="JSON output (default bench/results/message_costs.json)")
     args = ap.parse_args(argv)
     machine = machine_info()
-    rows = [one(rs, rp, k, args.messages, args.domain_id)
-            for rs, rp, k in ((False, False, 1), (True, False, 1), (False, True, 1),
-                              (True, True, 1), (False, False, 2))]
+    one(False, False, 1, min(args.messages, 2000), args.domain_id)   # warm-up, discarded
+    rows = [one(rs, rp, k, args.messages, args.domain_id, codec)
+            for rs, rp, k, codec in ((False, False, 1, False), (True, False, 1, False),
+                                     (False, True, 1, False), (True, True, 1, False),
+                                     (False, False, 2, False), (True, True, 1, True))]
     print("publish + take of one JointState in one process (EventsExecutor), per message:")
-    print("raw take  raw publish  subscribers  wall µs  CPU µs")
+    print("raw take  raw publish  puma_sim.cdr  subscribers  wall µs  CPU µs")
     for r in rows:
-        print(f"{str(r['raw_subscription']):9s} {str(r['raw_publish']):12s} {r['subscribers']:11d}"
+        print(f"{str(r['raw_subscription']):9s} {str(r['raw_publish']):12s} "
+              f"{str(r['cdr_codec']):13s} {r['subscribers']:11d}"
               f"  {r['wall_us_per_message']:7.1f} {r['cpu_us_per_message']:7.1f}")
     path = write_results("message_costs", {
         "command": "python bench/message_costs.py " + " ".join(argv or sys.argv[1:]),
