@@ -1,6 +1,6 @@
 #!/bin/sh
 # Run every benchmark of bench/ in one go, the transport floor first; figures go to stdout and
-# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 13 minutes)
+# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 14 minutes)
 # Benchmarks are not tests: nothing here asserts a timing.  Run on an otherwise idle machine
 # and compare figures of one run with each other (ratios), not across machines.
 set -e
@@ -39,5 +39,7 @@ python bench/graph_realtime.py --duration 60 --rt-priority 0 \
 echo "== bench/graph_realtime.py --layout processes --executor events"
 python bench/graph_realtime.py --duration 60 --layout processes --executor events \
     --out "$R/graph_realtime_processes_events.json"
+echo "== bench/recorder_stall.py"
+python bench/recorder_stall.py
 echo "== bench/message_costs.py"
 python bench/message_costs.py

@@ -65,6 +65,9 @@ def parse_args(argv=None):
     ap.add_argument("--warmup", type=float, default=60.0, help="s before the RSS baseline")
     ap.add_argument("--window", type=float, default=30.0, help="diagnosis windows, s simulated")
     ap.add_argument("--max-growth-mb", type=float, default=10.0)
+    ap.add_argument("--rt-priority", type=int, default=None, choices=range(100),
+                    metavar="0-99", help="as run_scenario --rt-priority (default: 50 in "
+                    "real time, else 0)")
     ap.add_argument("--out", type=Path, default=Path("results/soak"))
     ap.add_argument("--layout", choices=rs.LAYOUTS, default="container",
                     help="process layout, as run_scenario --layout (default %(default)s)")
@@ -183,6 +186,10 @@ def main(argv=None) -> int:
                                 "wait_for_fault": True},
     }
     os.environ["FTC_EXECUTOR"] = env["FTC_EXECUTOR"] = args.executor
+    # as the runner: the graph nodes' executor thread under SCHED_FIFO in real time
+    priority = args.rt_priority if args.rt_priority is not None else \
+        (50 if args.timing == "realtime" else 0)
+    env[ros_io.RT_PRIORITY_ENV] = str(priority)
     procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
     print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
           f"layout {args.layout}, executor {args.executor}, "

@@ -345,12 +345,11 @@ def fail(procs, message: str, show_logs: bool = False) -> int:
     node with ``show_logs``); 1."""
     print(f"run_scenario: {message}", file=sys.stderr)
     for p in procs:
-        if show_logs and p.proc is not None:
-            tail = "\n    ".join(p.output().strip().splitlines()[-8:])
-            print(f"  {p.name} (log {p.log_path}):\n    {tail}", file=sys.stderr)
-        elif not p.alive() and p.proc is not None:
-            tail = "\n    ".join(p.output().strip().splitlines()[-8:])
-            print(f"  {p.name} exited with {p.proc.returncode}:\n    {tail}", file=sys.stderr)
+        if p.proc is None or (p.alive() and not show_logs):
+            continue
+        tail = "\n    ".join(p.output().strip().splitlines()[-8:])
+        state = f"log {p.log_path}" if p.alive() else f"exited with {p.proc.returncode}"
+        print(f"  {p.name} ({state}):\n    {tail}", file=sys.stderr)
     return 1
 
 

@@ -127,7 +127,7 @@ class _Reader:
 
 #: The names block (count and strings) last decoded after an empty frame_id, and its
 #: names: a graph's JointStates all name the same joints, and reading three strings is
-#: most of the cost of decoding one (7 µs against 2 µs here).
+#: most of the cost of decoding one (7 µs without this cache, 3 µs with it, here).
 _names_seen: tuple = (b"", ())
 _EMPTY_FRAME_ID = b"\x01\x00\x00\x00\x00"     # length 1, then the NUL (little endian)
 
