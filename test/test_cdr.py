@@ -26,7 +26,9 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 SETTINGS = settings(max_examples=300, deadline=None, database=None)
 
 doubles = st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=7)
-names = st.lists(st.text(st.characters(blacklist_characters="\0"), max_size=9), max_size=5)
+#: Text a ROS string can carry: UTF-8 encodable (no lone surrogates), no NUL.
+ros_text = st.characters(blacklist_categories=("Cs",), blacklist_characters="\0")
+names = st.lists(st.text(ros_text, max_size=9), max_size=5)
 stamps = st.integers(0, 2**31 * 10**9 - 1)
 
 
@@ -50,7 +52,7 @@ def joint_state(ns, name, position, velocity, effort, frame_id=""):
 
 
 @SETTINGS
-@given(stamps, names, doubles, doubles, doubles, st.text(max_size=4).filter(lambda s: "\0" not in s))
+@given(stamps, names, doubles, doubles, doubles, st.text(ros_text, max_size=4))
 def test_joint_state_both_ways_with_rclpy(ns, name, position, velocity, effort, frame_id):
     msg = joint_state(ns, name, position, velocity, effort, frame_id)
     ours = cdr.encode_joint_state(ns, name, position, velocity, effort, frame_id)
@@ -76,7 +78,7 @@ def test_joint_state_against_rosbags_either_endianness(ns, name, position, veloc
 
 
 @SETTINGS
-@given(doubles, st.lists(st.tuples(st.text(max_size=5).filter(lambda s: "\0" not in s),
+@given(doubles, st.lists(st.tuples(st.text(ros_text, max_size=5),
                                    st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1)),
                          max_size=3), st.integers(0, 2**32 - 1))
 def test_float64_multi_array_with_any_layout(data, dims, offset):

@@ -105,10 +105,6 @@ class Probe:
         return len(self.meas)
 
 
-#: Estimates a restarted observer may publish while its subscriptions are being matched.
-RESYNC = 200
-
-
 def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
         ros_context, executor, ros_env, tmp_path):
     scenario = share_path("ftc_bringup", "config", "paper_scenario.yaml")
@@ -168,6 +164,7 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
 
         # restarted with the saved weights: the loop comes back
         n_vel = len(probe.vel)
+        k_restart = probe.ticks()            # no step before this one is answered again
         restarted = proc("ftc_observers", "observer", {"weights_file": str(weights)})
         restarted.log_path = logs / "observer_restarted.log"
         restarted.start()
@@ -205,14 +202,16 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
     vel = [s // TICK for s in stamps_of(by["/ftc_observers/velocity"])]
     gaps = [(a, b) for a, b in zip(vel, vel[1:]) if b != a + 1]
     # The outage, honest: estimates stop at the kill and are continuous again once the
-    # restarted observer is connected, while /joint_states has no gap.  In between, the
-    # restarted observer may publish a few estimates (its reset, a re-synchronisation) before
-    # all its subscriptions are matched: at most RESYNC of them.
+    # restarted observer has caught up, while /joint_states has no gap.  In between, the
+    # restarted observer publishes sparse estimates: the controller's safe hold does not
+    # wait for it, so the loop runs on and the observer steps on the newest measurement it
+    # has (as in real time) until one of its estimates is in time and the controller
+    # resumes.  How many depends on the load; none of them predates the restart.
     assert gaps, "no gap in the velocity estimates"
     start, end = gaps[0][0], gaps[-1][1]
     inside = [v for v in vel if start < v < end]
     assert start <= last_vel // TICK + 1 and end - start > 300, gaps
-    assert len(inside) <= RESYNC, (len(inside), gaps)
+    assert all(v >= k_restart - 1 for v in inside), (k_restart, inside[:5])
     assert vel[-1] - end >= 299 and end > n_safe, (vel[-1], end, n_safe)
     safe = [m for m in by["/diagnostics"] for s in m.status
             if s.name == "ftc_controller: controller" and s.level == 2    # rosbags: int
