@@ -51,3 +51,67 @@ def test_callback_time_counts_every_call_even_one_that_raises():
     kv = {k.key: float(k.value) for k in ct.key_values(ticks=2)}
     assert kv["callbacks"] == 3
     assert kv["callback_us_per_tick"] == pytest.approx(ct.total_ns / 1e3 / 2, abs=0.05)
+
+
+class _Logger:
+    def __init__(self):
+        self.lines = []
+
+    def warning(self, text):
+        self.lines.append(("warning", text))
+
+    def info(self, text):
+        self.lines.append(("info", text))
+
+
+def _in_a_thread(fn):
+    """fn() in a thread of its own (a scheduling policy is per thread): its result and the
+    thread's policy afterwards, so this test process keeps its own scheduling."""
+    import os
+    import threading
+
+    out = {}
+
+    def run():
+        out["result"] = fn()
+        out["policy"] = os.sched_getscheduler(0)
+    t = threading.Thread(target=run)
+    t.start()
+    t.join()
+    return out["result"], out["policy"]
+
+
+def test_raise_priority_sets_sched_fifo_or_says_why_not(monkeypatch):
+    import os
+
+    log = _Logger()
+    monkeypatch.setenv(ros_io.RT_PRIORITY_ENV, "1")
+    ok, policy = _in_a_thread(lambda: ros_io.raise_priority(log))
+    if ok:      # root or an rtprio limit (CI and this machine)
+        assert policy == os.SCHED_FIFO and log.lines[-1][0] == "info"
+    else:       # no permission: a warning, and the normal scheduler
+        assert policy == os.SCHED_OTHER and "could not run under SCHED_FIFO" in log.lines[-1][1]
+    monkeypatch.setenv(ros_io.RT_PRIORITY_ENV, "0")
+    assert _in_a_thread(lambda: ros_io.raise_priority(log)) == (False, os.SCHED_OTHER)
+    monkeypatch.delenv(ros_io.RT_PRIORITY_ENV)
+    assert _in_a_thread(lambda: ros_io.raise_priority(log)) == (False, os.SCHED_OTHER)
+
+
+@pytest.mark.parametrize("value", ["fast", "100", "-1", "2.5"])
+def test_raise_priority_refuses_a_bad_value_with_its_name(monkeypatch, value):
+    monkeypatch.setenv(ros_io.RT_PRIORITY_ENV, value)
+    with pytest.raises(ValueError, match=ros_io.RT_PRIORITY_ENV):
+        ros_io.raise_priority(_Logger())
+
+
+def test_a_node_given_a_bad_priority_exits_2_with_the_reason(ros_env):
+    import os
+    import subprocess
+
+    from ftc_bringup.processes import executable_path
+
+    out = subprocess.run([str(executable_path("ftc_controller", "controller"))],
+                         env={**os.environ, **ros_env, ros_io.RT_PRIORITY_ENV: "urgent"},
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2, out.stderr
+    assert "FTC_RT_PRIORITY='urgent'" in out.stderr and "Traceback" not in out.stderr

@@ -363,7 +363,7 @@ def run_nodes(factories, label: str, args=None) -> int:
     on one line prefixed with ``label`` and exit with 2, without a traceback.  The nodes then
     spin (:func:`spin`) until SIGINT/SIGTERM or shutdown; each ``on_exit(node)`` (may be
     None) runs before its node is destroyed (e.g. to close a bag), and the process exits
-    with 0.
+    with 0 (2 for a bad FTC_EXECUTOR or FTC_RT_PRIORITY).
     """
     import sys
 
@@ -386,17 +386,21 @@ def run_nodes(factories, label: str, args=None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
         return 2
+    code = 0
     try:
         spin([node for node, _ in nodes])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ValueError as err:        # a bad FTC_EXECUTOR or FTC_RT_PRIORITY
+        print(f"{label}: {err}", file=sys.stderr)
+        code = 2
     finally:
         for node, on_exit in nodes:
             if on_exit is not None:
                 on_exit(node)
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 def call_service(node, client, request, timeout: float = 10.0, resend_after: float = 1.0,
