@@ -33,21 +33,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import machine_info, write_results  # noqa: E402
+from ftc_bringup.processes import pids_with  # noqa: E402
 from graph_lockstep import STAMPED, read_bag  # noqa: E402
 
 TICK_NS = 1_000_000
-
-
-def pid_of(words) -> int:
-    """The PID of the one process whose command line holds every word (from /proc)."""
-    for entry in os.listdir("/proc"):
-        try:
-            cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except (OSError, ValueError):
-            continue
-        if entry.isdigit() and all(w in cmd for w in words):
-            return int(entry)
-    raise RuntimeError(f"no process with {words} in its command line")
 
 
 def rss_mb(pid: int) -> float:
@@ -71,7 +60,8 @@ def start(duration: float, base: Path):
         lines.append(line)
         if line.strip().startswith("t =") and not line.strip().startswith("t =   0.00"):
             break
-    return run, lines, pid_of(["recorder", f"output:={bag}"]), bag
+    (recorder,) = pids_with("recorder", f"output:={bag}")
+    return run, lines, recorder, bag
 
 
 def stall(pid: int, seconds: float) -> None:

@@ -188,7 +188,7 @@ def main(argv=None) -> int:
     os.environ["FTC_EXECUTOR"] = env["FTC_EXECUTOR"] = args.executor
     # as the runner: the graph nodes' executor thread under SCHED_FIFO in real time
     priority = args.rt_priority if args.rt_priority is not None else \
-        (50 if args.timing == "realtime" else 0)
+        rs.default_rt_priority(args.timing)
     env[ros_io.RT_PRIORITY_ENV] = str(priority)
     procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
     print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "

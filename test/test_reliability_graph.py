@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ftc_bringup import run_scenario as rs
-from ftc_bringup.processes import NodeProcess, ros_args, share_path
+from ftc_bringup.processes import NodeProcess, pids_with, ros_args, share_path
 from puma_sim import ros_io
 from puma_sim.akb_model import JOINT_NAMES
 from puma_sim.plant_node import PlantNode
@@ -223,22 +223,10 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
 
 
 # --- 3. a recorder that stalls ---------------------------------------------------------------
-def pids_with(*words):
-    """PIDs of the processes whose command line contains every word (read from /proc)."""
-    out = []
-    for entry in os.listdir("/proc"):
-        try:
-            cmd = open(f"/proc/{entry}/cmdline", "rb").read().replace(b"\0", b" ").decode()
-        except (OSError, ValueError):
-            continue
-        if entry.isdigit() and all(w in cmd for w in words):
-            out.append(int(entry))
-    return out
-
-
 def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
-    """SIGSTOP the recorder for 0.5 s (500 ticks) mid-run: the publishers keep the last 1,000
-    samples of each topic (DATA_QOS), so reliable delivery catches up once it resumes."""
+    """SIGSTOP the recorder for 0.5 s (several hundred lockstep ticks) mid-run: the publishers
+    keep the last 2,000 samples of each topic (DATA_QOS), so reliable delivery catches up
+    once it resumes."""
     duration, ticks = 3.0, 3001
     bag = tmp_path / "bags" / "stall"
     env = {**{k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}, "PYTHONUNBUFFERED": "1"}

@@ -58,6 +58,19 @@ def _param_text(v) -> str:
     return str(v)
 
 
+def pids_with(*words) -> list:
+    """PIDs of the processes whose command line contains every word (read from /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        try:
+            cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, ValueError):
+            continue
+        if entry.isdigit() and all(w in cmd for w in words):
+            out.append(int(entry))
+    return out
+
+
 class NodeProcess:
     """One node executable as a child process, with its output in a log file.
 

@@ -61,6 +61,12 @@ PER_TICK = {"lockstep": tuple(topic for topic, _, _ in EDGES),
             "realtime": (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.CLOCK)}
 
 
+def default_rt_priority(timing: str) -> int:
+    """SCHED_FIFO priority of the graph nodes' executor thread: 50 in real time (what
+    ros2_control's controller manager asks for), 0 (normal scheduling) in lockstep."""
+    return 50 if timing == "realtime" else 0
+
+
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="run_scenario", description=__doc__.split("\n\n")[0])
     ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc",
@@ -102,7 +108,7 @@ def parse_args(argv=None):
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         ap.error(f"--duration must be a finite number of seconds > 0, got {args.duration!r}")
     if args.rt_priority is None:
-        args.rt_priority = 50 if args.timing == "realtime" else 0
+        args.rt_priority = default_rt_priority(args.timing)
     if not 0 <= args.rt_priority <= 99:
         ap.error(f"--rt-priority must be in 0..99, got {args.rt_priority}")
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
