@@ -88,7 +88,7 @@ def _ctc(t, y, est, kp=100.0, kv=20.0):
     m, h = akb.mass_and_bias(y, est.x2_hat)
     v = [ad[i] + kv * (vd[i] - est.x2_hat[i]) + kp * (qd[i] - y[i])
          - est.delta_hat[i] - est.fault_hat[i] for i in range(3)]
-    mv = akb.mass_times(m, v)
+    mv = akb.mass_times(m, tuple(v))
     return tuple(mv[i] + h[i] for i in range(3))
 
 

@@ -26,7 +26,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from puma_sim import ros_io
+from puma_sim import akb_model, ros_io
 from puma_sim.timebase import seconds
 
 from fault_injector.faults import ZERO, check_field
@@ -49,6 +49,7 @@ class FaultInjectorNode(Node):
         super().__init__("fault_injector", **kwargs)
         v = ros_io.declare_table(self, NODE_PARAMETERS)
         self.core = FaultInjector(v["torque_limits"], v["max_fault"])
+        akb_model.warm_up()        # the compiled model (loss of effectiveness), before the first tick
         # The fault description must be settable at run time, so it is declared here and not
         # with declare_table (read-only).  Dynamic typing: `ros2 param set ... fault.onset 10`
         # (an integer) is accepted and converted; check_field refuses what is not a number.

@@ -36,7 +36,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from puma_sim import ros_io
+from puma_sim import akb_model, ros_io
 from puma_sim.timebase import seconds
 
 from ftc_controller.law import (NODE_PARAMETERS, FTCController, SafeHold, params_from_values)
@@ -53,6 +53,7 @@ class ControllerNode(Node):
         self.params = params_from_values(v)
         self.law = FTCController(self.params)          # raises ValueError naming a bad parameter
         self.hold = SafeHold(self.params)
+        akb_model.warm_up()                            # the compiled model, before the first tick
         self.stale_ticks = v["stale_ticks"]
         self.stale_timeout = v["stale_timeout"]
         self.max_estimate = v["max_estimate"]

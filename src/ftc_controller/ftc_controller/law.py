@@ -198,7 +198,7 @@ class FTCController:
         if self._use_fault:
             v = [v[i] - fh[i] for i in range(3)]
         m, h = mass_and_bias(y, x2)
-        mv = mass_times(m, v)
+        mv = mass_times(m, tuple(v))
         raw = (mv[0] + h[0], mv[1] + h[1], mv[2] + h[2])
         self.raw_torque = raw
         tau, self.saturated = saturate(raw, self._limits)

@@ -71,7 +71,7 @@ def ftc_torque(t: float, y, est, kp: float = 100.0, kv: float = 20.0, compensate
     v = [ad[i] + kv * (vd[i] - x2[i]) + kp * (qd_[i] - y[i]) for i in range(3)]
     if compensate:
         v = [v[i] - est.delta_hat[i] - est.fault_hat[i] for i in range(3)]
-    mv = akb.mass_times(m, v)
+    mv = akb.mass_times(m, tuple(v))
     return tuple(mv[i] + hb[i] for i in range(3))
 
 

@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from puma_sim import ros_io
+from puma_sim import akb_model, ros_io
 from puma_sim.akb_model import JOINT_NAMES
 from puma_sim.timebase import seconds, tick_ns
 
@@ -51,6 +51,7 @@ class ObserverNode(Node):
         self.save_on_exit = v["save_weights_on_exit"]
         self.params = params_from_values(v)
         self.pipe = ObserverPipeline(self.params)   # ValueError/OSError on bad values or file
+        akb_model.warm_up()                         # the compiled model, before the first tick
         self.tick_ns = tick_ns(v["rate"])
 
         self.last_ns = None            # stamp of the measurement of the last step

@@ -25,7 +25,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from puma_sim import akb_model
 from puma_sim.akb_model import N_JOINTS, mass_and_bias, solve_inertia
 from puma_sim.parameters import Param
 
@@ -34,7 +36,8 @@ from puma_sim.parameters import Param
 PUMA560_TORQUE_LIMITS = (97.6, 186.4, 89.4)
 
 
-def uncertainty_torque(q, qd, scale: float = 1.0):
+@njit(cache=True)
+def uncertainty_torque(q, qd, scale=1.0):
     """Delta'(q, qd) of eq. 27 (N*m) times ``scale``, as a 3-tuple."""
     return (scale * (qd[0] + math.sin(3.0 * q[0])),
             scale * (1.1 * qd[1] + 0.8 * math.sin(2.0 * q[1])),
@@ -46,6 +49,52 @@ def uncertainty_acceleration(q, qd, scale: float = 1.0) -> np.ndarray:
     m, _ = mass_and_bias(q, qd)
     d = uncertainty_torque(q, qd, scale)
     return -np.array(solve_inertia(m, d))
+
+
+@njit(cache=True)
+def true_acceleration(q, qd, tau, fault, scale):
+    """Joint acceleration of eq. 1/3 (rad/s^2) under torque ``tau`` (N*m) and ``fault`` (rad/s^2)."""
+    m, h = mass_and_bias(q, qd)
+    d = uncertainty_torque(q, qd, scale)
+    a = solve_inertia(m, (tau[0] - h[0] - d[0], tau[1] - h[1] - d[1], tau[2] - h[2] - d[2]))
+    return a[0] + fault[0], a[1] + fault[1], a[2] + fault[2]
+
+
+@njit(cache=True)
+def rk4_tick(q, qd, tau, fault, h, n, scale):
+    """``n`` fixed RK4 steps of ``h`` s with ``tau`` and ``fault`` held: the state one tick later.
+
+    Unrolled over the three joints (tuples in, tuples out), so the same source is fast
+    compiled and still readable as the textbook RK4.
+    """
+    q1, q2, q3 = q
+    v1, v2, v3 = qd
+    hh, h6 = 0.5 * h, h / 6.0
+    for _ in range(n):
+        a1 = true_acceleration((q1, q2, q3), (v1, v2, v3), tau, fault, scale)
+        b1 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
+        a2 = true_acceleration((q1 + hh * v1, q2 + hh * v2, q3 + hh * v3), b1, tau, fault, scale)
+        b2 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
+        a3 = true_acceleration((q1 + hh * b1[0], q2 + hh * b1[1], q3 + hh * b1[2]), b2, tau,
+                               fault, scale)
+        b3 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
+        a4 = true_acceleration((q1 + h * b2[0], q2 + h * b2[1], q3 + h * b2[2]), b3, tau,
+                               fault, scale)
+        q1 += h6 * (v1 + 2.0 * (b1[0] + b2[0]) + b3[0])
+        q2 += h6 * (v2 + 2.0 * (b1[1] + b2[1]) + b3[1])
+        q3 += h6 * (v3 + 2.0 * (b1[2] + b2[2]) + b3[2])
+        v1 += h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0])
+        v2 += h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1])
+        v3 += h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])
+    return (q1, q2, q3), (v1, v2, v3)
+
+
+def warm_up() -> None:
+    """:func:`puma_sim.akb_model.warm_up` and the plant's compiled step, before the first tick."""
+    akb_model.warm_up()
+    z = (0.0, 0.0, 0.0)
+    rk4_tick(z, z, z, z, 1e-4, 1, 1.0)
+    true_acceleration(z, z, z, z, 1.0)
 
 
 @dataclass
@@ -137,6 +186,7 @@ class PumaPlant:
         """Clip a torque command to the limits; return (clipped, which joints were clipped)."""
         out, sat = [], []
         for x, lim in zip(tau, self._limits):
+            x = float(x)       # one compiled signature for rk4_tick: float tuples
             c = min(max(x, -lim), lim)
             out.append(c)
             sat.append(c != x)
@@ -144,10 +194,7 @@ class PumaPlant:
 
     def acceleration(self, q, qd, tau, fault):
         """True joint acceleration (rad/s^2) at (q, qd) under torque ``tau`` and ``fault``."""
-        m, h = mass_and_bias(q, qd)
-        d = uncertainty_torque(q, qd, self._scale)
-        a = solve_inertia(m, (tau[0] - h[0] - d[0], tau[1] - h[1] - d[1], tau[2] - h[2] - d[2]))
-        return a[0] + fault[0], a[1] + fault[1], a[2] + fault[2]
+        return true_acceleration(q, qd, tau, fault, self._scale)
 
     def step(self, tau, fault=(0.0, 0.0, 0.0)) -> None:
         """Advance one graph tick with torque ``tau`` (N*m) and fault acceleration (rad/s^2)."""
@@ -157,25 +204,7 @@ class PumaPlant:
         if self.diverged:
             self.k += 1
             return
-        # RK4, unrolled over the three joints: tuples and comprehensions cost more than the model.
-        q1, q2, q3 = self.q
-        v1, v2, v3 = self.qd
-        h, hh, h6, acc = self._h, 0.5 * self._h, self._h / 6.0, self.acceleration
-        for _ in range(self._n):
-            a1 = acc((q1, q2, q3), (v1, v2, v3), tau, fault)
-            b1 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
-            a2 = acc((q1 + hh * v1, q2 + hh * v2, q3 + hh * v3), b1, tau, fault)
-            b2 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
-            a3 = acc((q1 + hh * b1[0], q2 + hh * b1[1], q3 + hh * b1[2]), b2, tau, fault)
-            b3 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
-            a4 = acc((q1 + h * b2[0], q2 + h * b2[1], q3 + h * b2[2]), b3, tau, fault)
-            q1 += h6 * (v1 + 2.0 * (b1[0] + b2[0]) + b3[0])
-            q2 += h6 * (v2 + 2.0 * (b1[1] + b2[1]) + b3[1])
-            q3 += h6 * (v3 + 2.0 * (b1[2] + b2[2]) + b3[2])
-            v1 += h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0])
-            v2 += h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1])
-            v3 += h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])
-        q, qd = (q1, q2, q3), (v1, v2, v3)
+        q, qd = rk4_tick(self.q, self.qd, tau, fault, self._h, self._n, self._scale)
         self.k += 1
         if all(math.isfinite(x) for x in q + qd) and max(map(abs, qd)) <= self.params.max_speed:
             self.q, self.qd = q, qd

@@ -36,7 +36,7 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
 from puma_sim import cdr, ros_io
-from puma_sim.plant import NODE_PARAMETERS, PumaPlant, params_from_values
+from puma_sim.plant import NODE_PARAMETERS, PumaPlant, params_from_values, warm_up
 from puma_sim.timebase import tick_ns
 
 ZERO = (0.0, 0.0, 0.0)
@@ -56,6 +56,7 @@ class PlantNode(Node):
         self.start_subscribers = v["start_subscribers"]
         params = params_from_values(v)
         self.plant = PumaPlant(params)        # raises ValueError naming a bad parameter
+        warm_up()                             # the compiled step, before the first tick
         self.tick_ns = tick_ns(rate)
         self.max_torque = 1e6                 # finite but absurd commands are refused, not clipped
 

@@ -1,0 +1,62 @@
+"""numba-compiled model and plant give the same floats, bit for bit, as the same source interpreted.
+
+The interpreted run is a subprocess with ``NUMBA_DISABLE_JIT=1`` (numba then returns the plain
+Python functions), so what is compared is exactly the source in puma_sim.akb_model and
+puma_sim.plant, compiled and not.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+# Prints JSON: the model's tuple functions on random states, and a short closed loop with the
+# fault active (onset 0.3 s), headless as the nodes compute it.
+PROBE = r"""
+import json, random
+import numpy as np
+from puma_sim import akb_model as akb
+from puma_sim.plant import rk4_tick, true_acceleration
+from ftc_bringup import headless
+
+random.seed(7)
+out = {"model": [], "tick": []}
+for _ in range(200):
+    q = tuple(random.uniform(-3.0, 3.0) for _ in range(3))
+    qd = tuple(random.uniform(-5.0, 5.0) for _ in range(3))
+    tau = tuple(random.uniform(-80.0, 80.0) for _ in range(3))
+    f = tuple(random.uniform(-6.0, 6.0) for _ in range(3))
+    m, h = akb.mass_and_bias(q, qd)
+    out["model"].append(list(m) + list(h) + list(akb.nominal_acceleration(q, qd, tau))
+                        + list(true_acceleration(q, qd, tau, f, 1.0)))
+    q1, qd1 = rk4_tick(q, qd, tau, f, 1e-4, 10, 1.0)
+    out["tick"].append(list(q1) + list(qd1))
+s = headless.run_mode("ftc", duration=0.6, overrides={"fault_injector": {"fault.onset": 0.3}})
+out["loop"] = np.hstack([s.q, s.qd, s.tau, s.x2_hat, s.fault_hat, s.delta_hat]).tolist()
+print(json.dumps(out))
+"""
+
+
+def probe(disable_jit: bool) -> dict:
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1" if disable_jit else "0")
+    done = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True,
+                          text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def test_compiled_equals_interpreted_bit_for_bit():
+    compiled, interpreted = probe(False), probe(True)
+    for key in ("model", "tick", "loop"):
+        a, b = np.array(compiled[key]), np.array(interpreted[key])
+        assert a.shape == b.shape and a.size > 0
+        assert np.all(np.isfinite(a))
+        # JSON round-trips float64 exactly (repr), so equality here is equality of the bits.
+        diff = np.flatnonzero(a != b)
+        assert diff.size == 0, f"{key}: {diff.size} of {a.size} values differ, max " \
+                               f"{np.max(np.abs(a - b)):.3g}"
+    # The loop did run into the fault (the estimate moved), so the comparison covers it.
+    loop = np.array(compiled["loop"])
+    assert np.max(np.abs(loop[-1, 12:15])) > 0.1
