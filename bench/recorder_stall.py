@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """A recorder that stops for a while: how many ticks the bag loses, per stall length.
 
-What is measured: ``run_scenario`` (lockstep, the runner's defaults, no fault) for
-``--duration`` simulated seconds; at its first progress line after t = 0 the recorder
-process is stopped (SIGSTOP) for S seconds, then continued (SIGCONT).  From the bag: the
+What is measured: ``run_scenario`` (lockstep, one process per node, the runner's other
+defaults, no fault) for ``--duration`` simulated seconds; at its first progress line after
+t = 0 the recorder process is stopped (SIGSTOP) for S seconds, then continued (SIGCONT).
+(In the runner's default layout the recorder shares the graph's process, which a SIGSTOP
+would stop as a whole.)  From the bag: the
 ticks missing on each stamped topic (first and last missing tick), and the runner's exit
 code (it fails when the bag misses a tick of a per-tick topic).
 
@@ -50,7 +52,7 @@ def start(duration: float, base: Path):
     bag = base / "bags" / "stall"
     cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", repr(duration),
            "--name", "stall", "--bags", str(base / "bags"), "--results", str(base / "results"),
-           "--no-analysis", "--fault-onset", "none"]
+           "--no-analysis", "--fault-onset", "none", "--layout", "processes"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     env.pop("ROS_DOMAIN_ID", None)                    # the runner picks a free one
     run = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,

@@ -75,7 +75,7 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
         assert counts.get(topic, 0) > 0, topic
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
-    processes = {"container": 2, "processes": 5}[run["layout"]]
+    processes = {"container": 1, "processes": 5}[run["layout"]]
     assert "bag: " in run["stdout"] and f"graph connected: {processes} processes" in run["stdout"]
 
 

@@ -1,5 +1,6 @@
 """Bags: the writer read back by two independent readers, recovery, the recorder process."""
 
+import os
 import shutil
 import signal
 from pathlib import Path
@@ -16,7 +17,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from ftc_bringup.bag import BagWriter, recover, typestore
-from ftc_bringup.processes import NodeProcess, ros_args
+from ftc_bringup.bag_pipe import BagPipe
+from ftc_bringup.processes import NodeProcess, pids_with, ros_args
 from puma_sim import ros_io
 
 QOS = [{"history": "keep_last", "depth": 100, "reliability": "reliable", "durability": "volatile"}]
@@ -85,6 +87,40 @@ def test_flushed_data_survives_a_hard_kill_and_recovers(tmp_path):
     assert 300 <= count <= 350
     msgs = rosbags_read(killed)
     assert [m.position[0] for _, _, m in msgs] == list(range(count))
+
+
+def test_bag_pipe_writes_what_it_was_handed_and_finishes_the_bag(tmp_path):
+    """The recorder's writer process (ftc_bringup.bag_pipe): every message handed over is in
+    the finished bag, in order, with its receive time, after any number of hand-overs."""
+    pipe = BagPipe(tmp_path / "bag")
+    pipe.add_topic("/joint_states", "sensor_msgs/msg/JointState", QOS)
+    for k in range(3000):
+        pipe.write("/joint_states", 1_000_000_000 + k * 1_000_000, joint_state_cdr(k))
+        if k % 100 == 99:
+            pipe.hand_over()
+        if k == 1500:
+            pipe.flush()
+    assert pipe.counts == {"/joint_states": 3000}
+    assert pipe.close() == 0
+    info = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]
+    assert info["message_count"] == 3000
+    msgs = rosbags_read(tmp_path / "bag")
+    assert [m.position[0] for _, _, m in msgs] == list(range(3000))
+    assert [t for _, t, _ in msgs][-1] == 1_000_000_000 + 2999 * 1_000_000
+
+
+def test_bag_pipe_refuses_a_used_directory_and_reports_a_dead_writer(tmp_path):
+    (tmp_path / "used").mkdir()
+    (tmp_path / "used" / "x").write_text("")
+    with pytest.raises(FileExistsError):
+        BagPipe(tmp_path / "used")
+    pipe = BagPipe(tmp_path / "bag")
+    pipe.proc.kill()
+    pipe.proc.wait(10)
+    with pytest.raises(RuntimeError, match="exited"):
+        pipe.hand_over()
+    assert pipe.close() != 0
 
 
 def start_when_recorded(executor, probe, plant):
@@ -159,21 +195,51 @@ def test_recorder_process_records_every_message_and_closes_on_sigterm(
     assert abs(counts["/puma_sim/ground_truth"] - counts["/clock"]) <= 1
 
 
-def test_recorder_killed_hard_loses_at_most_the_last_second(
-        ros_context, executor, ros_env, tmp_path):
+def seconds_lost(seen, msgs) -> float:
+    """Stamp of the last /joint_states the probe saw less the bag's last one (s)."""
+    last, kept = seen[-1].header.stamp, msgs[-1].header.stamp
+    return (last.sec + last.nanosec * 1e-9) - (kept.sec + kept.nanosec * 1e-9)
+
+
+def test_recorder_killed_hard_leaves_a_finished_bag(ros_context, executor, ros_env, tmp_path):
+    """SIGKILL of the recorder node: its writer process gets the end of its pipe and
+    finishes the bag with everything handed over (every write_period, 0.02 s)."""
     bag, rec, plant, probe, seen = recorder_and_plant(ros_context, executor, ros_env, tmp_path)
     try:
         start_when_recorded(executor, probe, plant)
         spin_until(executor, lambda: len(seen) >= 500, timeout=30, what="500 ticks")
-        rec.proc.kill()                            # SIGKILL: no chance to close the bag
+        (writer,) = pids_with("ftc_bringup.bag_pipe", str(bag))
+        rec.proc.kill()                            # SIGKILL: no chance to close anything
         rec.proc.wait(10)
-        last = seen[-1].header.stamp
+        n_seen = len(seen)
+        spin_until(executor, lambda: not pids_with("ftc_bringup.bag_pipe", str(bag)),
+                   timeout=30, what=f"the writer (pid {writer}) to finish the bag")
+    finally:
+        plant.stop()
+        rec.stop()
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
+    assert info["message_count"] >= len(msgs) > 0
+    assert seconds_lost(seen[:n_seen], msgs) <= 0.5       # hand-over every 0.02 s, + slack
+
+
+def test_recorder_and_writer_killed_hard_lose_at_most_the_last_second(
+        ros_context, executor, ros_env, tmp_path):
+    """Both processes SIGKILLed (a power loss): recover keeps every flushed chunk."""
+    bag, rec, plant, probe, seen = recorder_and_plant(ros_context, executor, ros_env, tmp_path)
+    try:
+        start_when_recorded(executor, probe, plant)
+        spin_until(executor, lambda: len(seen) >= 500, timeout=30, what="500 ticks")
+        (writer,) = pids_with("ftc_bringup.bag_pipe", str(bag))
+        os.kill(writer, signal.SIGKILL)            # no chance to close the bag
+        rec.proc.kill()
+        rec.proc.wait(10)
+        n_seen = len(seen)
     finally:
         plant.stop()
         rec.stop()
     assert not (bag / "metadata.yaml").exists()
     meta = recover(bag)["rosbag2_bagfile_information"]
     msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
-    lost_s = (last.sec + last.nanosec * 1e-9) - (msgs[-1].header.stamp.sec
-                                                   + msgs[-1].header.stamp.nanosec * 1e-9)
-    assert meta["message_count"] > 0 and lost_s <= 1.5   # flush every 1 s, + delivery slack
+    assert meta["message_count"] > 0
+    assert seconds_lost(seen[:n_seen], msgs) <= 1.5      # flush every 1 s, + delivery slack

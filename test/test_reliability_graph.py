@@ -224,16 +224,17 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
 
 # --- 3. a recorder that stalls ---------------------------------------------------------------
 def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
-    """SIGSTOP the recorder for 0.5 s (several hundred lockstep ticks) mid-run: the publishers
-    keep the last 2,000 samples of each topic (DATA_QOS), so reliable delivery catches up
-    once it resumes."""
+    """SIGSTOP the recorder process for 0.5 s (several hundred lockstep ticks) mid-run: the
+    publishers keep the last 2,000 samples of each topic (DATA_QOS), so reliable delivery
+    catches up once it resumes.  One process per node: in the default layout the recorder
+    shares the graph's process (and its writer process only waits on its pipe)."""
     duration, ticks = 3.0, 3001
     bag = tmp_path / "bags" / "stall"
     env = {**{k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}, "PYTHONUNBUFFERED": "1"}
     run = subprocess.Popen(
         [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", str(duration),
          "--name", "stall", "--bags", str(tmp_path / "bags"), "--results", str(tmp_path / "results"),
-         "--no-analysis", "--fault-onset", "none"],
+         "--no-analysis", "--fault-onset", "none", "--layout", "processes"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
     try:
@@ -317,7 +318,7 @@ def test_two_runners_at_once_do_not_cross_talk(tmp_path):
                       for m in got]
             # exactly its own ticks: each once (a second graph would double them)
             if stamps != list(range(ticks)):
-                log = tmp_path / "results" / name / "logs" / "recorder.log"
+                log = tmp_path / "results" / name / "logs" / "graph_container.log"
                 pytest.fail(f"{name} {topic}: {len(stamps)} of {ticks} ticks in the bag\n"
                             f"{out_a if name == 'a' else out_b}\nrecorder log:\n"
                             f"{log.read_text() if log.exists() else '(none)'}")

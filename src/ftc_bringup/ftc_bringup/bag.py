@@ -56,16 +56,22 @@ def type_hash(msgtype: str) -> str:
     return typestore().hash_rihs01(msgtype)
 
 
+def check_new_bag(path: Path, compression: str) -> None:
+    """Raise what :class:`BagWriter` would raise for ``path`` and ``compression``: a bag goes
+    into a new (or empty) directory, with one of :data:`COMPRESSION`."""
+    if compression not in COMPRESSION:
+        raise ValueError(f"compression must be one of {', '.join(COMPRESSION)}")
+    if path.exists() and any(path.iterdir()):
+        raise FileExistsError(f"bag directory {path} exists and is not empty")
+
+
 class BagWriter:
     """Writes one rosbag2 directory: ``<path>/metadata.yaml`` and ``<path>/<name>_0.mcap``."""
 
     def __init__(self, path, compression: str = "none", chunk_size: int = 1 << 20,
                  file_name: str | None = None):
-        if compression not in COMPRESSION:
-            raise ValueError(f"compression must be one of {', '.join(COMPRESSION)}")
         self.path = Path(path)
-        if self.path.exists() and any(self.path.iterdir()):
-            raise FileExistsError(f"bag directory {self.path} exists and is not empty")
+        check_new_bag(self.path, compression)
         self.path.mkdir(parents=True, exist_ok=True)
         self.file_name = file_name or f"{self.path.name}_0.mcap"
         self._stream = open(self.path / self.file_name, "wb")

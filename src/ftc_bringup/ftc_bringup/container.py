@@ -1,16 +1,22 @@
 """graph_container: the graph's nodes in one process, on one executor.
 
-The plant, fault injector, observer and controller are the same node classes their own
-executables run, with the same names, topics, services and parameters; only the process
-is shared.  Messages between them still go through the middleware (DDS delivers them
-within the process instead of through shared memory between processes), so every topic
-is on the ROS graph and the recorder, in its own process, records them as before.
+The plant, fault injector, observer and controller (and, with ``--nodes ... recorder``, the
+recorder) are the same node classes their own executables run, with the same names, topics,
+services and parameters; only the process is shared.  Messages between them still go
+through the middleware (DDS delivers them within the process instead of through shared
+memory between processes), so every topic is on the ROS graph, where any other node or
+recorder sees it as before.
 
 Why: on a 2-core machine the per-message cost of crossing processes (wake-ups, shared
-memory, semaphores) dominates the lockstep tick; one process removes it.  BENCHMARKS.md
-compares the two layouts.  Run it as ROS 2 runs any node executable::
+memory, semaphores) dominates the tick; one process removes it.  A recorder in another
+process costs each publisher that crossing for every message; hosted here (the runner's
+default, as rosbag2's recorder can be loaded into a component container) it takes the
+messages within the process and writes them from a thread of its own.  BENCHMARKS.md
+compares the layouts.  Run it as ROS 2 runs any node executable::
 
     ros2 run ftc_bringup graph_container --ros-args --params-file paper_scenario.yaml
+    ros2 run ftc_bringup graph_container --nodes recorder injector observer controller plant \
+        --ros-args --params-file paper_scenario.yaml -p output:=bags/run1
     ros2 run ftc_bringup graph_container --nodes observer controller --ros-args ...
 
 ``--params-file`` is read by every node of the process, each taking its own section (the
@@ -24,8 +30,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-#: Node names of the container, in start order (the plant last: it is the clock).
-NODES = ("injector", "observer", "controller", "plant")
+#: Node names of the container, in start order: the recorder first (it sees every topic
+#: from the first message), the plant last (it is the clock).
+NODES = ("recorder", "injector", "observer", "controller", "plant")
+#: What ``--nodes`` hosts by default: the graph's four nodes.
+GRAPH_NODES = NODES[1:]
 
 
 def factories(names):
@@ -35,7 +44,10 @@ def factories(names):
     from ftc_observers.observer_node import ObserverNode
     from puma_sim.plant_node import PlantNode
 
-    table = {"injector": (FaultInjectorNode, None),
+    from ftc_bringup.recorder_node import Recorder
+
+    table = {"recorder": (Recorder, Recorder.close),
+             "injector": (FaultInjectorNode, None),
              "observer": (ObserverNode, ObserverNode.save_if_asked),
              "controller": (ControllerNode, None),
              "plant": (PlantNode, None)}
@@ -49,8 +61,8 @@ def main(args=None):
 
     argv = sys.argv if args is None else args
     ap = argparse.ArgumentParser(prog="graph_container", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--nodes", nargs="+", choices=NODES, default=list(NODES),
-                    help="nodes to host (default: all four)")
+    ap.add_argument("--nodes", nargs="+", choices=NODES, default=list(GRAPH_NODES),
+                    help="nodes to host (default: the graph's four, without the recorder)")
     try:
         own = remove_ros_args(argv)[1:]
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)

@@ -6,8 +6,17 @@ with these wheels appends junk bytes).  The subscription QoS is adapted to the p
 as ``ros2 bag record`` does: reliable unless a publisher is best-effort, transient-local
 when every publisher is (latched state topics), depth ``queue_depth``.
 
-On SIGINT or SIGTERM the bag is finished (summary, index, metadata.yaml); once a second
-the chunk in progress is flushed to disk, so after a hard kill
+A subscription callback only appends the bytes and their receive time to a buffer; every
+``write_period`` the buffer goes through a pipe to a writer process of the recorder's own
+(:mod:`ftc_bringup.bag_pipe`), which writes the MCAP file.  So the recorder's executor
+does little per message and never waits for the disk, which is what matters when it shares
+a process and an executor with the graph's nodes (the runner's ``graph_container``, as
+rosbag2's recorder is loaded into a component container so that recording costs no
+traffic between processes; BENCHMARKS.md, section 4).
+
+On SIGINT or SIGTERM, and if the recorder is killed hard, the writer finishes the bag
+(summary, index, metadata.yaml) with everything handed over to it.  Once a second the
+writer flushes the chunk in progress to disk, so if both are killed (or the power fails)
 ``python -m ftc_bringup.bag_tools recover <bag>`` loses at most the last second.
 
 Once a second (wall clock) it reports its per-topic counts on ``/diagnostics``.
@@ -26,7 +35,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ftc_bringup.bag import BagWriter, message_definition
+from ftc_bringup.bag import message_definition
+from ftc_bringup.bag_pipe import BagPipe
 from puma_sim import ros_io
 from puma_sim.parameters import Param
 
@@ -39,6 +49,8 @@ NODE_PARAMETERS = (
           0.01, 10.0),
     Param("flush_period", 1.0, "How often to flush to disk (s, wall clock): the most a hard "
           "kill can lose.", 0.05, 60.0),
+    Param("write_period", 0.02, "How often the received messages go to the writer process "
+          "(s, wall clock).", 0.001, 1.0),
     Param("queue_depth", 2000, "Subscription queue depth per topic (messages): what the "
           "recorder can fall behind by; as deep as the publishers' (ros_io.DATA_QOS).", 1, 100000),
 )
@@ -72,11 +84,12 @@ class Recorder(Node):
         out = v["output"] or str(Path("bags") / datetime.now().strftime("%Y%m%d_%H%M%S"))
         self.exclude = re.compile(v["exclude"]) if v["exclude"] else None
         self.depth = v["queue_depth"]
-        self.bag = BagWriter(out, compression=v["compression"])
+        self.bag = BagPipe(out, compression=v["compression"])
         self.subs = {}
         self.skipped: set[str] = set()
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, ros_io.DATA_QOS)
         self.create_timer(v["discovery_period"], self.discover)
+        self.create_timer(v["write_period"], self.bag.hand_over)
         self.create_timer(v["flush_period"], self.bag.flush)
         self.create_timer(1.0, self.report)
         self.get_logger().info(f"recording every topic into {self.bag.path}")
@@ -120,17 +133,20 @@ class Recorder(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
     def report(self) -> None:
-        counts = [KeyValue(key=name, value=str(t["count"])) for name, t in self.bag.topics.items()]
+        counts = [KeyValue(key=name, value=str(n)) for name, n in self.bag.counts.items()]
         status = DiagnosticStatus(level=DiagnosticStatus.OK, name="recorder",
                                   message=f"{self.bag.message_count} messages in {self.bag.path}",
                                   hardware_id=str(self.bag.path), values=counts)
         self.pub_diag.publish(DiagnosticArray(status=[status]))
 
     def close(self) -> None:
-        self.bag.close()
+        code = self.bag.close()
         # The context may be shut down already (signal): print rather than log to /rosout.
-        print(f"recorder: bag closed: {self.bag.path} ({self.bag.message_count} messages)",
-              file=sys.stderr)
+        if code == 0:
+            print(f"recorder: bag closed: {self.bag.path} ({self.bag.message_count} messages)",
+                  file=sys.stderr)
+        else:
+            print(f"recorder: the writer of {self.bag.path} exited with {code}", file=sys.stderr)
 
 
 def main(args=None):

@@ -1,8 +1,8 @@
 """run_scenario: the paper's scenario over ROS 2, recorded to MCAP, then analysed.
 
 Starts the recorder and the graph's four nodes (fault injector, observer, controller,
-plant) -- by default in one ``graph_container`` process, with ``--layout processes`` each in
-its own -- every executable resolved through the ament index as ``ros2 run`` does and given
+plant) -- by default all five in one ``graph_container`` process, with ``--layout processes``
+each in its own -- every executable resolved through the ament index as ``ros2 run`` does and given
 the scenario's parameter file; waits until the graph is connected (polling the ROS graph);
 schedules the fault with the injector's services, as a user would with ``inject_fault``;
 starts the plant; shows progress; stops every process cleanly (the recorder last, once it
@@ -90,13 +90,14 @@ def parse_args(argv=None):
                     help="rclpy executor of every node (default: $FTC_EXECUTOR, else events: "
                          "the fastest measured, BENCHMARKS.md)")
     ap.add_argument("--layout", choices=LAYOUTS, default="container",
-                    help="container (default): the plant, injector, observer and controller in "
-                         "one graph_container process, the recorder apart (the fastest "
-                         "measured, BENCHMARKS.md); processes: one process per node")
+                    help="container (default): the recorder, injector, observer, controller "
+                         "and plant in one graph_container process (the fastest measured, "
+                         "BENCHMARKS.md); processes: one process per node")
     ap.add_argument("--rt-priority", type=int, default=None, metavar="0-99",
                     help="SCHED_FIFO priority of the graph nodes' executor thread, 0 = normal "
                          "scheduling (default: 50 in real time, as ros2_control asks for; 0 in "
-                         "lockstep); the recorder always runs at normal priority")
+                         "lockstep); a recorder process of its own and the bag's writer "
+                         "thread always run at normal priority")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
                     help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
                          "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
@@ -206,7 +207,8 @@ class Watcher:
         seen, deadline = len(self.recorded), time.monotonic() + timeout
         while len(self.recorded) < seen + 2 or self.recorded[-1] != self.recorded[-2]:
             if not recorder.alive():
-                raise RuntimeError(f"the recorder exited with {recorder.proc.returncode}")
+                raise RuntimeError(f"{recorder.name}, the recorder's process, exited with "
+                                   f"{recorder.proc.returncode}")
             if time.monotonic() > deadline:
                 raise RuntimeError(f"the recorder's count did not settle within {timeout:g} s")
             self.spin(0.1)
@@ -320,8 +322,8 @@ def fault_argv(injector_params: dict, onset: str) -> list:
 
 
 def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs: Path) -> list:
-    """The graph's processes, the recorder first: one per node, or the recorder and one
-    graph_container hosting the other four nodes.
+    """The graph's processes, the one hosting the recorder first: one per node, or one
+    graph_container hosting all five.
 
     In a container a ``-p`` override would reach every node declaring that name, so the
     per-node overrides go into a parameter file of their own (``logs/overrides.yaml``), read
@@ -337,13 +339,14 @@ def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs
         return [proc(key, ros_args(overrides.get(key), [scenario])) for key in NODES]
     import yaml
 
+    from ftc_bringup.container import NODES as HOSTED
+
     logs.mkdir(parents=True, exist_ok=True)
-    hosted = {name: key for name, key in NODE_NAMES.items() if key != NODES[0]}
     path = logs / "overrides.yaml"
     path.write_text(yaml.safe_dump({name: {"ros__parameters": overrides[key]}
-                                    for name, key in hosted.items() if overrides.get(key)}))
-    return [proc(NODES[0], ros_args(overrides.get(NODES[0]), [scenario])),
-            proc(("ftc_bringup", "graph_container"), ros_args(None, [scenario, path]))]
+                                    for name, key in NODE_NAMES.items() if overrides.get(key)}))
+    return [proc(("ftc_bringup", "graph_container"),
+                 ["--nodes", *HOSTED, *ros_args(None, [scenario, path])])]
 
 
 def fail(procs, message: str, show_logs: bool = False) -> int:
@@ -452,7 +455,8 @@ def run(args) -> int:
             progress.update(watcher.sim_time)
         progress.done()
         # 4. the plant holds at the end: wait until the last step has gone round the graph
-        # and into the bag, stop the nodes, then the recorder.
+        # and into the bag, stop the nodes, then the recorder (in the container, the one
+        # process: the recorder closes the bag as it stops).
         watcher.wait_quiet(procs[0])
         wall = time.monotonic() - progress.t0
         ticks = round(watcher.sim_time * float(plant_cfg.get("rate") or 1000.0)) + 1
@@ -469,7 +473,7 @@ def run(args) -> int:
         watcher.wait_quiet(procs[0])
         code = procs[0].stop()
         if code != 0:
-            return fail(procs, f"recorder exited with {code}")
+            return fail(procs, f"{procs[0].name}, the recorder's process, exited with {code}")
     finally:
         for p in procs:
             p.stop()
