@@ -128,6 +128,8 @@ def run_graph(args, timing: str, base: Path) -> tuple:
         cmd += ["--executor", args.executor]
     if args.rt_priority is not None:
         cmd += ["--rt-priority", str(args.rt_priority)]
+    if args.cpu_latency is not None:
+        cmd += ["--cpu-latency", args.cpu_latency]
     sets = list(args.set) + ([f"recorder.compression={args.compression}"]
                              if args.compression else [])
     if sets:
@@ -145,13 +147,13 @@ def run_graph(args, timing: str, base: Path) -> tuple:
 
 
 def runner_settings(stdout: str) -> dict:
-    """Layout, executor and rt priority the runner used, from its first line
-    ("... layout L, executor E, rt priority P, ...")."""
+    """Layout, executor, rt priority and CPU latency request the runner used, from its first
+    line ("... layout L, executor E, rt priority P, cpu latency C µs, ...")."""
     import re
 
-    m = re.search(r"layout (\w+), executor (\w+), rt priority (\d+)", stdout)
-    return ({"layout": m.group(1), "executor": m.group(2), "rt_priority": int(m.group(3))}
-            if m else {})
+    m = re.search(r"layout (\w+), executor (\w+), rt priority (\d+), cpu latency (\w+)", stdout)
+    return ({"layout": m.group(1), "executor": m.group(2), "rt_priority": int(m.group(3)),
+             "cpu_latency_us": m.group(4)} if m else {})
 
 
 def describe(settings: dict) -> str:
@@ -169,6 +171,8 @@ def add_graph_arguments(ap) -> None:
                     help="run_scenario --executor (default: $FTC_EXECUTOR or the runner's)")
     ap.add_argument("--rt-priority", type=int, default=None,
                     help="run_scenario --rt-priority (default: the runner's)")
+    ap.add_argument("--cpu-latency", default=None, metavar="US|off",
+                    help="run_scenario --cpu-latency (default: the runner's)")
     ap.add_argument("--compression", choices=("none", "zstd", "lz4"), default=None,
                     help="recorder chunk compression (default: the scenario's, none)")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",

@@ -1,6 +1,6 @@
 #!/bin/sh
 # Run every benchmark of bench/ in one go, the transport floor first; figures go to stdout and
-# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 14 minutes)
+# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 15 minutes)
 # Benchmarks are not tests: nothing here asserts a timing.  Run on an otherwise idle machine
 # and compare figures of one run with each other (ratios), not across machines.
 set -e
@@ -29,10 +29,13 @@ for compression in zstd lz4; do
     python bench/graph_lockstep.py --duration 10 --compression "$compression" \
         --out "$R/graph_lockstep_${compression}.json"
 done
-# Real time at 1 kHz for 60 s: the runner's default (SCHED_FIFO 50), the same at normal
-# priority, and one process per node.
+# Real time at 1 kHz for 60 s: the runner's default (SCHED_FIFO 50, CPU wake-up latency
+# request 0 us), without the latency request, at normal priority, and one process per node.
 echo "== bench/graph_realtime.py"
 python bench/graph_realtime.py --duration 60
+echo "== bench/graph_realtime.py --cpu-latency off"
+python bench/graph_realtime.py --duration 60 --cpu-latency off \
+    --out "$R/graph_realtime_cpu_latency_off.json"
 echo "== bench/graph_realtime.py --rt-priority 0"
 python bench/graph_realtime.py --duration 60 --rt-priority 0 \
     --out "$R/graph_realtime_rt_priority_0.json"

@@ -4,7 +4,7 @@
     python scripts/soak.py --minutes 2 --rate 500 --out /tmp/soak
 
 Not part of the default test run (it takes --minutes).  Starts the graph as ``run_scenario``
-does (same executables and layout, by default the recorder plus one graph_container, same
+does (same executables and layout, by default one graph_container hosting the recorder, same
 scenario file, fault by the injector's services, its own free ROS domain), lets the plant
 tick on the wall clock until the time is up, then stops it (plant first, recorder last) and
 checks, printing each figure:
@@ -13,7 +13,7 @@ checks, printing each figure:
   0..K without a gap, K >= the newest tick this script saw), every other stamped fixed-rate
   topic holds every tick from 0 to its newest, and every unstamped one as many messages as
   /joint_states less the ticks in flight when the plant stopped;
-* memory: RSS of each process sampled every --sample s; growth between the first minute
+* memory: RSS of each process (and of the recorder's writer process) sampled every --sample s; growth between the first minute
   after --warmup and the last minute must stay under --max-growth-mb;
 * diagnosis: the paper's fault (joints 2 and 3, from --onset) is flagged on exactly joints 2
   and 3 in the first and in the last --window s of the run, and the RMS error of the fault
@@ -45,6 +45,7 @@ from sensor_msgs.msg import JointState
 from fault_injector import cli
 from ftc_bringup import run_scenario as rs
 from ftc_bringup.headless import scenario_file
+from ftc_bringup.processes import pids_with
 from puma_sim import ros_io
 
 #: Fixed-rate topics: stamped (JointState, checked tick by tick) and unstamped (counted).
@@ -53,6 +54,8 @@ STAMPED = (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.TORQUE, ros_io.REFER
 UNSTAMPED = (ros_io.CLOCK, ros_io.FAULT, ros_io.UNCERTAINTY_ESTIMATE, ros_io.FAULT_ESTIMATE)
 #: Ticks that may still be between nodes when the plant is stopped.
 IN_FLIGHT = 2
+#: Name of the recorder's writer process in the RSS figures.
+WRITER = "bag_writer"
 
 
 def parse_args(argv=None):
@@ -68,6 +71,8 @@ def parse_args(argv=None):
     ap.add_argument("--rt-priority", type=int, default=None, choices=range(100),
                     metavar="0-99", help="as run_scenario --rt-priority (default: 50 in "
                     "real time, else 0)")
+    ap.add_argument("--cpu-latency", default=None, metavar="US|off",
+                    help="as run_scenario --cpu-latency (default: 0 in real time, else off)")
     ap.add_argument("--out", type=Path, default=Path("results/soak"))
     ap.add_argument("--layout", choices=rs.LAYOUTS, default="container",
                     help="process layout, as run_scenario --layout (default %(default)s)")
@@ -190,15 +195,19 @@ def main(argv=None) -> int:
     priority = args.rt_priority if args.rt_priority is not None else \
         rs.default_rt_priority(args.timing)
     env[ros_io.RT_PRIORITY_ENV] = str(priority)
+    latency = args.cpu_latency or rs.default_cpu_latency(args.timing)
+    env[ros_io.CPU_LATENCY_ENV] = "" if latency == "off" else latency
     procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
     print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
-          f"layout {args.layout}, executor {args.executor}, "
+          f"layout {args.layout}, executor {args.executor}, rt priority {priority}, "
+          f"cpu latency {latency}, "
           f"ROS_DOMAIN_ID={domain}, out {out}", flush=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     watcher = rs.Watcher(ctx)
     counter = Counter(watcher.node)
     rss = {p.executable: [] for p in procs}
+    rss[WRITER] = []                 # the recorder's writer process (ftc_bringup.bag_pipe)
     died = []
     try:
         for p in procs:
@@ -222,6 +231,8 @@ def main(argv=None) -> int:
             if time.monotonic() >= next_sample:
                 for p in procs:
                     rss[p.executable].append((wall, rss_mb(p.proc.pid)))
+                for pid in pids_with("ftc_bringup.bag_pipe", str(bag)):
+                    rss[WRITER].append((wall, rss_mb(pid)))
                 next_sample += args.sample
                 if int(wall) % 60 < args.sample:
                     print(f"  {wall:6.0f} s wall, t = {watcher.sim_time:8.2f} s simulated, RSS "
@@ -233,7 +244,7 @@ def main(argv=None) -> int:
                 break
             watcher.spin(0.05)
         sim_end = watcher.sim_time
-        procs[-1].stop()                      # the plant: the clock stops
+        procs[-1].stop()                      # the plant (or the container): the clock stops
         wait_quiet(watcher, procs[0])
         for p in procs[1:-1]:
             p.stop()
@@ -287,10 +298,13 @@ def main(argv=None) -> int:
         "diagnosis_start": {"flagged": start_flags, "rms_fault_error": start_rms},
         "diagnosis_end": {"flagged": end_flags, "rms_fault_error": end_rms},
     }
+    # In the container the recorder stops with the plant (one SIGINT): the last ticks
+    # published as it arrives may not have been taken yet.
+    cut = IN_FLIGHT if args.layout == "container" else 0
     checks = {
         "no node died": not died and rec_code == 0,
         "recorder lost nothing": gaps == 0 and not any(losses.values())
-        and len(stamps) and stamps[-1] // tick >= counter.max_ns // tick,
+        and len(stamps) and stamps[-1] // tick >= counter.max_ns // tick - cut,
         "memory flat": bool(growth) and all(g < args.max_growth_mb for g in growth.values()),
         "diagnosis as at the start": start_flags == [2, 3] and end_flags == [2, 3]
         and end_rms <= 2.0 * start_rms + 0.2,

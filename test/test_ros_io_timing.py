@@ -115,3 +115,39 @@ def test_a_node_given_a_bad_priority_exits_2_with_the_reason(ros_env):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out.stderr
     assert "FTC_RT_PRIORITY='urgent'" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_cpu_latency_request_holds_while_the_process_lives_or_says_why_not(ros_env, monkeypatch):
+    """In a process of its own, as a node holds it: with FTC_CPU_LATENCY_US=0 the kernel's
+    aggregate constraint (read back from /dev/cpu_dma_latency) is 0 µs while it runs."""
+    import os
+    import subprocess
+    import sys
+
+    probe = (
+        "import struct, sys\n"
+        "from puma_sim import ros_io\n"
+        "class Log:\n"
+        "    def info(self, t): print('info:', t)\n"
+        "    def warning(self, t): print('warning:', t)\n"
+        "if ros_io.request_cpu_latency(Log()):\n"
+        "    with open('/dev/cpu_dma_latency', 'rb') as f:\n"
+        "        print('now', struct.unpack('=i', f.read(4))[0])\n")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         env={**os.environ, **ros_env, ros_io.CPU_LATENCY_ENV: "0"}, timeout=60)
+    assert out.returncode == 0, out.stderr
+    if "info:" in out.stdout:          # root (CI and this machine)
+        assert "holding a CPU wake-up latency request of 0 µs" in out.stdout
+        assert "now 0" in out.stdout
+    else:                              # no permission: a warning, and no request
+        assert "could not request a CPU wake-up latency" in out.stdout
+    log = _Logger()
+    monkeypatch.delenv(ros_io.CPU_LATENCY_ENV, raising=False)
+    assert ros_io.request_cpu_latency(log) is False and log.lines == []   # unset: no request
+
+
+@pytest.mark.parametrize("value", ["low", "-1", "2.5"])
+def test_cpu_latency_request_refuses_a_bad_value_with_its_name(monkeypatch, value):
+    monkeypatch.setenv(ros_io.CPU_LATENCY_ENV, value)
+    with pytest.raises(ValueError, match=ros_io.CPU_LATENCY_ENV):
+        ros_io.request_cpu_latency(_Logger())

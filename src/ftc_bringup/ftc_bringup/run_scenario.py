@@ -67,6 +67,13 @@ def default_rt_priority(timing: str) -> int:
     return 50 if timing == "realtime" else 0
 
 
+def default_cpu_latency(timing: str) -> str:
+    """CPU wake-up latency the graph's processes request (µs, ``ros_io.request_cpu_latency``):
+    0 in real time (what cyclictest asks for), "off" (no request) in lockstep, whose loop
+    never idles."""
+    return "0" if timing == "realtime" else "off"
+
+
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="run_scenario", description=__doc__.split("\n\n")[0])
     ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc",
@@ -98,6 +105,10 @@ def parse_args(argv=None):
                          "scheduling (default: 50 in real time, as ros2_control asks for; 0 in "
                          "lockstep); a recorder process of its own and the bag's writer "
                          "thread always run at normal priority")
+    ap.add_argument("--cpu-latency", default=None, metavar="US|off",
+                    help="CPU wake-up latency (µs) the graph's processes request from the "
+                         "kernel while they run (PM QoS, /dev/cpu_dma_latency), off = none "
+                         "(default: 0 in real time, as cyclictest does; off in lockstep)")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
                     help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
                          "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
@@ -112,6 +123,11 @@ def parse_args(argv=None):
         args.rt_priority = default_rt_priority(args.timing)
     if not 0 <= args.rt_priority <= 99:
         ap.error(f"--rt-priority must be in 0..99, got {args.rt_priority}")
+    if args.cpu_latency is None:
+        args.cpu_latency = default_cpu_latency(args.timing)
+    if args.cpu_latency != "off" and not (args.cpu_latency.isdigit()):
+        ap.error(f"--cpu-latency must be a whole number of µs >= 0 or 'off', "
+                 f"got {args.cpu_latency!r}")
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         ap.error(f"--timeout must be a finite number of seconds > 0, got {args.timeout!r}")
     if args.fault_onset not in (None, "none"):
@@ -393,6 +409,7 @@ def run(args) -> int:
                                                            "LOCALHOST")}
     env["FTC_EXECUTOR"] = args.executor
     env[ros_io.RT_PRIORITY_ENV] = str(args.rt_priority)
+    env[ros_io.CPU_LATENCY_ENV] = "" if args.cpu_latency == "off" else args.cpu_latency
     os.environ.update(env)
     overrides = {
         ("ftc_bringup", "recorder"): {"output": str(bag)},
@@ -413,6 +430,7 @@ def run(args) -> int:
         overrides.setdefault(key, {}).update(values)
     print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
           f"layout {args.layout}, executor {args.executor}, rt priority {args.rt_priority}, "
+          f"cpu latency {args.cpu_latency}{'' if args.cpu_latency == 'off' else ' µs'}, "
           f"ROS_DOMAIN_ID={domain}, scenario {scenario}")
     procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
     ctx = rclpy.Context()

@@ -297,6 +297,53 @@ def raise_priority(logger, priority: int | None = None) -> bool:
     return True
 
 
+#: Environment variable: CPU wake-up latency (µs) to request for the process's life; unset
+#: or empty = no request (the runner sets 0 in real time).
+CPU_LATENCY_ENV = "FTC_CPU_LATENCY_US"
+_cpu_latency_request = None          # the open /dev/cpu_dma_latency: the request lasts as long
+
+
+def request_cpu_latency(logger, microseconds: int | None = None) -> bool:
+    """Ask the kernel to keep every CPU's wake-up latency at most ``microseconds`` while
+    this process lives (Linux PM QoS: write it to ``/dev/cpu_dma_latency`` and keep the file
+    open), as cyclictest and tuned's latency-performance profile do.
+
+    ``microseconds`` (default: $FTC_CPU_LATENCY_US, unset or empty = no request).  With 0
+    an idle CPU polls instead of halting: here, a virtual machine whose idle vCPUs halt to
+    the hypervisor, the loop's callbacks then run 25-40 % faster after each idle gap and
+    real time at 1 kHz is late 10-30 times less often (BENCHMARKS.md, section 4).  The
+    cost is CPU time burnt while idle.  Without the permission (the file is root's) it
+    warns and goes on; True if the request holds.
+    """
+    import os
+    import struct
+
+    global _cpu_latency_request
+    if microseconds is None:
+        text = os.environ.get(CPU_LATENCY_ENV, "")
+        if not text:
+            return False
+        try:
+            microseconds = int(text)
+        except ValueError:
+            raise ValueError(f"{CPU_LATENCY_ENV}={text!r}: must be an integer >= 0 "
+                             "(µs), or empty for no request") from None
+    if microseconds < 0:
+        raise ValueError(f"{CPU_LATENCY_ENV}={microseconds}: must be >= 0 µs")
+    try:
+        fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
+    except OSError as err:
+        logger.warning(f"could not request a CPU wake-up latency of {microseconds} µs "
+                       f"({err}): real-time timing will be worse")
+        return False
+    os.write(fd, struct.pack("=i", microseconds))
+    if _cpu_latency_request is not None:
+        os.close(_cpu_latency_request)
+    _cpu_latency_request = fd
+    logger.info(f"holding a CPU wake-up latency request of {microseconds} µs")
+    return True
+
+
 def spin(nodes, kind: str | None = None) -> None:
     """Spin a node, or several nodes on one executor, until their context shuts down.
 
@@ -321,6 +368,7 @@ def spin(nodes, kind: str | None = None) -> None:
     # Before the executor exists: its own threads inherit the policy; the middleware's,
     # created with the context, keep the normal one (all under SCHED_FIFO was worse).
     raise_priority(nodes[0].get_logger())
+    request_cpu_latency(nodes[0].get_logger())
     if kind == "single":
         executor = SingleThreadedExecutor(context=context)
     else:
@@ -363,7 +411,7 @@ def run_nodes(factories, label: str, args=None) -> int:
     on one line prefixed with ``label`` and exit with 2, without a traceback.  The nodes then
     spin (:func:`spin`) until SIGINT/SIGTERM or shutdown; each ``on_exit(node)`` (may be
     None) runs before its node is destroyed (e.g. to close a bag), and the process exits
-    with 0 (2 for a bad FTC_EXECUTOR or FTC_RT_PRIORITY).
+    with 0 (2 for a bad FTC_EXECUTOR, FTC_RT_PRIORITY or FTC_CPU_LATENCY_US).
     """
     import sys
 
@@ -391,7 +439,7 @@ def run_nodes(factories, label: str, args=None) -> int:
         spin([node for node, _ in nodes])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as err:        # a bad FTC_EXECUTOR or FTC_RT_PRIORITY
+    except ValueError as err:        # a bad FTC_EXECUTOR, FTC_RT_PRIORITY or FTC_CPU_LATENCY_US
         print(f"{label}: {err}", file=sys.stderr)
         code = 2
     finally:
