@@ -11,7 +11,11 @@ Read back from the bag:
 * late ticks: the plant's own count (``late_ticks`` on /diagnostics: ticks at which the
   torque answering the previous measurement had not arrived), as a share of its ticks;
 * achieved rate: ticks per wall second at the recorder (a timer that falls behind skips the
-  periods it missed, so the simulation then runs slower than the wall clock);
+  periods it missed, so the simulation then runs slower than the wall clock), and the
+  skipped periods: wall periods between the first and last ``/joint_states`` at the
+  recorder less the ticks in between.  A skipped period has no command at all, so the late
+  or skipped share (late ticks + skipped periods over all periods) is the figure to hold
+  against a deadline;
 * tick jitter: the intervals between successive ``/joint_states`` as the recorder received
   them (log time), minus the 1 ms period: median, p99 and max of the absolute deviation.
   This includes the delivery to the recorder, so it bounds the plant's own timer jitter;
@@ -76,6 +80,8 @@ def main(argv=None) -> int:
         elif got:
             lost[t] = missing[t]
     achieved = (len(log) - 1) / ((log[-1] - log[0]) * 1e-9)
+    periods = round((log[-1] - log[0]) / period_ns)
+    skipped = max(0, periods - (len(log) - 1))
     # Late ticks in each simulated second (the plant reports its count once a second):
     # steady state against bursts.
     series = data["plant_late"]
@@ -84,6 +90,8 @@ def main(argv=None) -> int:
     fig = {
         "ticks": ticks, "achieved_ticks_per_wall_s": achieved, "late_ticks": late,
         "late_share": late / ticks if ticks else None,
+        "wall_periods": periods, "skipped_periods": skipped,
+        "late_or_skipped_share": (late + skipped) / periods if periods else None,
         "late_ticks_per_second": per_second,
         "late_per_second_median": median(per_second) if per_second else None,
         "seconds_with_at_most_10_late": sum(1 for n in per_second if n <= 10),
@@ -109,8 +117,9 @@ def main(argv=None) -> int:
               f"max {max(per_second)}; {fig['seconds_with_at_most_10_late']} of "
               f"{len(per_second)} seconds with at most 10 (1 %); per second: "
               + " ".join(map(str, per_second)))
-    print(f"achieved rate (recorder receive times of /joint_states): {achieved:.1f} ticks/s "
-          "(below 1000: the plant's timer skipped periods it could not keep)")
+    print(f"achieved rate (recorder receive times of /joint_states): {achieved:.1f} ticks/s; "
+          f"{skipped} of {periods} wall periods skipped by the plant's timer (it could not keep "
+          f"them); late or skipped: {100 * fig['late_or_skipped_share']:.3f} %")
     print(f"tick jitter |interval - 1 ms| at the recorder (µs): "
           f"median {fig['jitter_us_median']:.1f}, "
           f"p99 {fig['jitter_us_p99']:.1f}, max {fig['jitter_us_max']:.1f} "

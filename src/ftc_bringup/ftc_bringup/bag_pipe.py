@@ -5,9 +5,9 @@ hands the buffer to the writer process (``python -m ftc_bringup.bag_pipe``), whi
 :class:`~ftc_bringup.bag.BagWriter`.  Why a process and not a thread: in Python a writer
 thread holds the interpreter lock for every message it writes (about 4 µs each with the
 mcap library, in bursts of one hand-over), and a recorder hosted in the graph's process
-then delays the loop's callbacks by that much; measured in real time at 1 kHz, the writer
-thread made 1.7-3.1 % of the ticks late, the writer process 0.x % (BENCHMARKS.md,
-section 4).
+then delays the loop's callbacks by that much.  Measured in real time at 1 kHz (15 s runs,
+BENCHMARKS.md section 6): with a writer thread 1.7-3.1 % of the ticks were late, with this
+writer process 0.4-0.5 %.
 
 What the pipe carries (native byte order; one writer, one reader on one host)::
 

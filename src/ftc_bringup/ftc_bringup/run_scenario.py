@@ -103,8 +103,8 @@ def parse_args(argv=None):
     ap.add_argument("--rt-priority", type=int, default=None, metavar="0-99",
                     help="SCHED_FIFO priority of the graph nodes' executor thread, 0 = normal "
                          "scheduling (default: 50 in real time, as ros2_control asks for; 0 in "
-                         "lockstep); a recorder process of its own and the bag's writer "
-                         "thread always run at normal priority")
+                         "lockstep); a recorder process of its own and the recorder's "
+                         "writer process always run at normal priority")
     ap.add_argument("--cpu-latency", default=None, metavar="US|off",
                     help="CPU wake-up latency (µs) the graph's processes request from the "
                          "kernel while they run (PM QoS, /dev/cpu_dma_latency), off = none "

@@ -27,6 +27,8 @@ from math import cos, sin, sqrt
 import numpy as np
 from numba import njit
 
+from puma_sim.joints import JOINT_NAMES, N_JOINTS  # noqa: F401 (part of this module's API)
+
 # Inertial constants (kg*m^2), AKB Table 5, wrist at zero.
 I1, I2, I3, I4, I5, I6 = 1.43, 1.75, 1.38, 0.69, 0.372, 0.333
 I7, I8, I9, I10, I11, I12 = 0.298, -0.134, 0.0238, -0.0213, -0.0142, -0.011
@@ -36,10 +38,6 @@ I19, I20, I21, I22, I23 = 0.0003, -0.000202, -0.0001, -0.000058, 0.00004
 IM1, IM2, IM3 = 1.14, 4.71, 0.827
 # Gravitational constants (N*m).
 G1, G2, G3, G4, G5 = -37.2, -8.44, 1.02, 0.249, -0.0282
-
-#: Joint names used on every topic of the graph.
-JOINT_NAMES = ("joint_1", "joint_2", "joint_3")
-N_JOINTS = 3
 
 
 @njit(cache=True)

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from puma_sim import cdr
-from puma_sim.akb_model import JOINT_NAMES, N_JOINTS
+from puma_sim.joints import JOINT_NAMES, N_JOINTS
 
 # --- topics of the graph contract (README, "Graph") -------------------------------
 JOINT_STATES = "/joint_states"                     # sensor_msgs/JointState, positions only
@@ -354,6 +354,7 @@ def spin(nodes, kind: str | None = None) -> None:
     ``spin_until_future_complete`` with a timeout does both and dispatches every event of
     the timeout in C++ (``spin_once`` would return to Python after each one).
     """
+    import gc
     import os
 
     from rclpy.executors import SingleThreadedExecutor
@@ -369,6 +370,10 @@ def spin(nodes, kind: str | None = None) -> None:
     # created with the context, keep the normal one (all under SCHED_FIFO was worse).
     raise_priority(nodes[0].get_logger())
     request_cpu_latency(nodes[0].get_logger())
+    # What start-up built (rclpy, numba, the nodes: 130,000 objects in the container) stays;
+    # left to the collector, a full collection of it stops the loop for 35 ms.
+    gc.collect()
+    gc.freeze()
     if kind == "single":
         executor = SingleThreadedExecutor(context=context)
     else:
