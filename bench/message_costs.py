@@ -9,7 +9,9 @@ or bytes; a second subscription on the same topic (one more take per message); a
 graph's own path: raw take decoded by ``puma_sim.cdr``, bytes encoded by it for each publish.
 
 Why: in the graph_container every tick is ~10 takes and 9 publications within one process;
-this says what raw (serialized) subscriptions and publications would save per message.
+this says what raw (serialized) subscriptions and publications would save per message, and
+(last row) what one more subscriber in another process, such as a recorder of its own,
+costs the publishing process for each message.
 
     python bench/message_costs.py
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import struct
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -27,8 +30,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import machine_info, write_results  # noqa: E402
 
 
+#: A subscriber in a process of its own (what a recorder in another process is to the graph).
+REMOTE_SUBSCRIBER = """
+import sys, rclpy, rclpy.executors
+from rclpy.experimental import EventsExecutor
+from sensor_msgs.msg import JointState
+from puma_sim import ros_io
+rclpy.init(domain_id=int(sys.argv[1]))
+node = rclpy.create_node("message_costs_remote")
+node.create_subscription(JointState, "/message_costs", lambda m: None, ros_io.DATA_QOS, raw=True)
+ex = EventsExecutor()
+ex.add_node(node)
+try:
+    while rclpy.ok():
+        ex.spin_once(timeout_sec=0.1)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass                                     # SIGTERM/SIGINT at the end of the row
+"""
+
+
 def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int,
-        codec: bool = False) -> dict:
+        codec: bool = False, remote: bool = False) -> dict:
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.serialization import serialize_message
@@ -64,16 +86,28 @@ def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int,
         node.create_subscription(JointState, "/message_costs",
                                  on_message if i == 0 else (lambda m: None),
                                  ros_io.DATA_QOS, raw=raw_sub)
+    far = None
+    if remote:
+        far = subprocess.Popen([sys.executable, "-c", REMOTE_SUBSCRIBER, str(domain)])
+        deadline = time.monotonic() + 30.0
+        while pub.get_subscription_count() < subscribers + 1:       # readiness, polled
+            if time.monotonic() > deadline:
+                far.kill()
+                raise SystemExit("message_costs: the remote subscriber never matched")
+            executor.spin_once(timeout_sec=0.05)
     cpu0, wall0 = time.process_time(), time.perf_counter()
     pub.publish(data if raw_pub else msg)
     while count[0] < n:
         executor.spin_once(timeout_sec=1.0)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    if far is not None:
+        far.terminate()
+        far.wait(10)
     executor.shutdown()
     node.destroy_node()
     ctx.try_shutdown()
     return {"raw_subscription": raw_sub, "raw_publish": raw_pub, "cdr_codec": codec,
-            "subscribers": subscribers,
+            "subscribers": subscribers, "remote_subscriber": remote,
             "messages": n, "wall_us_per_message": wall / n * 1e6,
             "cpu_us_per_message": cpu / n * 1e6}
 
@@ -87,15 +121,20 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     machine = machine_info()
     one(False, False, 1, min(args.messages, 2000), args.domain_id)   # warm-up, discarded
-    rows = [one(rs, rp, k, args.messages, args.domain_id, codec)
-            for rs, rp, k, codec in ((False, False, 1, False), (True, False, 1, False),
-                                     (False, True, 1, False), (True, True, 1, False),
-                                     (False, False, 2, False), (True, True, 1, True))]
-    print("publish + take of one JointState in one process (EventsExecutor), per message:")
-    print("raw take  raw publish  puma_sim.cdr  subscribers  wall µs  CPU µs")
+    rows = [one(rs, rp, k, args.messages, args.domain_id, codec, remote)
+            for rs, rp, k, codec, remote in (
+                (False, False, 1, False, False), (True, False, 1, False, False),
+                (False, True, 1, False, False), (True, True, 1, False, False),
+                (False, False, 2, False, False), (True, True, 1, True, False),
+                (True, True, 1, True, True))]
+    print("publish + take of one JointState in one process (EventsExecutor), per message; "
+          "CPU of this process only:")
+    print("raw take  raw publish  puma_sim.cdr  subscribers  + one in another process  "
+          "wall µs  CPU µs")
     for r in rows:
         print(f"{str(r['raw_subscription']):9s} {str(r['raw_publish']):12s} "
-              f"{str(r['cdr_codec']):13s} {r['subscribers']:11d}"
+              f"{str(r['cdr_codec']):13s} {r['subscribers']:11d}  "
+              f"{str(r['remote_subscriber']):25s}"
               f"  {r['wall_us_per_message']:7.1f} {r['cpu_us_per_message']:7.1f}")
     path = write_results("message_costs", {
         "command": "python bench/message_costs.py " + " ".join(argv or sys.argv[1:]),

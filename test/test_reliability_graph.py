@@ -235,7 +235,8 @@ def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
         [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", str(duration),
          "--name", "stall", "--bags", str(tmp_path / "bags"), "--results", str(tmp_path / "results"),
          "--no-analysis", "--fault-onset", "none", "--layout", "processes"],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        start_new_session=True)                  # its nodes too can be killed as a group
     lines = []
     try:
         for line in run.stdout:                  # progress lines: one per 10 % of the run
@@ -252,7 +253,7 @@ def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
         assert run.wait(timeout=120) == 0, "".join(lines)
     finally:
         if run.poll() is None:
-            run.kill()
+            os.killpg(run.pid, signal.SIGKILL)   # a failed test leaves no node running
     from test_recorder import rosbags_read
     msgs = rosbags_read(bag)
     for topic in ("/joint_states", "/puma_sim/ground_truth", "/ftc_controller/torque",

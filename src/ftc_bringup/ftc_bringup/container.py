@@ -11,8 +11,9 @@ Why: on a 2-core machine the per-message cost of crossing processes (wake-ups, s
 memory, semaphores) dominates the tick; one process removes it.  A recorder in another
 process costs each publisher that crossing for every message; hosted here (the runner's
 default, as rosbag2's recorder can be loaded into a component container) it takes the
-messages within the process and writes them from a thread of its own.  BENCHMARKS.md
-compares the layouts.  Run it as ROS 2 runs any node executable::
+messages within the process and writes them from a writer process of its own
+(:mod:`ftc_bringup.bag_pipe`).  BENCHMARKS.md compares the layouts.  Run it as ROS 2 runs
+any node executable::
 
     ros2 run ftc_bringup graph_container --ros-args --params-file paper_scenario.yaml
     ros2 run ftc_bringup graph_container --nodes recorder injector observer controller plant \

@@ -448,7 +448,7 @@ def run(args) -> int:
                 return fail(procs, "graph not connected after "
                             f"{args.timeout:g} s: {'; '.join(missing)}")
             watcher.spin(0.05)
-        print(f"  graph connected: {len(procs)} processes")
+        print(f"  graph connected: {len(procs)} process{'es' if len(procs) > 1 else ''}")
         # 2. the fault, by the injector's services, as a user would
         if args.fault_onset != "none":
             from fault_injector import cli
