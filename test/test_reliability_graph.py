@@ -174,9 +174,12 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
                    and probe.ctrl[-1][0] > t_safe, timeout=30, what="tracking again")
         assert "loaded from" in restarted.output()
         # The recorder discovers the new observer process on its own, and under load later
-        # than the probe does: stop only once the bag has 300 of the restarted estimates.
+        # than the probe does: stop only once the bag has 300 estimates beyond all the probe
+        # had when tracking resumed (the sparse ones of the reconnection included, of which
+        # the recorder has at most as many), so 300 continuous ones after the gap.
+        n_track = len(probe.vel)
         spin_until(executor, lambda: probe.recorded.get(ros_io.VELOCITY_ESTIMATE, 0)
-                   > n_vel + 300, timeout=60, what="the recorder to get the restarted estimates")
+                   > n_track + 310, timeout=60, what="the recorder to get the restarted estimates")
         # stop: the plant first, the recorder last with SIGTERM
         assert procs["plant"].stop() == 0
         for name in ("injector", "controller"):
@@ -292,17 +295,24 @@ def test_two_runners_at_once_do_not_cross_talk(tmp_path):
             [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", str(duration),
              "--scenario", str(scenario), "--name", name, "--bags", str(tmp_path / "bags"),
              "--results", str(tmp_path / "results"), "--no-analysis", "--fault-onset", "0.1",
-             *extra], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    a = runner("a")
-    first = a.stdout.readline()                       # printed once its domain is reserved
-    domain_a = int(re.search(r"ROS_DOMAIN_ID=(\d+)", first).group(1))
-    b = runner("b")
-    clash = subprocess.run(
-        [sys.executable, "-m", "ftc_bringup.run_scenario", "--domain-id", str(domain_a),
-         "--bags", str(tmp_path / "bags"), "--name", "c", "--no-analysis"],
-        env=env, capture_output=True, text=True, timeout=60)
-    out_a = first + a.communicate(timeout=240)[0]
-    out_b = b.communicate(timeout=240)[0]
+             *extra], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True)                   # its nodes too can be killed as a group
+    a = b = None
+    try:
+        a = runner("a")
+        first = a.stdout.readline()                   # printed once its domain is reserved
+        domain_a = int(re.search(r"ROS_DOMAIN_ID=(\d+)", first).group(1))
+        b = runner("b")
+        clash = subprocess.run(
+            [sys.executable, "-m", "ftc_bringup.run_scenario", "--domain-id", str(domain_a),
+             "--bags", str(tmp_path / "bags"), "--name", "c", "--no-analysis"],
+            env=env, capture_output=True, text=True, timeout=60)
+        out_a = first + a.communicate(timeout=240)[0]
+        out_b = b.communicate(timeout=240)[0]
+    finally:
+        for run in (a, b):
+            if run is not None and run.poll() is None:
+                os.killpg(run.pid, signal.SIGKILL)    # a failed test leaves no node running
     assert a.returncode == 0 and b.returncode == 0, out_a + out_b
     assert clash.returncode == 2 and f"ROS_DOMAIN_ID {domain_a} is in use" in clash.stderr, \
         clash.stderr
