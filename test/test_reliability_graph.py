@@ -117,7 +117,9 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
         ("fault_injector", "injector"): {"arm_on_start": False},
         ("ftc_observers", "observer"): obs_params,
         ("ftc_controller", "controller"): {"stale_timeout": 0.2},
-        ("puma_sim", "plant"): {"duration": 0.0, "autostart": False},
+        # /joint_states: observer, controller, recorder and the probe, matched by the plant's
+        # own writer before step 0 (its view of the graph may lag behind the test's).
+        ("puma_sim", "plant"): {"duration": 0.0, "autostart": False, "start_subscribers": 4},
     }
     logs = tmp_path / "logs"
 
