@@ -13,8 +13,9 @@ checks, printing each figure:
   0..K without a gap, K >= the newest tick this script saw), every other stamped fixed-rate
   topic holds every tick from 0 to its newest, and every unstamped one as many messages as
   /joint_states less the ticks in flight when the plant stopped;
-* memory: RSS of each process (and of the recorder's writer process) sampled every --sample s; growth between the first minute
-  after --warmup and the last minute must stay under --max-growth-mb;
+* memory: RSS of each process (and of the recorder's writer process) sampled every
+  --sample s; growth between the first minute after --warmup and the last minute must stay
+  under --max-growth-mb;
 * diagnosis: the paper's fault (joints 2 and 3, from --onset) is flagged on exactly joints 2
   and 3 in the first and in the last --window s of the run, and the RMS error of the fault
   estimate against phi = [0, 6, 4 sin t] at the end is no worse than twice the start's
