@@ -47,8 +47,8 @@ NODE_PARAMETERS = (
     Param("exclude", "", "Regular expression of topic names not to record; empty = none."),
     Param("discovery_period", 0.1, "How often to look for new topics (s, wall clock).",
           0.01, 10.0),
-    Param("flush_period", 1.0, "How often to flush to disk (s, wall clock): the most a hard "
-          "kill can lose.", 0.05, 60.0),
+    Param("flush_period", 1.0, "How often the writer flushes to disk (s, wall clock): the "
+          "most a hard kill of the recorder and its writer together can lose.", 0.05, 60.0),
     Param("write_period", 0.02, "How often the received messages go to the writer process "
           "(s, wall clock).", 0.001, 1.0),
     Param("queue_depth", 2000, "Subscription queue depth per topic (messages): what the "
