@@ -195,9 +195,8 @@ def main(argv=None) -> int:
     # as the runner: the graph nodes' executor thread under SCHED_FIFO in real time
     priority = args.rt_priority if args.rt_priority is not None else \
         rs.default_rt_priority(args.timing)
-    env[ros_io.RT_PRIORITY_ENV] = str(priority)
     latency = args.cpu_latency or rs.default_cpu_latency(args.timing)
-    env[ros_io.CPU_LATENCY_ENV] = "" if latency == "off" else latency
+    env.update(rs.scheduling_env(priority, latency))
     procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
     print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
           f"layout {args.layout}, executor {args.executor}, rt priority {priority}, "

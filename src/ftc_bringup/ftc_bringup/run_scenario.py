@@ -74,6 +74,13 @@ def default_cpu_latency(timing: str) -> str:
     return "0" if timing == "realtime" else "off"
 
 
+def scheduling_env(rt_priority: int, cpu_latency: str) -> dict:
+    """The environment that gives the graph's processes ``rt_priority`` (0 = normal) and the
+    CPU wake-up latency request ``cpu_latency`` (µs, or "off")."""
+    return {ros_io.RT_PRIORITY_ENV: str(rt_priority),
+            ros_io.CPU_LATENCY_ENV: "" if cpu_latency == "off" else cpu_latency}
+
+
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="run_scenario", description=__doc__.split("\n\n")[0])
     ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc",
@@ -408,8 +415,7 @@ def run(args) -> int:
            "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                            "LOCALHOST")}
     env["FTC_EXECUTOR"] = args.executor
-    env[ros_io.RT_PRIORITY_ENV] = str(args.rt_priority)
-    env[ros_io.CPU_LATENCY_ENV] = "" if args.cpu_latency == "off" else args.cpu_latency
+    env.update(scheduling_env(args.rt_priority, args.cpu_latency))
     os.environ.update(env)
     overrides = {
         ("ftc_bringup", "recorder"): {"output": str(bag)},
