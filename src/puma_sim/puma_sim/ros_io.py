@@ -311,7 +311,7 @@ def request_cpu_latency(logger, microseconds: int | None = None) -> bool:
     ``microseconds`` (default: $FTC_CPU_LATENCY_US, unset or empty = no request).  With 0
     an idle CPU polls instead of halting: here, a virtual machine whose idle vCPUs halt to
     the hypervisor, the loop's callbacks then run 25-40 % faster after each idle gap and
-    real time at 1 kHz is late 10-30 times less often (BENCHMARKS.md, section 4).  The
+    real time at 1 kHz is late 9-35 times less often (BENCHMARKS.md, section 4).  The
     cost is CPU time burnt while idle.  Without the permission (the file is root's) it
     warns and goes on; True if the request holds.
     """
