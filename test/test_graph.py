@@ -76,7 +76,7 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
     processes = {"container": "1 process", "processes": "5 processes"}[run["layout"]]
-    assert "bag: " in run["stdout"] and f"graph connected: {processes}\n" in run["stdout"]
+    assert "bag: " in run["stdout"] and f"graph connected: {processes}, " in run["stdout"]
 
 
 def test_bag_read_by_mcap_with_ros2_decoder(run):

@@ -76,6 +76,8 @@ class FaultInjectorNode(Node):
         self.pub_state = self.create_publisher(DiagnosticStatus, ros_io.FAULT_STATE,
                                                ros_io.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
+        self.match_report = ros_io.MatchReport(self, self.pub_diag,
+                                               (self.pub_fault, self.pub_state))
         ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,
                          qos, timed)
         ros_io.subscribe(self, JointState, ros_io.GROUND_TRUTH, self.on_truth,

@@ -206,13 +206,16 @@ class Watcher:
         self.sim_time = 0.0
         self.recorded: list[int] = []
         self.recorder_counts: dict[str, int] = {}     # the recorder's last per-topic report
+        self.matched: dict[str, int] = {}   # per topic, as its publisher reports (MatchReport)
         self.node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
                                       ros_io.DATA_QOS)
 
     def on_diag(self, msg):
         for s in msg.status:
             values = {kv.key: kv.value for kv in s.values}
-            if s.name == "puma_sim: plant" and "time_s" in values:
+            if s.name.endswith(ros_io.MATCHED_STATUS):
+                self.matched.update({k: int(v) for k, v in values.items()})
+            elif s.name == "puma_sim: plant" and "time_s" in values:
                 self.sim_time = max(self.sim_time, float(values["time_s"]))
             elif s.name == "recorder":
                 self.recorder_counts = {k: int(v) for k, v in values.items()}
@@ -240,7 +243,14 @@ class Watcher:
         self.executor.spin_once(timeout_sec=seconds)
 
     def missing_edges(self):
-        """The edges of EDGES not yet in the ROS graph, the recorder's subscriptions included."""
+        """The edges of EDGES not yet in the ROS graph, the recorder's subscriptions included,
+        or not yet matched by their publisher (its MatchReport).
+
+        The runner's own view of the graph is not enough: discovery is per participant.  In
+        a CI run whose recorder found the injector's and the controller's topics 2 s late,
+        this view showed every subscription 0.3 s before the start, and the bag came out
+        short of messages.
+        """
         out = []
         for topic, pubs, subs in EDGES:
             p, s = self.node.count_publishers(topic), self.node.count_subscribers(topic)
@@ -249,6 +259,8 @@ class Watcher:
             elif not any(i.node_name == "recorder"
                          for i in self.node.get_subscriptions_info_by_topic(topic)):
                 out.append(f"{topic} (not subscribed by the recorder yet)")
+            elif (m := self.matched.get(topic, 0)) < subs:
+                out.append(f"{topic} ({m}/{subs} subscriptions matched by its publisher)")
         return out
 
     def trigger(self, service: str, timeout: float = 10.0):
@@ -446,7 +458,8 @@ def run(args) -> int:
         for p in procs:
             p.start()
         # 1. wait until every edge of the graph is matched (and nobody died)
-        deadline = time.monotonic() + args.timeout
+        t_start = time.monotonic()
+        deadline = t_start + args.timeout
         while (missing := watcher.missing_edges()):
             if not all(p.alive() for p in procs):
                 return fail(procs, "a node exited during start-up")
@@ -454,7 +467,8 @@ def run(args) -> int:
                 return fail(procs, "graph not connected after "
                             f"{args.timeout:g} s: {'; '.join(missing)}")
             watcher.spin(0.05)
-        print(f"  graph connected: {len(procs)} process{'es' if len(procs) > 1 else ''}")
+        print(f"  graph connected: {len(procs)} process{'es' if len(procs) > 1 else ''}, "
+              f"{time.monotonic() - t_start:.1f} s after their start")
         # 2. the fault, by the injector's services, as a user would
         if args.fault_onset != "none":
             from fault_injector import cli

@@ -82,6 +82,7 @@ class ControllerNode(Node):
         self.pub_tau = self.create_publisher(JointState, ros_io.TORQUE, qos)
         self.pub_ref = self.create_publisher(JointState, ros_io.REFERENCE, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
+        self.match_report = ros_io.MatchReport(self, self.pub_diag, (self.pub_tau, self.pub_ref))
         for msg_type, topic, callback in (
                 (JointState, ros_io.JOINT_STATES, self.on_measurement),
                 (JointState, ros_io.VELOCITY_ESTIMATE, self.on_velocity),

@@ -75,6 +75,8 @@ class ObserverNode(Node):
         self.pub_onset = self.create_publisher(Float64MultiArray, ros_io.FAULT_ONSET,
                                                ros_io.LATCHED_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
+        self.match_report = ros_io.MatchReport(self, self.pub_diag, (
+            self.pub_unc, self.pub_fault, self.pub_vel, self.pub_status, self.pub_onset))
         ros_io.subscribe(self, JointState, ros_io.JOINT_STATES, self.on_measurement,
                          self.refused_meas, qos, timed)
         ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,

@@ -84,6 +84,8 @@ class PlantNode(Node):
         self.pub_truth = self.create_publisher(JointState, ros_io.GROUND_TRUTH, qos)
         self.pub_clock = self.create_publisher(Clock, ros_io.CLOCK, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
+        self.match_report = ros_io.MatchReport(self, self.pub_diag, (
+            self.pub_meas, self.pub_truth, self.pub_clock))
         ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,
                          qos, timed)
         ros_io.subscribe(self, Float64MultiArray, ros_io.FAULT, self.on_fault,

@@ -226,6 +226,53 @@ class LatencyHistogram:
                 KeyValue(key=f"{self.name}_us_max", value=f"{self.max_ns / 1e3:.1f}")]
 
 
+#: Name of the DiagnosticStatus of a node's :class:`MatchReport`: ``<node name>: <this>``.
+MATCHED_STATUS = "matched subscriptions"
+
+
+class MatchReport:
+    """How many subscriptions each of a node's publishers has matched, on ``/diagnostics``.
+
+    Discovery is per participant: a subscription that the ROS graph already shows to a
+    third process (``ros2 topic info``, the runner) may not be matched yet by the publisher,
+    and what it publishes until then is lost to it.  Only the publisher's own count
+    (``Publisher.get_subscription_count``) tells, so each node reports it: a status
+    ``"<node name>: matched subscriptions"`` with one KeyValue per topic (the count), sent
+    when a count changes and every ``heartbeat_s`` (for a listener that joined later).  The
+    runner waits for these before it starts the plant.  Polled every ``poll_s`` on the
+    steady clock: in lockstep, simulated time stands still until the plant starts.
+    """
+
+    def __init__(self, node, diag_publisher, publishers, poll_s: float = 0.1,
+                 heartbeat_s: float = 1.0):
+        import time
+
+        from rclpy.clock import Clock, ClockType
+
+        self._node, self._diag, self._pubs = node, diag_publisher, tuple(publishers)
+        self._name = f"{node.get_name()}: {MATCHED_STATUS}"
+        self._heartbeat_ns, self._now = int(heartbeat_s * 1e9), time.monotonic_ns
+        self._last, self._sent_ns = None, 0
+        node.create_timer(poll_s, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def counts(self) -> dict:
+        """{topic: matched subscriptions} of the node's reported publishers."""
+        return {p.topic_name: p.get_subscription_count() for p in self._pubs}
+
+    def poll(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        counts, now = self.counts(), self._now()
+        if counts == self._last and now - self._sent_ns < self._heartbeat_ns:
+            return
+        self._last, self._sent_ns = counts, now
+        array = DiagnosticArray(status=[DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=self._name, message="per publisher topic",
+            values=[KeyValue(key=t, value=str(n)) for t, n in counts.items()])])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._diag.publish(array)
+
+
 def declare_table(node, table) -> dict:
     """Declare every :class:`puma_sim.parameters.Param` of ``table`` on ``node``; return the values.
 
