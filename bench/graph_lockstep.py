@@ -130,6 +130,8 @@ def run_graph(args, timing: str, base: Path) -> tuple:
         cmd += ["--rt-priority", str(args.rt_priority)]
     if args.cpu_latency is not None:
         cmd += ["--cpu-latency", args.cpu_latency]
+    if args.idle_spin is not None:
+        cmd += ["--idle-spin", args.idle_spin]
     sets = list(args.set) + ([f"recorder.compression={args.compression}"]
                              if args.compression else [])
     if sets:
@@ -147,13 +149,15 @@ def run_graph(args, timing: str, base: Path) -> tuple:
 
 
 def runner_settings(stdout: str) -> dict:
-    """Layout, executor, rt priority and CPU latency request the runner used, from its first
-    line ("... layout L, executor E, rt priority P, cpu latency C µs, ...")."""
+    """Layout, executor, rt priority, CPU latency request and idle spin the runner used, from
+    its first line ("... layout L, executor E, rt priority P, cpu latency C µs, idle spin S,
+    ...")."""
     import re
 
-    m = re.search(r"layout (\w+), executor (\w+), rt priority (\d+), cpu latency (\w+)", stdout)
+    m = re.search(r"layout (\w+), executor (\w+), rt priority (\d+), cpu latency (\w+)"
+                  r"(?: µs)?, idle spin (\w+)", stdout)
     return ({"layout": m.group(1), "executor": m.group(2), "rt_priority": int(m.group(3)),
-             "cpu_latency_us": m.group(4)} if m else {})
+             "cpu_latency_us": m.group(4), "idle_spin": m.group(5)} if m else {})
 
 
 def describe(settings: dict) -> str:
@@ -173,6 +177,8 @@ def add_graph_arguments(ap) -> None:
                     help="run_scenario --rt-priority (default: the runner's)")
     ap.add_argument("--cpu-latency", default=None, metavar="US|off",
                     help="run_scenario --cpu-latency (default: the runner's)")
+    ap.add_argument("--idle-spin", choices=("auto", "on", "off"), default=None,
+                    help="run_scenario --idle-spin (default: the runner's)")
     ap.add_argument("--compression", choices=("none", "zstd", "lz4"), default=None,
                     help="recorder chunk compression (default: the scenario's, none)")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",

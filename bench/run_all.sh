@@ -30,12 +30,16 @@ for compression in zstd lz4; do
         --out "$R/graph_lockstep_${compression}.json"
 done
 # Real time at 1 kHz for 60 s: the runner's default (SCHED_FIFO 50, CPU wake-up latency
-# request 0 us), without the latency request, at normal priority, and one process per node.
+# request 0 us, idle spinners where the kernel has no cpuidle driver), without the latency
+# request, without the spinners, at normal priority, and one process per node.
 echo "== bench/graph_realtime.py"
 python bench/graph_realtime.py --duration 60
 echo "== bench/graph_realtime.py --cpu-latency off"
 python bench/graph_realtime.py --duration 60 --cpu-latency off \
     --out "$R/graph_realtime_cpu_latency_off.json"
+echo "== bench/graph_realtime.py --idle-spin off"
+python bench/graph_realtime.py --duration 60 --idle-spin off \
+    --out "$R/graph_realtime_idle_spin_off.json"
 echo "== bench/graph_realtime.py --rt-priority 0"
 python bench/graph_realtime.py --duration 60 --rt-priority 0 \
     --out "$R/graph_realtime_rt_priority_0.json"

@@ -44,6 +44,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from fault_injector import cli
+from ftc_bringup import idle_spin
 from ftc_bringup import run_scenario as rs
 from ftc_bringup.headless import scenario_file
 from ftc_bringup.processes import pids_with
@@ -74,6 +75,8 @@ def parse_args(argv=None):
                     "real time, else 0)")
     ap.add_argument("--cpu-latency", default=None, metavar="US|off",
                     help="as run_scenario --cpu-latency (default: 0 in real time, else off)")
+    ap.add_argument("--idle-spin", choices=("auto", "on", "off"), default="auto",
+                    help="as run_scenario --idle-spin (default %(default)s)")
     ap.add_argument("--out", type=Path, default=Path("results/soak"))
     ap.add_argument("--layout", choices=rs.LAYOUTS, default="container",
                     help="process layout, as run_scenario --layout (default %(default)s)")
@@ -197,10 +200,12 @@ def main(argv=None) -> int:
         rs.default_rt_priority(args.timing)
     latency = args.cpu_latency or rs.default_cpu_latency(args.timing)
     env.update(rs.scheduling_env(priority, latency))
+    spin = args.idle_spin if args.idle_spin != "auto" else rs.default_idle_spin(args.timing,
+                                                                                 latency)
     procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
     print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
           f"layout {args.layout}, executor {args.executor}, rt priority {priority}, "
-          f"cpu latency {latency}, "
+          f"cpu latency {latency}, idle spin {spin}, "
           f"ROS_DOMAIN_ID={domain}, out {out}", flush=True)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -209,7 +214,10 @@ def main(argv=None) -> int:
     rss = {p.executable: [] for p in procs}
     rss[WRITER] = []                 # the recorder's writer process (ftc_bringup.bag_pipe)
     died = []
+    spinners = idle_spin.IdleSpinners() if spin == "on" else None
     try:
+        if spinners:
+            spinners.start()
         for p in procs:
             p.start()
         deadline = time.monotonic() + 60.0
@@ -253,6 +261,8 @@ def main(argv=None) -> int:
     finally:
         for p in procs:
             p.stop()
+        if spinners:
+            spinners.stop()
         watcher.node.destroy_node()
         ctx.try_shutdown()
 

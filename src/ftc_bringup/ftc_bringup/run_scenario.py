@@ -31,6 +31,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
 
+from ftc_bringup import idle_spin
 from ftc_bringup.processes import NodeProcess, ros_args, share_path
 from puma_sim import ros_io
 from puma_sim.parameters import load_node_parameters
@@ -72,6 +73,13 @@ def default_cpu_latency(timing: str) -> str:
     0 in real time (what cyclictest asks for), "off" (no request) in lockstep, whose loop
     never idles."""
     return "0" if timing == "realtime" else "off"
+
+
+def default_idle_spin(timing: str, cpu_latency: str) -> str:
+    """"on" in real time with a CPU wake-up latency request where the kernel cannot honour it
+    (no cpuidle driver: ``idle_spin.needed``), else "off"."""
+    wanted = timing == "realtime" and cpu_latency != "off"
+    return "on" if wanted and idle_spin.needed() else "off"
 
 
 def scheduling_env(rt_priority: int, cpu_latency: str) -> dict:
@@ -116,6 +124,11 @@ def parse_args(argv=None):
                     help="CPU wake-up latency (µs) the graph's processes request from the "
                          "kernel while they run (PM QoS, /dev/cpu_dma_latency), off = none "
                          "(default: 0 in real time, as cyclictest does; off in lockstep)")
+    ap.add_argument("--idle-spin", choices=("auto", "on", "off"), default="auto",
+                    help="one SCHED_IDLE busy loop per CPU for the run, so that no CPU halts "
+                         "between ticks (ftc_bringup.idle_spin); auto (default): on in real "
+                         "time with a --cpu-latency request where the kernel has no cpuidle "
+                         "driver to honour it, else off")
     ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
                     help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
                          "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
@@ -135,6 +148,8 @@ def parse_args(argv=None):
     if args.cpu_latency != "off" and not (args.cpu_latency.isdigit()):
         ap.error(f"--cpu-latency must be a whole number of µs >= 0 or 'off', "
                  f"got {args.cpu_latency!r}")
+    if args.idle_spin == "auto":
+        args.idle_spin = default_idle_spin(args.timing, args.cpu_latency)
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         ap.error(f"--timeout must be a finite number of seconds > 0, got {args.timeout!r}")
     if args.fault_onset not in (None, "none"):
@@ -449,12 +464,17 @@ def run(args) -> int:
     print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
           f"layout {args.layout}, executor {args.executor}, rt priority {args.rt_priority}, "
           f"cpu latency {args.cpu_latency}{'' if args.cpu_latency == 'off' else ' µs'}, "
-          f"ROS_DOMAIN_ID={domain}, scenario {scenario}")
+          f"idle spin {args.idle_spin}, ROS_DOMAIN_ID={domain}, scenario {scenario}")
     procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     watcher = Watcher(ctx)
+    spinners = idle_spin.IdleSpinners() if args.idle_spin == "on" else None
     try:
+        if spinners:
+            spinners.start()
+            print(f"  idle spin: {spinners.count} SCHED_IDLE busy loops "
+                  f"(cpuidle driver: {idle_spin.cpuidle_driver()})")
         for p in procs:
             p.start()
         # 1. wait until every edge of the graph is matched (and nobody died)
@@ -515,6 +535,8 @@ def run(args) -> int:
     finally:
         for p in procs:
             p.stop()
+        if spinners:
+            spinners.stop()
         watcher.node.destroy_node()
         ctx.try_shutdown()
     print(f"  bag: {bag} ({watcher.recorded[-1]} messages)")
