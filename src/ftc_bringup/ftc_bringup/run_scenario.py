@@ -261,10 +261,8 @@ class Watcher:
         """The edges of EDGES not yet in the ROS graph, the recorder's subscriptions included,
         or not yet matched by their publisher (its MatchReport).
 
-        The runner's own view of the graph is not enough: discovery is per participant.  In
-        a CI run whose recorder found the injector's and the controller's topics 2 s late,
-        this view showed every subscription 0.3 s before the start, and the bag came out
-        short of messages.
+        The runner's own view of the graph is not enough: discovery is per participant
+        (docs/graph_contract.md, "Start-up").
         """
         out = []
         for topic, pubs, subs in EDGES:
