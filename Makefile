@@ -13,7 +13,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 # The workspace environment, as `source install/setup.bash` gives it.
 WS_ENV  := . $(VENV)/bin/activate && . install/setup.sh &&
 
-.PHONY: run report test build venv lock clean
+.PHONY: run report test lint format build venv lock clean
 .DEFAULT_GOAL := run
 
 $(STAMP): requirements.txt constraints.txt
@@ -39,12 +39,22 @@ run: $(BUILT)
 
 ## The paper's scenario headless in each mode (ctc, ctc_nn, ftc): report and figures.
 report: $(BUILT)
-	$(WS_ENV) python -m ftc_bringup.paper $(RUN_ARGS)
+	$(WS_ENV) python -m ftc_analysis.paper $(RUN_ARGS)
 
 ## Tests: unit, node and process tests (pytest, no launch_testing).
 PYTEST_ARGS ?=
 test: $(BUILT)
 	$(WS_ENV) python -m pytest $(PYTEST_ARGS)
+
+## Lint and format check (ruff: pyflakes, pycodestyle, isort, bugbear; pyproject.toml).
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+## Format the tree in place.
+format: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
 
 ## Re-pin the transitive dependencies after changing requirements.txt.
 lock: $(STAMP)

@@ -30,19 +30,25 @@ def cpu_model() -> str:
 
 def machine_info() -> dict:
     """CPU model, core count, load, Python and numpy versions, date: what a figure depends on."""
-    info = {"cpu_model": cpu_model(), "nproc": os.cpu_count(),
-            "loadavg_at_start": list(os.getloadavg()),
-            "python": sys.version.split()[0], "platform": platform.platform(),
-            "date": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    info = {
+        "cpu_model": cpu_model(),
+        "nproc": os.cpu_count(),
+        "loadavg_at_start": list(os.getloadavg()),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
     try:
         import numpy
+
         info["numpy"] = numpy.__version__
     except ImportError:
         info["numpy"] = None
     try:
         from importlib.metadata import version
+
         info["ros-jazzy-rclpy"] = version("ros-jazzy-rclpy")
-    except Exception:           # not installed / not a distribution: leave it out
+    except Exception:  # not installed / not a distribution: leave it out
         pass
     info["rmw"] = os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)")
     return info
@@ -68,6 +74,5 @@ def write_results(script: str, figures: dict, machine: dict, out: Path | None = 
     """
     path = Path(out) if out else RESULTS / f"{script}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"script": script, "machine": machine, **figures},
-                               indent=2) + "\n")
+    path.write_text(json.dumps({"script": script, "machine": machine, **figures}, indent=2) + "\n")
     return path

@@ -4,7 +4,7 @@
 What is measured (all in one process, no ROS):
 
 * per-tick cores, each timed on the inputs of the paper scenario itself: the script first
-  runs the headless scenario once (``ftc_bringup.headless.run``) and replays its recorded
+  runs the headless scenario once (``ftc_analysis.headless.run``) and replays its recorded
   inputs, so the plant integrates the real trajectory, the observer sees the real
   measurements and torques, the NN is in the phase being measured, and the fault is active
   where it should be:
@@ -17,7 +17,7 @@ What is measured (all in one process, no ROS):
     per mode;
   - ``injector.acceleration``: FaultInjector.acceleration(t_k, q_k, qd_k, tau_k) with the
     paper fault armed (before onset) and active (after);
-  - for scale, the node side of one message: ``ros_io.joint_vector`` of a JointState
+  - for scale, the node side of one message: ``validation.joint_vector`` of a JointState
     (``--no-ros`` skips it).
 
   Timing is timeit-style: a window of ``--ticks`` consecutive ticks is run ``--repeats``
@@ -48,12 +48,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchinfo import machine_info, median, write_results  # noqa: E402
-
-from ftc_bringup import headless  # noqa: E402
+from ftc_analysis import headless  # noqa: E402
+from ftc_common.timebase import seconds, tick_ns  # noqa: E402
 from ftc_controller import law  # noqa: E402
 from ftc_observers import pipeline as obs  # noqa: E402
-from puma_sim.timebase import seconds, tick_ns  # noqa: E402
+
+from benchinfo import machine_info, median, write_results  # noqa: E402
 
 MODES = law.MODES
 
@@ -64,7 +64,7 @@ def as_tuples(a):
 
 
 def time_window(make_state, body, ticks: int, repeats: int) -> dict:
-    """Per-tick µs of ``body(state, k)`` over ``ticks`` ticks, ``repeats`` times from fresh state."""
+    """Per-tick µs of ``body(state, k)`` over ``ticks`` ticks, ``repeats`` times, fresh state."""
     per_tick = []
     for _ in range(repeats):
         state = make_state()
@@ -73,8 +73,12 @@ def time_window(make_state, body, ticks: int, repeats: int) -> dict:
         for k in range(ticks):
             body(state, k)
         per_tick.append((clock() - t0) / ticks * 1e6)
-    return {"median_us": median(per_tick), "min_us": min(per_tick), "max_us": max(per_tick),
-            "repeats_us": per_tick}
+    return {
+        "median_us": median(per_tick),
+        "min_us": min(per_tick),
+        "max_us": max(per_tick),
+        "repeats_us": per_tick,
+    }
 
 
 class Recording:
@@ -87,7 +91,9 @@ class Recording:
         self.t = [seconds(k * self.dt_ns) for k in range(self.n + 1)]
         self.q, self.qd, self.y = as_tuples(s.q), as_tuples(s.qd), as_tuples(s.y)
         self.tau, self.fault = as_tuples(s.tau), as_tuples(s.fault)
-        self.est = list(zip(as_tuples(s.x2_hat), as_tuples(s.delta_hat), as_tuples(s.fault_hat)))
+        self.est = list(
+            zip(as_tuples(s.x2_hat), as_tuples(s.delta_hat), as_tuples(s.fault_hat), strict=False)
+        )
         self.wall = s.wall_time
 
     def index(self, t: float) -> int:
@@ -168,11 +174,13 @@ def bench_injector(sc, rec, start, ticks, repeats):
 def bench_joint_vector(rec, ticks, repeats):
     from sensor_msgs.msg import JointState
 
-    from puma_sim.akb_model import JOINT_NAMES
-    from puma_sim.ros_io import joint_vector
+    from ftc_ros.validation import joint_vector
+    from puma560_model.akb_model import JOINT_NAMES
+
     msgs = [JointState(name=list(JOINT_NAMES), position=list(rec.y[k])) for k in range(ticks)]
-    return time_window(lambda: None, lambda _, i: joint_vector(msgs[i], "position"),
-                       ticks, repeats)
+    return time_window(
+        lambda: None, lambda _, i: joint_vector(msgs[i], "position"), ticks, repeats
+    )
 
 
 def bench_scenario(repeats: int) -> dict:
@@ -185,7 +193,7 @@ def bench_scenario(repeats: int) -> dict:
             out[mode]["loop_s"].append(s.wall_time)
             out[mode]["ticks"] = s.info["ticks"]
             out[mode]["sim_s"] = s.info["ticks"] * float(s.t[1] - s.t[0])
-    for mode, r in out.items():
+    for r in out.values():
         r["loop_median_s"] = median(r["loop_s"])
         r["total_median_s"] = median(r["total_s"])
         r["per_tick_us"] = r["loop_median_s"] / r["ticks"] * 1e6
@@ -202,6 +210,7 @@ def bench_internal_step(steps, rec, ticks, repeats) -> dict:
     of |q with this step - q with the finest step|, and the same for tau).
     """
     from puma_sim.plant import PumaPlant, params_from_values
+
     sc = headless.Scenario.load()
     ref_step = min(steps)
     out = {}
@@ -224,17 +233,24 @@ def bench_internal_step(steps, rec, ticks, repeats) -> dict:
     for step in steps:
         p, res = one_tick(step)
         k0 = rec.index(1.0)
-        cost = time_window(lambda: _at(copy.deepcopy(p), rec, k0),
-                           lambda pl, i: pl.step(rec.tau[k0 + i], rec.fault[k0 + i]),
-                           ticks, repeats)
-        err_q = max(abs(a[i] - b[i]) for a, b in zip(res, ref) for i in range(3))
-        err_qd = max(abs(a[i] - b[i]) for a, b in zip(res, ref) for i in range(3, 6))
+        cost = time_window(
+            lambda: _at(copy.deepcopy(p), rec, k0),
+            lambda pl, i: pl.step(rec.tau[k0 + i], rec.fault[k0 + i]),
+            ticks,
+            repeats,
+        )
+        err_q = max(abs(a[i] - b[i]) for a, b in zip(res, ref, strict=False) for i in range(3))
+        err_qd = max(abs(a[i] - b[i]) for a, b in zip(res, ref, strict=False) for i in range(3, 6))
         loop = float(abs(closed[step][0] - closed[ref_step][0]).max())
         loop_tau = float(abs(closed[step][1] - closed[ref_step][1]).max())
-        out[f"{step:g}"] = {"substeps": int(round(1e-3 / step)), "cost_us": cost["median_us"],
-                            "one_tick_max_err_q_rad": err_q, "one_tick_max_err_qd_rad_s": err_qd,
-                            "closed_loop_20s_max_dq_rad": loop,
-                            "closed_loop_20s_max_dtau_Nm": loop_tau}
+        out[f"{step:g}"] = {
+            "substeps": int(round(1e-3 / step)),
+            "cost_us": cost["median_us"],
+            "one_tick_max_err_q_rad": err_q,
+            "one_tick_max_err_qd_rad_s": err_qd,
+            "closed_loop_20s_max_dq_rad": loop,
+            "closed_loop_20s_max_dtau_Nm": loop_tau,
+        }
     return out
 
 
@@ -245,44 +261,89 @@ def _at(p, rec, k0):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--ticks", type=int, default=2000, help="ticks per timed window "
-                    "(default %(default)s)")
-    ap.add_argument("--repeats", type=int, default=7, help="timed windows per core "
-                    "(default %(default)s)")
+    ap.add_argument(
+        "--ticks", type=int, default=2000, help="ticks per timed window (default %(default)s)"
+    )
+    ap.add_argument(
+        "--repeats", type=int, default=7, help="timed windows per core (default %(default)s)"
+    )
     ap.add_argument("--rounds", type=int, dest="repeats", help="alias of --repeats")
-    ap.add_argument("--scenario-repeats", type=int, default=3, help="headless 20 s runs per "
-                    "mode, interleaved; 0 skips them (default %(default)s)")
+    ap.add_argument(
+        "--scenario-repeats",
+        type=int,
+        default=3,
+        help="headless 20 s runs per mode, interleaved; 0 skips them (default %(default)s)",
+    )
     ap.add_argument("--no-ros", action="store_true", help="skip the message-conversion figure")
-    ap.add_argument("--no-step-study", action="store_true", help="skip the plant internal-step "
-                    "cost/accuracy study")
+    ap.add_argument(
+        "--no-step-study",
+        action="store_true",
+        help="skip the plant internal-step cost/accuracy study",
+    )
     ap.add_argument("--out", type=Path, help="JSON output (default bench/results/core_costs.json)")
     args = ap.parse_args(argv)
     machine = machine_info()
 
     sc = headless.Scenario.load()
-    w = args.ticks * 1e-3          # window length, s of simulation time at 1 kHz
-    print(f"core costs: paper scenario {sc.path}, window {args.ticks} ticks, "
-          f"{args.repeats} repeats, median per tick in us", flush=True)
+    w = args.ticks * 1e-3  # window length, s of simulation time at 1 kHz
+    print(
+        f"core costs: paper scenario {sc.path}, window {args.ticks} ticks, "
+        f"{args.repeats} repeats, median per tick in us",
+        flush=True,
+    )
     rec = Recording(sc, 14.0 + w + 0.01)
     cases = [
-        ("plant.step (RK4, 10 substeps)", "plant", lambda: bench_plant(sc, rec, 1.0, args.ticks, args.repeats)),
+        (
+            "plant.step (RK4, 10 substeps)",
+            "plant",
+            lambda: bench_plant(sc, rec, 1.0, args.ticks, args.repeats),
+        ),
     ]
     for scheme in ("implicit", "explicit"):
-        for label, start in (("NN learning, t=1s", 1.0), ("NN frozen, t=7s", 7.0),
-                             ("NN frozen + fault, t=12s", 12.0)):
-            cases.append((f"observer.update {scheme}, {label}", f"observer_{scheme}_{start:g}s",
-                          lambda s=scheme, t=start: bench_observer(sc, rec, s, t, args.ticks,
-                                                                   args.repeats)))
+        for label, start in (
+            ("NN learning, t=1s", 1.0),
+            ("NN frozen, t=7s", 7.0),
+            ("NN frozen + fault, t=12s", 12.0),
+        ):
+            cases.append(
+                (
+                    f"observer.update {scheme}, {label}",
+                    f"observer_{scheme}_{start:g}s",
+                    lambda s=scheme, t=start: bench_observer(
+                        sc, rec, s, t, args.ticks, args.repeats
+                    ),
+                )
+            )
     for mode in MODES:
-        cases.append((f"controller.torque {mode}", f"controller_{mode}",
-                      lambda m=mode: bench_controller(sc, rec, m, 12.0, args.ticks, args.repeats)))
-    cases.append(("injector.acceleration, armed (t=1s)", "injector_armed",
-                  lambda: bench_injector(sc, rec, 1.0, args.ticks, args.repeats)))
-    cases.append(("injector.acceleration, active (t=12s)", "injector_active",
-                  lambda: bench_injector(sc, rec, 12.0, args.ticks, args.repeats)))
+        cases.append(
+            (
+                f"controller.torque {mode}",
+                f"controller_{mode}",
+                lambda m=mode: bench_controller(sc, rec, m, 12.0, args.ticks, args.repeats),
+            )
+        )
+    cases.append(
+        (
+            "injector.acceleration, armed (t=1s)",
+            "injector_armed",
+            lambda: bench_injector(sc, rec, 1.0, args.ticks, args.repeats),
+        )
+    )
+    cases.append(
+        (
+            "injector.acceleration, active (t=12s)",
+            "injector_active",
+            lambda: bench_injector(sc, rec, 12.0, args.ticks, args.repeats),
+        )
+    )
     if not args.no_ros:
-        cases.append(("ros_io.joint_vector (node side, 1 msg)", "ros_io_joint_vector",
-                      lambda: bench_joint_vector(rec, args.ticks, args.repeats)))
+        cases.append(
+            (
+                "validation.joint_vector (node side, 1 msg)",
+                "ros_io_joint_vector",
+                lambda: bench_joint_vector(rec, args.ticks, args.repeats),
+            )
+        )
 
     cores = {}
     print(f"{'core (us per tick)':<52} {'median':>8} {'min':>8} {'max':>8}")
@@ -290,43 +351,68 @@ def main(argv=None) -> int:
         r = fn()
         r["label"] = label
         cores[key] = r
-        print(f"{label:<52} {r['median_us']:>8.1f} {r['min_us']:>8.1f} {r['max_us']:>8.1f}",
-              flush=True)
-    tick = (cores["plant"]["median_us"] + cores["observer_implicit_12s"]["median_us"]
-            + cores["controller_ftc"]["median_us"] + cores["injector_active"]["median_us"])
+        print(
+            f"{label:<52} {r['median_us']:>8.1f} {r['min_us']:>8.1f} {r['max_us']:>8.1f}",
+            flush=True,
+        )
+    tick = (
+        cores["plant"]["median_us"]
+        + cores["observer_implicit_12s"]["median_us"]
+        + cores["controller_ftc"]["median_us"]
+        + cores["injector_active"]["median_us"]
+    )
     print(f"{'sum, one ftc tick (plant+observer+controller+inj.)':<52} {tick:>8.1f}")
 
     study = {}
     if not args.no_step_study:
         print("plant internal step (paper default 1e-4 s): cost and error against 1e-4 s")
         study = bench_internal_step((1e-4, 2e-4, 5e-4, 1e-3), rec, args.ticks, args.repeats)
-        print(f"{'step s':>8} {'substeps':>8} {'us/tick':>8} {'1-tick max |dq| rad':>20} "
-              f"{'1-tick max |dqd| rad/s':>22} {'20 s loop max |dq| rad':>22} "
-              f"{'max |dtau| N*m':>14}")
+        print(
+            f"{'step s':>8} {'substeps':>8} {'us/tick':>8} {'1-tick max |dq| rad':>20} "
+            f"{'1-tick max |dqd| rad/s':>22} {'20 s loop max |dq| rad':>22} "
+            f"{'max |dtau| N*m':>14}"
+        )
         for step, r in study.items():
-            print(f"{step:>8} {r['substeps']:>8} {r['cost_us']:>8.1f} "
-                  f"{r['one_tick_max_err_q_rad']:>20.2e} {r['one_tick_max_err_qd_rad_s']:>22.2e} "
-                  f"{r['closed_loop_20s_max_dq_rad']:>22.2e} "
-                  f"{r['closed_loop_20s_max_dtau_Nm']:>14.2e}", flush=True)
+            print(
+                f"{step:>8} {r['substeps']:>8} {r['cost_us']:>8.1f} "
+                f"{r['one_tick_max_err_q_rad']:>20.2e} {r['one_tick_max_err_qd_rad_s']:>22.2e} "
+                f"{r['closed_loop_20s_max_dq_rad']:>22.2e} "
+                f"{r['closed_loop_20s_max_dtau_Nm']:>14.2e}",
+                flush=True,
+            )
 
     scenario = {}
     if args.scenario_repeats > 0:
         print(f"headless paper scenario, {args.scenario_repeats} run(s) per mode, interleaved:")
         scenario = bench_scenario(args.scenario_repeats)
-        print(f"{'mode':<8} {'ticks':>6} {'loop s':>8} {'total s':>8} {'us/tick':>8} "
-              f"{'x real time':>11}  loop s per run")
+        print(
+            f"{'mode':<8} {'ticks':>6} {'loop s':>8} {'total s':>8} {'us/tick':>8} "
+            f"{'x real time':>11}  loop s per run"
+        )
         for mode, r in scenario.items():
-            print(f"{mode:<8} {r['ticks']:>6} {r['loop_median_s']:>8.2f} "
-                  f"{r['total_median_s']:>8.2f} {r['per_tick_us']:>8.1f} "
-                  f"{r['real_time_factor']:>11.2f}  "
-                  + ", ".join(f"{x:.2f}" for x in r["loop_s"]))
-    path = write_results("core_costs", {
-        "command": "python bench/core_costs.py " + " ".join(argv or sys.argv[1:]),
-        "settings": {"ticks": args.ticks, "repeats": args.repeats,
-                     "scenario_repeats": args.scenario_repeats, "scenario": sc.path},
-        "cores_us_per_tick": cores, "sum_ftc_tick_us": tick, "plant_internal_step": study,
-        "headless_scenario": scenario},
-        machine, args.out)
+            print(
+                f"{mode:<8} {r['ticks']:>6} {r['loop_median_s']:>8.2f} "
+                f"{r['total_median_s']:>8.2f} {r['per_tick_us']:>8.1f} "
+                f"{r['real_time_factor']:>11.2f}  " + ", ".join(f"{x:.2f}" for x in r["loop_s"])
+            )
+    path = write_results(
+        "core_costs",
+        {
+            "command": "python bench/core_costs.py " + " ".join(argv or sys.argv[1:]),
+            "settings": {
+                "ticks": args.ticks,
+                "repeats": args.repeats,
+                "scenario_repeats": args.scenario_repeats,
+                "scenario": sc.path,
+            },
+            "cores_us_per_tick": cores,
+            "sum_ftc_tick_us": tick,
+            "plant_internal_step": study,
+            "headless_scenario": scenario,
+        },
+        machine,
+        args.out,
+    )
     print(f"wrote {path}")
     return 0
 

@@ -43,17 +43,23 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import RESULTS, machine_info, median, write_results  # noqa: E402
 
-STAMPED = ("/joint_states", "/puma_sim/ground_truth", "/ftc_observers/velocity",
-           "/ftc_controller/torque", "/ftc_controller/reference")
+STAMPED = (
+    "/joint_states",
+    "/puma_sim/ground_truth",
+    "/ftc_observers/velocity",
+    "/ftc_controller/torque",
+    "/ftc_controller/reference",
+)
 UNSTAMPED = ("/fault_injector/fault", "/ftc_observers/uncertainty", "/ftc_observers/fault")
 
 
 def read_bag(bag: Path, tick_ns: int) -> dict:
     from mcap.reader import make_reader
     from rosbags.typesys import Stores, get_typestore
+
     ts = get_typestore(Stores.ROS2_JAZZY)
     counts, stamps, js_log, diag = {}, {t: set() for t in STAMPED}, [], {}
-    plant_late = []                      # (simulated s, the plant's late-tick count so far)
+    plant_late = []  # (simulated s, the plant's late-tick count so far)
     for f in sorted(bag.glob("*.mcap")):
         with open(f, "rb") as fh:
             for schema, channel, msg in make_reader(fh).iter_messages():
@@ -61,24 +67,35 @@ def read_bag(bag: Path, tick_ns: int) -> dict:
                 counts[topic] = counts.get(topic, 0) + 1
                 if topic in stamps:
                     m = ts.deserialize_cdr(msg.data, schema.name)
-                    stamps[topic].add((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)
-                                      // tick_ns)
+                    stamps[topic].add(
+                        (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // tick_ns
+                    )
                 if topic == "/joint_states":
                     js_log.append(msg.log_time)
-                elif topic == "/diagnostics":     # the newest report of each status name
+                elif topic == "/diagnostics":  # the newest report of each status name
                     for st in ts.deserialize_cdr(msg.data, schema.name).status:
                         diag[st.name] = {kv.key: kv.value for kv in st.values}
                         if st.name == "puma_sim: plant":
-                            plant_late.append((float(diag[st.name]["time_s"]),
-                                               int(diag[st.name]["late_ticks"])))
+                            plant_late.append(
+                                (float(diag[st.name]["time_s"]), int(diag[st.name]["late_ticks"]))
+                            )
     js_log.sort()
-    return {"counts": counts, "stamps": stamps, "js_log_ns": js_log, "diagnostics": diag,
-            "plant_late": sorted(plant_late)}
+    return {
+        "counts": counts,
+        "stamps": stamps,
+        "js_log_ns": js_log,
+        "diagnostics": diag,
+        "plant_late": sorted(plant_late),
+    }
 
 
 #: Status names of the nodes' own reports on /diagnostics.
-NODE_STATUS = {"plant": "puma_sim: plant", "observer": "ftc_observers: observer",
-               "controller": "ftc_controller: controller", "injector": "fault_injector: fault"}
+NODE_STATUS = {
+    "plant": "puma_sim: plant",
+    "observer": "ftc_observers: observer",
+    "controller": "ftc_controller: controller",
+    "injector": "fault_injector: fault",
+}
 
 
 def callback_times(diagnostics: dict) -> dict:
@@ -87,26 +104,39 @@ def callback_times(diagnostics: dict) -> dict:
     for node, name in NODE_STATUS.items():
         values = diagnostics.get(name, {})
         if "callback_us_per_tick" in values:
-            out[node] = {"per_tick_us": float(values["callback_us_per_tick"]),
-                         "max_us": float(values["callback_us_max"])}
+            out[node] = {
+                "per_tick_us": float(values["callback_us_per_tick"]),
+                "max_us": float(values["callback_us_max"]),
+            }
     return out
 
 
 def finish(script: str, argv, cmd: list, fig: dict, machine: dict, out) -> None:
     """Print the per-node costs of a graph run and write its figures to the results file."""
     print_node_costs(fig)
-    path = write_results(script, {
-        "command": f"python bench/{script}.py " + " ".join(argv or sys.argv[1:]),
-        "runner_command": " ".join(cmd[1:]), "results": fig}, machine, out)
+    path = write_results(
+        script,
+        {
+            "command": f"python bench/{script}.py " + " ".join(argv or sys.argv[1:]),
+            "runner_command": " ".join(cmd[1:]),
+            "results": fig,
+        },
+        machine,
+        out,
+    )
     print(f"wrote {path}")
 
 
 def print_node_costs(fig: dict) -> None:
     """The CPU time per process and the callback time per tick per node of a run."""
     print(f"CPU s per process over the run: {fig['cpu_s_per_process']}")
-    print("callback time per tick (µs, mean / longest): " + ", ".join(
-        f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"
-        for n, c in fig["callback_time_per_node"].items()))
+    print(
+        "callback time per tick (µs, mean / longest): "
+        + ", ".join(
+            f"{n} {c['per_tick_us']:.0f} / {c['max_us']:.0f}"
+            for n, c in fig["callback_time_per_node"].items()
+        )
+    )
 
 
 def cpu_per_process(line: str) -> dict:
@@ -118,10 +148,26 @@ def cpu_per_process(line: str) -> dict:
 
 def run_graph(args, timing: str, base: Path) -> tuple:
     """Run the scenario with the runner; return (bag path, runner stdout, wall s)."""
-    cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--mode", args.mode,
-           "--timing", timing, "--duration", repr(args.duration), "--no-analysis",
-           "--bags", str(base / "bags"), "--results", str(base / "results"), "--name", "bench",
-           "--domain-id", str(args.domain_id)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ftc_bringup.run_scenario",
+        "--mode",
+        args.mode,
+        "--timing",
+        timing,
+        "--duration",
+        repr(args.duration),
+        "--no-analysis",
+        "--bags",
+        str(base / "bags"),
+        "--results",
+        str(base / "results"),
+        "--name",
+        "bench",
+        "--domain-id",
+        str(args.domain_id),
+    ]
     if args.layout:
         cmd += ["--layout", args.layout]
     if args.executor:
@@ -132,8 +178,9 @@ def run_graph(args, timing: str, base: Path) -> tuple:
         cmd += ["--cpu-latency", args.cpu_latency]
     if args.idle_spin is not None:
         cmd += ["--idle-spin", args.idle_spin]
-    sets = list(args.set) + ([f"recorder.compression={args.compression}"]
-                             if args.compression else [])
+    sets = list(args.set) + (
+        [f"recorder.compression={args.compression}"] if args.compression else []
+    )
     if sets:
         cmd += ["--set", *sets]
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
@@ -154,10 +201,22 @@ def runner_settings(stdout: str) -> dict:
     ...")."""
     import re
 
-    m = re.search(r"layout (\w+), executor (\w+), rt priority (\d+), cpu latency (\w+)"
-                  r"(?: µs)?, idle spin (\w+)", stdout)
-    return ({"layout": m.group(1), "executor": m.group(2), "rt_priority": int(m.group(3)),
-             "cpu_latency_us": m.group(4), "idle_spin": m.group(5)} if m else {})
+    m = re.search(
+        r"layout (\w+), executor (\w+), rt priority (\d+), cpu latency (\w+)"
+        r"(?: µs)?, idle spin (\w+)",
+        stdout,
+    )
+    return (
+        {
+            "layout": m.group(1),
+            "executor": m.group(2),
+            "rt_priority": int(m.group(3)),
+            "cpu_latency_us": m.group(4),
+            "idle_spin": m.group(5),
+        }
+        if m
+        else {}
+    )
 
 
 def describe(settings: dict) -> str:
@@ -166,30 +225,65 @@ def describe(settings: dict) -> str:
 
 def add_graph_arguments(ap) -> None:
     ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc")
-    ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80,
-                    help="ROS_DOMAIN_ID of the run (default 150 + pid %% 80)")
+    ap.add_argument(
+        "--domain-id",
+        type=int,
+        default=150 + os.getpid() % 80,
+        help="ROS_DOMAIN_ID of the run (default 150 + pid %% 80)",
+    )
     ap.add_argument("--timeout", type=float, default=900.0, help="kill the run after this many s")
-    ap.add_argument("--layout", choices=("processes", "container"), default=None,
-                    help="run_scenario --layout (default: the runner's)")
-    ap.add_argument("--executor", choices=("single", "events"), default=None,
-                    help="run_scenario --executor (default: $FTC_EXECUTOR or the runner's)")
-    ap.add_argument("--rt-priority", type=int, default=None,
-                    help="run_scenario --rt-priority (default: the runner's)")
-    ap.add_argument("--cpu-latency", default=None, metavar="US|off",
-                    help="run_scenario --cpu-latency (default: the runner's)")
-    ap.add_argument("--idle-spin", choices=("auto", "on", "off"), default=None,
-                    help="run_scenario --idle-spin (default: the runner's)")
-    ap.add_argument("--compression", choices=("none", "zstd", "lz4"), default=None,
-                    help="recorder chunk compression (default: the scenario's, none)")
-    ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
-                    help="run_scenario --set: node parameter overrides")
+    ap.add_argument(
+        "--layout",
+        choices=("processes", "container"),
+        default=None,
+        help="run_scenario --layout (default: the runner's)",
+    )
+    ap.add_argument(
+        "--executor",
+        choices=("single", "events"),
+        default=None,
+        help="run_scenario --executor (default: $FTC_EXECUTOR or the runner's)",
+    )
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        help="run_scenario --rt-priority (default: the runner's)",
+    )
+    ap.add_argument(
+        "--cpu-latency",
+        default=None,
+        metavar="US|off",
+        help="run_scenario --cpu-latency (default: the runner's)",
+    )
+    ap.add_argument(
+        "--idle-spin",
+        choices=("auto", "on", "off"),
+        default=None,
+        help="run_scenario --idle-spin (default: the runner's)",
+    )
+    ap.add_argument(
+        "--compression",
+        choices=("none", "zstd", "lz4"),
+        default=None,
+        help="recorder chunk compression (default: the scenario's, none)",
+    )
+    ap.add_argument(
+        "--set",
+        nargs="+",
+        default=[],
+        metavar="NODE.NAME=VALUE",
+        help="run_scenario --set: node parameter overrides",
+    )
     ap.add_argument("--keep", type=Path, help="keep the bag under this folder")
     ap.add_argument("--out", type=Path, help="JSON output (default bench/results/<script>.json)")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--duration", type=float, default=5.0, help="simulated s (default %(default)s)")
+    ap.add_argument(
+        "--duration", type=float, default=5.0, help="simulated s (default %(default)s)"
+    )
     add_graph_arguments(ap)
     args = ap.parse_args(argv)
     machine = machine_info()
@@ -201,9 +295,9 @@ def main(argv=None) -> int:
         files = list(bag.glob("*.mcap"))
         size = sum(f.stat().st_size for f in files)
         meta = (bag / "metadata.yaml").read_text()
-        compression = [ln.strip() for ln in meta.splitlines()
-                       if "compression" in ln and ":" in ln]
+        compression = [ln.strip() for ln in meta.splitlines() if "compression" in ln and ":" in ln]
         import zstandard
+
         zsize = sum(len(zstandard.ZstdCompressor(level=3).compress(f.read_bytes())) for f in files)
 
     n_ticks = int(round(args.duration * rate))
@@ -223,30 +317,45 @@ def main(argv=None) -> int:
         "blocks_ticks_per_s": blocks,
         "ratio_to_floor_3hop_single": (median(blocks) / floor) if floor else None,
         "floor_3hop_single_ticks_per_s": floor,
-        "stamped_topics_missing_stamps": losses, "stamp_span_ticks": span,
-        "unstamped_topic_counts": unstamped, "joint_states_count": len(log),
+        "stamped_topics_missing_stamps": losses,
+        "stamp_span_ticks": span,
+        "unstamped_topic_counts": unstamped,
+        "joint_states_count": len(log),
         "all_counts": data["counts"],
-        "bag_bytes": size, "bag_bytes_per_sim_s": size / args.duration,
+        "bag_bytes": size,
+        "bag_bytes_per_sim_s": size / args.duration,
         "bag_compression_settings": compression,
-        "zstd3_whole_file_bytes": zsize, "zstd3_ratio": size / zsize,
-        "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
+        "zstd3_whole_file_bytes": zsize,
+        "zstd3_ratio": size / zsize,
+        "run_wall_s": wall,
+        "sim_s": args.duration,
+        "mode": args.mode,
         "runner_settings": runner_settings(stdout),
         "cpu_s_per_process": cpu_per_process(cpu_line),
         "callback_time_per_node": callback_times(data["diagnostics"]),
     }
-    print(f"lockstep ticks/s (recorder log time of /joint_states): overall {overall:.0f}, "
-          f"median of 1000-tick blocks {median(blocks):.0f} (blocks: "
-          + ", ".join(f"{b:.0f}" for b in blocks) + ")")
+    print(
+        f"lockstep ticks/s (recorder log time of /joint_states): overall {overall:.0f}, "
+        f"median of 1000-tick blocks {median(blocks):.0f} (blocks: "
+        + ", ".join(f"{b:.0f}" for b in blocks)
+        + ")"
+    )
     if floor:
-        print(f"  ratio to the 3-hop transport ceiling (single, {floor:.0f}/s): "
-              f"{median(blocks) / floor:.3f}")
+        print(
+            f"  ratio to the 3-hop transport ceiling (single, {floor:.0f}/s): "
+            f"{median(blocks) / floor:.3f}"
+        )
     print(f"recorder: stamps missing per stamped topic (of {n_ticks + 1}): {losses}")
     print(f"  unstamped topic counts (vs {len(log)} /joint_states): {unstamped}")
-    print(f"bag: {size / 1e6:.2f} MB for {args.duration:g} s simulated = "
-          f"{size / args.duration / 1e6:.3f} MB per simulated s; settings {compression}; "
-          f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})")
-    print(f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown); "
-          + describe(fig["runner_settings"]))
+    print(
+        f"bag: {size / 1e6:.2f} MB for {args.duration:g} s simulated = "
+        f"{size / args.duration / 1e6:.3f} MB per simulated s; settings {compression}; "
+        f"whole-file zstd -3 would give {zsize / 1e6:.2f} MB (ratio {size / zsize:.1f})"
+    )
+    print(
+        f"run wall time {wall:.1f} s (includes start-up, discovery, shutdown); "
+        + describe(fig["runner_settings"])
+    )
     finish("graph_lockstep", argv, cmd, fig, machine, args.out)
     return 0
 

@@ -39,9 +39,18 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from graph_lockstep import (  # noqa: E402
+    add_graph_arguments,
+    callback_times,
+    cpu_per_process,
+    describe,
+    finish,
+    read_bag,
+    run_graph,
+    runner_settings,
+)
+
 from benchinfo import machine_info, median, percentile  # noqa: E402
-from graph_lockstep import (add_graph_arguments, callback_times, cpu_per_process,  # noqa: E402
-                            describe, finish, read_bag, run_graph, runner_settings)
 
 #: Topics the controller publishes once per tick it answers.
 CONTROLLER_TOPICS = ("/ftc_controller/torque", "/ftc_controller/reference")
@@ -49,8 +58,9 @@ CONTROLLER_TOPICS = ("/ftc_controller/torque", "/ftc_controller/reference")
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--duration", type=float, default=60.0,
-                    help="simulated = wall s (default %(default)s)")
+    ap.add_argument(
+        "--duration", type=float, default=60.0, help="simulated = wall s (default %(default)s)"
+    )
     add_graph_arguments(ap)
     args = ap.parse_args(argv)
     machine = machine_info()
@@ -65,7 +75,7 @@ def main(argv=None) -> int:
     ticks = int(round(float(plant.get("time_s", "nan")) * 1000))
     late = int(plant.get("late_ticks", -1))
     log = data["js_log_ns"]
-    jitter = [abs((b - a) - period_ns) / 1e3 for a, b in zip(log, log[1:])]
+    jitter = [abs((b - a) - period_ns) / 1e3 for a, b in zip(log, log[1:], strict=False)]
     newest = {t: max(s) for t, s in data["stamps"].items() if s}
     missing = {t: newest[t] + 1 - len(s) for t, s in data["stamps"].items() if s}
     # The controller publishes nothing for a tick it missed (no estimates in time): those
@@ -85,52 +95,76 @@ def main(argv=None) -> int:
     # Late ticks in each simulated second (the plant reports its count once a second):
     # steady state against bursts.
     series = data["plant_late"]
-    per_second = [b[1] - a[1] for a, b in zip(series, series[1:])
-                  if abs(b[0] - a[0] - 1.0) < 1e-6]
+    per_second = [
+        b[1] - a[1]
+        for a, b in zip(series, series[1:], strict=False)
+        if abs(b[0] - a[0] - 1.0) < 1e-6
+    ]
     fig = {
-        "ticks": ticks, "achieved_ticks_per_wall_s": achieved, "late_ticks": late,
+        "ticks": ticks,
+        "achieved_ticks_per_wall_s": achieved,
+        "late_ticks": late,
         "late_share": late / ticks if ticks else None,
-        "wall_periods": periods, "skipped_periods": skipped,
+        "wall_periods": periods,
+        "skipped_periods": skipped,
         "late_or_skipped_share": (late + skipped) / periods if periods else None,
         "late_ticks_per_second": per_second,
         "late_per_second_median": median(per_second) if per_second else None,
         "seconds_with_at_most_10_late": sum(1 for n in per_second if n <= 10),
-        "jitter_us_median": median(jitter), "jitter_us_p99": percentile(jitter, 99),
-        "jitter_us_max": max(jitter), "intervals": len(jitter),
+        "jitter_us_median": median(jitter),
+        "jitter_us_p99": percentile(jitter, 99),
+        "jitter_us_max": max(jitter),
+        "intervals": len(jitter),
         "stamps_missing_per_stamped_topic": missing,
         "recorder_losses_per_stamped_topic": lost,
-        "command_latency_us": {k: float(plant.get(f"command_latency_us_{k}", "nan"))
-                               for k in ("mean", "p50", "p99", "max")},
+        "command_latency_us": {
+            k: float(plant.get(f"command_latency_us_{k}", "nan"))
+            for k in ("mean", "p50", "p99", "max")
+        },
         "controller_safe_entries": int(ctl.get("safe_entries", -1)),
         "controller_missed_total": int(ctl.get("missed_total", -1)),
         "cpu_s_per_process": cpu_per_process(cpu_line),
         "callback_time_per_node": callback_times(data["diagnostics"]),
-        "run_wall_s": wall, "sim_s": args.duration, "mode": args.mode,
+        "run_wall_s": wall,
+        "sim_s": args.duration,
+        "mode": args.mode,
         "runner_settings": runner_settings(stdout),
     }
     print(describe(fig["runner_settings"]))
-    print(f"real time 1 kHz, {args.duration:g} s: {ticks} ticks, {late} late "
-          f"({100 * fig['late_share']:.3f} %); controller safe-hold entries "
-          f"{fig['controller_safe_entries']}, missed ticks {fig['controller_missed_total']}")
+    print(
+        f"real time 1 kHz, {args.duration:g} s: {ticks} ticks, {late} late "
+        f"({100 * fig['late_share']:.3f} %); controller safe-hold entries "
+        f"{fig['controller_safe_entries']}, missed ticks {fig['controller_missed_total']}"
+    )
     if per_second:
-        print(f"late ticks per simulated second: median {fig['late_per_second_median']:g}, "
-              f"max {max(per_second)}; {fig['seconds_with_at_most_10_late']} of "
-              f"{len(per_second)} seconds with at most 10 (1 %); per second: "
-              + " ".join(map(str, per_second)))
-    print(f"achieved rate (recorder receive times of /joint_states): {achieved:.1f} ticks/s; "
-          f"{skipped} of {periods} wall periods skipped by the plant's timer (it could not keep "
-          f"them); late or skipped: {100 * fig['late_or_skipped_share']:.3f} %")
-    print(f"tick jitter |interval - 1 ms| at the recorder (µs): "
-          f"median {fig['jitter_us_median']:.1f}, "
-          f"p99 {fig['jitter_us_p99']:.1f}, max {fig['jitter_us_max']:.1f} "
-          f"({len(jitter)} intervals)")
+        print(
+            f"late ticks per simulated second: median {fig['late_per_second_median']:g}, "
+            f"max {max(per_second)}; {fig['seconds_with_at_most_10_late']} of "
+            f"{len(per_second)} seconds with at most 10 (1 %); per second: "
+            + " ".join(map(str, per_second))
+        )
+    print(
+        f"achieved rate (recorder receive times of /joint_states): {achieved:.1f} ticks/s; "
+        f"{skipped} of {periods} wall periods skipped by the plant's timer (it could not keep "
+        f"them); late or skipped: {100 * fig['late_or_skipped_share']:.3f} %"
+    )
+    print(
+        f"tick jitter |interval - 1 ms| at the recorder (µs): "
+        f"median {fig['jitter_us_median']:.1f}, "
+        f"p99 {fig['jitter_us_p99']:.1f}, max {fig['jitter_us_max']:.1f} "
+        f"({len(jitter)} intervals)"
+    )
     lat = fig["command_latency_us"]
-    print(f"command latency, measurement published -> its torque received at the plant (µs): "
-          f"mean {lat['mean']:.0f}, p50 {lat['p50']:.0f}, p99 {lat['p99']:.0f}, "
-          f"max {lat['max']:.0f}")
-    print(f"recorder losses per stamped topic (ticks missing from the bag; for the controller's, "
-          f"up to its last report at tick {k_report}, less the {missed} ticks it missed and "
-          f"never sent): {lost}")
+    print(
+        f"command latency, measurement published -> its torque received at the plant (µs): "
+        f"mean {lat['mean']:.0f}, p50 {lat['p50']:.0f}, p99 {lat['p99']:.0f}, "
+        f"max {lat['max']:.0f}"
+    )
+    print(
+        f"recorder losses per stamped topic (ticks missing from the bag; for the controller's, "
+        f"up to its last report at tick {k_report}, less the {missed} ticks it missed and "
+        f"never sent): {lost}"
+    )
     finish("graph_realtime", argv, cmd, fig, machine, args.out)
     return 0
 

@@ -6,7 +6,7 @@ What is measured: one node on an EventsExecutor publishes a sensor_msgs/JointSta
 one, ``--messages`` times; wall and CPU time per message.  Variants: the subscription takes
 a Python message or the serialized bytes (``raw=True``); the publisher publishes a message
 or bytes; a second subscription on the same topic (one more take per message); and the
-graph's own path: raw take decoded by ``puma_sim.cdr``, bytes encoded by it for each publish.
+graph's own path: raw take decoded by ``ftc_ros.cdr``, bytes encoded by it for each publish.
 
 Why: in the graph_container every tick is ~10 takes and 9 publications within one process;
 this says what raw (serialized) subscriptions and publications would save per message, and
@@ -29,16 +29,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from benchinfo import machine_info, write_results  # noqa: E402
 
-
 #: A subscriber in a process of its own (what a recorder in another process is to the graph).
 REMOTE_SUBSCRIBER = """
 import sys, rclpy, rclpy.executors
 from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
-from puma_sim import ros_io
+from ftc_ros import topics
 rclpy.init(domain_id=int(sys.argv[1]))
 node = rclpy.create_node("message_costs_remote")
-node.create_subscription(JointState, "/message_costs", lambda m: None, ros_io.DATA_QOS, raw=True)
+node.create_subscription(JointState, "/message_costs", lambda m: None, topics.DATA_QOS, raw=True)
 ex = EventsExecutor()
 ex.add_node(node)
 try:
@@ -49,21 +48,28 @@ except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
 """
 
 
-def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int,
-        codec: bool = False, remote: bool = False) -> dict:
+def one(
+    raw_sub: bool,
+    raw_pub: bool,
+    subscribers: int,
+    n: int,
+    domain: int,
+    codec: bool = False,
+    remote: bool = False,
+) -> dict:
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    from puma_sim import cdr, ros_io
+    from ftc_ros import cdr, topics
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node("message_costs", context=ctx)
     executor = EventsExecutor(context=ctx)
     executor.add_node(node)
-    pub = node.create_publisher(JointState, "/message_costs", ros_io.DATA_QOS)
+    pub = node.create_publisher(JointState, "/message_costs", topics.DATA_QOS)
     msg = JointState(name=["joint_1", "joint_2", "joint_3"], position=[0.1, 0.2, 0.3])
     data = serialize_message(msg)
     count = [0]
@@ -73,7 +79,7 @@ def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int,
         if codec:
             cdr.decode_joint_state(m).position[0]
         elif raw_sub:
-            struct.unpack_from("<iI", m, 4)          # the stamp, as a raw reader would
+            struct.unpack_from("<iI", m, 4)  # the stamp, as a raw reader would
         else:
             m.position[0]
         if count[0] < n:
@@ -83,14 +89,18 @@ def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int,
                 pub.publish(data if raw_pub else msg)
 
     for i in range(subscribers):
-        node.create_subscription(JointState, "/message_costs",
-                                 on_message if i == 0 else (lambda m: None),
-                                 ros_io.DATA_QOS, raw=raw_sub)
+        node.create_subscription(
+            JointState,
+            "/message_costs",
+            on_message if i == 0 else (lambda m: None),
+            topics.DATA_QOS,
+            raw=raw_sub,
+        )
     far = None
     if remote:
         far = subprocess.Popen([sys.executable, "-c", REMOTE_SUBSCRIBER, str(domain)])
         deadline = time.monotonic() + 30.0
-        while pub.get_subscription_count() < subscribers + 1:       # readiness, polled
+        while pub.get_subscription_count() < subscribers + 1:  # readiness, polled
             if time.monotonic() > deadline:
                 far.kill()
                 raise SystemExit("message_costs: the remote subscriber never matched")
@@ -106,39 +116,64 @@ def one(raw_sub: bool, raw_pub: bool, subscribers: int, n: int, domain: int,
     executor.shutdown()
     node.destroy_node()
     ctx.try_shutdown()
-    return {"raw_subscription": raw_sub, "raw_publish": raw_pub, "cdr_codec": codec,
-            "subscribers": subscribers, "remote_subscriber": remote,
-            "messages": n, "wall_us_per_message": wall / n * 1e6,
-            "cpu_us_per_message": cpu / n * 1e6}
+    return {
+        "raw_subscription": raw_sub,
+        "raw_publish": raw_pub,
+        "cdr_codec": codec,
+        "subscribers": subscribers,
+        "remote_subscriber": remote,
+        "messages": n,
+        "wall_us_per_message": wall / n * 1e6,
+        "cpu_us_per_message": cpu / n * 1e6,
+    }
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--messages", type=int, default=20000)
     ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80)
-    ap.add_argument("--out", type=Path,
-                    help="JSON output (default bench/results/message_costs.json)")
+    ap.add_argument(
+        "--out", type=Path, help="JSON output (default bench/results/message_costs.json)"
+    )
     args = ap.parse_args(argv)
     machine = machine_info()
-    one(False, False, 1, min(args.messages, 2000), args.domain_id)   # warm-up, discarded
-    rows = [one(rs, rp, k, args.messages, args.domain_id, codec, remote)
-            for rs, rp, k, codec, remote in (
-                (False, False, 1, False, False), (True, False, 1, False, False),
-                (False, True, 1, False, False), (True, True, 1, False, False),
-                (False, False, 2, False, False), (True, True, 1, True, False),
-                (True, True, 1, True, True))]
-    print("publish + take of one JointState in one process (EventsExecutor), per message; "
-          "CPU of this process only:")
-    print("raw take  raw publish  puma_sim.cdr  subscribers  + one in another process  "
-          "wall µs  CPU µs")
+    one(False, False, 1, min(args.messages, 2000), args.domain_id)  # warm-up, discarded
+    rows = [
+        one(rs, rp, k, args.messages, args.domain_id, codec, remote)
+        for rs, rp, k, codec, remote in (
+            (False, False, 1, False, False),
+            (True, False, 1, False, False),
+            (False, True, 1, False, False),
+            (True, True, 1, False, False),
+            (False, False, 2, False, False),
+            (True, True, 1, True, False),
+            (True, True, 1, True, True),
+        )
+    ]
+    print(
+        "publish + take of one JointState in one process (EventsExecutor), per message; "
+        "CPU of this process only:"
+    )
+    print(
+        "raw take  raw publish  ftc_ros.cdr  subscribers  + one in another process  "
+        "wall µs  CPU µs"
+    )
     for r in rows:
-        print(f"{str(r['raw_subscription']):9s} {str(r['raw_publish']):12s} "
-              f"{str(r['cdr_codec']):13s} {r['subscribers']:11d}  "
-              f"{str(r['remote_subscriber']):25s}"
-              f"  {r['wall_us_per_message']:7.1f} {r['cpu_us_per_message']:7.1f}")
-    path = write_results("message_costs", {
-        "command": "python bench/message_costs.py " + " ".join(argv or sys.argv[1:]),
-        "results": rows}, machine, args.out)
+        print(
+            f"{str(r['raw_subscription']):9s} {str(r['raw_publish']):12s} "
+            f"{str(r['cdr_codec']):13s} {r['subscribers']:11d}  "
+            f"{str(r['remote_subscriber']):25s}"
+            f"  {r['wall_us_per_message']:7.1f} {r['cpu_us_per_message']:7.1f}"
+        )
+    path = write_results(
+        "message_costs",
+        {
+            "command": "python bench/message_costs.py " + " ".join(argv or sys.argv[1:]),
+            "results": rows,
+        },
+        machine,
+        args.out,
+    )
     print(f"wrote {path}")
     return 0
 

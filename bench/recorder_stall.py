@@ -9,7 +9,7 @@ would stop as a whole.)  From the bag: the
 ticks missing on each stamped topic (first and last missing tick), and the runner's exit
 code (it fails when the bag misses a tick of a per-tick topic).
 
-Why: the publishers keep the last ``ros_io.DATA_QOS.depth`` samples of each topic for a
+Why: the publishers keep the last ``topics.DATA_QOS.depth`` samples of each topic for a
 subscriber that has not acknowledged them; a stall longer than that many ticks loses the
 oldest.  ``test_reliability_graph`` checks the 0.5 s case on every test run.
 
@@ -34,9 +34,11 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from benchinfo import machine_info, write_results  # noqa: E402
-from ftc_bringup.processes import pids_with  # noqa: E402
 from graph_lockstep import STAMPED, read_bag  # noqa: E402
+
+from ftc_bringup.processes import pids_with  # noqa: E402
+
+from benchinfo import machine_info, write_results  # noqa: E402
 
 TICK_NS = 1_000_000
 
@@ -50,15 +52,31 @@ def start(duration: float, base: Path):
     """The runner, once its first progress line after t = 0 is out: (process, its output
     so far, the recorder's PID, the bag)."""
     bag = base / "bags" / "stall"
-    cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", repr(duration),
-           "--name", "stall", "--bags", str(base / "bags"), "--results", str(base / "results"),
-           "--no-analysis", "--fault-onset", "none", "--layout", "processes"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ftc_bringup.run_scenario",
+        "--duration",
+        repr(duration),
+        "--name",
+        "stall",
+        "--bags",
+        str(base / "bags"),
+        "--results",
+        str(base / "results"),
+        "--no-analysis",
+        "--fault-onset",
+        "none",
+        "--layout",
+        "processes",
+    ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    env.pop("ROS_DOMAIN_ID", None)                    # the runner picks a free one
-    run = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                           text=True)
+    env.pop("ROS_DOMAIN_ID", None)  # the runner picks a free one
+    run = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     lines = []
-    for line in run.stdout:                           # progress: one line per 10 % of the run
+    for line in run.stdout:  # progress: one line per 10 % of the run
         lines.append(line)
         if line.strip().startswith("t =") and not line.strip().startswith("t =   0.00"):
             break
@@ -69,7 +87,7 @@ def start(duration: float, base: Path):
 def stall(pid: int, seconds: float) -> None:
     os.kill(pid, signal.SIGSTOP)
     try:
-        time.sleep(seconds)                           # the stall itself
+        time.sleep(seconds)  # the stall itself
     finally:
         os.kill(pid, signal.SIGCONT)
 
@@ -84,11 +102,19 @@ def one(stall_s: float, duration: float, base: Path) -> dict:
     missing = {}
     for topic in STAMPED:
         gone = sorted(set(range(ticks)) - stamps[topic])
-        missing[topic] = {"count": len(gone), "first": gone[0] if gone else None,
-                          "last": gone[-1] if gone else None}
+        missing[topic] = {
+            "count": len(gone),
+            "first": gone[0] if gone else None,
+            "last": gone[-1] if gone else None,
+        }
     complaint = next((ln.strip() for ln in lines if ln.startswith("run_scenario:")), "")
-    return {"stall_s": stall_s, "duration_s": duration, "runner_exit": code,
-            "runner_says": complaint, "missing_per_stamped_topic": missing}
+    return {
+        "stall_s": stall_s,
+        "duration_s": duration,
+        "runner_exit": code,
+        "runner_says": complaint,
+        "missing_per_stamped_topic": missing,
+    }
 
 
 def rss_after_stalls(stalls: int, base: Path) -> dict:
@@ -97,13 +123,13 @@ def rss_after_stalls(stalls: int, base: Path) -> dict:
     try:
         for i in range(stalls):
             stall(recorder, 1.2)
-            time.sleep(3.0)                           # spacing: let it catch up
+            time.sleep(3.0)  # spacing: let it catch up
             series.append((f"after stall {i + 1}", rss_mb(recorder)))
-        for i in range(3):
+        for _ in range(3):
             time.sleep(2.0)
             series.append(("no stall", rss_mb(recorder)))
     finally:
-        run.send_signal(signal.SIGINT)                # the runner stops its nodes
+        run.send_signal(signal.SIGINT)  # the runner stops its nodes
         try:
             run.wait(timeout=60)
         except subprocess.TimeoutExpired:
@@ -115,13 +141,23 @@ def rss_after_stalls(stalls: int, base: Path) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--stalls", type=float, nargs="+", default=[0.5, 1.5, 2.5, 4.0],
-                    help="stall lengths, s (default 0.5 1.5 2.5 4)")
+    ap.add_argument(
+        "--stalls",
+        type=float,
+        nargs="+",
+        default=[0.5, 1.5, 2.5, 4.0],
+        help="stall lengths, s (default 0.5 1.5 2.5 4)",
+    )
     ap.add_argument("--duration", type=float, default=8.0, help="simulated s per run")
-    ap.add_argument("--rss-stalls", type=int, default=3,
-                    help="stalls of the memory run (default 3; 0 = no memory run)")
-    ap.add_argument("--out", type=Path,
-                    help="JSON output (default bench/results/recorder_stall.json)")
+    ap.add_argument(
+        "--rss-stalls",
+        type=int,
+        default=3,
+        help="stalls of the memory run (default 3; 0 = no memory run)",
+    )
+    ap.add_argument(
+        "--out", type=Path, help="JSON output (default bench/results/recorder_stall.json)"
+    )
     args = ap.parse_args(argv)
     machine = machine_info()
     rows = []
@@ -132,18 +168,30 @@ def main(argv=None) -> int:
         js = r["missing_per_stamped_topic"]["/joint_states"]
         worst = max(m["count"] for m in r["missing_per_stamped_topic"].values())
         where = f" (ticks {js['first']}..{js['last']})" if js["count"] else ""
-        print(f"recorder stopped {s:g} s: /joint_states {js['count']} ticks missing{where}, "
-              f"worst stamped topic {worst}; runner exit {r['runner_exit']}"
-              + (f": {r['runner_says'][:160]}" if r["runner_says"] else ""), flush=True)
+        print(
+            f"recorder stopped {s:g} s: /joint_states {js['count']} ticks missing{where}, "
+            f"worst stamped topic {worst}; runner exit {r['runner_exit']}"
+            + (f": {r['runner_says'][:160]}" if r["runner_says"] else ""),
+            flush=True,
+        )
     memory = None
     if args.rss_stalls:
         with tempfile.TemporaryDirectory(prefix="bench_stall_") as tmp:
             memory = rss_after_stalls(args.rss_stalls, Path(tmp))
-        print("recorder RSS (MB) around stalls of 1.2 s: " + ", ".join(
-            f"{k} {v}" for k, v in memory["recorder_rss_mb"]))
-    path = write_results("recorder_stall", {
-        "command": "python bench/recorder_stall.py " + " ".join(argv or sys.argv[1:]),
-        "results": rows, "memory": memory}, machine, args.out)
+        print(
+            "recorder RSS (MB) around stalls of 1.2 s: "
+            + ", ".join(f"{k} {v}" for k, v in memory["recorder_rss_mb"])
+        )
+    path = write_results(
+        "recorder_stall",
+        {
+            "command": "python bench/recorder_stall.py " + " ".join(argv or sys.argv[1:]),
+            "results": rows,
+            "memory": memory,
+        },
+        machine,
+        args.out,
+    )
     print(f"wrote {path}")
     return 0
 

@@ -60,13 +60,16 @@ HOPS = (3, 4)
 def _make_executor(kind: str):
     if kind == "single":
         from rclpy.executors import SingleThreadedExecutor
+
         return SingleThreadedExecutor()
     from rclpy.experimental import EventsExecutor
+
     return EventsExecutor()
 
 
 def _qos():
-    from puma_sim.ros_io import DATA_QOS
+    from ftc_ros.topics import DATA_QOS
+
     return DATA_QOS
 
 
@@ -92,7 +95,7 @@ def run_pong(args) -> int:
         elif style == "spin_once":
             while rclpy.ok():
                 ex.spin_once(timeout_sec=1.0)
-        else:   # the executor's own loop; EventsExecutor needs a timeout (see --pong-spin)
+        else:  # the executor's own loop; EventsExecutor needs a timeout (see --pong-spin)
             never = Future()
             while rclpy.ok():
                 ex.spin_until_future_complete(never, timeout_sec=3600.0)
@@ -130,7 +133,7 @@ def run_ping(args) -> int:
     def on_pong(reply):
         t = clock()
         if reply.header.stamp.sec != st["seq"]:
-            st["stale"] += 1               # an answer to a resent priming ping
+            st["stale"] += 1  # an answer to a resent priming ping
             return
         if not st["counting"]:
             primed.set_result(True)
@@ -169,10 +172,17 @@ def run_ping(args) -> int:
     wall = time.perf_counter() - c0
     ru1 = resource.getrusage(resource.RUSAGE_SELF)
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
-    result = {"executor": args.executor, "rtt_ns": rtt, "complete": done.done(),
-              "priming_resends": resends, "stale_answers": st["stale"],
-              "matched_after_s": t_matched - (deadline - args.discovery_timeout),
-              "timed_wall_s": wall, "cpu_s": cpu, "round_trips_timed": st["n"]}
+    result = {
+        "executor": args.executor,
+        "rtt_ns": rtt,
+        "complete": done.done(),
+        "priming_resends": resends,
+        "stale_answers": st["stale"],
+        "matched_after_s": t_matched - (deadline - args.discovery_timeout),
+        "timed_wall_s": wall,
+        "cpu_s": cpu,
+        "round_trips_timed": st["n"],
+    }
     Path(args.result_file).write_text(json.dumps(result))
     # Results are safe on disk before any teardown that might hang.
     ex.shutdown()
@@ -183,10 +193,18 @@ def run_ping(args) -> int:
 
 # --- parent: orchestrate, bound, summarise ----------------------------------------------
 def _child(role: str, executor: str, env: dict, extra=()):
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--role", role,
-           "--executor", executor, *extra]
-    return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--role",
+        role,
+        "--executor",
+        executor,
+        *extra,
+    ]
+    return subprocess.Popen(
+        cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
 
 
 def _stop(proc, sigint_wait: float) -> bool:
@@ -208,15 +226,28 @@ def one_run(executor: str, args, env: dict) -> dict:
     with tempfile.TemporaryDirectory(prefix="bench_tf_") as tmp:
         result_file = Path(tmp) / "ping.json"
         pong = _child("pong", executor, env, ["--pong-spin", args.pong_spin])
-        ping = _child("ping", executor, env, [
-            "--result-file", str(result_file), "--rounds", str(args.rounds),
-            "--warmup", str(args.warmup), "--discovery-timeout", str(args.discovery_timeout),
-            "--run-timeout", str(args.run_timeout)])
+        ping = _child(
+            "ping",
+            executor,
+            env,
+            [
+                "--result-file",
+                str(result_file),
+                "--rounds",
+                str(args.rounds),
+                "--warmup",
+                str(args.warmup),
+                "--discovery-timeout",
+                str(args.discovery_timeout),
+                "--run-timeout",
+                str(args.run_timeout),
+            ],
+        )
         limit = args.discovery_timeout + args.run_timeout + 10.0
         ping_killed = False
         try:
             ping.wait(limit)
-        except subprocess.TimeoutExpired:       # teardown hang: results may still be on disk
+        except subprocess.TimeoutExpired:  # teardown hang: results may still be on disk
             ping.kill()
             ping.wait()
             ping_killed = True
@@ -225,11 +256,14 @@ def one_run(executor: str, args, env: dict) -> dict:
         pong.stderr.close()
         ping.stderr.close()
         if not result_file.exists():
-            raise RuntimeError(f"{executor}: ping produced no result (exit {ping.returncode}, "
-                               f"killed={ping_killed}): {err[-500:]}")
+            raise RuntimeError(
+                f"{executor}: ping produced no result (exit {ping.returncode}, "
+                f"killed={ping_killed}): {err[-500:]}"
+            )
         res = json.loads(result_file.read_text())
-    res.update(ping_exit=ping.returncode, ping_killed=ping_killed,
-               pong_exited_on_sigint=pong_clean)
+    res.update(
+        ping_exit=ping.returncode, ping_killed=ping_killed, pong_exited_on_sigint=pong_clean
+    )
     return res
 
 
@@ -241,13 +275,15 @@ def summarise(runs: list) -> dict:
     cpu_per_rt = 1e6 * sum(r["cpu_s"] for r in runs) / timed
     return {
         "samples": len(rtt_us),
-        "rtt_median_us": med, "rtt_p99_us": p99,
+        "rtt_median_us": med,
+        "rtt_p99_us": p99,
         "rtt_p50_per_repeat_us": [median([x / 1e3 for x in r["rtt_ns"]]) for r in runs],
         "one_way_us": one_way,
         "ring_ceiling_ticks_per_s": {str(k): 1e6 / (k * one_way) for k in HOPS},
         "ping_cpu_per_round_trip_us": cpu_per_rt,
-        "cpu_bound_ring_ticks_per_s": {str(k): (os.cpu_count() or 1) * 1e6 / (k * cpu_per_rt)
-                                       for k in HOPS},
+        "cpu_bound_ring_ticks_per_s": {
+            str(k): (os.cpu_count() or 1) * 1e6 / (k * cpu_per_rt) for k in HOPS
+        },
         "priming_resends": [r["priming_resends"] for r in runs],
         "discovery_s": [round(r["matched_after_s"], 3) for r in runs],
         "pong_exited_on_sigint": [r["pong_exited_on_sigint"] for r in runs],
@@ -256,53 +292,81 @@ def summarise(runs: list) -> dict:
 
 
 def print_table(summary: dict) -> None:
-    print(f"{'executor':<8} {'n':>6} {'RTT p50 us':>10} {'RTT p99 us':>10} {'one-way us':>10} "
-          + " ".join(f"{f'ceil k={k} /s':>12}" for k in HOPS)
-          + f" {'CPU/RT us':>9} " + " ".join(f"{f'cpu k={k} /s':>11}" for k in HOPS))
+    print(
+        f"{'executor':<8} {'n':>6} {'RTT p50 us':>10} {'RTT p99 us':>10} {'one-way us':>10} "
+        + " ".join(f"{f'ceil k={k} /s':>12}" for k in HOPS)
+        + f" {'CPU/RT us':>9} "
+        + " ".join(f"{f'cpu k={k} /s':>11}" for k in HOPS)
+    )
     for ex, s in summary.items():
-        print(f"{ex:<8} {s['samples']:>6} {s['rtt_median_us']:>10.1f} {s['rtt_p99_us']:>10.1f} "
-              f"{s['one_way_us']:>10.1f} "
-              + " ".join(f"{s['ring_ceiling_ticks_per_s'][str(k)]:>12.0f}" for k in HOPS)
-              + f" {s['ping_cpu_per_round_trip_us']:>9.1f} "
-              + " ".join(f"{s['cpu_bound_ring_ticks_per_s'][str(k)]:>11.0f}" for k in HOPS))
+        print(
+            f"{ex:<8} {s['samples']:>6} {s['rtt_median_us']:>10.1f} {s['rtt_p99_us']:>10.1f} "
+            f"{s['one_way_us']:>10.1f} "
+            + " ".join(f"{s['ring_ceiling_ticks_per_s'][str(k)]:>12.0f}" for k in HOPS)
+            + f" {s['ping_cpu_per_round_trip_us']:>9.1f} "
+            + " ".join(f"{s['cpu_bound_ring_ticks_per_s'][str(k)]:>11.0f}" for k in HOPS)
+        )
     for ex, s in summary.items():
-        print(f"  {ex}: per-repeat RTT p50 (us) "
-              f"{', '.join(f'{x:.1f}' for x in s['rtt_p50_per_repeat_us'])}; discovery (s) "
-              f"{s['discovery_s']}; priming resends {s['priming_resends']}; pong exited on "
-              f"SIGINT {s['pong_exited_on_sigint']}; ping killed in teardown "
-              f"{s['ping_killed_in_teardown']}")
+        print(
+            f"  {ex}: per-repeat RTT p50 (us) "
+            f"{', '.join(f'{x:.1f}' for x in s['rtt_p50_per_repeat_us'])}; discovery (s) "
+            f"{s['discovery_s']}; priming resends {s['priming_resends']}; pong exited on "
+            f"SIGINT {s['pong_exited_on_sigint']}; ping killed in teardown "
+            f"{s['ping_killed_in_teardown']}"
+        )
     if "single" in summary and "events" in summary:
         a, b = summary["single"], summary["events"]
-        print(f"  ratio single/events: RTT p50 {a['rtt_median_us'] / b['rtt_median_us']:.2f}, "
-              f"p99 {a['rtt_p99_us'] / b['rtt_p99_us']:.2f}, CPU per round trip "
-              f"{a['ping_cpu_per_round_trip_us'] / b['ping_cpu_per_round_trip_us']:.2f}")
+        print(
+            f"  ratio single/events: RTT p50 {a['rtt_median_us'] / b['rtt_median_us']:.2f}, "
+            f"p99 {a['rtt_p99_us'] / b['rtt_p99_us']:.2f}, CPU per round trip "
+            f"{a['ping_cpu_per_round_trip_us'] / b['ping_cpu_per_round_trip_us']:.2f}"
+        )
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rounds", type=int, default=5000, help="timed round trips per repeat "
-                    "(default %(default)s)")
-    ap.add_argument("--warmup", type=int, default=500, help="untimed round trips first "
-                    "(default %(default)s)")
-    ap.add_argument("--repeats", type=int, default=3, help="runs per executor, interleaved "
-                    "(default %(default)s)")
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=5000,
+        help="timed round trips per repeat (default %(default)s)",
+    )
+    ap.add_argument(
+        "--warmup", type=int, default=500, help="untimed round trips first (default %(default)s)"
+    )
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="runs per executor, interleaved (default %(default)s)",
+    )
     ap.add_argument("--executors", nargs="+", choices=EXECUTORS, default=list(EXECUTORS))
-    ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 80,
-                    help="ROS_DOMAIN_ID of the children (default 150 + pid %% 80)")
-    ap.add_argument("--out", type=Path, help="JSON output (default "
-                    "bench/results/transport_floor.json)")
+    ap.add_argument(
+        "--domain-id",
+        type=int,
+        default=150 + os.getpid() % 80,
+        help="ROS_DOMAIN_ID of the children (default 150 + pid %% 80)",
+    )
+    ap.add_argument(
+        "--out", type=Path, help="JSON output (default bench/results/transport_floor.json)"
+    )
     ap.add_argument("--discovery-timeout", type=float, default=15.0, help=argparse.SUPPRESS)
     ap.add_argument("--run-timeout", type=float, default=120.0, help=argparse.SUPPRESS)
     ap.add_argument("--sigint-wait", type=float, default=5.0, help=argparse.SUPPRESS)
     # Child roles (the script starts itself); not for direct use.
-    ap.add_argument("--role", choices=("main", "ping", "pong"), default="main",
-                    help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--role", choices=("main", "ping", "pong"), default="main", help=argparse.SUPPRESS
+    )
     ap.add_argument("--executor", choices=EXECUTORS, default="single", help=argparse.SUPPRESS)
-    ap.add_argument("--pong-spin", choices=("auto", "spin", "spin_once", "until_future"),
-                    default="auto", help="how pong spins: auto = spin() for single, "
-                    "spin_until_future_complete(never, timeout_sec=3600) for events (with "
-                    "these wheels EventsExecutor.spin() dispatches nothing and ignores SIGINT; "
-                    "'spin' reproduces that: ping then reports no answer)")
+    ap.add_argument(
+        "--pong-spin",
+        choices=("auto", "spin", "spin_once", "until_future"),
+        default="auto",
+        help="how pong spins: auto = spin() for single, "
+        "spin_until_future_complete(never, timeout_sec=3600) for events (with "
+        "these wheels EventsExecutor.spin() dispatches nothing and ignores SIGINT; "
+        "'spin' reproduces that: ping then reports no answer)",
+    )
     ap.add_argument("--result-file", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.role != "main":
@@ -315,11 +379,17 @@ def main(argv=None) -> int:
         return run_ping(args)
 
     machine = machine_info()
-    env = {**os.environ, "ROS_DOMAIN_ID": str(args.domain_id),
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    print(f"transport floor: JointState ping-pong between 2 processes, DATA_QOS, domain "
-          f"{args.domain_id}, {args.rounds} round trips after {args.warmup} warm-up, "
-          f"{args.repeats} repeat(s) per executor, interleaved", flush=True)
+    env = {
+        **os.environ,
+        "ROS_DOMAIN_ID": str(args.domain_id),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+    }
+    print(
+        f"transport floor: JointState ping-pong between 2 processes, DATA_QOS, domain "
+        f"{args.domain_id}, {args.rounds} round trips after {args.warmup} warm-up, "
+        f"{args.repeats} repeat(s) per executor, interleaved",
+        flush=True,
+    )
     runs = {ex: [] for ex in args.executors}
     failures: dict[str, list] = {}
     for rep in range(args.repeats):
@@ -327,24 +397,38 @@ def main(argv=None) -> int:
             try:
                 r = one_run(ex, args, env)
                 if not r["complete"]:
-                    raise RuntimeError(f"{ex}: only {r['round_trips_timed']} round trips "
-                                       "completed")
+                    raise RuntimeError(
+                        f"{ex}: only {r['round_trips_timed']} round trips completed"
+                    )
             except RuntimeError as err:
                 print(f"  repeat {rep + 1} {ex}: FAILED: {err}", flush=True)
                 failures.setdefault(ex, []).append(str(err))
                 continue
             runs[ex].append(r)
-            print(f"  repeat {rep + 1} {ex}: RTT p50 "
-                  f"{median(r['rtt_ns']) / 1e3:.1f} us", flush=True)
+            print(
+                f"  repeat {rep + 1} {ex}: RTT p50 {median(r['rtt_ns']) / 1e3:.1f} us", flush=True
+            )
     summary = {ex: summarise(rs) for ex, rs in runs.items() if rs}
     print_table(summary)
-    path = write_results("transport_floor", {
-        "command": "python bench/transport_floor.py " + " ".join(argv or sys.argv[1:]),
-        "settings": {"rounds": args.rounds, "warmup": args.warmup, "repeats": args.repeats,
-                     "domain_id": args.domain_id, "qos": "DATA_QOS (reliable, keep_last 100, "
-                     "volatile)", "message": "sensor_msgs/JointState, 3 names, 3 positions",
-                     "pong_spin": args.pong_spin},
-        "results": summary, "failures": failures}, machine, args.out)
+    path = write_results(
+        "transport_floor",
+        {
+            "command": "python bench/transport_floor.py " + " ".join(argv or sys.argv[1:]),
+            "settings": {
+                "rounds": args.rounds,
+                "warmup": args.warmup,
+                "repeats": args.repeats,
+                "domain_id": args.domain_id,
+                "qos": "DATA_QOS (reliable, keep_last 100, volatile)",
+                "message": "sensor_msgs/JointState, 3 names, 3 positions",
+                "pong_spin": args.pong_spin,
+            },
+            "results": summary,
+            "failures": failures,
+        },
+        machine,
+        args.out,
+    )
     print(f"wrote {path}")
     return 1 if failures else 0
 

@@ -44,16 +44,21 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from fault_injector import cli
+from ftc_analysis.headless import scenario_file
 from ftc_bringup import idle_spin
 from ftc_bringup import run_scenario as rs
-from ftc_bringup.headless import scenario_file
 from ftc_bringup.processes import pids_with
-from puma_sim import ros_io
+from ftc_ros import messages, runtime, topics
 
 #: Fixed-rate topics: stamped (JointState, checked tick by tick) and unstamped (counted).
-STAMPED = (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.TORQUE, ros_io.REFERENCE,
-           ros_io.VELOCITY_ESTIMATE)
-UNSTAMPED = (ros_io.CLOCK, ros_io.FAULT, ros_io.UNCERTAINTY_ESTIMATE, ros_io.FAULT_ESTIMATE)
+STAMPED = (
+    topics.JOINT_STATES,
+    topics.GROUND_TRUTH,
+    topics.TORQUE,
+    topics.REFERENCE,
+    topics.VELOCITY_ESTIMATE,
+)
+UNSTAMPED = (topics.CLOCK, topics.FAULT, topics.UNCERTAINTY_ESTIMATE, topics.FAULT_ESTIMATE)
 #: Ticks that may still be between nodes when the plant is stopped.
 IN_FLIGHT = 2
 #: Name of the recorder's writer process in the RSS figures.
@@ -70,19 +75,39 @@ def parse_args(argv=None):
     ap.add_argument("--warmup", type=float, default=60.0, help="s before the RSS baseline")
     ap.add_argument("--window", type=float, default=30.0, help="diagnosis windows, s simulated")
     ap.add_argument("--max-growth-mb", type=float, default=10.0)
-    ap.add_argument("--rt-priority", type=int, default=None, choices=range(100),
-                    metavar="0-99", help="as run_scenario --rt-priority (default: 50 in "
-                    "real time, else 0)")
-    ap.add_argument("--cpu-latency", default=None, metavar="US|off",
-                    help="as run_scenario --cpu-latency (default: 0 in real time, else off)")
-    ap.add_argument("--idle-spin", choices=("auto", "on", "off"), default="auto",
-                    help="as run_scenario --idle-spin (default %(default)s)")
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        choices=range(100),
+        metavar="0-99",
+        help="as run_scenario --rt-priority (default: 50 in real time, else 0)",
+    )
+    ap.add_argument(
+        "--cpu-latency",
+        default=None,
+        metavar="US|off",
+        help="as run_scenario --cpu-latency (default: 0 in real time, else off)",
+    )
+    ap.add_argument(
+        "--idle-spin",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="as run_scenario --idle-spin (default %(default)s)",
+    )
     ap.add_argument("--out", type=Path, default=Path("results/soak"))
-    ap.add_argument("--layout", choices=rs.LAYOUTS, default="container",
-                    help="process layout, as run_scenario --layout (default %(default)s)")
-    ap.add_argument("--executor", choices=ros_io.EXECUTORS,
-                    default=os.environ.get("FTC_EXECUTOR", "events"),
-                    help="rclpy executor of every node (default: $FTC_EXECUTOR, else events)")
+    ap.add_argument(
+        "--layout",
+        choices=rs.LAYOUTS,
+        default="container",
+        help="process layout, as run_scenario --layout (default %(default)s)",
+    )
+    ap.add_argument(
+        "--executor",
+        choices=runtime.EXECUTORS,
+        default=os.environ.get("FTC_EXECUTOR", "events"),
+        help="rclpy executor of every node (default: $FTC_EXECUTOR, else events)",
+    )
     args = ap.parse_args(argv)
     for name in ("minutes", "rate", "sample", "window"):
         v = getattr(args, name)
@@ -110,13 +135,15 @@ class Counter:
 
     def __init__(self, node):
         self.max_ns = -1
-        self.observer = []          # (t, flagged joints, fault estimates)
-        self.controller = {}        # newest controller key/values
-        self.plant = {}             # newest plant key/values (late ticks, command latency)
-        node.create_subscription(JointState, ros_io.JOINT_STATES, self.on_joint_states,
-                                 ros_io.DATA_QOS, raw=True)
-        node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
-                                 ros_io.DATA_QOS)
+        self.observer = []  # (t, flagged joints, fault estimates)
+        self.controller = {}  # newest controller key/values
+        self.plant = {}  # newest plant key/values (late ticks, command latency)
+        node.create_subscription(
+            JointState, topics.JOINT_STATES, self.on_joint_states, topics.DATA_QOS, raw=True
+        )
+        node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, self.on_diag, topics.DATA_QOS
+        )
 
     def on_joint_states(self, data: bytes):
         self.max_ns = max(self.max_ns, cdr_stamp_ns(data))
@@ -125,11 +152,20 @@ class Counter:
         joints = {s.name: s for s in msg.status if s.name.startswith("ftc_observers: joint_")}
         if len(joints) == 3:
             # level is a byte (b'\x02'), not an int: compare with the constant.
-            flagged = [i for i in (1, 2, 3)
-                       if joints[f"ftc_observers: joint_{i} fault"].level == DiagnosticStatus.ERROR]
-            est = [float({kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"]
-                          .values}["fault_estimate"]) for i in (1, 2, 3)]
-            self.observer.append((ros_io.stamp_ns(msg.header.stamp) * 1e-9, flagged, est))
+            flagged = [
+                i
+                for i in (1, 2, 3)
+                if joints[f"ftc_observers: joint_{i} fault"].level == DiagnosticStatus.ERROR
+            ]
+            est = [
+                float(
+                    {kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"].values}[
+                        "fault_estimate"
+                    ]
+                )
+                for i in (1, 2, 3)
+            ]
+            self.observer.append((messages.stamp_ns(msg.header.stamp) * 1e-9, flagged, est))
         for s in msg.status:
             if s.name == "ftc_controller: controller":
                 self.controller = {kv.key: kv.value for kv in s.values}
@@ -167,8 +203,11 @@ def diagnosis_window(samples, t0, t1):
 def wait_quiet(watcher, recorder, timeout: float = 30.0) -> None:
     """Until two recorder reports show the same count (bounded: the recorder may be dead)."""
     seen, deadline = len(watcher.recorded), time.monotonic() + timeout
-    while recorder.alive() and time.monotonic() < deadline and (
-            len(watcher.recorded) < seen + 2 or watcher.recorded[-1] != watcher.recorded[-2]):
+    while (
+        recorder.alive()
+        and time.monotonic() < deadline
+        and (len(watcher.recorded) < seen + 2 or watcher.recorded[-1] != watcher.recorded[-2])
+    ):
         watcher.spin(0.1)
 
 
@@ -188,31 +227,40 @@ def main(argv=None) -> int:
     env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     bag = out / "bag"
     overrides = {
-        ("ftc_bringup", "recorder"): {"output": str(bag)},
+        ("ftc_recording", "recorder"): {"output": str(bag)},
         ("fault_injector", "injector"): {"arm_on_start": False},
         ("ftc_observers", "observer"): {"timing": args.timing},
-        ("puma_sim", "plant"): {"timing": args.timing, "duration": 0.0, "autostart": False,
-                                "wait_for_fault": True},
+        ("puma_sim", "plant"): {
+            "timing": args.timing,
+            "duration": 0.0,
+            "autostart": False,
+            "wait_for_fault": True,
+        },
     }
     os.environ["FTC_EXECUTOR"] = env["FTC_EXECUTOR"] = args.executor
     # as the runner: the graph nodes' executor thread under SCHED_FIFO in real time
-    priority = args.rt_priority if args.rt_priority is not None else \
-        rs.default_rt_priority(args.timing)
+    priority = (
+        args.rt_priority if args.rt_priority is not None else rs.default_rt_priority(args.timing)
+    )
     latency = args.cpu_latency or rs.default_cpu_latency(args.timing)
     env.update(rs.scheduling_env(priority, latency))
-    spin = args.idle_spin if args.idle_spin != "auto" else rs.default_idle_spin(args.timing,
-                                                                                 latency)
+    spin = (
+        args.idle_spin if args.idle_spin != "auto" else rs.default_idle_spin(args.timing, latency)
+    )
     procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
-    print(f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
-          f"layout {args.layout}, executor {args.executor}, rt priority {priority}, "
-          f"cpu latency {latency}, idle spin {spin}, "
-          f"ROS_DOMAIN_ID={domain}, out {out}", flush=True)
+    print(
+        f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
+        f"layout {args.layout}, executor {args.executor}, rt priority {priority}, "
+        f"cpu latency {latency}, idle spin {spin}, "
+        f"ROS_DOMAIN_ID={domain}, out {out}",
+        flush=True,
+    )
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     watcher = rs.Watcher(ctx)
     counter = Counter(watcher.node)
     rss = {p.executable: [] for p in procs}
-    rss[WRITER] = []                 # the recorder's writer process (ftc_bringup.bag_pipe)
+    rss[WRITER] = []  # the recorder's writer process (ftc_recording.bag_pipe)
     died = []
     spinners = idle_spin.IdleSpinners() if spin == "on" else None
     try:
@@ -239,20 +287,23 @@ def main(argv=None) -> int:
             if time.monotonic() >= next_sample:
                 for p in procs:
                     rss[p.executable].append((wall, rss_mb(p.proc.pid)))
-                for pid in pids_with("ftc_bringup.bag_pipe", str(bag)):
+                for pid in pids_with("ftc_recording.bag_pipe", str(bag)):
                     rss[WRITER].append((wall, rss_mb(pid)))
                 next_sample += args.sample
                 if int(wall) % 60 < args.sample:
-                    print(f"  {wall:6.0f} s wall, t = {watcher.sim_time:8.2f} s simulated, RSS "
-                          + ", ".join(f"{k} {v[-1][1]:.0f}" for k, v in rss.items()) + " MB",
-                          flush=True)
+                    print(
+                        f"  {wall:6.0f} s wall, t = {watcher.sim_time:8.2f} s simulated, RSS "
+                        + ", ".join(f"{k} {v[-1][1]:.0f}" for k, v in rss.items())
+                        + " MB",
+                        flush=True,
+                    )
             died = [p.name for p in procs if not p.alive()]
             if died:
                 print(f"soak: {died} died", file=sys.stderr)
                 break
             watcher.spin(0.05)
         sim_end = watcher.sim_time
-        procs[-1].stop()                      # the plant (or the container): the clock stops
+        procs[-1].stop()  # the plant (or the container): the clock stops
         wait_quiet(watcher, procs[0])
         for p in procs[1:-1]:
             p.stop()
@@ -268,9 +319,10 @@ def main(argv=None) -> int:
 
     tick = round(1e9 / args.rate)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"]
-              for t in meta["topics_with_message_count"]}
-    stamps = bag_stamps(bag, ros_io.JOINT_STATES)
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+    }
+    stamps = bag_stamps(bag, topics.JOINT_STATES)
     expected = stamps[-1] // tick + 1 if stamps else 0
     gaps = expected - len(set(stamps))
     # Losses: a stamped topic must hold every tick from 0 to its newest; an unstamped one
@@ -288,14 +340,21 @@ def main(argv=None) -> int:
         last = [v for w, v in samples if w >= samples[-1][0] - 60.0]
         if base and last:
             growth[exe] = round(sorted(last)[len(last) // 2] - sorted(base)[len(base) // 2], 2)
-    start_flags, start_rms = diagnosis_window(counter.observer, args.onset + 2.0,
-                                              args.onset + 2.0 + args.window)
+    start_flags, start_rms = diagnosis_window(
+        counter.observer, args.onset + 2.0, args.onset + 2.0 + args.window
+    )
     end_flags, end_rms = diagnosis_window(counter.observer, sim_end - args.window, sim_end)
     result = {
-        "wall_s": args.minutes * 60.0, "simulated_s": sim_end, "rate_hz": args.rate,
-        "timing": args.timing, "recorder_exit": rec_code, "died": died,
-        "bag_messages": meta["message_count"], "joint_states_ticks": len(stamps),
-        "joint_states_gaps": gaps, "newest_tick_seen": counter.max_ns // tick,
+        "wall_s": args.minutes * 60.0,
+        "simulated_s": sim_end,
+        "rate_hz": args.rate,
+        "timing": args.timing,
+        "recorder_exit": rec_code,
+        "died": died,
+        "bag_messages": meta["message_count"],
+        "joint_states_ticks": len(stamps),
+        "joint_states_gaps": gaps,
+        "newest_tick_seen": counter.max_ns // tick,
         "in_bag": {t: counts.get(t, 0) for t in (*STAMPED, *UNSTAMPED)},
         "recorder_losses": losses,
         "rss_mb_first": {k: round(v[0][1], 1) for k, v in rss.items() if v},
@@ -313,10 +372,13 @@ def main(argv=None) -> int:
     cut = IN_FLIGHT if args.layout == "container" else 0
     checks = {
         "no node died": not died and rec_code == 0,
-        "recorder lost nothing": gaps == 0 and not any(losses.values())
-        and len(stamps) and stamps[-1] // tick >= counter.max_ns // tick - cut,
+        "recorder lost nothing": gaps == 0
+        and not any(losses.values())
+        and len(stamps)
+        and stamps[-1] // tick >= counter.max_ns // tick - cut,
         "memory flat": bool(growth) and all(g < args.max_growth_mb for g in growth.values()),
-        "diagnosis as at the start": start_flags == [2, 3] and end_flags == [2, 3]
+        "diagnosis as at the start": start_flags == [2, 3]
+        and end_flags == [2, 3]
         and end_rms <= 2.0 * start_rms + 0.2,
     }
     result["checks"] = checks

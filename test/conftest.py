@@ -42,3 +42,25 @@ def executor(ros_context):
 def ros_env():
     """Environment for node processes: this session's domain, discovery on this host."""
     return {"ROS_DOMAIN_ID": str(DOMAIN_ID), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+#: The three groups of tests (pytest.ini registers them; ``make test PYTEST_ARGS="-m unit"``).
+GROUPS = ("unit", "node", "graph")
+
+
+def pytest_collection_modifyitems(items):
+    """Put each test in one group, unless it names its own: ``graph`` if it starts node
+    processes (it takes ``ros_env``, their environment), ``node`` if it runs rclpy nodes
+    in-process (``ros_context`` or ``executor``), ``unit`` otherwise."""
+    for item in items:
+        if any(item.get_closest_marker(g) for g in GROUPS):
+            continue
+        names = set(item.fixturenames)
+        group = (
+            "graph"
+            if "ros_env" in names
+            else "node"
+            if names & {"ros_context", "executor"}
+            else "unit"
+        )
+        item.add_marker(getattr(pytest.mark, group))

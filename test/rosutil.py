@@ -16,7 +16,7 @@ class Collector:
     """Subscribes to a topic and keeps every message it receives."""
 
     def __init__(self, node, msg_type, topic, qos=None):
-        from puma_sim.ros_io import DATA_QOS
+        from ftc_ros.topics import DATA_QOS
 
         self.msgs = []
         self.sub = node.create_subscription(msg_type, topic, self.msgs.append, qos or DATA_QOS)

@@ -3,19 +3,28 @@
 import numpy as np
 import pytest
 
-from puma_sim import akb_model as akb
+from puma560_model import akb_model as akb
 
 # shared/reference/puma560_akb.md, "Values to test against"
 REFERENCE = [
-    ([0.0, 0.0, 0.0],
-     [[3.928, -0.110631, -0.134431], [6.7735, 0.3245], [1.1625]],
-     [0.0, -36.951, 0.249], [2.11077, 0.76429, -0.73577]),
-    ([0.3, 0.5, -0.4],
-     [[3.673891, 0.217552, -0.134138], [6.484544, 0.180022], [1.1625]],
-     [0.0, -32.75471, -0.59765], [0.82347, 1.26933, -0.68572]),
-    ([0.0, -np.pi / 2, np.pi / 2],
-     [[2.57, -0.824431, -0.134431], [7.54198, 0.70874], [1.1625]],
-     [0.0, -0.771, 0.249], [-0.04199, 0.04761, -0.00029]),
+    (
+        [0.0, 0.0, 0.0],
+        [[3.928, -0.110631, -0.134431], [6.7735, 0.3245], [1.1625]],
+        [0.0, -36.951, 0.249],
+        [2.11077, 0.76429, -0.73577],
+    ),
+    (
+        [0.3, 0.5, -0.4],
+        [[3.673891, 0.217552, -0.134138], [6.484544, 0.180022], [1.1625]],
+        [0.0, -32.75471, -0.59765],
+        [0.82347, 1.26933, -0.68572],
+    ),
+    (
+        [0.0, -np.pi / 2, np.pi / 2],
+        [[2.57, -0.824431, -0.134431], [7.54198, 0.70874], [1.1625]],
+        [0.0, -0.771, 0.249],
+        [-0.04199, 0.04761, -0.00029],
+    ),
 ]
 
 
@@ -23,7 +32,7 @@ REFERENCE = [
 def test_reference_values(q, m_upper, g, v):
     m = akb.inertia_matrix(q)
     upper = [m[0, 0:3], m[1, 1:3], m[2, 2:3]]
-    for row, ref in zip(upper, m_upper):
+    for row, ref in zip(upper, m_upper, strict=False):
         np.testing.assert_allclose(row, ref, atol=1e-5)
     np.testing.assert_allclose(akb.gravity_torque(q), g, atol=1e-5)
     np.testing.assert_allclose(akb.velocity_torque(q, [1.0, 1.0, 1.0]), v, atol=1e-5)
@@ -38,8 +47,8 @@ def test_inertia_symmetric_positive_definite_at_random_poses():
 
 
 def christoffel_torque(q, qd, eps=1e-6):
-    """V_m(q, qd) qd from Christoffel symbols of a finite-difference dM/dq (independent of B, C)."""
-    dm = np.empty((3, 3, 3))          # dm[k] = dM/dq_k
+    """V_m(q, qd) qd from Christoffel symbols of a finite-difference dM/dq (not from B, C)."""
+    dm = np.empty((3, 3, 3))  # dm[k] = dM/dq_k
     for k in range(3):
         e = np.zeros(3)
         e[k] = eps
@@ -56,23 +65,26 @@ def test_velocity_terms_are_christoffel_symbols_of_inertia():
     rng = np.random.default_rng(2)
     for _ in range(50):
         q, qd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-2, 2, 3)
-        np.testing.assert_allclose(akb.velocity_torque(q, qd), christoffel_torque(q, qd),
-                                   atol=1e-7)
+        np.testing.assert_allclose(
+            akb.velocity_torque(q, qd), christoffel_torque(q, qd), atol=1e-7
+        )
 
 
 def test_gravity_is_gradient_of_potential():
     rng = np.random.default_rng(3)
     eps = 1e-6
     for q in rng.uniform(-np.pi, np.pi, size=(50, 3)):
-        grad = [(akb.potential_energy(q + e) - akb.potential_energy(q - e)) / (2 * eps)
-                for e in np.eye(3) * eps]
+        grad = [
+            (akb.potential_energy(q + e) - akb.potential_energy(q - e)) / (2 * eps)
+            for e in np.eye(3) * eps
+        ]
         np.testing.assert_allclose(akb.gravity_torque(q), grad, atol=1e-7)
 
 
 def test_matrix_form_matches_hot_path():
     q, qd = np.array([0.2, -0.7, 1.1]), np.array([0.5, -1.5, 2.0])
     pairs = np.array([qd[0] * qd[1], qd[0] * qd[2], qd[1] * qd[2]])
-    v = akb.coriolis_matrix(q) @ pairs + akb.centrifugal_matrix(q) @ qd ** 2
+    v = akb.coriolis_matrix(q) @ pairs + akb.centrifugal_matrix(q) @ qd**2
     np.testing.assert_allclose(v, akb.velocity_torque(q, qd), rtol=1e-13)
     tau = np.array([10.0, -20.0, 5.0])
     expected = np.linalg.solve(akb.inertia_matrix(q), tau - v - akb.gravity_torque(q))
@@ -107,8 +119,9 @@ def test_total_energy_constant_with_zero_torque():
     from puma_sim.plant import PlantParams, PumaPlant
 
     # The plant itself (tau = 0 is exactly constant over a tick, so ZOH changes nothing).
-    plant = PumaPlant(PlantParams(uncertainty_scale=0.0, q0=(0.3, 0.5, -0.4),
-                                  qd0=(1.0, -0.8, 1.2)))
+    plant = PumaPlant(
+        PlantParams(uncertainty_scale=0.0, q0=(0.3, 0.5, -0.4), qd0=(1.0, -0.8, 1.2))
+    )
     e0 = akb.kinetic_energy(plant.q, plant.qd) + akb.potential_energy(plant.q)
     drift = 0.0
     for _ in range(5000):

@@ -6,11 +6,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ftc_controller.law import (NODE_PARAMETERS, ControllerParams, FTCController, SafeHold,
-                                params_from_values, unpack_estimate)
+from ftc_common.parameters import resolve
+from ftc_controller.law import (
+    NODE_PARAMETERS,
+    ControllerParams,
+    FTCController,
+    SafeHold,
+    params_from_values,
+    unpack_estimate,
+)
 from ftc_controller.trajectory import ResumeBlend, Trajectory, TrajectoryParams
-from puma_sim import akb_model as akb
-from puma_sim.parameters import resolve
+from puma560_model import akb_model as akb
 from puma_sim.plant import PlantParams, PumaPlant, uncertainty_acceleration
 
 TICK = 1e-3
@@ -37,14 +43,17 @@ def closed_loop(mode, seconds, plant_params, fault=ZERO, fault_hat=None, traj=No
     return np.array(ts), np.array(errs)
 
 
-@pytest.mark.parametrize("mode,scale,fault", [
-    ("ctc", 0.0, ZERO),                 # nominal plant: tau0 alone is exact
-    ("ctc_nn", 1.0, ZERO),              # eq. 27 uncertainty, compensated by tau_u
-    ("ftc", 1.0, (0.0, 6.0, 4.0)),      # uncertainty and a fault, compensated by tau_u + tau_f
-])
+@pytest.mark.parametrize(
+    "mode,scale,fault",
+    [
+        ("ctc", 0.0, ZERO),  # nominal plant: tau0 alone is exact
+        ("ctc_nn", 1.0, ZERO),  # eq. 27 uncertainty, compensated by tau_u
+        ("ftc", 1.0, (0.0, 6.0, 4.0)),  # uncertainty and a fault, compensated by tau_u + tau_f
+    ],
+)
 def test_perfect_estimates_give_critically_damped_exponential_decay(mode, scale, fault):
     e0 = np.array([0.05, -0.04, 0.03])
-    plant = PlantParams(uncertainty_scale=scale, q0=tuple(-e0))   # reference starts at 0
+    plant = PlantParams(uncertainty_scale=scale, q0=tuple(-e0))  # reference starts at 0
     t, e = closed_loop(mode, 1.2, plant, fault=fault)
     # K_P = 100, K_V = 20: e'' + 20 e' + 100 e = 0, e(t) = e0 (1 + 10 t) exp(-10 t) from rest.
     wn = 10.0
@@ -64,7 +73,7 @@ def test_uncompensated_uncertainty_leaves_an_error_that_ctc_nn_removes():
 
 def test_fault_compensation_removes_a_constant_faults_steady_state_error():
     phi = (0.0, 6.0, 4.0)
-    hold = TrajectoryParams(amplitude=ZERO)          # constant reference: a true steady state
+    hold = TrajectoryParams(amplitude=ZERO)  # constant reference: a true steady state
     plant = PlantParams(uncertainty_scale=1.0)
     _, e_nn = closed_loop("ctc_nn", 2.0, plant, fault=phi, traj=hold)
     _, e_ftc = closed_loop("ftc", 2.0, plant, fault=phi, traj=hold)
@@ -87,9 +96,13 @@ def test_wrong_fault_estimate_leaves_the_difference():
 
 
 def test_law_is_eq_24_to_26():
-    ctrl = FTCController(ControllerParams(mode="ftc", trajectory=TrajectoryParams(q0=(0.1, 0.2, 0.3))))
+    ctrl = FTCController(
+        ControllerParams(mode="ftc", trajectory=TrajectoryParams(q0=(0.1, 0.2, 0.3)))
+    )
     t = 1.3
-    y = tuple(q + d for q, d in zip(ctrl.trajectory.sample(t)[0], (0.02, -0.03, 0.01)))
+    y = tuple(
+        q + d for q, d in zip(ctrl.trajectory.sample(t)[0], (0.02, -0.03, 0.01), strict=False)
+    )
     x2, dh, fh = (0.2, -0.1, 0.4), (0.5, -0.3, 0.2), (0.0, 6.0, 4.0 * math.sin(1.3))
     tau = np.array(ctrl.torque(t, y, (x2, dh, fh)))
     qd, vd, ad = (np.array(v) for v in ctrl.trajectory.sample(t))
@@ -99,13 +112,20 @@ def test_law_is_eq_24_to_26():
     np.testing.assert_allclose(tau, tau0 - M @ np.array(dh) - M @ np.array(fh), rtol=1e-12)
     assert not any(ctrl.saturated)
     for mode, expected in (("ctc", tau0), ("ctc_nn", tau0 - M @ np.array(dh))):
-        c = FTCController(ControllerParams(mode=mode, trajectory=TrajectoryParams(q0=(0.1, 0.2, 0.3))))
+        c = FTCController(
+            ControllerParams(mode=mode, trajectory=TrajectoryParams(q0=(0.1, 0.2, 0.3)))
+        )
         np.testing.assert_allclose(c.torque(t, y, (x2, dh, fh)), expected, rtol=1e-12)
 
 
 def test_estimate_objects_and_tuples_are_the_same():
-    est = SimpleNamespace(x1_hat=(0, 0, 0), x2_hat=(0.1, 0.2, 0.3), delta_hat=(1.0, 2.0, 3.0),
-                          fault_hat=(0.0, 6.0, 0.0), status="ok")
+    est = SimpleNamespace(
+        x1_hat=(0, 0, 0),
+        x2_hat=(0.1, 0.2, 0.3),
+        delta_hat=(1.0, 2.0, 3.0),
+        fault_hat=(0.0, 6.0, 0.0),
+        status="ok",
+    )
     assert unpack_estimate(est) == ((0.1, 0.2, 0.3), (1.0, 2.0, 3.0), (0.0, 6.0, 0.0))
     a, b = FTCController(), FTCController()
     y = (0.01, -0.02, 0.03)
@@ -114,12 +134,12 @@ def test_estimate_objects_and_tuples_are_the_same():
 
 def test_torque_limits_are_respected_and_reported():
     ctrl = FTCController()
-    tau = ctrl.torque(0.0, (-2.0, -2.0, 0.0), (ZERO, ZERO, ZERO))   # a 2 rad error
+    tau = ctrl.torque(0.0, (-2.0, -2.0, 0.0), (ZERO, ZERO, ZERO))  # a 2 rad error
     assert tau[0] == 97.6 and tau[1] == 186.4
     assert ctrl.saturated[:2] == (True, True) and ctrl.raw_torque[0] > 97.6
     assert ctrl.saturation_counts[:2] == [1, 1]
     limits = (97.6, 186.4, 89.4)
-    assert all(abs(x) <= lim for x, lim in zip(tau, limits))
+    assert all(abs(x) <= lim for x, lim in zip(tau, limits, strict=False))
 
 
 def test_reference_starts_at_rest_at_q0_and_repeats_every_10_s():
@@ -147,8 +167,10 @@ def test_resume_blend_starts_at_hold_and_ends_on_reference():
     np.testing.assert_allclose(blend.apply(3.0, traj.sample(3.0)), traj.sample(3.0), atol=1e-12)
     assert not blend.done(2.5) and blend.done(3.0)
     h, t = 1e-6, 2.4
-    dq = (np.array(blend.apply(t + h, traj.sample(t + h))[0])
-          - np.array(blend.apply(t - h, traj.sample(t - h))[0])) / (2 * h)
+    dq = (
+        np.array(blend.apply(t + h, traj.sample(t + h))[0])
+        - np.array(blend.apply(t - h, traj.sample(t - h))[0])
+    ) / (2 * h)
     np.testing.assert_allclose(dq, blend.apply(t, traj.sample(t))[1], atol=1e-6)
 
 
@@ -164,7 +186,7 @@ def test_safe_hold_brakes_and_holds_without_estimates():
         tau = hold.torque(plant.measure())
         plant.step(tau)
         hold.update(k * TICK, plant.measure())
-    assert max(map(abs, plant.qd)) < 1e-3                       # at rest
+    assert max(map(abs, plant.qd)) < 1e-3  # at rest
     # close to where it engaged: the offset is friction/backlash of eq. 27 over the PD stiffness
     assert np.abs(np.array(plant.q) - np.array(y_engage)).max() < 0.05
     assert np.abs(np.array(hold.velocity) - np.array(plant.qd)).max() < 1e-3

@@ -16,16 +16,26 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from ftc_bringup.bag_series import series_from_bag
-from ftc_bringup.headless import scenario_file
+from ftc_analysis.bag_series import series_from_bag
+from ftc_analysis.headless import scenario_file
+
+pytestmark = pytest.mark.graph
 
 # Onset just after the diagnosis' calibration (0.5 s + 2 s), where joint 3's fault
 # 4 sin(t) is 2.06 rad/s^2 (at the paper's 10 s it is 2.18): not a near-zero start.
 DURATION, ONSET, RATE = 3.5, 2.6, 1000.0
-TICKS = int(DURATION * RATE) + 1                  # steps 0..N, each published once
-FIXED_RATE = ("/clock", "/joint_states", "/puma_sim/ground_truth", "/ftc_controller/torque",
-              "/ftc_controller/reference", "/fault_injector/fault", "/ftc_observers/velocity",
-              "/ftc_observers/uncertainty", "/ftc_observers/fault")
+TICKS = int(DURATION * RATE) + 1  # steps 0..N, each published once
+FIXED_RATE = (
+    "/clock",
+    "/joint_states",
+    "/puma_sim/ground_truth",
+    "/ftc_controller/torque",
+    "/ftc_controller/reference",
+    "/fault_injector/fault",
+    "/ftc_observers/velocity",
+    "/ftc_observers/uncertainty",
+    "/ftc_observers/fault",
+)
 
 
 #: (layout, executor) of the runs: the runner's default, and one process per node on the
@@ -48,16 +58,44 @@ def run(tmp_path_factory, request):
     sc["fault_injector"]["ros__parameters"]["fault.onset"] = ONSET
     scenario = tmp / "scenario.yaml"
     scenario.write_text(yaml.safe_dump(sc))
-    cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--mode", "ftc",
-           "--duration", str(DURATION), "--scenario", str(scenario), "--name", "graph",
-           "--bags", str(tmp / "bags"), "--results", str(tmp / "results"),
-           "--domain-id", str(DOMAIN_ID), "--layout", request.param[0],
-           "--executor", request.param[1]]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=240,
-                         env={**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)})
+    cmd = [
+        sys.executable,
+        "-m",
+        "ftc_bringup.run_scenario",
+        "--mode",
+        "ftc",
+        "--duration",
+        str(DURATION),
+        "--scenario",
+        str(scenario),
+        "--name",
+        "graph",
+        "--bags",
+        str(tmp / "bags"),
+        "--results",
+        str(tmp / "results"),
+        "--domain-id",
+        str(DOMAIN_ID),
+        "--layout",
+        request.param[0],
+        "--executor",
+        request.param[1],
+    ]
+    out = subprocess.run(
+        cmd,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env={**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)},
+    )
     assert out.returncode == 0, out.stdout + out.stderr
-    return {"bag": tmp / "bags" / "graph", "results": tmp / "results" / "graph",
-            "stdout": out.stdout, "scenario": scenario, "layout": request.param[0]}
+    return {
+        "bag": tmp / "bags" / "graph",
+        "results": tmp / "results" / "graph",
+        "stdout": out.stdout,
+        "scenario": scenario,
+        "layout": request.param[0],
+    }
 
 
 def metadata(bag: Path) -> dict:
@@ -66,12 +104,17 @@ def metadata(bag: Path) -> dict:
 
 def test_bag_has_every_topic_and_one_message_per_tick(run):
     info = metadata(run["bag"])
-    counts = {t["topic_metadata"]["name"]: t["message_count"]
-              for t in info["topics_with_message_count"]}
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]
+    }
     for topic in FIXED_RATE:
         assert counts.get(topic) == TICKS, f"{topic}: {counts.get(topic)} != {TICKS}"
-    for topic in ("/diagnostics", "/fault_injector/state", "/ftc_observers/fault_status",
-                  "/rosout"):
+    for topic in (
+        "/diagnostics",
+        "/fault_injector/state",
+        "/ftc_observers/fault_status",
+        "/rosout",
+    ):
         assert counts.get(topic, 0) > 0, topic
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
@@ -90,8 +133,10 @@ def test_bag_read_by_mcap_with_ros2_decoder(run):
         assert {s.encoding for s in schemas.values()} == {"ros2msg"}
         assert b"float64[] position" in schemas["sensor_msgs/msg/JointState"].data
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
-        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
-                  for *_, m in reader.iter_decoded_messages(topics=["/joint_states"])]
+        stamps = [
+            m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+            for *_, m in reader.iter_decoded_messages(topics=["/joint_states"])
+        ]
     assert stamps == [k * 1_000_000 for k in range(TICKS)]
 
 
@@ -99,17 +144,18 @@ def test_analysis_finds_the_fault_on_joints_2_and_3(run):
     m = json.loads((run["results"] / "bag_metrics.json").read_text())["metrics"]
     assert m["faulty_joints"] == [2, 3]
     assert m["flagged_joints"] == [2, 3] and m["false_alarm_joints"] == []
-    assert all(0.0 <= d < 0.02 for d in m["detection_delay"][1:])   # within 20 ms of onset
+    assert all(0.0 <= d < 0.02 for d in m["detection_delay"][1:])  # within 20 ms of onset
     assert m["isolation_correct"] is True
     assert len(list((run["results"] / "figures").glob("*.png"))) >= 4
 
 
 def test_graph_reproduces_the_headless_run_bit_for_bit(run):
-    from ftc_bringup.analyze import compare_headless
+    from ftc_analysis.analyze import compare_headless
 
     s = series_from_bag(run["bag"])
     assert s.mode == "ftc" and s.info["ticks"] == TICKS
     diff = compare_headless(s, run["scenario"])
     assert diff["ticks_compared"] == TICKS - 1
     assert {k: v for k, v in diff.items() if k != "ticks_compared"} == dict.fromkeys(
-        ("q", "qd", "y", "x2_hat", "delta_hat", "fault_hat", "tau", "fault"), 0.0)
+        ("q", "qd", "y", "x2_hat", "delta_hat", "fault_hat", "tau", "fault"), 0.0
+    )

@@ -6,14 +6,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ftc_bringup import figures, metrics, paper
+from ftc_analysis import figures, metrics, paper
 from ftc_observers.pipeline import ObserverParams, ObserverPipeline
 
 H = 1e-3
 
 
 def test_metrics_split_learning_and_frozen_windows():
-    t = np.arange(0, 10000) * H                       # 0 .. 9.999 s, fault at 9 s
+    t = np.arange(0, 10000) * H  # 0 .. 9.999 s, fault at 9 s
     delta = np.stack([np.sin(t), np.cos(t), 2 + 0 * t], axis=1)
     learning = (t >= 0.2 - 1e-9) & (t < 6.2 - 1e-9)
     # exact while learning, 0 afterwards: learning error 0, frozen error = RMS of delta
@@ -21,23 +21,24 @@ def test_metrics_split_learning_and_frozen_windows():
     fault = np.zeros_like(delta)
     fault[t >= 9.0, 1] = 6.0
     q = np.zeros_like(delta)
-    m = metrics.compute(t, q, q, delta=delta, delta_hat=delta_hat, fault=fault,
-                        learning=learning)
+    m = metrics.compute(t, q, q, delta=delta, delta_hat=delta_hat, fault=fault, learning=learning)
     assert m["nn_window_learning_s"] == [3.2, 6.2]
     np.testing.assert_allclose(m["nn_window_frozen_s"], [6.2, 9.0])
     assert m["rel_uncertainty_error_learning"] == [0.0, 0.0, 0.0]
     np.testing.assert_allclose(m["rel_uncertainty_error_frozen"], [1.0, 1.0, 1.0])
     # no learning in the run (weights loaded): the whole [settle, T_f) window is "frozen"
-    m = metrics.compute(t, q, q, delta=delta, delta_hat=delta, fault=fault,
-                        learning=np.zeros(len(t), bool))
+    m = metrics.compute(
+        t, q, q, delta=delta, delta_hat=delta, fault=fault, learning=np.zeros(len(t), bool)
+    )
     assert m["nn_window_learning_s"] is None and m["rel_uncertainty_error_learning"] == [None] * 3
     assert m["nn_window_frozen_s"] == [1.0, 9.0]
     assert m["rel_uncertainty_error_frozen"] == [0.0, 0.0, 0.0]
 
 
 def test_learning_flag_follows_learning_start_and_diagnosis_waits_for_the_freeze():
-    p = ObserverParams(learning_start=0.3, learning_duration=0.2, diag_startup_time=0.1,
-                       diag_calibration_time=0.1)
+    p = ObserverParams(
+        learning_start=0.3, learning_duration=0.2, diag_startup_time=0.1, diag_calibration_time=0.1
+    )
     pipe = ObserverPipeline(p)
     est = pipe.reset((0.0, 0.0, 0.0))
     flags, phases = [est.learning], [pipe.diag.phase]
@@ -46,7 +47,7 @@ def test_learning_flag_follows_learning_start_and_diagnosis_waits_for_the_freeze
         est = pipe.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), k * H)
         flags.append(est.learning)
         phases.append(pipe.diag.phase)
-        if k == 299:                                # no learning step before 0.3 s
+        if k == 299:  # no learning step before 0.3 s
             np.testing.assert_array_equal(pipe.nn.W, w_before)
     flags, t = np.array(flags), np.arange(700) * H
     np.testing.assert_array_equal(flags, (t >= 0.3 - 1e-9) & (t < 0.5 - 1e-9))
@@ -67,8 +68,21 @@ def test_fig2_shading_is_the_learning_window():
 
 def test_pretrain_workflow_saves_weights_and_runs_frozen(tmp_path):
     out = tmp_path / "paper"
-    paper.main(["--out", str(out), "--modes", "ftc", "--duration", "1.2", "--pretrain", "1.0",
-                "--no-figures", "--set", "ftc_observers.learning_duration=0.5"])
+    paper.main(
+        [
+            "--out",
+            str(out),
+            "--modes",
+            "ftc",
+            "--duration",
+            "1.2",
+            "--pretrain",
+            "1.0",
+            "--no-figures",
+            "--set",
+            "ftc_observers.learning_duration=0.5",
+        ]
+    )
     doc = json.loads((out / "metrics.json").read_text())
     pre = doc["pretrained"]
     assert pre["seconds"] == 1.0 and pre["k"] == 3.0

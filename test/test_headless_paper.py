@@ -3,13 +3,18 @@
 import numpy as np
 import pytest
 
-from ftc_bringup import headless, metrics
+from ftc_analysis import headless, metrics
 
 # 3 s with the fault at 1.5 s; the NN learns briefly, the diagnosis calibrates in time.
-SHORT = {"puma_sim": {"duration": 3.0},
-         "fault_injector": {"fault.onset": 1.5},
-         "ftc_observers": {"learning_duration": 0.8, "diag_startup_time": 0.3,
-                           "diag_calibration_time": 0.4}}
+SHORT = {
+    "puma_sim": {"duration": 3.0},
+    "fault_injector": {"fault.onset": 1.5},
+    "ftc_observers": {
+        "learning_duration": 0.8,
+        "diag_startup_time": 0.3,
+        "diag_calibration_time": 0.4,
+    },
+}
 
 
 @pytest.fixture(scope="module")
@@ -18,9 +23,11 @@ def runs():
 
 
 def test_fault_compensation_keeps_tracking_under_the_paper_fault(runs):
-    m = {mode: metrics.compute(s.t, s.q, s.q_ref, fault=s.fault, settle=0.5)
-         for mode, s in runs.items()}
-    for j in (1, 2):   # joints 2 and 3 carry the fault
+    m = {
+        mode: metrics.compute(s.t, s.q, s.q_ref, fault=s.fault, settle=0.5)
+        for mode, s in runs.items()
+    }
+    for j in (1, 2):  # joints 2 and 3 carry the fault
         # without tau_f the fault shows (joint 2: ~ phi/K_P = 0.06 rad) ...
         assert m["ctc_nn"]["rms_error_post"][j] > 5 * m["ctc_nn"]["rms_error_pre"][j]
         # ... with it the error stays a small fraction (measured: < 1 %), near the pre-fault level
@@ -39,13 +46,20 @@ def test_observer_detects_and_isolates_the_fault(runs):
 
 
 def test_constant_fault_steady_state_error_removed_with_the_observer():
-    hold = {"puma_sim": {"duration": 2.5},
-            "fault_injector": {"fault.shape": "constant", "fault.magnitude": [0.0, 6.0, 4.0],
-                               "fault.onset": 1.0},
-            "ftc_observers": {"learning_duration": 0.0},
-            "ftc_controller": {"traj_amplitude": [0.0, 0.0, 0.0]}}
-    e = {mode: (lambda s: s.q_ref[-1] - s.q[-1])(headless.run_mode(mode, overrides=hold))
-         for mode in ("ctc_nn", "ftc")}
+    hold = {
+        "puma_sim": {"duration": 2.5},
+        "fault_injector": {
+            "fault.shape": "constant",
+            "fault.magnitude": [0.0, 6.0, 4.0],
+            "fault.onset": 1.0,
+        },
+        "ftc_observers": {"learning_duration": 0.0},
+        "ftc_controller": {"traj_amplitude": [0.0, 0.0, 0.0]},
+    }
+    e = {
+        mode: (lambda s: s.q_ref[-1] - s.q[-1])(headless.run_mode(mode, overrides=hold))
+        for mode in ("ctc_nn", "ftc")
+    }
     # ctc_nn: e_ss = -phi/K_P (plus the uncompensated eq. 27 offset); ftc: the estimate removes it
     np.testing.assert_allclose(e["ctc_nn"][1:], [-0.06, -0.04], atol=0.01)
     assert np.abs(e["ftc"]).max() < 1e-3

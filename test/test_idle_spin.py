@@ -21,7 +21,7 @@ def wait_for(predicate, timeout: float = 10.0, what: str = "condition") -> None:
 def alive(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"     # a zombie has exited
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
     except FileNotFoundError:
         return False
 
@@ -37,11 +37,17 @@ def test_spinners_run_under_sched_idle_and_stop():
 
 def test_a_spinner_exits_by_itself_once_its_parent_is_gone():
     parent = subprocess.run(
-        [sys.executable, "-c",
-         "import os, time; from ftc_bringup.idle_spin import IdleSpinners\n"
-         "s = IdleSpinners(1).start(); print(s.procs[0].pid, flush=True)\n"
-         "os._exit(0)                   # no stop(): the spinner is orphaned\n"],
-        capture_output=True, text=True, timeout=30)
+        [
+            sys.executable,
+            "-c",
+            "import os, time; from ftc_bringup.idle_spin import IdleSpinners\n"
+            "s = IdleSpinners(1).start(); print(s.procs[0].pid, flush=True)\n"
+            "os._exit(0)                   # no stop(): the spinner is orphaned\n",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert parent.returncode == 0, parent.stderr
     pid = int(parent.stdout.split()[0])
     wait_for(lambda: not alive(pid), what=f"orphaned spinner {pid} to exit")
@@ -52,8 +58,10 @@ def test_refuses_no_spinners():
         idle_spin.IdleSpinners(0)
 
 
-@pytest.mark.parametrize("content, driver, needed", [
-    ("none\n", "none", True), ("haltpoll\n", "haltpoll", False), (None, "unknown", True)])
+@pytest.mark.parametrize(
+    "content, driver, needed",
+    [("none\n", "none", True), ("haltpoll\n", "haltpoll", False), (None, "unknown", True)],
+)
 def test_needed_where_the_kernel_has_no_cpuidle_driver(tmp_path, content, driver, needed):
     path = tmp_path / "current_driver"
     if content is not None:
@@ -62,11 +70,18 @@ def test_needed_where_the_kernel_has_no_cpuidle_driver(tmp_path, content, driver
     assert idle_spin.needed(path) is needed
 
 
-@pytest.mark.parametrize("timing, latency, kernel_needs, expected", [
-    ("realtime", "0", True, "on"), ("realtime", "0", False, "off"),
-    ("realtime", "off", True, "off"), ("lockstep", "off", True, "off")])
+@pytest.mark.parametrize(
+    "timing, latency, kernel_needs, expected",
+    [
+        ("realtime", "0", True, "on"),
+        ("realtime", "0", False, "off"),
+        ("realtime", "off", True, "off"),
+        ("lockstep", "off", True, "off"),
+    ],
+)
 def test_runner_spins_only_in_real_time_where_the_latency_request_cannot_work(
-        monkeypatch, timing, latency, kernel_needs, expected):
+    monkeypatch, timing, latency, kernel_needs, expected
+):
     monkeypatch.setattr(idle_spin, "needed", lambda: kernel_needs)
     assert rs.default_idle_spin(timing, latency) == expected
     argv = ["--timing", timing, "--cpu-latency", latency]

@@ -1,7 +1,7 @@
-"""numba-compiled model and plant give the same floats, bit for bit, as the same source interpreted.
+"""numba-compiled model and plant give the same floats, bit for bit, as the source interpreted.
 
 The interpreted run is a subprocess with ``NUMBA_DISABLE_JIT=1`` (numba then returns the plain
-Python functions), so what is compared is exactly the source in puma_sim.akb_model and
+Python functions), so what is compared is exactly the source in puma560_model.akb_model and
 puma_sim.plant, compiled and not.
 """
 
@@ -17,9 +17,9 @@ import numpy as np
 PROBE = r"""
 import json, random
 import numpy as np
-from puma_sim import akb_model as akb
+from puma560_model import akb_model as akb
 from puma_sim.plant import rk4_tick, true_acceleration
-from ftc_bringup import headless
+from ftc_analysis import headless
 
 random.seed(7)
 out = {"model": [], "tick": []}
@@ -41,8 +41,9 @@ print(json.dumps(out))
 
 def probe(disable_jit: bool) -> dict:
     env = dict(os.environ, NUMBA_DISABLE_JIT="1" if disable_jit else "0")
-    done = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True,
-                          text=True, timeout=240)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=240
+    )
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)
 
@@ -55,8 +56,9 @@ def test_compiled_equals_interpreted_bit_for_bit():
         assert np.all(np.isfinite(a))
         # JSON round-trips float64 exactly (repr), so equality here is equality of the bits.
         diff = np.flatnonzero(a != b)
-        assert diff.size == 0, f"{key}: {diff.size} of {a.size} values differ, max " \
-                               f"{np.max(np.abs(a - b)):.3g}"
+        assert diff.size == 0, (
+            f"{key}: {diff.size} of {a.size} values differ, max {np.max(np.abs(a - b)):.3g}"
+        )
     # The loop did run into the fault (the estimate moved), so the comparison covers it.
     loop = np.array(compiled["loop"])
     assert np.max(np.abs(loop[-1, 12:15])) > 0.1

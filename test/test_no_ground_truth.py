@@ -4,11 +4,12 @@ import ast
 from pathlib import Path
 
 import rclpy
-from rosutil import spin_until
 
 from ftc_controller.controller_node import ControllerNode
 from ftc_observers.observer_node import ObserverNode
-from puma_sim import ros_io
+from ftc_ros import topics
+
+from rosutil import spin_until
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -22,12 +23,17 @@ def test_observer_and_controller_do_not_subscribe_to_ground_truth(ros_context, e
     def subscriptions(name):
         return {t for t, _ in probe.get_subscriber_names_and_types_by_node(name, "/")}
 
-    spin_until(executor, lambda: ros_io.JOINT_STATES in subscriptions("ftc_observers")
-               and ros_io.JOINT_STATES in subscriptions("ftc_controller"),
-               what="both nodes' subscriptions in the ROS graph")
+    spin_until(
+        executor,
+        lambda: (
+            topics.JOINT_STATES in subscriptions("ftc_observers")
+            and topics.JOINT_STATES in subscriptions("ftc_controller")
+        ),
+        what="both nodes' subscriptions in the ROS graph",
+    )
     for name in ("ftc_observers", "ftc_controller"):
         subs = subscriptions(name)
-        assert ros_io.GROUND_TRUTH not in subs, f"{name} subscribes to {ros_io.GROUND_TRUTH}"
+        assert topics.GROUND_TRUTH not in subs, f"{name} subscribes to {topics.GROUND_TRUTH}"
         assert not any("ground_truth" in t for t in subs)
 
 
@@ -37,7 +43,10 @@ def test_sources_do_not_name_the_ground_truth_topic():
             tree = ast.parse(path.read_text())
             names = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
             names |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
-            strings = {n.value for n in ast.walk(tree)
-                       if isinstance(n, ast.Constant) and isinstance(n.value, str)}
+            strings = {
+                n.value
+                for n in ast.walk(tree)
+                if isinstance(n, ast.Constant) and isinstance(n.value, str)
+            }
             assert "GROUND_TRUTH" not in names, path
             assert not any("ground_truth" in s for s in strings), path

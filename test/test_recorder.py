@@ -8,18 +8,19 @@ from pathlib import Path
 import pytest
 import rclpy
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
-from rosutil import spin_until
-from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from ftc_bringup.bag import BagWriter, recover, typestore
-from ftc_bringup.bag_pipe import BagPipe
 from ftc_bringup.processes import NodeProcess, pids_with, ros_args
-from puma_sim import ros_io
+from ftc_recording.bag import BagWriter, recover, typestore
+from ftc_recording.bag_pipe import BagPipe
+from ftc_ros import services, topics
+
+from rosutil import spin_until
 
 QOS = [{"history": "keep_last", "depth": 100, "reliability": "reliable", "durability": "volatile"}]
 
@@ -29,9 +30,14 @@ def joint_state_cdr(k):
     JS = store.types["sensor_msgs/msg/JointState"]
     Header, Time = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
     import numpy as np
-    msg = JS(header=Header(stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000), frame_id=""),
-             name=["joint_1", "joint_2", "joint_3"], position=np.array([k, 2.0 * k, 3.0 * k]),
-             velocity=np.array([], dtype=float), effort=np.array([], dtype=float))
+
+    msg = JS(
+        header=Header(stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000), frame_id=""),
+        name=["joint_1", "joint_2", "joint_3"],
+        position=np.array([k, 2.0 * k, 3.0 * k]),
+        velocity=np.array([], dtype=float),
+        effort=np.array([], dtype=float),
+    )
     return bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
 
 
@@ -59,8 +65,9 @@ def test_bag_read_back_by_rosbags_and_mcap(tmp_path, compression):
     assert info["starting_time"]["nanoseconds_since_epoch"] == 1_000_000_000
     assert info["duration"]["nanoseconds"] == 499 * 1_000_000
     topic = info["topics_with_message_count"][0]
-    assert topic["message_count"] == 500 and topic["topic_metadata"]["type_description_hash"] \
-        .startswith("RIHS01_")
+    assert topic["message_count"] == 500 and topic["topic_metadata"][
+        "type_description_hash"
+    ].startswith("RIHS01_")
     msgs = rosbags_read(tmp_path / "bag")
     assert [m.position[1] for _, _, m in msgs] == [2.0 * k for k in range(500)]
     with open(tmp_path / "bag" / "bag_0.mcap", "rb") as f:
@@ -68,14 +75,14 @@ def test_bag_read_back_by_rosbags_and_mcap(tmp_path, compression):
         assert reader.get_header().profile == "ros2"
         decoded = list(reader.iter_decoded_messages())
     assert decoded[0][0].encoding == "ros2msg" and decoded[0][1].message_encoding == "cdr"
-    assert "MSG: std_msgs/Header" in decoded[0][0].data.decode()      # definitions embedded
+    assert "MSG: std_msgs/Header" in decoded[0][0].data.decode()  # definitions embedded
     assert [d.header.stamp.nanosec for *_, d in decoded][:3] == [0, 1_000_000, 2_000_000]
 
 
 def test_flushed_data_survives_a_hard_kill_and_recovers(tmp_path):
     w = write_bag(tmp_path / "bag", 300)
-    w.flush()                                   # what the recorder does once a second
-    for k in range(300, 350):                   # written after the last flush: may be lost
+    w.flush()  # what the recorder does once a second
+    for k in range(300, 350):  # written after the last flush: may be lost
         w.write("/joint_states", 1_000_000_000 + k * 1_000_000, joint_state_cdr(k))
     # A hard kill leaves the file as it is on disk now: no summary, no metadata.yaml.
     killed = tmp_path / "killed"
@@ -90,7 +97,7 @@ def test_flushed_data_survives_a_hard_kill_and_recovers(tmp_path):
 
 
 def test_bag_pipe_writes_what_it_was_handed_and_finishes_the_bag(tmp_path):
-    """The recorder's writer process (ftc_bringup.bag_pipe): every message handed over is in
+    """The recorder's writer process (ftc_recording.bag_pipe): every message handed over is in
     the finished bag, in order, with its receive time, after any number of hand-overs."""
     pipe = BagPipe(tmp_path / "bag")
     pipe.add_topic("/joint_states", "sensor_msgs/msg/JointState", QOS)
@@ -103,7 +110,8 @@ def test_bag_pipe_writes_what_it_was_handed_and_finishes_the_bag(tmp_path):
     assert pipe.counts == {"/joint_states": 3000}
     assert pipe.close() == 0
     info = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())[
-        "rosbag2_bagfile_information"]
+        "rosbag2_bagfile_information"
+    ]
     assert info["message_count"] == 3000
     msgs = rosbags_read(tmp_path / "bag")
     assert [m.position[0] for _, _, m in msgs] == list(range(3000))
@@ -130,12 +138,18 @@ def start_when_recorded(executor, probe, plant):
     first matched subscription could publish before the others are matched.
     """
     plant.start()
-    topics = (ros_io.CLOCK, ros_io.GROUND_TRUTH, ros_io.JOINT_STATES)
-    spin_until(executor, lambda: all(probe.count_subscribers(t) >= (2 if t == ros_io.JOINT_STATES
-                                                                    else 1) for t in topics),
-               timeout=30, what="the recorder to subscribe to the plant's topics")
+    plant_topics = (topics.CLOCK, topics.GROUND_TRUTH, topics.JOINT_STATES)
+    spin_until(
+        executor,
+        lambda: all(
+            probe.count_subscribers(t) >= (2 if t == topics.JOINT_STATES else 1)
+            for t in plant_topics
+        ),
+        timeout=30,
+        what="the recorder to subscribe to the plant's topics",
+    )
     client = probe.create_client(Trigger, "/puma_sim/start")
-    answer = ros_io.call_service(probe, client, Trigger.Request(), 30.0, executor=executor)
+    answer = services.call_service(probe, client, Trigger.Request(), 30.0, executor=executor)
     assert answer.success, answer.message
 
 
@@ -143,35 +157,56 @@ def recorder_and_plant(ros_context, executor, ros_env, tmp_path):
     """A recorder process, a real-time 200 Hz plant process (not started yet), and a probe
     node that keeps every /joint_states it receives: (bag, recorder, plant, probe, seen)."""
     bag = tmp_path / "run"
-    rec = NodeProcess("ftc_bringup", "recorder", ros_args({"output": str(bag)}), env=ros_env,
-                      log_path=tmp_path / "recorder.log").start()
-    plant = NodeProcess("puma_sim", "plant", ros_args(
-        {"timing": "realtime", "rate": 200.0, "autostart": False}), env=ros_env,
-        log_path=tmp_path / "plant.log")
+    rec = NodeProcess(
+        "ftc_recording",
+        "recorder",
+        ros_args({"output": str(bag)}),
+        env=ros_env,
+        log_path=tmp_path / "recorder.log",
+    ).start()
+    plant = NodeProcess(
+        "puma_sim",
+        "plant",
+        ros_args({"timing": "realtime", "rate": 200.0, "autostart": False}),
+        env=ros_env,
+        log_path=tmp_path / "plant.log",
+    )
     probe = rclpy.create_node("probe", context=ros_context)
     seen = []
-    probe.create_subscription(JointState, ros_io.JOINT_STATES, seen.append, ros_io.DATA_QOS)
+    probe.create_subscription(JointState, topics.JOINT_STATES, seen.append, topics.DATA_QOS)
     executor.add_node(probe)
     return bag, rec, plant, probe, seen
 
 
 def test_recorder_process_records_every_message_and_closes_on_sigterm(
-        ros_context, executor, ros_env, tmp_path):
+    ros_context, executor, ros_env, tmp_path
+):
     bag, rec, plant, probe, seen = recorder_and_plant(ros_context, executor, ros_env, tmp_path)
-    reports = []                                  # the recorder's /joint_states count, 1 Hz
+    reports = []  # the recorder's /joint_states count, 1 Hz
     probe.create_subscription(
-        DiagnosticArray, ros_io.DIAGNOSTICS,
-        lambda m: reports.extend(int(kv.value) for s in m.status if s.name == "recorder"
-                                 for kv in s.values if kv.key == ros_io.JOINT_STATES),
-        ros_io.DATA_QOS)
+        DiagnosticArray,
+        topics.DIAGNOSTICS,
+        lambda m: reports.extend(
+            int(kv.value)
+            for s in m.status
+            if s.name == "recorder"
+            for kv in s.values
+            if kv.key == topics.JOINT_STATES
+        ),
+        topics.DATA_QOS,
+    )
     try:
         start_when_recorded(executor, probe, plant)
         spin_until(executor, lambda: len(seen) >= 300, timeout=30, what="300 ticks")
         assert plant.stop() == 0
         # What the recorder received is what it must write: let it take its queue first
         # (as the runner does), then SIGTERM.
-        spin_until(executor, lambda: len(reports) >= 2 and reports[-1] == reports[-2] > 0,
-                   timeout=30, what="the recorder's count to settle")
+        spin_until(
+            executor,
+            lambda: len(reports) >= 2 and reports[-1] == reports[-2] > 0,
+            timeout=30,
+            what="the recorder's count to settle",
+        )
         rec.proc.send_signal(signal.SIGTERM)
         rec_code = rec.proc.wait(30)
     finally:
@@ -179,8 +214,9 @@ def test_recorder_process_records_every_message_and_closes_on_sigterm(
         rec.stop()
     assert rec_code == 0, rec.output()
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"]
-              for t in info["topics_with_message_count"]}
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]
+    }
     msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs]
     # No gap, and everything the recorder had received when it got SIGTERM is in the bag.
@@ -208,30 +244,35 @@ def test_recorder_killed_hard_leaves_a_finished_bag(ros_context, executor, ros_e
     try:
         start_when_recorded(executor, probe, plant)
         spin_until(executor, lambda: len(seen) >= 500, timeout=30, what="500 ticks")
-        (writer,) = pids_with("ftc_bringup.bag_pipe", str(bag))
-        rec.proc.kill()                            # SIGKILL: no chance to close anything
+        (writer,) = pids_with("ftc_recording.bag_pipe", str(bag))
+        rec.proc.kill()  # SIGKILL: no chance to close anything
         rec.proc.wait(10)
         n_seen = len(seen)
-        spin_until(executor, lambda: not pids_with("ftc_bringup.bag_pipe", str(bag)),
-                   timeout=30, what=f"the writer (pid {writer}) to finish the bag")
+        spin_until(
+            executor,
+            lambda: not pids_with("ftc_recording.bag_pipe", str(bag)),
+            timeout=30,
+            what=f"the writer (pid {writer}) to finish the bag",
+        )
     finally:
         plant.stop()
         rec.stop()
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
     assert info["message_count"] >= len(msgs) > 0
-    assert seconds_lost(seen[:n_seen], msgs) <= 0.5       # hand-over every 0.02 s, + slack
+    assert seconds_lost(seen[:n_seen], msgs) <= 0.5  # hand-over every 0.02 s, + slack
 
 
 def test_recorder_and_writer_killed_hard_lose_at_most_the_last_second(
-        ros_context, executor, ros_env, tmp_path):
+    ros_context, executor, ros_env, tmp_path
+):
     """Both processes SIGKILLed (a power loss): recover keeps every flushed chunk."""
     bag, rec, plant, probe, seen = recorder_and_plant(ros_context, executor, ros_env, tmp_path)
     try:
         start_when_recorded(executor, probe, plant)
         spin_until(executor, lambda: len(seen) >= 500, timeout=30, what="500 ticks")
-        (writer,) = pids_with("ftc_bringup.bag_pipe", str(bag))
-        os.kill(writer, signal.SIGKILL)            # no chance to close the bag
+        (writer,) = pids_with("ftc_recording.bag_pipe", str(bag))
+        os.kill(writer, signal.SIGKILL)  # no chance to close the bag
         rec.proc.kill()
         rec.proc.wait(10)
         n_seen = len(seen)
@@ -242,4 +283,4 @@ def test_recorder_and_writer_killed_hard_lose_at_most_the_last_second(
     meta = recover(bag)["rosbag2_bagfile_information"]
     msgs = [m for topic, _, m in rosbags_read(bag) if topic == "/joint_states"]
     assert meta["message_count"] > 0
-    assert seconds_lost(seen[:n_seen], msgs) <= 1.5      # flush every 1 s, + delivery slack
+    assert seconds_lost(seen[:n_seen], msgs) <= 1.5  # flush every 1 s, + delivery slack

@@ -17,7 +17,10 @@ setup(
     zip_safe=True,
     maintainer='FTC PUMA maintainers',
     maintainer_email='maintainers@ftc-puma.example.org',
-    description='Fault profiles of Van & Kang eq. 2 and actuator faults, injected into the PUMA plant by service call.',
+    description=(
+        'Fault profiles of Van & Kang eq. 2 and actuator faults, injected into the PUMA '
+        'plant by service call.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -8,18 +8,18 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>ftc_ros</exec_depend>
+  <exec_depend>ftc_common</exec_depend>
   <exec_depend>puma_sim</exec_depend>
   <exec_depend>fault_injector</exec_depend>
   <exec_depend>ftc_observers</exec_depend>
   <exec_depend>ftc_controller</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>ftc_recording</exec_depend>
+  <exec_depend>ftc_analysis</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

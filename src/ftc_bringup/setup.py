@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'ftc_bringup'
@@ -11,19 +9,19 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='FTC PUMA maintainers',
     maintainer_email='maintainers@ftc-puma.example.org',
-    description='Bringup of the Van and Kang FTC graph: process management, runner, recorder and bag analysis.',
+    description=(
+        'Bringup of the Van and Kang FTC graph: the scenario runner, the graph container,'
+        ' node processes.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'recorder = ftc_bringup.recorder_node:main',
             'graph_container = ftc_bringup.container:main',
-            'paper_report = ftc_bringup.paper:main',
         ],
     },
 )

@@ -17,7 +17,10 @@ setup(
     zip_safe=True,
     maintainer='FTC PUMA maintainers',
     maintainer_email='maintainers@ftc-puma.example.org',
-    description='Computed-torque controller with NN uncertainty and fault compensation (Van & Kang, ICIC 2013, eq. 24-26).',
+    description=(
+        'Computed-torque controller with NN uncertainty and fault compensation (Van & '
+        'Kang, ICIC 2013, eq. 24-26).'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

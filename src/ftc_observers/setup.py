@@ -17,7 +17,10 @@ setup(
     zip_safe=True,
     maintainer='FTC PUMA maintainers',
     maintainer_email='maintainers@ftc-puma.example.org',
-    description='NN uncertainty observer, super-twisting velocity/fault observer and fault diagnosis (Van & Kang, ICIC 2013).',
+    description=(
+        'NN uncertainty observer, super-twisting velocity/fault observer and fault '
+        'diagnosis (Van & Kang, ICIC 2013).'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

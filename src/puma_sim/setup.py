@@ -17,7 +17,10 @@ setup(
     zip_safe=True,
     maintainer='FTC PUMA maintainers',
     maintainer_email='maintainers@ftc-puma.example.org',
-    description='PUMA 560 (joints 1-3) plant of Van & Kang (ICIC 2013): AKB dynamics, uncertainty, fault input, RK4, plant node with sim clock.',
+    description=(
+        'PUMA 560 (joints 1-3) plant of Van & Kang (ICIC 2013): AKB dynamics, '
+        'uncertainty, fault input, RK4, plant node with sim clock.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

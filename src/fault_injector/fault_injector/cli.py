@@ -25,31 +25,41 @@ from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from puma_sim import ros_io
-
 from fault_injector.faults import SHAPES
 from fault_injector.injector import FAULT_PARAMETERS
 from fault_injector.profiles import PROFILES
+from ftc_ros import services
 
-VECTORS = {"magnitude": "fault.magnitude", "frequency": "fault.frequency",
-           "phase": "fault.phase", "rate": "fault.evolution_rate"}
+VECTORS = {
+    "magnitude": "fault.magnitude",
+    "frequency": "fault.frequency",
+    "phase": "fault.phase",
+    "rate": "fault.evolution_rate",
+}
 
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="inject_fault", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--node", default="/fault_injector", help="injector node (default %(default)s)")
+    ap.add_argument(
+        "--node", default="/fault_injector", help="injector node (default %(default)s)"
+    )
     ap.add_argument("--timeout", type=float, default=5.0, help="s to wait for the node")
     ap.add_argument("--clear", action="store_true", help="clear the armed or active fault")
     ap.add_argument("--shape", choices=SHAPES, help="fault shape (default paper)")
     ap.add_argument("--joints", type=int, nargs="+", help="faulty joints, 1-based (default all)")
-    ap.add_argument("--magnitude", type=float, nargs="+",
-                    help="rad/s^2 (constant, sinusoid), N*m (torque_bias), fraction (loss_of_effectiveness)")
+    ap.add_argument(
+        "--magnitude",
+        type=float,
+        nargs="+",
+        help="rad/s^2 (constant, sinusoid), N*m (torque_bias), fraction (loss_of_effectiveness)",
+    )
     ap.add_argument("--frequency", type=float, nargs="+", help="sinusoid frequency (Hz)")
     ap.add_argument("--phase", type=float, nargs="+", help="sinusoid phase (rad)")
     ap.add_argument("--profile", choices=PROFILES, help="time profile of eq. 2 (default abrupt)")
     ap.add_argument("--rate", type=float, nargs="+", help="evolution rate of eq. 2 (1/s)")
-    ap.add_argument("--onset", default="now",
-                    help="onset T_f in s of simulation time, or 'now' (default)")
+    ap.add_argument(
+        "--onset", default="now", help="onset T_f in s of simulation time, or 'now' (default)"
+    )
     args = ap.parse_args(argv)
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         # rclpy waits forever for a service with a negative timeout: refuse it here.
@@ -75,13 +85,14 @@ def requested_parameters(args) -> list:
         try:
             values["fault.onset"] = float(args.onset)
         except ValueError:
-            raise SystemExit(f"inject_fault: --onset must be a number of seconds or 'now', "
-                             f"got {args.onset!r}") from None
+            raise SystemExit(
+                f"inject_fault: --onset must be a number of seconds or 'now', got {args.onset!r}"
+            ) from None
     return [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
 
 
 def call(node, client, request, timeout: float):
-    return ros_io.call_service(node, client, request, timeout)
+    return services.call_service(node, client, request, timeout)
 
 
 def run(args, node) -> int:

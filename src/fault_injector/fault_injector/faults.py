@@ -31,16 +31,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from puma_sim.akb_model import N_JOINTS, inertia_terms, solve_inertia
-
 from fault_injector.profiles import INCIPIENT, PROFILES, beta_vector
+from puma560_model.akb_model import N_JOINTS, inertia_terms, solve_inertia
 
 NONE, CONSTANT, SINUSOID, PAPER = "none", "constant", "sinusoid", "paper"
 TORQUE_BIAS, LOSS_OF_EFFECTIVENESS = "torque_bias", "loss_of_effectiveness"
 SHAPES = (NONE, CONSTANT, SINUSOID, PAPER, TORQUE_BIAS, LOSS_OF_EFFECTIVENESS)
 #: Unit of ``magnitude`` per shape (docs, state reports).
-MAGNITUDE_UNIT = {NONE: "-", CONSTANT: "rad/s^2", SINUSOID: "rad/s^2", PAPER: "(preset)",
-                  TORQUE_BIAS: "N*m", LOSS_OF_EFFECTIVENESS: "fraction of torque"}
+MAGNITUDE_UNIT = {
+    NONE: "-",
+    CONSTANT: "rad/s^2",
+    SINUSOID: "rad/s^2",
+    PAPER: "(preset)",
+    TORQUE_BIAS: "N*m",
+    LOSS_OF_EFFECTIVENESS: "fraction of torque",
+}
 ZERO = (0.0, 0.0, 0.0)
 
 
@@ -53,8 +58,10 @@ def _numbers(name: str, value, lo: float | None = None) -> tuple:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
         raise ValueError(f"fault.{name} must be a list of {N_JOINTS} numbers, got {value!r}")
     if len(value) != N_JOINTS:
-        raise ValueError(f"fault.{name} must have {N_JOINTS} values (one per joint), "
-                         f"got {len(value)}: {list(value)!r}")
+        raise ValueError(
+            f"fault.{name} must have {N_JOINTS} values (one per joint), "
+            f"got {len(value)}: {list(value)!r}"
+        )
     if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
         raise ValueError(f"fault.{name} must be numbers, got {list(value)!r}")
     out = tuple(float(x) for x in value)
@@ -80,12 +87,12 @@ def check_field(name: str, value):
         if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
             raise ValueError(f"fault.joints must be a list of joint indices, got {value!r}")
         if not all(isinstance(j, int) and not isinstance(j, bool) for j in value):
-            raise ValueError(f"fault.joints must be integers (1-based joint indices), "
-                             f"got {list(value)!r}")
+            raise ValueError(
+                f"fault.joints must be integers (1-based joint indices), got {list(value)!r}"
+            )
         bad = [j for j in value if not 1 <= j <= N_JOINTS]
         if bad:
-            raise ValueError(f"fault.joints: joint index {bad[0]} out of range "
-                             f"1..{N_JOINTS}")
+            raise ValueError(f"fault.joints: joint index {bad[0]} out of range 1..{N_JOINTS}")
         if not value:
             raise ValueError("fault.joints must name at least one joint")
         if len(set(value)) != len(value):
@@ -111,7 +118,8 @@ class FaultSpec:
     shape: str = PAPER
     #: Faulty joints (actuators for the actuator faults), 1-based.
     joints: tuple = (1, 2, 3)
-    #: Per joint: rad/s^2 (constant, sinusoid), N*m (torque_bias), fraction (loss_of_effectiveness).
+    #: Per joint: rad/s^2 (constant, sinusoid), N*m (torque_bias), fraction
+    #: (loss_of_effectiveness).
     magnitude: tuple = ZERO
     #: Sinusoid frequency per joint (Hz).
     frequency: tuple = ZERO
@@ -124,8 +132,16 @@ class FaultSpec:
     #: Onset T_f in s of simulation time; negative = when the fault is injected.
     onset: float = -1.0
 
-    FIELDS = ("shape", "joints", "magnitude", "frequency", "phase", "profile",
-              "evolution_rate", "onset")
+    FIELDS = (
+        "shape",
+        "joints",
+        "magnitude",
+        "frequency",
+        "phase",
+        "profile",
+        "evolution_rate",
+        "onset",
+    )
 
     @classmethod
     def from_values(cls, values: dict) -> "FaultSpec":
@@ -145,23 +161,28 @@ class FaultSpec:
         s = FaultSpec(**{k: check_field(k, getattr(self, k)) for k in self.FIELDS})
         faulty = [j - 1 for j in s.joints]
         if s.shape == NONE:
-            raise ValueError("fault.shape = 'none': nothing to inject; choose one of "
-                             + ", ".join(SHAPES[1:]))
+            raise ValueError(
+                "fault.shape = 'none': nothing to inject; choose one of " + ", ".join(SHAPES[1:])
+            )
         if s.shape in (CONSTANT, SINUSOID):
             big = [s.magnitude[i] for i in faulty if abs(s.magnitude[i]) > max_fault]
             if big:
-                raise ValueError(f"fault.magnitude {big[0]:g} rad/s^2 exceeds max_fault "
-                                 f"{max_fault:g} rad/s^2")
+                raise ValueError(
+                    f"fault.magnitude {big[0]:g} rad/s^2 exceeds max_fault {max_fault:g} rad/s^2"
+                )
         if s.shape == LOSS_OF_EFFECTIVENESS:
             bad = [s.magnitude[i] for i in faulty if not 0.0 <= s.magnitude[i] <= 1.0]
             if bad:
-                raise ValueError(f"fault.magnitude {bad[0]:g}: a loss of effectiveness is a "
-                                 "fraction in [0, 1]")
+                raise ValueError(
+                    f"fault.magnitude {bad[0]:g}: a loss of effectiveness is a fraction in [0, 1]"
+                )
         if s.profile == INCIPIENT:
             zero = [i + 1 for i in faulty if s.evolution_rate[i] <= 0.0]
             if zero:
-                raise ValueError(f"fault.evolution_rate of joint {zero[0]} must be > 0 for an "
-                                 "incipient fault (eq. 2: phi_i > 0)")
+                raise ValueError(
+                    f"fault.evolution_rate of joint {zero[0]} must be > 0 for an "
+                    "incipient fault (eq. 2: phi_i > 0)"
+                )
         return s
 
     def acceleration(self, t: float, onset: float, q, tau, torque_limits) -> tuple:
@@ -177,8 +198,10 @@ class FaultSpec:
         if self.shape == CONSTANT:
             return b[0] * a[0], b[1] * a[1], b[2] * a[2]
         if self.shape == SINUSOID:
-            return tuple(b[i] * a[i] * math.sin(2.0 * math.pi * self.frequency[i] * t
-                                                + self.phase[i]) for i in range(3))
+            return tuple(
+                b[i] * a[i] * math.sin(2.0 * math.pi * self.frequency[i] * t + self.phase[i])
+                for i in range(3)
+            )
         if self.shape == PAPER:
             phi = paper_fault(t)
             return b[0] * phi[0], b[1] * phi[1], b[2] * phi[2]
@@ -186,6 +209,6 @@ class FaultSpec:
         if self.shape == TORQUE_BIAS:
             return solve_inertia(m, (b[0] * a[0], b[1] * a[1], b[2] * a[2]))
         if self.shape == LOSS_OF_EFFECTIVENESS:
-            sat = [min(max(x, -lim), lim) for x, lim in zip(tau, torque_limits)]
+            sat = [min(max(x, -lim), lim) for x, lim in zip(tau, torque_limits, strict=False)]
             return solve_inertia(m, tuple(-b[i] * a[i] * sat[i] for i in range(3)))
         return ZERO

@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import math
 
-from puma_sim.akb_model import N_JOINTS
-from puma_sim.parameters import Param
-from puma_sim.plant import PUMA560_TORQUE_LIMITS
-
 from fault_injector.faults import LOSS_OF_EFFECTIVENESS, MAGNITUDE_UNIT, SHAPES, ZERO, FaultSpec
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
+from ftc_common.parameters import Param
+from puma560_model.akb_model import N_JOINTS
+from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 IDLE, ARMED, ACTIVE, CLEARED = "idle", "armed", "active", "cleared"
 
@@ -28,7 +27,8 @@ class FaultInjector:
     """Holds at most one fault and evaluates it per tick.
 
     >>> inj = FaultInjector()
-    >>> inj.arm(FaultSpec(shape="constant", joints=(2,), magnitude=(0.0, 6.0, 0.0), onset=1.0), now=0.0)
+    >>> spec = FaultSpec(shape="constant", joints=(2,), magnitude=(0.0, 6.0, 0.0), onset=1.0)
+    >>> inj.arm(spec, now=0.0)
     'armed: constant on joints [2], abrupt, onset 1 s'
     >>> inj.acceleration(0.5, (0, 0, 0), (0, 0, 0), (0, 0, 0)), inj.state
     ((0.0, 0.0, 0.0), 'armed')
@@ -38,16 +38,18 @@ class FaultInjector:
 
     def __init__(self, torque_limits=PUMA560_TORQUE_LIMITS, max_fault: float = math.inf):
         if len(torque_limits) != N_JOINTS or not all(
-                math.isfinite(x) and x > 0.0 for x in torque_limits):
-            raise ValueError(f"torque_limits must be {N_JOINTS} finite numbers > 0, "
-                             f"got {list(torque_limits)!r}")
+            math.isfinite(x) and x > 0.0 for x in torque_limits
+        ):
+            raise ValueError(
+                f"torque_limits must be {N_JOINTS} finite numbers > 0, got {list(torque_limits)!r}"
+            )
         if not max_fault > 0.0:
             raise ValueError(f"max_fault must be > 0, got {max_fault!r}")
         self.torque_limits = tuple(float(x) for x in torque_limits)
         self.max_fault = max_fault
         self.state = IDLE
         self.spec: FaultSpec | None = None
-        self.onset: float | None = None       # resolved T_f (s)
+        self.onset: float | None = None  # resolved T_f (s)
         self.cleared_at: float | None = None  # s
 
     def arm(self, spec: FaultSpec, now: float) -> str:
@@ -61,8 +63,10 @@ class FaultInjector:
         if spec.onset < 0.0:
             onset = now
         elif spec.onset < now - ONSET_TOLERANCE:
-            raise ValueError(f"fault.onset = {spec.onset:g} s is in the past (simulation time "
-                             f"is {now:g} s): give a later time, or a negative onset for now")
+            raise ValueError(
+                f"fault.onset = {spec.onset:g} s is in the past (simulation time "
+                f"is {now:g} s): give a later time, or a negative onset for now"
+            )
         else:
             onset = spec.onset
         replaced = self.state in (ARMED, ACTIVE)
@@ -99,8 +103,10 @@ class FaultInjector:
         if self.spec is None:
             return self.state
         s = self.spec
-        text = (f"{self.state}: {s.shape} on joints {list(s.joints)}, {s.profile}, "
-                f"onset {self.onset:g} s")
+        text = (
+            f"{self.state}: {s.shape} on joints {list(s.joints)}, {s.profile}, "
+            f"onset {self.onset:g} s"
+        )
         if self.state == CLEARED:
             text += f", cleared at {self.cleared_at:g} s"
         return text
@@ -110,12 +116,17 @@ class FaultInjector:
         out = {"state": self.state}
         if self.spec is not None:
             s = self.spec
-            out.update(shape=s.shape, joints=str(list(s.joints)),
-                       magnitude=str(list(s.magnitude)),
-                       magnitude_unit=MAGNITUDE_UNIT[s.shape],
-                       frequency_hz=str(list(s.frequency)), phase_rad=str(list(s.phase)),
-                       profile=s.profile, evolution_rate_per_s=str(list(s.evolution_rate)),
-                       onset_s=f"{self.onset:.9f}")
+            out.update(
+                shape=s.shape,
+                joints=str(list(s.joints)),
+                magnitude=str(list(s.magnitude)),
+                magnitude_unit=MAGNITUDE_UNIT[s.shape],
+                frequency_hz=str(list(s.frequency)),
+                phase_rad=str(list(s.phase)),
+                profile=s.profile,
+                evolution_rate_per_s=str(list(s.evolution_rate)),
+                onset_s=f"{self.onset:.9f}",
+            )
         if self.cleared_at is not None:
             out["cleared_s"] = f"{self.cleared_at:.9f}"
         return out
@@ -123,13 +134,29 @@ class FaultInjector:
 
 #: Start-up parameters of the ``fault_injector`` node (read-only).
 NODE_PARAMETERS = (
-    Param("torque_limits", list(PUMA560_TORQUE_LIMITS), "Torque limits per joint (N*m) that "
-          "the loss of effectiveness applies to; must match the plant's torque_limits.",
-          1e-3, 1e6, length=N_JOINTS),
-    Param("max_fault", 1000.0, "Largest constant/sinusoid magnitude accepted (rad/s^2); "
-          "the plant refuses larger fault messages (its max_fault).", 1e-6, 1e9),
-    Param("arm_on_start", False, "Arm the fault described by the fault.* parameters at "
-          "start-up (unattended runs: the paper's fault at 10 s)."),
+    Param(
+        "torque_limits",
+        list(PUMA560_TORQUE_LIMITS),
+        "Torque limits per joint (N*m) that "
+        "the loss of effectiveness applies to; must match the plant's torque_limits.",
+        1e-3,
+        1e6,
+        length=N_JOINTS,
+    ),
+    Param(
+        "max_fault",
+        1000.0,
+        "Largest constant/sinusoid magnitude accepted (rad/s^2); "
+        "the plant refuses larger fault messages (its max_fault).",
+        1e-6,
+        1e9,
+    ),
+    Param(
+        "arm_on_start",
+        False,
+        "Arm the fault described by the fault.* parameters at "
+        "start-up (unattended runs: the paper's fault at 10 s).",
+    ),
 )
 
 _D = FaultSpec()
@@ -137,20 +164,33 @@ _D = FaultSpec()
 FAULT_PARAMETERS = (
     Param("fault.shape", _D.shape, "Fault shape phi.", choices=SHAPES),
     Param("fault.joints", list(_D.joints), "Faulty joints (actuators), 1-based indices."),
-    Param("fault.magnitude", list(_D.magnitude), "Per joint: rad/s^2 (constant, sinusoid), "
-          "N*m (torque_bias), fraction in [0, 1] (loss_of_effectiveness); unused by paper.",
-          length=N_JOINTS),
-    Param("fault.frequency", list(_D.frequency), "Sinusoid frequency per joint (Hz), >= 0.",
-          length=N_JOINTS),
+    Param(
+        "fault.magnitude",
+        list(_D.magnitude),
+        "Per joint: rad/s^2 (constant, sinusoid), "
+        "N*m (torque_bias), fraction in [0, 1] (loss_of_effectiveness); unused by paper.",
+        length=N_JOINTS,
+    ),
+    Param(
+        "fault.frequency",
+        list(_D.frequency),
+        "Sinusoid frequency per joint (Hz), >= 0.",
+        length=N_JOINTS,
+    ),
     Param("fault.phase", list(_D.phase), "Sinusoid phase per joint (rad).", length=N_JOINTS),
     Param("fault.profile", _D.profile, "Time profile beta of eq. 2.", choices=PROFILES),
-    Param("fault.evolution_rate", list(_D.evolution_rate), "Evolution rate phi_i of eq. 2 per "
-          "joint (1/s), > 0 for incipient faults.", length=N_JOINTS),
+    Param(
+        "fault.evolution_rate",
+        list(_D.evolution_rate),
+        "Evolution rate phi_i of eq. 2 per joint (1/s), > 0 for incipient faults.",
+        length=N_JOINTS,
+    ),
     Param("fault.onset", _D.onset, "Onset T_f (s of simulation time); negative = now."),
 )
 
 
 def spec_from_values(values: dict) -> FaultSpec:
     """A FaultSpec from ``fault.*`` parameter values (other names are ignored), unvalidated."""
-    return FaultSpec(**{name[len("fault."):]: v for name, v in values.items()
-                        if name.startswith("fault.")})
+    return FaultSpec(
+        **{name[len("fault.") :]: v for name, v in values.items() if name.startswith("fault.")}
+    )

@@ -26,12 +26,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from puma_sim import akb_model, ros_io
-from puma_sim.timebase import seconds
-
 from fault_injector.faults import ZERO, check_field
-from fault_injector.injector import (ACTIVE, ARMED, FAULT_PARAMETERS, NODE_PARAMETERS,
-                                     FaultInjector, spec_from_values)
+from fault_injector.injector import (
+    ACTIVE,
+    ARMED,
+    FAULT_PARAMETERS,
+    NODE_PARAMETERS,
+    FaultInjector,
+    spec_from_values,
+)
+from ftc_common.timebase import seconds
+from ftc_ros import instrumentation, messages, params, runtime, topics, validation
+from puma560_model import akb_model
 
 #: Unmatched stamps kept per input: enough for one input to run a few ticks ahead.
 PENDING = 100
@@ -44,44 +50,49 @@ def _plain(value):
 
 
 class FaultInjectorNode(Node):
-
     def __init__(self, **kwargs):
         super().__init__("fault_injector", **kwargs)
-        v = ros_io.declare_table(self, NODE_PARAMETERS)
+        v = params.declare_table(self, NODE_PARAMETERS)
         self.core = FaultInjector(v["torque_limits"], v["max_fault"])
-        akb_model.warm_up()        # the compiled model (loss of effectiveness), before the first tick
+        akb_model.warm_up()  # the compiled model (loss of effectiveness), before the first tick
         # The fault description must be settable at run time, so it is declared here and not
         # with declare_table (read-only).  Dynamic typing: `ros2 param set ... fault.onset 10`
         # (an integer) is accepted and converted; check_field refuses what is not a number.
         for p in FAULT_PARAMETERS:
-            desc = ParameterDescriptor(description=p.description, dynamic_typing=True,
-                                       additional_constraints=(
-                                           "one of: " + ", ".join(p.choices) if p.choices else ""))
+            desc = ParameterDescriptor(
+                description=p.description,
+                dynamic_typing=True,
+                additional_constraints=("one of: " + ", ".join(p.choices) if p.choices else ""),
+            )
             value = _plain(self.declare_parameter(p.name, p.default, desc).value)
-            check_field(p.name[len("fault."):], value)   # a bad start-up value: exit 2
+            check_field(p.name[len("fault.") :], value)  # a bad start-up value: exit 2
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.last_ns = -1                   # stamp of the last published fault
+        self.last_ns = -1  # stamp of the last published fault
         self.torques: dict[int, tuple] = {}
         self.truths: dict[int, tuple] = {}
         self.published = 0
         self.diag_second = -1
-        self.refused_torque = ros_io.Refusals(self.get_logger(), ros_io.TORQUE)
-        self.refused_truth = ros_io.Refusals(self.get_logger(), ros_io.GROUND_TRUTH)
+        self.refused_torque = validation.Refusals(self.get_logger(), topics.TORQUE)
+        self.refused_truth = validation.Refusals(self.get_logger(), topics.GROUND_TRUTH)
 
-        self.callback_time = ros_io.CallbackTime()   # reported on /diagnostics
+        self.callback_time = instrumentation.CallbackTime()  # reported on /diagnostics
         timed = self.callback_time.wrap
-        qos = ros_io.DATA_QOS
-        self.pub_fault = self.create_publisher(Float64MultiArray, ros_io.FAULT, qos)
-        self.pub_state = self.create_publisher(DiagnosticStatus, ros_io.FAULT_STATE,
-                                               ros_io.LATCHED_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.match_report = ros_io.MatchReport(self, self.pub_diag,
-                                               (self.pub_fault, self.pub_state))
-        ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,
-                         qos, timed)
-        ros_io.subscribe(self, JointState, ros_io.GROUND_TRUTH, self.on_truth,
-                         self.refused_truth, qos, timed)
+        qos = topics.DATA_QOS
+        self.pub_fault = self.create_publisher(Float64MultiArray, topics.FAULT, qos)
+        self.pub_state = self.create_publisher(
+            DiagnosticStatus, topics.FAULT_STATE, topics.LATCHED_QOS
+        )
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos)
+        self.match_report = instrumentation.MatchReport(
+            self, self.pub_diag, (self.pub_fault, self.pub_state)
+        )
+        messages.subscribe(
+            self, JointState, topics.TORQUE, self.on_torque, self.refused_torque, qos, timed
+        )
+        messages.subscribe(
+            self, JointState, topics.GROUND_TRUTH, self.on_truth, self.refused_truth, qos, timed
+        )
         self.create_service(Trigger, "~/inject", self.on_inject)
         self.create_service(Trigger, "~/clear", self.on_clear)
 
@@ -96,14 +107,15 @@ class FaultInjectorNode(Node):
         for p in params:
             if p.name.startswith("fault."):
                 try:
-                    check_field(p.name[len("fault."):], _plain(p.value))
+                    check_field(p.name[len("fault.") :], _plain(p.value))
                 except ValueError as err:
                     return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
     def requested_spec(self):
-        return spec_from_values({p.name: _plain(self.get_parameter(p.name).value)
-                                 for p in FAULT_PARAMETERS})
+        return spec_from_values(
+            {p.name: _plain(self.get_parameter(p.name).value) for p in FAULT_PARAMETERS}
+        )
 
     @property
     def now(self) -> float:
@@ -136,24 +148,24 @@ class FaultInjectorNode(Node):
     # --- lockstep inputs -------------------------------------------------------------------
     def on_torque(self, msg: JointState) -> None:
         try:
-            tau = ros_io.joint_vector(msg, "effort")
-        except ros_io.BadMessage as err:
+            tau = validation.joint_vector(msg, "effort")
+        except validation.BadMessage as err:
             self.refused_torque.refuse(err)
             return
-        self.remember(self.torques, ros_io.stamp_ns(msg.header.stamp), tau)
+        self.remember(self.torques, messages.stamp_ns(msg.header.stamp), tau)
 
     def on_truth(self, msg: JointState) -> None:
         try:
-            q = ros_io.joint_vector(msg, "position")
-            qd = ros_io.joint_vector(msg, "velocity")
-        except ros_io.BadMessage as err:
+            q = validation.joint_vector(msg, "position")
+            qd = validation.joint_vector(msg, "velocity")
+        except validation.BadMessage as err:
             self.refused_truth.refuse(err)
             return
-        self.remember(self.truths, ros_io.stamp_ns(msg.header.stamp), (q, qd))
+        self.remember(self.truths, messages.stamp_ns(msg.header.stamp), (q, qd))
 
     def remember(self, pending: dict, ns: int, value) -> None:
         if ns <= self.last_ns:
-            return                                  # duplicate or stale: already answered
+            return  # duplicate or stale: already answered
         pending[ns] = value
         if len(pending) > PENDING:
             del pending[min(pending)]
@@ -163,7 +175,7 @@ class FaultInjectorNode(Node):
             self.publish_fault(ns)
 
     def publish_fault(self, ns: int) -> None:
-        tau = self.torques.get(ns, ZERO)      # unused unless the fault needs it
+        tau = self.torques.get(ns, ZERO)  # unused unless the fault needs it
         q, qd = self.truths[ns]
         for pending in (self.torques, self.truths):
             for old in [k for k in pending if k <= ns]:
@@ -171,26 +183,33 @@ class FaultInjectorNode(Node):
         self.last_ns = ns
         before = self.core.state
         t = seconds(ns)
-        ros_io.publish_array(self.pub_fault, self.core.acceleration(t, q, qd, tau))
+        messages.publish_array(self.pub_fault, self.core.acceleration(t, q, qd, tau))
         self.published += 1
         if self.core.state != before:
             self.get_logger().info(f"t = {t:g} s: {self.core.summary()}")
             self.publish_state()
-        elif int(t) != self.diag_second:            # else once per simulated second
+        elif int(t) != self.diag_second:  # else once per simulated second
             self.publish_diagnostics(self.make_status())
         self.diag_second = int(t)
 
     # --- state reporting ---------------------------------------------------------------------
     def make_status(self) -> DiagnosticStatus:
-        kv = dict(self.core.report(), time_s=f"{self.now:.9f}",
-                  published=str(self.published),
-                  refused_torque=str(self.refused_torque.counts),
-                  refused_ground_truth=str(self.refused_truth.counts))
+        kv = dict(
+            self.core.report(),
+            time_s=f"{self.now:.9f}",
+            published=str(self.published),
+            refused_torque=str(self.refused_torque.counts),
+            refused_ground_truth=str(self.refused_truth.counts),
+        )
         level = LEVEL.get(self.core.state, DiagnosticStatus.OK)
-        return DiagnosticStatus(level=level, name="fault_injector: fault",
-                                message=self.core.summary(), hardware_id="puma560_sim",
-                                values=[KeyValue(key=k, value=v) for k, v in kv.items()]
-                                + self.callback_time.key_values(self.published))
+        return DiagnosticStatus(
+            level=level,
+            name="fault_injector: fault",
+            message=self.core.summary(),
+            hardware_id="puma560_sim",
+            values=[KeyValue(key=k, value=v) for k, v in kv.items()]
+            + self.callback_time.key_values(self.published),
+        )
 
     def publish_state(self) -> None:
         status = self.make_status()
@@ -199,12 +218,12 @@ class FaultInjectorNode(Node):
 
     def publish_diagnostics(self, status: DiagnosticStatus) -> None:
         array = DiagnosticArray(status=[status])
-        array.header.stamp = ros_io.stamp(max(self.last_ns, 0))
+        array.header.stamp = messages.stamp(max(self.last_ns, 0))
         self.pub_diag.publish(array)
 
 
 def main(args=None):
-    return ros_io.run_node(FaultInjectorNode, "fault_injector", args)
+    return runtime.run_node(FaultInjectorNode, "fault_injector", args)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ INCIPIENT = "incipient"
 PROFILES = (ABRUPT, INCIPIENT)
 
 #: Onset comparisons allow half a nanosecond: stamps are integer nanoseconds converted to
-#: seconds (``puma_sim.timebase.seconds``), and a scheduled T_f must fire on the tick whose
+#: seconds (``ftc_common.timebase.seconds``), and a scheduled T_f must fire on the tick whose
 #: stamp is T_f even when the float product lands a rounding error below it.
 ONSET_TOLERANCE = 0.5e-9
 
@@ -50,5 +50,4 @@ def beta_vector(t: float, onset: float, profile: str, rates, joints) -> tuple:
 
     ``joints`` are 1-based joint indices; ``rates`` holds phi_i (1/s) per joint.
     """
-    return tuple(beta(t, onset, profile, rates[i]) if (i + 1) in joints else 0.0
-                 for i in range(3))
+    return tuple(beta(t, onset, profile, rates[i]) if (i + 1) in joints else 0.0 for i in range(3))

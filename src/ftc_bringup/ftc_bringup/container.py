@@ -12,7 +12,7 @@ memory, semaphores) dominates the tick; one process removes it.  A recorder in a
 process costs each publisher that crossing for every message; hosted here (the runner's
 default, as rosbag2's recorder can be loaded into a component container) it takes the
 messages within the process and writes them from a writer process of its own
-(:mod:`ftc_bringup.bag_pipe`).  BENCHMARKS.md compares the layouts.  Run it as ROS 2 runs
+(:mod:`ftc_recording.bag_pipe`).  BENCHMARKS.md compares the layouts.  Run it as ROS 2 runs
 any node executable::
 
     ros2 run ftc_bringup graph_container --ros-args --params-file paper_scenario.yaml
@@ -39,38 +39,44 @@ GRAPH_NODES = NODES[1:]
 
 
 def factories(names):
-    """``(make_node, on_exit)`` of each named node, as :func:`puma_sim.ros_io.run_nodes` takes."""
+    """``(make_node, on_exit)`` of each named node, as :func:`puma_sim.runtime.run_nodes` takes."""
     from fault_injector.injector_node import FaultInjectorNode
     from ftc_controller.controller_node import ControllerNode
     from ftc_observers.observer_node import ObserverNode
+    from ftc_recording.recorder_node import Recorder
     from puma_sim.plant_node import PlantNode
 
-    from ftc_bringup.recorder_node import Recorder
-
-    table = {"recorder": (Recorder, Recorder.close),
-             "injector": (FaultInjectorNode, None),
-             "observer": (ObserverNode, ObserverNode.save_if_asked),
-             "controller": (ControllerNode, None),
-             "plant": (PlantNode, None)}
+    table = {
+        "recorder": (Recorder, Recorder.close),
+        "injector": (FaultInjectorNode, None),
+        "observer": (ObserverNode, ObserverNode.save_if_asked),
+        "controller": (ControllerNode, None),
+        "plant": (PlantNode, None),
+    }
     return [table[n] for n in NODES if n in names]
 
 
 def main(args=None):
     from rclpy.utilities import remove_ros_args
 
-    from puma_sim import ros_io
+    from ftc_ros import runtime
 
     argv = sys.argv if args is None else args
     ap = argparse.ArgumentParser(prog="graph_container", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--nodes", nargs="+", choices=NODES, default=list(GRAPH_NODES),
-                    help="nodes to host (default: the graph's four, without the recorder)")
+    ap.add_argument(
+        "--nodes",
+        nargs="+",
+        choices=NODES,
+        default=list(GRAPH_NODES),
+        help="nodes to host (default: the graph's four, without the recorder)",
+    )
     try:
         own = remove_ros_args(argv)[1:]
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"graph_container: {err}", file=sys.stderr)
         return 2
     opts = ap.parse_args(own)
-    return ros_io.run_nodes(factories(opts.nodes), "graph_container", argv)
+    return runtime.run_nodes(factories(opts.nodes), "graph_container", argv)
 
 
 if __name__ == "__main__":

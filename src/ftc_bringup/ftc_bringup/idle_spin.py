@@ -2,7 +2,7 @@
 
 The real-time graph idles most of each 1 ms period.  On a virtual machine an idle vCPU halts
 to the hypervisor, and the callbacks that wake it run slower (BENCHMARKS.md, section 4).
-Where the kernel has a cpuidle driver, the PM QoS request of ``ros_io.request_cpu_latency``
+Where the kernel has a cpuidle driver, the PM QoS request of ``runtime.request_cpu_latency``
 makes idle CPUs poll instead; without one (``/sys/devices/system/cpu/cpuidle/current_driver``
 is ``none``, as in some guests) the kernel halts anyway and the request does nothing.  Then
 one busy loop per CPU under ``SCHED_IDLE`` does what the polling idle state would: the CPU
@@ -59,9 +59,15 @@ class IdleSpinners:
 
     def start(self) -> "IdleSpinners":
         env = {**os.environ, "FTC_SPIN_PARENT": str(os.getpid())}
-        self.procs = [subprocess.Popen([sys.executable, "-c", _SPIN], env=env,
-                                       stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
-                      for _ in range(self.count)]
+        self.procs = [
+            subprocess.Popen(
+                [sys.executable, "-c", _SPIN],
+                env=env,
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+            )
+            for _ in range(self.count)
+        ]
         return self
 
     def stop(self) -> None:
@@ -80,9 +86,11 @@ class IdleSpinners:
 
 def main() -> int:
     driver = cpuidle_driver()
-    print(f"cpuidle driver: {driver}; idle spinners "
-          f"{'needed' if needed() else 'not needed'} for a real-time run "
-          f"({os.cpu_count()} CPUs)")
+    print(
+        f"cpuidle driver: {driver}; idle spinners "
+        f"{'needed' if needed() else 'not needed'} for a real-time run "
+        f"({os.cpu_count()} CPUs)"
+    )
     return 0
 
 

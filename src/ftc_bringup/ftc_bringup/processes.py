@@ -18,13 +18,14 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
 
 def executable_path(package: str, executable: str) -> Path:
-    """``<prefix>/lib/<package>/<executable>`` from the ament index, as ``ros2 run`` resolves it."""
+    """``<prefix>/lib/<package>/<executable>`` from the ament index, as ``ros2 run`` finds it."""
     try:
         prefix = get_package_prefix(package)
     except PackageNotFoundError:
         raise FileNotFoundError(
             f"package '{package}' is not in the ament index (AMENT_PREFIX_PATH="
-            f"{os.environ.get('AMENT_PREFIX_PATH', '')!r}); build and source the workspace") from None
+            f"{os.environ.get('AMENT_PREFIX_PATH', '')!r}); build and source the workspace"
+        ) from None
     path = Path(prefix) / "lib" / package / executable
     if not (path.is_file() and os.access(path, os.X_OK)):
         raise FileNotFoundError(f"no executable '{executable}' in package '{package}' ({path})")
@@ -78,8 +79,14 @@ class NodeProcess:
     then SIGKILL, each after ``timeout`` seconds.
     """
 
-    def __init__(self, package: str, executable: str, args=(), env: dict | None = None,
-                 log_path: Path | None = None):
+    def __init__(
+        self,
+        package: str,
+        executable: str,
+        args=(),
+        env: dict | None = None,
+        log_path: Path | None = None,
+    ):
         self.package, self.executable = package, executable
         self.cmd = [str(executable_path(package, executable)), *map(str, args)]
         self.env = {**os.environ, **(env or {})}
@@ -95,9 +102,13 @@ class NodeProcess:
         if self.log_path:
             self.log_path.parent.mkdir(parents=True, exist_ok=True)
             self._log = open(self.log_path, "wb")
-        self.proc = subprocess.Popen(self.cmd, env=self.env, stdin=subprocess.DEVNULL,
-                                     stdout=self._log or subprocess.DEVNULL,
-                                     stderr=subprocess.STDOUT)
+        self.proc = subprocess.Popen(
+            self.cmd,
+            env=self.env,
+            stdin=subprocess.DEVNULL,
+            stdout=self._log or subprocess.DEVNULL,
+            stderr=subprocess.STDOUT,
+        )
         return self
 
     def alive(self) -> bool:
@@ -131,7 +142,11 @@ class NodeProcess:
 
     def output(self) -> str:
         """What the process printed so far (its log file)."""
-        return self.log_path.read_text(errors="replace") if self.log_path and self.log_path.exists() else ""
+        return (
+            self.log_path.read_text(errors="replace")
+            if self.log_path and self.log_path.exists()
+            else ""
+        )
 
     def __enter__(self):
         return self.start()

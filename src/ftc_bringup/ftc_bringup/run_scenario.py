@@ -20,8 +20,8 @@ import argparse
 import fcntl
 import math
 import os
-import tempfile
 import sys
+import tempfile
 import time
 from datetime import datetime
 from pathlib import Path
@@ -33,33 +33,45 @@ from std_srvs.srv import Trigger
 
 from ftc_bringup import idle_spin
 from ftc_bringup.processes import NodeProcess, ros_args, share_path
-from puma_sim import ros_io
-from puma_sim.parameters import load_node_parameters
+from ftc_common.parameters import load_node_parameters
+from ftc_ros import instrumentation, runtime, services, topics
 
 #: (package, executable) of the graph's nodes, in start order: the recorder first, so it
 #: sees every topic from the first message; the plant last (it is the clock).
-NODES = (("ftc_bringup", "recorder"), ("fault_injector", "injector"),
-         ("ftc_observers", "observer"), ("ftc_controller", "controller"), ("puma_sim", "plant"))
+NODES = (
+    ("ftc_recording", "recorder"),
+    ("fault_injector", "injector"),
+    ("ftc_observers", "observer"),
+    ("ftc_controller", "controller"),
+    ("puma_sim", "plant"),
+)
 
 #: Process layouts of the graph (``--layout``).
 LAYOUTS = ("container", "processes")
 
 #: (topic, minimum publishers, minimum subscribers) once every node is up, recorder included.
 EDGES = (
-    (ros_io.JOINT_STATES, 1, 3), (ros_io.GROUND_TRUTH, 1, 2), (ros_io.CLOCK, 1, 1),
-    (ros_io.TORQUE, 1, 4), (ros_io.FAULT, 1, 2), (ros_io.VELOCITY_ESTIMATE, 1, 2),
-    (ros_io.UNCERTAINTY_ESTIMATE, 1, 2), (ros_io.FAULT_ESTIMATE, 1, 2),
-    (ros_io.REFERENCE, 1, 1),
+    (topics.JOINT_STATES, 1, 3),
+    (topics.GROUND_TRUTH, 1, 2),
+    (topics.CLOCK, 1, 1),
+    (topics.TORQUE, 1, 4),
+    (topics.FAULT, 1, 2),
+    (topics.VELOCITY_ESTIMATE, 1, 2),
+    (topics.UNCERTAINTY_ESTIMATE, 1, 2),
+    (topics.FAULT_ESTIMATE, 1, 2),
+    (topics.REFERENCE, 1, 1),
 )
 
 
 #: Topics that keep changing while the graph is stopped (not counted for quiescence).
-QUIET = (ros_io.DIAGNOSTICS, "/rosout", "/parameter_events")
+QUIET = (topics.DIAGNOSTICS, "/rosout", "/parameter_events")
 
 #: Topics with one message per tick, so the bag must hold every one: in lockstep all the
 #: data topics; in real time the plant's (the others skip the ticks their node missed).
-PER_TICK = {"lockstep": tuple(topic for topic, _, _ in EDGES),
-            "realtime": (ros_io.JOINT_STATES, ros_io.GROUND_TRUTH, ros_io.CLOCK)}
+PER_TICK = {
+    "lockstep": tuple(topic for topic, _, _ in EDGES),
+    "realtime": (topics.JOINT_STATES, topics.GROUND_TRUTH, topics.CLOCK),
+}
 
 
 def default_rt_priority(timing: str) -> int:
@@ -69,14 +81,14 @@ def default_rt_priority(timing: str) -> int:
 
 
 def default_cpu_latency(timing: str) -> str:
-    """CPU wake-up latency the graph's processes request (µs, ``ros_io.request_cpu_latency``):
+    """CPU wake-up latency the graph's processes request (µs, ``runtime.request_cpu_latency``):
     0 in real time (what cyclictest asks for), "off" (no request) in lockstep, whose loop
     never idles."""
     return "0" if timing == "realtime" else "off"
 
 
 def default_idle_spin(timing: str, cpu_latency: str) -> str:
-    """"on" in real time with a CPU wake-up latency request where the kernel cannot honour it
+    """ "on" in real time with a CPU wake-up latency request where the kernel cannot honour it
     (no cpuidle driver: ``idle_spin.needed``), else "off"."""
     wanted = timing == "realtime" and cpu_latency != "off"
     return "on" if wanted and idle_spin.needed() else "off"
@@ -85,57 +97,110 @@ def default_idle_spin(timing: str, cpu_latency: str) -> str:
 def scheduling_env(rt_priority: int, cpu_latency: str) -> dict:
     """The environment that gives the graph's processes ``rt_priority`` (0 = normal) and the
     CPU wake-up latency request ``cpu_latency`` (µs, or "off")."""
-    return {ros_io.RT_PRIORITY_ENV: str(rt_priority),
-            ros_io.CPU_LATENCY_ENV: "" if cpu_latency == "off" else cpu_latency}
+    return {
+        runtime.RT_PRIORITY_ENV: str(rt_priority),
+        runtime.CPU_LATENCY_ENV: "" if cpu_latency == "off" else cpu_latency,
+    }
 
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="run_scenario", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--mode", choices=("ctc", "ctc_nn", "ftc"), default="ftc",
-                    help="controller mode (default %(default)s)")
-    ap.add_argument("--timing", choices=("lockstep", "realtime"), default="lockstep",
-                    help="plant timing mode (default %(default)s)")
+    ap.add_argument(
+        "--mode",
+        choices=("ctc", "ctc_nn", "ftc"),
+        default="ftc",
+        help="controller mode (default %(default)s)",
+    )
+    ap.add_argument(
+        "--timing",
+        choices=("lockstep", "realtime"),
+        default="lockstep",
+        help="plant timing mode (default %(default)s)",
+    )
     ap.add_argument("--duration", type=float, help="simulated seconds (default: the scenario's)")
-    ap.add_argument("--scenario", type=Path, help="scenario parameter file (default: "
-                    "share/ftc_bringup/config/paper_scenario.yaml)")
-    ap.add_argument("--fault-onset", default=None,
-                    help="onset of the scenario's fault in s, 'none' for no fault "
-                         "(default: the scenario's fault.onset)")
+    ap.add_argument(
+        "--scenario",
+        type=Path,
+        help="scenario parameter file (default: share/ftc_analysis/scenarios/paper_scenario.yaml)",
+    )
+    ap.add_argument(
+        "--fault-onset",
+        default=None,
+        help="onset of the scenario's fault in s, 'none' for no fault "
+        "(default: the scenario's fault.onset)",
+    )
     ap.add_argument("--name", help="run name (default: <date>_<time>_<mode>)")
     ap.add_argument("--bags", type=Path, default=Path("bags"), help="bag folder (default bags/)")
-    ap.add_argument("--results", type=Path, default=Path("results"),
-                    help="folder for logs, report and figures (default results/)")
-    ap.add_argument("--domain-id", type=int, default=None,
-                    help="ROS_DOMAIN_ID of the run (default: one of its own, printed)")
-    ap.add_argument("--executor", choices=ros_io.EXECUTORS,
-                    default=os.environ.get("FTC_EXECUTOR", "events"),
-                    help="rclpy executor of every node (default: $FTC_EXECUTOR, else events: "
-                         "the fastest measured, BENCHMARKS.md)")
-    ap.add_argument("--layout", choices=LAYOUTS, default="container",
-                    help="container (default): the recorder, injector, observer, controller "
-                         "and plant in one graph_container process (the fastest measured, "
-                         "BENCHMARKS.md); processes: one process per node")
-    ap.add_argument("--rt-priority", type=int, default=None, metavar="0-99",
-                    help="SCHED_FIFO priority of the graph nodes' executor thread, 0 = normal "
-                         "scheduling (default: 50 in real time, as ros2_control asks for; 0 in "
-                         "lockstep); a recorder process of its own and the recorder's "
-                         "writer process always run at normal priority")
-    ap.add_argument("--cpu-latency", default=None, metavar="US|off",
-                    help="CPU wake-up latency (µs) the graph's processes request from the "
-                         "kernel while they run (PM QoS, /dev/cpu_dma_latency), off = none "
-                         "(default: 0 in real time, as cyclictest does; off in lockstep)")
-    ap.add_argument("--idle-spin", choices=("auto", "on", "off"), default="auto",
-                    help="one SCHED_IDLE busy loop per CPU for the run, so that no CPU halts "
-                         "between ticks (ftc_bringup.idle_spin); auto (default): on in real "
-                         "time with a --cpu-latency request where the kernel has no cpuidle "
-                         "driver to honour it, else off")
-    ap.add_argument("--set", nargs="+", default=[], metavar="NODE.NAME=VALUE",
-                    help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
-                         "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
-                         "recorder)")
+    ap.add_argument(
+        "--results",
+        type=Path,
+        default=Path("results"),
+        help="folder for logs, report and figures (default results/)",
+    )
+    ap.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS_DOMAIN_ID of the run (default: one of its own, printed)",
+    )
+    ap.add_argument(
+        "--executor",
+        choices=runtime.EXECUTORS,
+        default=os.environ.get("FTC_EXECUTOR", "events"),
+        help="rclpy executor of every node (default: $FTC_EXECUTOR, else events: "
+        "the fastest measured, BENCHMARKS.md)",
+    )
+    ap.add_argument(
+        "--layout",
+        choices=LAYOUTS,
+        default="container",
+        help="container (default): the recorder, injector, observer, controller "
+        "and plant in one graph_container process (the fastest measured, "
+        "BENCHMARKS.md); processes: one process per node",
+    )
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        metavar="0-99",
+        help="SCHED_FIFO priority of the graph nodes' executor thread, 0 = normal "
+        "scheduling (default: 50 in real time, as ros2_control asks for; 0 in "
+        "lockstep); a recorder process of its own and the recorder's "
+        "writer process always run at normal priority",
+    )
+    ap.add_argument(
+        "--cpu-latency",
+        default=None,
+        metavar="US|off",
+        help="CPU wake-up latency (µs) the graph's processes request from the "
+        "kernel while they run (PM QoS, /dev/cpu_dma_latency), off = none "
+        "(default: 0 in real time, as cyclictest does; off in lockstep)",
+    )
+    ap.add_argument(
+        "--idle-spin",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="one SCHED_IDLE busy loop per CPU for the run, so that no CPU halts "
+        "between ticks (ftc_bringup.idle_spin); auto (default): on in real "
+        "time with a --cpu-latency request where the kernel has no cpuidle "
+        "driver to honour it, else off",
+    )
+    ap.add_argument(
+        "--set",
+        nargs="+",
+        default=[],
+        metavar="NODE.NAME=VALUE",
+        help="override a node parameter, e.g. ftc_observers.weights_file=w.npz "
+        "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
+        "recorder)",
+    )
     ap.add_argument("--no-analysis", action="store_true", help="record only")
-    ap.add_argument("--timeout", type=float, default=30.0,
-                    help="s to wait for the graph to connect (default %(default)s)")
+    ap.add_argument(
+        "--timeout",
+        type=float,
+        default=30.0,
+        help="s to wait for the graph to connect (default %(default)s)",
+    )
     args = ap.parse_args(argv)
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         ap.error(f"--duration must be a finite number of seconds > 0, got {args.duration!r}")
@@ -146,8 +211,9 @@ def parse_args(argv=None):
     if args.cpu_latency is None:
         args.cpu_latency = default_cpu_latency(args.timing)
     if args.cpu_latency != "off" and not (args.cpu_latency.isdigit()):
-        ap.error(f"--cpu-latency must be a whole number of µs >= 0 or 'off', "
-                 f"got {args.cpu_latency!r}")
+        ap.error(
+            f"--cpu-latency must be a whole number of µs >= 0 or 'off', got {args.cpu_latency!r}"
+        )
     if args.idle_spin == "auto":
         args.idle_spin = default_idle_spin(args.timing, args.cpu_latency)
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
@@ -158,7 +224,9 @@ def parse_args(argv=None):
         except ValueError:
             onset = math.nan
         if not math.isfinite(onset):
-            ap.error(f"--fault-onset must be a number of seconds or 'none', got {args.fault_onset!r}")
+            ap.error(
+                f"--fault-onset must be a number of seconds or 'none', got {args.fault_onset!r}"
+            )
     try:
         args.overrides = parse_sets(args.set)
     except ValueError as err:
@@ -169,8 +237,13 @@ def parse_args(argv=None):
 
 
 #: Node name -> (package, executable) of the graph's processes.
-NODE_NAMES = {"recorder": NODES[0], "fault_injector": NODES[1], "ftc_observers": NODES[2],
-              "ftc_controller": NODES[3], "puma_sim": NODES[4]}
+NODE_NAMES = {
+    "recorder": NODES[0],
+    "fault_injector": NODES[1],
+    "ftc_observers": NODES[2],
+    "ftc_controller": NODES[3],
+    "puma_sim": NODES[4],
+}
 
 
 def parse_sets(items) -> dict:
@@ -184,8 +257,9 @@ def parse_sets(items) -> dict:
         if not sep or not dot or not name:
             raise ValueError(f"--set takes NODE.NAME=VALUE, got {item!r}")
         if node not in NODE_NAMES:
-            raise ValueError(f"--set {item!r}: unknown node {node!r}; "
-                             f"one of {', '.join(NODE_NAMES)}")
+            raise ValueError(
+                f"--set {item!r}: unknown node {node!r}; one of {', '.join(NODE_NAMES)}"
+            )
         out.setdefault(NODE_NAMES[node], {})[name] = yaml.safe_load(value)
     return out
 
@@ -194,7 +268,12 @@ class Progress:
     """One line that rewrites itself on a terminal, a line per 10 % elsewhere."""
 
     def __init__(self, total: float):
-        self.total, self.tty, self.shown, self.t0 = total, sys.stdout.isatty(), -1, time.monotonic()
+        self.total, self.tty, self.shown, self.t0 = (
+            total,
+            sys.stdout.isatty(),
+            -1,
+            time.monotonic(),
+        )
 
     def update(self, t: float) -> None:
         tenth = int(10 * t / self.total)
@@ -220,36 +299,43 @@ class Watcher:
         self.executor.add_node(self.node)
         self.sim_time = 0.0
         self.recorded: list[int] = []
-        self.recorder_counts: dict[str, int] = {}     # the recorder's last per-topic report
-        self.matched: dict[str, int] = {}   # per topic, as its publisher reports (MatchReport)
-        self.node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS, self.on_diag,
-                                      ros_io.DATA_QOS)
+        self.recorder_counts: dict[str, int] = {}  # the recorder's last per-topic report
+        self.matched: dict[str, int] = {}  # per topic, as its publisher reports (MatchReport)
+        self.node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, self.on_diag, topics.DATA_QOS
+        )
 
     def on_diag(self, msg):
         for s in msg.status:
             values = {kv.key: kv.value for kv in s.values}
-            if s.name.endswith(ros_io.MATCHED_STATUS):
+            if s.name.endswith(instrumentation.MATCHED_STATUS):
                 self.matched.update({k: int(v) for k, v in values.items()})
             elif s.name == "puma_sim: plant" and "time_s" in values:
                 self.sim_time = max(self.sim_time, float(values["time_s"]))
             elif s.name == "recorder":
                 self.recorder_counts = {k: int(v) for k, v in values.items()}
                 # Data topics only: the recorder records its own reports and the log.
-                self.recorded.append(sum(n for k, n in self.recorder_counts.items()
-                                         if k not in QUIET))
+                self.recorded.append(
+                    sum(n for k, n in self.recorder_counts.items() if k not in QUIET)
+                )
 
     def unrecorded(self, ticks: int, timing: str) -> list:
         """The PER_TICK topics of which the recorder reports fewer than ``ticks`` messages."""
-        return [f"{t} ({self.recorder_counts.get(t, 0)} of {ticks})" for t in PER_TICK[timing]
-                if self.recorder_counts.get(t, 0) < ticks]
+        return [
+            f"{t} ({self.recorder_counts.get(t, 0)} of {ticks})"
+            for t in PER_TICK[timing]
+            if self.recorder_counts.get(t, 0) < ticks
+        ]
 
     def wait_quiet(self, recorder, timeout: float = 30.0) -> None:
         """Until two successive recorder reports (1 s apart) show the same data count."""
         seen, deadline = len(self.recorded), time.monotonic() + timeout
         while len(self.recorded) < seen + 2 or self.recorded[-1] != self.recorded[-2]:
             if not recorder.alive():
-                raise RuntimeError(f"{recorder.name}, the recorder's process, exited with "
-                                   f"{recorder.proc.returncode}")
+                raise RuntimeError(
+                    f"{recorder.name}, the recorder's process, exited with "
+                    f"{recorder.proc.returncode}"
+                )
             if time.monotonic() > deadline:
                 raise RuntimeError(f"the recorder's count did not settle within {timeout:g} s")
             self.spin(0.1)
@@ -269,8 +355,9 @@ class Watcher:
             p, s = self.node.count_publishers(topic), self.node.count_subscribers(topic)
             if p < pubs or s < subs:
                 out.append(f"{topic} ({p}/{pubs} publishers, {s}/{subs} subscribers)")
-            elif not any(i.node_name == "recorder"
-                         for i in self.node.get_subscriptions_info_by_topic(topic)):
+            elif not any(
+                i.node_name == "recorder" for i in self.node.get_subscriptions_info_by_topic(topic)
+            ):
                 out.append(f"{topic} (not subscribed by the recorder yet)")
             elif (m := self.matched.get(topic, 0)) < subs:
                 out.append(f"{topic} ({m}/{subs} subscriptions matched by its publisher)")
@@ -279,8 +366,9 @@ class Watcher:
     def trigger(self, service: str, timeout: float = 10.0):
         client = self.node.create_client(Trigger, service)
         try:
-            return ros_io.call_service(self.node, client, Trigger.Request(), timeout,
-                                       executor=self.executor)
+            return services.call_service(
+                self.node, client, Trigger.Request(), timeout, executor=self.executor
+            )
         except TimeoutError as err:
             raise RuntimeError(str(err)) from None
 
@@ -298,7 +386,7 @@ def _lock_domain(domain: int):
     try:
         f = open(path, "a")
     except OSError:
-        return None                      # another user's lock file: taken
+        return None  # another user's lock file: taken
     try:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
@@ -315,9 +403,11 @@ def domain_nodes(domain: int, probe_s: float = DOMAIN_PROBE_S) -> list:
         node = rclpy.create_node("run_scenario_domain_probe", context=ctx)
         deadline = time.monotonic() + probe_s
         while True:
-            others = sorted(ns.rstrip("/") + "/" + n for n, ns in
-                            node.get_node_names_and_namespaces()
-                            if n != "run_scenario_domain_probe")
+            others = sorted(
+                ns.rstrip("/") + "/" + n
+                for n, ns in node.get_node_names_and_namespaces()
+                if n != "run_scenario_domain_probe"
+            )
             if others or time.monotonic() > deadline:
                 node.destroy_node()
                 return others
@@ -333,30 +423,40 @@ def reserve_domain(requested: int | None):
     seen on it.  A requested domain that is not free is an error (ValueError) rather than a
     silent mix of two graphs.
     """
-    candidates = [requested] if requested is not None else \
-        [1 + (os.getpid() + i) % 100 for i in range(100)]
+    candidates = (
+        [requested] if requested is not None else [1 + (os.getpid() + i) % 100 for i in range(100)]
+    )
     for domain in candidates:
         lock = _lock_domain(domain)
         if lock is None:
             if requested is not None:
-                raise ValueError(f"ROS_DOMAIN_ID {domain} is in use by another run_scenario "
-                                 "on this host; choose another --domain-id")
+                raise ValueError(
+                    f"ROS_DOMAIN_ID {domain} is in use by another run_scenario "
+                    "on this host; choose another --domain-id"
+                )
             continue
         others = domain_nodes(domain)
         if not others:
             return domain, lock
         lock.close()
         if requested is not None:
-            raise ValueError(f"ROS_DOMAIN_ID {domain} is in use (nodes {', '.join(others[:5])}); "
-                             "choose another --domain-id")
+            raise ValueError(
+                f"ROS_DOMAIN_ID {domain} is in use (nodes {', '.join(others[:5])}); "
+                "choose another --domain-id"
+            )
     raise ValueError("no free ROS_DOMAIN_ID in 1..100")
 
 
 #: The inject_fault option of each fault.* parameter of the scenario file.
-FAULT_OPTIONS = {"fault.shape": "--shape", "fault.joints": "--joints",
-                 "fault.magnitude": "--magnitude", "fault.frequency": "--frequency",
-                 "fault.phase": "--phase", "fault.profile": "--profile",
-                 "fault.evolution_rate": "--rate"}
+FAULT_OPTIONS = {
+    "fault.shape": "--shape",
+    "fault.joints": "--joints",
+    "fault.magnitude": "--magnitude",
+    "fault.frequency": "--frequency",
+    "fault.phase": "--phase",
+    "fault.profile": "--profile",
+    "fault.evolution_rate": "--rate",
+}
 
 
 def fault_argv(injector_params: dict, onset: str) -> list:
@@ -377,10 +477,11 @@ def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs
     per-node overrides go into a parameter file of their own (``logs/overrides.yaml``), read
     after the scenario's.
     """
+
     def proc(key, args):
         # The recorder stays at normal priority: it must not preempt the loop, and its
-        # queues absorb a delay (ros_io.DATA_QOS).
-        own = {**env, ros_io.RT_PRIORITY_ENV: "0"} if key == NODES[0] else env
+        # queues absorb a delay (topics.DATA_QOS).
+        own = {**env, runtime.RT_PRIORITY_ENV: "0"} if key == NODES[0] else env
         return NodeProcess(*key, args, env=own, log_path=logs / f"{key[1]}.log")
 
     if layout == "processes":
@@ -391,10 +492,21 @@ def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs
 
     logs.mkdir(parents=True, exist_ok=True)
     path = logs / "overrides.yaml"
-    path.write_text(yaml.safe_dump({name: {"ros__parameters": overrides[key]}
-                                    for name, key in NODE_NAMES.items() if overrides.get(key)}))
-    return [proc(("ftc_bringup", "graph_container"),
-                 ["--nodes", *HOSTED, *ros_args(None, [scenario, path])])]
+    path.write_text(
+        yaml.safe_dump(
+            {
+                name: {"ros__parameters": overrides[key]}
+                for name, key in NODE_NAMES.items()
+                if overrides.get(key)
+            }
+        )
+    )
+    return [
+        proc(
+            ("ftc_bringup", "graph_container"),
+            ["--nodes", *HOSTED, *ros_args(None, [scenario, path])],
+        )
+    ]
 
 
 def fail(procs, message: str, show_logs: bool = False) -> int:
@@ -411,7 +523,7 @@ def fail(procs, message: str, show_logs: bool = False) -> int:
 
 
 def run(args) -> int:
-    scenario = args.scenario or share_path("ftc_bringup", "config", "paper_scenario.yaml")
+    scenario = args.scenario or share_path("ftc_analysis", "scenarios", "paper_scenario.yaml")
     if not Path(scenario).is_file():
         print(f"run_scenario: no scenario file {scenario}", file=sys.stderr)
         return 2
@@ -428,23 +540,29 @@ def run(args) -> int:
     name = args.name or f"{datetime.now():%Y%m%d_%H%M%S}_{args.mode}"
     bag, results = args.bags / name, args.results / name
     if bag.exists() and any(bag.iterdir()):
-        print(f"run_scenario: bag directory {bag} exists and is not empty (choose another "
-              "--name or --bags)", file=sys.stderr)
+        print(
+            f"run_scenario: bag directory {bag} exists and is not empty (choose another "
+            "--name or --bags)",
+            file=sys.stderr,
+        )
         return 2
     try:
-        domain, domain_lock = reserve_domain(args.domain_id)   # held until the process exits
+        domain, domain_lock = reserve_domain(args.domain_id)  # held until the process exits
     except ValueError as err:
         print(f"run_scenario: {err}", file=sys.stderr)
         return 2
-    env = {"ROS_DOMAIN_ID": str(domain),
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                                           "LOCALHOST")}
+    env = {
+        "ROS_DOMAIN_ID": str(domain),
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get(
+            "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
+        ),
+    }
     env["FTC_EXECUTOR"] = args.executor
     env.update(scheduling_env(args.rt_priority, args.cpu_latency))
     os.environ.update(env)
     overrides = {
-        ("ftc_bringup", "recorder"): {"output": str(bag)},
-        ("fault_injector", "injector"): {"arm_on_start": False},   # the service call arms it
+        ("ftc_recording", "recorder"): {"output": str(bag)},
+        ("fault_injector", "injector"): {"arm_on_start": False},  # the service call arms it
         # The observer follows the plant's timing: a lockstep observer in a real-time graph
         # waits forever for the torque of a tick the controller skipped (it stops for good).
         ("ftc_observers", "observer"): {"timing": args.timing},
@@ -453,16 +571,22 @@ def run(args) -> int:
         # subscriber the runner checks for before it publishes step 0.  wait_for_fault:
         # each step integrates the injector's fault for it (in real time, at the latest
         # at the next tick).
-        ("puma_sim", "plant"): {"timing": args.timing, "duration": duration,
-                                "autostart": False, "wait_for_fault": True,
-                                "start_subscribers": EDGES[0][2]},
+        ("puma_sim", "plant"): {
+            "timing": args.timing,
+            "duration": duration,
+            "autostart": False,
+            "wait_for_fault": True,
+            "start_subscribers": EDGES[0][2],
+        },
     }
-    for key, values in args.overrides.items():     # --set, on top of the runner's own
+    for key, values in args.overrides.items():  # --set, on top of the runner's own
         overrides.setdefault(key, {}).update(values)
-    print(f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
-          f"layout {args.layout}, executor {args.executor}, rt priority {args.rt_priority}, "
-          f"cpu latency {args.cpu_latency}{'' if args.cpu_latency == 'off' else ' µs'}, "
-          f"idle spin {args.idle_spin}, ROS_DOMAIN_ID={domain}, scenario {scenario}")
+    print(
+        f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
+        f"layout {args.layout}, executor {args.executor}, rt priority {args.rt_priority}, "
+        f"cpu latency {args.cpu_latency}{'' if args.cpu_latency == 'off' else ' µs'}, "
+        f"idle spin {args.idle_spin}, ROS_DOMAIN_ID={domain}, scenario {scenario}"
+    )
     procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -471,28 +595,37 @@ def run(args) -> int:
     try:
         if spinners:
             spinners.start()
-            print(f"  idle spin: {spinners.count} SCHED_IDLE busy loops "
-                  f"(cpuidle driver: {idle_spin.cpuidle_driver()})")
+            print(
+                f"  idle spin: {spinners.count} SCHED_IDLE busy loops "
+                f"(cpuidle driver: {idle_spin.cpuidle_driver()})"
+            )
         for p in procs:
             p.start()
         # 1. wait until every edge of the graph is matched (and nobody died)
         t_start = time.monotonic()
         deadline = t_start + args.timeout
-        while (missing := watcher.missing_edges()):
+        while missing := watcher.missing_edges():
             if not all(p.alive() for p in procs):
                 return fail(procs, "a node exited during start-up")
             if time.monotonic() > deadline:
-                return fail(procs, "graph not connected after "
-                            f"{args.timeout:g} s: {'; '.join(missing)}")
+                return fail(
+                    procs, f"graph not connected after {args.timeout:g} s: {'; '.join(missing)}"
+                )
             watcher.spin(0.05)
-        print(f"  graph connected: {len(procs)} process{'es' if len(procs) > 1 else ''}, "
-              f"{time.monotonic() - t_start:.1f} s after their start")
+        print(
+            f"  graph connected: {len(procs)} process{'es' if len(procs) > 1 else ''}, "
+            f"{time.monotonic() - t_start:.1f} s after their start"
+        )
         # 2. the fault, by the injector's services, as a user would
         if args.fault_onset != "none":
             from fault_injector import cli
+
             inj = load_node_parameters(scenario, "fault_injector")
-            onset = args.fault_onset if args.fault_onset is not None \
+            onset = (
+                args.fault_onset
+                if args.fault_onset is not None
                 else str(inj.get("fault.onset", 10.0))
+            )
             argv = fault_argv(inj, onset)
             fault_args = cli.parse_args(argv)
             print(f"  inject_fault {' '.join(argv)}: ", end="")
@@ -516,11 +649,15 @@ def run(args) -> int:
         watcher.wait_quiet(procs[0])
         wall = time.monotonic() - progress.t0
         ticks = round(watcher.sim_time * float(plant_cfg.get("rate") or 1000.0)) + 1
-        if (short := watcher.unrecorded(ticks, args.timing)):
-            return fail(procs, f"the recorder missed messages: {', '.join(short)}; "
-                        f"see {procs[0].log_path}", show_logs=True)
-        cpu = ", ".join(f"{p.executable} {c:.1f}" for p in procs
-                        if (c := p.cpu_seconds()) is not None)
+        if short := watcher.unrecorded(ticks, args.timing):
+            return fail(
+                procs,
+                f"the recorder missed messages: {', '.join(short)}; see {procs[0].log_path}",
+                show_logs=True,
+            )
+        cpu = ", ".join(
+            f"{p.executable} {c:.1f}" for p in procs if (c := p.cpu_seconds()) is not None
+        )
         print(f"  CPU time per process since start-up (s), over {wall:.1f} s of run: {cpu}")
         for p in procs[1:]:
             code = p.stop()
@@ -541,15 +678,17 @@ def run(args) -> int:
     print(f"  logs: {results / 'logs'}")
     if args.no_analysis:
         return 0
-    from ftc_bringup import analyze
-    return analyze.main([str(bag), "--out", str(results), "--mode", args.mode,
-                         "--scenario", str(scenario)])
+    from ftc_analysis import analyze
+
+    return analyze.main(
+        [str(bag), "--out", str(results), "--mode", args.mode, "--scenario", str(scenario)]
+    )
 
 
 def main(argv=None):
     try:
         return run(parse_args(argv))
-    except RuntimeError as err:           # a node or service that stopped answering
+    except RuntimeError as err:  # a node or service that stopped answering
         print(f"run_scenario: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

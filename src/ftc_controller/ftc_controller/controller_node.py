@@ -36,24 +36,23 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from puma_sim import akb_model, ros_io
-from puma_sim.timebase import seconds
-
-from ftc_controller.law import (NODE_PARAMETERS, FTCController, SafeHold, params_from_values)
+from ftc_common.timebase import seconds
+from ftc_controller.law import NODE_PARAMETERS, FTCController, SafeHold, params_from_values
+from ftc_ros import instrumentation, messages, params, runtime, topics, validation
+from puma560_model import akb_model
 
 ZERO = (0.0, 0.0, 0.0)
 TRACKING, HOLDING, SAFE = "tracking", "holding_estimates", "safe_hold"
 
 
 class ControllerNode(Node):
-
     def __init__(self, **kwargs):
         super().__init__("ftc_controller", **kwargs)
-        v = ros_io.declare_table(self, NODE_PARAMETERS)
+        v = params.declare_table(self, NODE_PARAMETERS)
         self.params = params_from_values(v)
-        self.law = FTCController(self.params)          # raises ValueError naming a bad parameter
+        self.law = FTCController(self.params)  # raises ValueError naming a bad parameter
         self.hold = SafeHold(self.params)
-        akb_model.warm_up()                            # the compiled model, before the first tick
+        akb_model.warm_up()  # the compiled model, before the first tick
         self.stale_ticks = v["stale_ticks"]
         self.stale_timeout = v["stale_timeout"]
         self.max_estimate = v["max_estimate"]
@@ -64,39 +63,52 @@ class ControllerNode(Node):
         # Newest valid estimates; counts since the last command (count-matched lockstep).
         self.x2, self.vel_ns, self.delta, self.fault = ZERO, -1, ZERO, ZERO
         self.n_unc = self.n_fault = 0
-        self.missed = 0                  # consecutive missed ticks
+        self.missed = 0  # consecutive missed ticks
         self.state = TRACKING
         self.safe_entries = 0
         self.missed_total = 0
         self.commands = 0
         self.saturated = (False, False, False)
         self.last_diag_t = None
-        self.refused = {t: ros_io.Refusals(self.get_logger(), t) for t in (
-            ros_io.JOINT_STATES, ros_io.VELOCITY_ESTIMATE, ros_io.UNCERTAINTY_ESTIMATE,
-            ros_io.FAULT_ESTIMATE)}
+        self.refused = {
+            t: validation.Refusals(self.get_logger(), t)
+            for t in (
+                topics.JOINT_STATES,
+                topics.VELOCITY_ESTIMATE,
+                topics.UNCERTAINTY_ESTIMATE,
+                topics.FAULT_ESTIMATE,
+            )
+        }
         self.old_stamps = 0
 
-        self.callback_time = ros_io.CallbackTime()   # reported on /diagnostics
+        self.callback_time = instrumentation.CallbackTime()  # reported on /diagnostics
         timed = self.callback_time.wrap
-        qos = ros_io.DATA_QOS
-        self.pub_tau = self.create_publisher(JointState, ros_io.TORQUE, qos)
-        self.pub_ref = self.create_publisher(JointState, ros_io.REFERENCE, qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.match_report = ros_io.MatchReport(self, self.pub_diag, (self.pub_tau, self.pub_ref))
+        qos = topics.DATA_QOS
+        self.pub_tau = self.create_publisher(JointState, topics.TORQUE, qos)
+        self.pub_ref = self.create_publisher(JointState, topics.REFERENCE, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos)
+        self.match_report = instrumentation.MatchReport(
+            self, self.pub_diag, (self.pub_tau, self.pub_ref)
+        )
         for msg_type, topic, callback in (
-                (JointState, ros_io.JOINT_STATES, self.on_measurement),
-                (JointState, ros_io.VELOCITY_ESTIMATE, self.on_velocity),
-                (Float64MultiArray, ros_io.UNCERTAINTY_ESTIMATE, self.on_uncertainty),
-                (Float64MultiArray, ros_io.FAULT_ESTIMATE, self.on_fault)):
-            ros_io.subscribe(self, msg_type, topic, callback, self.refused[topic], qos, timed)
+            (JointState, topics.JOINT_STATES, self.on_measurement),
+            (JointState, topics.VELOCITY_ESTIMATE, self.on_velocity),
+            (Float64MultiArray, topics.UNCERTAINTY_ESTIMATE, self.on_uncertainty),
+            (Float64MultiArray, topics.FAULT_ESTIMATE, self.on_fault),
+        ):
+            messages.subscribe(self, msg_type, topic, callback, self.refused[topic], qos, timed)
         if self.stale_timeout > 0.0:
             # Steady wall clock: in lockstep simulation time stops when the estimates do.
-            self.create_timer(min(self.stale_timeout / 4.0, 0.05), timed(self.on_timer),
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.create_timer(
+                min(self.stale_timeout / 4.0, 0.05),
+                timed(self.on_timer),
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         p = self.params
         self.get_logger().info(
             f"controller: mode {p.mode}, K_P {list(p.kp)}, K_V {list(p.kv)}, safe hold after "
-            f"{self.stale_ticks} missed ticks (wall timeout {self.stale_timeout:g} s)")
+            f"{self.stale_ticks} missed ticks (wall timeout {self.stale_timeout:g} s)"
+        )
 
     # --- inputs --------------------------------------------------------------------------
     def _newer(self, ns: int, last: int) -> bool:
@@ -107,29 +119,29 @@ class ControllerNode(Node):
 
     def on_measurement(self, msg: JointState) -> None:
         try:
-            y = ros_io.joint_vector(msg, "position")
-        except ros_io.BadMessage as err:
-            self.refused[ros_io.JOINT_STATES].refuse(err)
+            y = validation.joint_vector(msg, "position")
+        except validation.BadMessage as err:
+            self.refused[topics.JOINT_STATES].refuse(err)
             return
-        ns = ros_io.stamp_ns(msg.header.stamp)
+        ns = messages.stamp_ns(msg.header.stamp)
         if not self._newer(ns, self.y_ns):
             return
         if not self.answered:
-            self._miss()                 # its estimates did not come before the next tick
+            self._miss()  # its estimates did not come before the next tick
         self.y, self.y_ns, self.answered, self.y_wall = y, ns, False, time.monotonic()
         self.hold.update(seconds(ns), y)
-        self._try_answer()               # its estimates may have been delivered first
+        self._try_answer()  # its estimates may have been delivered first
         if not self.answered and self.missed >= self.stale_ticks:
             self._answer(SAFE)
 
     def on_velocity(self, msg: JointState) -> None:
         try:
-            ros_io.joint_vector(msg, "position", limit=self.max_estimate)
-            x2 = ros_io.joint_vector(msg, "velocity", limit=self.max_estimate)
-        except ros_io.BadMessage as err:
-            self.refused[ros_io.VELOCITY_ESTIMATE].refuse(err)
+            validation.joint_vector(msg, "position", limit=self.max_estimate)
+            x2 = validation.joint_vector(msg, "velocity", limit=self.max_estimate)
+        except validation.BadMessage as err:
+            self.refused[topics.VELOCITY_ESTIMATE].refuse(err)
             return
-        ns = ros_io.stamp_ns(msg.header.stamp)
+        ns = messages.stamp_ns(msg.header.stamp)
         if not self._newer(ns, self.vel_ns):
             return
         self.x2, self.vel_ns = x2, ns
@@ -137,18 +149,18 @@ class ControllerNode(Node):
 
     def on_uncertainty(self, msg: Float64MultiArray) -> None:
         try:
-            self.delta = ros_io.array_vector(msg, limit=self.max_estimate)
-        except ros_io.BadMessage as err:
-            self.refused[ros_io.UNCERTAINTY_ESTIMATE].refuse(err)
+            self.delta = validation.array_vector(msg, limit=self.max_estimate)
+        except validation.BadMessage as err:
+            self.refused[topics.UNCERTAINTY_ESTIMATE].refuse(err)
             return
         self.n_unc += 1
         self._try_answer()
 
     def on_fault(self, msg: Float64MultiArray) -> None:
         try:
-            self.fault = ros_io.array_vector(msg, limit=self.max_estimate)
-        except ros_io.BadMessage as err:
-            self.refused[ros_io.FAULT_ESTIMATE].refuse(err)
+            self.fault = validation.array_vector(msg, limit=self.max_estimate)
+        except validation.BadMessage as err:
+            self.refused[topics.FAULT_ESTIMATE].refuse(err)
             return
         self.n_fault += 1
         self._try_answer()
@@ -161,7 +173,9 @@ class ControllerNode(Node):
         self._miss()
         self.get_logger().warning(
             f"no estimates for t = {seconds(self.y_ns):.3f} s after {self.stale_timeout:g} s "
-            f"(wall); {self.missed} consecutive missed ticks", throttle_duration_sec=1.0)
+            f"(wall); {self.missed} consecutive missed ticks",
+            throttle_duration_sec=1.0,
+        )
         self._answer(SAFE if self.missed >= self.stale_ticks else HOLDING)
 
     # --- decisions -----------------------------------------------------------------------
@@ -185,8 +199,10 @@ class ControllerNode(Node):
         t = seconds(self.y_ns)
         self.law.resume_from(t, self.hold.q_hold)
         self.hold.release()
-        self.get_logger().info(f"estimates are back at t = {t:.3f} s: leaving the safe hold, "
-                               f"blending to the reference over {self.params.resume_blend:g} s")
+        self.get_logger().info(
+            f"estimates are back at t = {t:.3f} s: leaving the safe hold, "
+            f"blending to the reference over {self.params.resume_blend:g} s"
+        )
         self._set_state(TRACKING, t)
 
     def _answer(self, kind: str) -> None:
@@ -197,15 +213,16 @@ class ControllerNode(Node):
                 self.safe_entries += 1
                 self.get_logger().error(
                     f"estimates stale for {self.missed} ticks at t = {t:.3f} s: safe hold at "
-                    f"q = {[round(x, 4) for x in self.y]} rad")
+                    f"q = {[round(x, 4) for x in self.y]} rad"
+                )
             tau = self.hold.torque(self.y)
             ref, saturated = (self.hold.q_hold, ZERO, ZERO), self.hold.saturated
         else:
             tau = self.law.torque(t, self.y, (self.x2, self.delta, self.fault))
             ref, saturated = self.law.reference, self.law.saturated
         # The torque first: the plant (and the injector) wait for it.
-        ros_io.publish_joint_state(self.pub_tau, self.y_ns, effort=tau)
-        ros_io.publish_joint_state(self.pub_ref, self.y_ns, *ref)
+        messages.publish_joint_state(self.pub_tau, self.y_ns, effort=tau)
+        messages.publish_joint_state(self.pub_ref, self.y_ns, *ref)
         self.answered = True
         self.n_unc = self.n_fault = 0
         self.commands += 1
@@ -226,34 +243,45 @@ class ControllerNode(Node):
             level = DiagnosticStatus.ERROR
             text = f"safe hold: estimates stale for {self.missed} ticks"
         elif self.state == HOLDING:
-            level, text = DiagnosticStatus.WARN, f"estimates late ({self.missed} ticks): newest used"
+            level, text = (
+                DiagnosticStatus.WARN,
+                f"estimates late ({self.missed} ticks): newest used",
+            )
         elif any(sat):
             level, text = DiagnosticStatus.WARN, "tracking, torque saturated"
         else:
             level, text = DiagnosticStatus.OK, f"tracking ({self.params.mode})"
-        kv = [KeyValue(key="time_s", value=f"{t:.6f}"),
-              KeyValue(key="state", value=self.state),
-              KeyValue(key="mode", value=self.params.mode),
-              KeyValue(key="missed_ticks", value=str(self.missed)),
-              KeyValue(key="stale_ticks", value=str(self.stale_ticks)),
-              KeyValue(key="missed_total", value=str(self.missed_total)),
-              KeyValue(key="safe_entries", value=str(self.safe_entries)),
-              KeyValue(key="commands", value=str(self.commands)),
-              KeyValue(key="saturated", value=str(list(sat))),
-              KeyValue(key="saturation_counts", value=str(self.law.saturation_counts)),
-              KeyValue(key="old_stamps", value=str(self.old_stamps)),
-              KeyValue(key="refused", value=str({k: r.counts for k, r in self.refused.items()
-                                                  if r.total})),
-              *self.callback_time.key_values(self.commands)]
-        status = DiagnosticStatus(level=level, name="ftc_controller: controller", message=text,
-                                  hardware_id="puma560_sim", values=kv)
+        kv = [
+            KeyValue(key="time_s", value=f"{t:.6f}"),
+            KeyValue(key="state", value=self.state),
+            KeyValue(key="mode", value=self.params.mode),
+            KeyValue(key="missed_ticks", value=str(self.missed)),
+            KeyValue(key="stale_ticks", value=str(self.stale_ticks)),
+            KeyValue(key="missed_total", value=str(self.missed_total)),
+            KeyValue(key="safe_entries", value=str(self.safe_entries)),
+            KeyValue(key="commands", value=str(self.commands)),
+            KeyValue(key="saturated", value=str(list(sat))),
+            KeyValue(key="saturation_counts", value=str(self.law.saturation_counts)),
+            KeyValue(key="old_stamps", value=str(self.old_stamps)),
+            KeyValue(
+                key="refused", value=str({k: r.counts for k, r in self.refused.items() if r.total})
+            ),
+            *self.callback_time.key_values(self.commands),
+        ]
+        status = DiagnosticStatus(
+            level=level,
+            name="ftc_controller: controller",
+            message=text,
+            hardware_id="puma560_sim",
+            values=kv,
+        )
         msg = DiagnosticArray(status=[status])
-        msg.header.stamp = ros_io.stamp(max(self.y_ns, 0))
+        msg.header.stamp = messages.stamp(max(self.y_ns, 0))
         self.pub_diag.publish(msg)
 
 
 def main(args=None):
-    return ros_io.run_node(ControllerNode, "ftc_controller controller", args)
+    return runtime.run_node(ControllerNode, "ftc_controller controller", args)
 
 
 if __name__ == "__main__":

@@ -28,12 +28,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from puma_sim.akb_model import N_JOINTS, bias_torque, mass_and_bias, mass_times
-from puma_sim.parameters import Param
-from puma_sim.plant import PUMA560_TORQUE_LIMITS
-
-from ftc_controller.trajectory import (DEFAULT_AMPLITUDE, DEFAULT_FREQUENCY, ResumeBlend,
-                                       Trajectory, TrajectoryParams)
+from ftc_common.parameters import Param
+from ftc_controller.trajectory import (
+    DEFAULT_AMPLITUDE,
+    DEFAULT_FREQUENCY,
+    ResumeBlend,
+    Trajectory,
+    TrajectoryParams,
+)
+from puma560_model.akb_model import N_JOINTS, bias_torque, mass_and_bias, mass_times
+from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 MODES = ("ctc", "ctc_nn", "ftc")
 ZERO = (0.0, 0.0, 0.0)
@@ -75,56 +79,140 @@ class ControllerParams:
 #: Parameters of the ``ftc_controller`` node (``ros2 param describe /ftc_controller <name>``).
 #: The headless run reads the same table from the scenario YAML.
 NODE_PARAMETERS = (
-    Param("mode", "ftc", "Control law: ctc = tau0 (eq. 24 without compensation); ctc_nn = "
-          "tau0 + tau_u (eq. 25, paper Fig. 3); ftc = tau0 + tau_u + tau_f (eq. 26, Fig. 5).",
-          choices=MODES),
-    Param("kp", [100.0, 100.0, 100.0], "Position gain K_P per joint (1/s^2).", 1e-6, 1e6,
-          length=N_JOINTS),
-    Param("kv", [20.0, 20.0, 20.0], "Velocity gain K_V per joint (1/s).", 1e-6, 1e4,
-          length=N_JOINTS),
-    Param("torque_limits", list(PUMA560_TORQUE_LIMITS),
-          "Symmetric torque limits per joint (N*m); the command is saturated and reported.",
-          1e-3, 1e6, length=N_JOINTS),
-    Param("q0", [0.0, 0.0, 0.0], "Start of the reference (rad); set equal to the plant's q0.",
-          -10.0, 10.0, length=N_JOINTS),
-    Param("traj_amplitude", list(DEFAULT_AMPLITUDE),
-          "Reference amplitude A per joint (rad): q_d = q0 + A (1 - cos(2 pi f t)).",
-          -5.0, 5.0, length=N_JOINTS),
-    Param("traj_frequency", list(DEFAULT_FREQUENCY),
-          "Reference frequency f per joint (Hz); 0.1/0.2/0.3 repeat every 10 s.", 0.0, 10.0,
-          length=N_JOINTS),
-    Param("stale_ticks", 5, "Consecutive ticks without fresh estimates after which the "
-          "controller switches to the safe hold (until then it uses the newest estimates).",
-          1, 100000),
-    Param("stale_timeout", 0.5, "Wall-clock seconds a measurement may wait for its estimates "
-          "before it counts as a missed tick and is answered anyway (lockstep: the plant waits "
-          "for the torque); 0 = never (pure lockstep).", 0.0, 3600.0),
-    Param("safe_kp", [400.0, 700.0, 120.0], "Safe hold: PD position gain per joint (N*m/rad).",
-          1e-6, 1e6, length=N_JOINTS),
-    Param("safe_kd", [80.0, 140.0, 24.0], "Safe hold: PD damping per joint (N*m*s/rad).",
-          1e-6, 1e6, length=N_JOINTS),
-    Param("safe_velocity_filter", 0.005, "Safe hold: time constant of the low-pass on the "
-          "finite-difference velocity of y (s); 0 = raw difference.", 0.0, 10.0),
-    Param("resume_blend", 1.0, "After a safe hold: seconds to blend the reference from the "
-          "held position back to q_d(t); 0 = jump.", 0.0, 100.0),
-    Param("max_estimate", 1000.0, "Estimates beyond this magnitude (rad/s, rad/s^2) are refused.",
-          1e-3, 1e9),
-    Param("diagnostics_period", 0.1, "Period of the /diagnostics status in simulation time (s); "
-          "mode changes are published at once.", 1e-3, 3600.0),
+    Param(
+        "mode",
+        "ftc",
+        "Control law: ctc = tau0 (eq. 24 without compensation); ctc_nn = "
+        "tau0 + tau_u (eq. 25, paper Fig. 3); ftc = tau0 + tau_u + tau_f (eq. 26, Fig. 5).",
+        choices=MODES,
+    ),
+    Param(
+        "kp",
+        [100.0, 100.0, 100.0],
+        "Position gain K_P per joint (1/s^2).",
+        1e-6,
+        1e6,
+        length=N_JOINTS,
+    ),
+    Param(
+        "kv", [20.0, 20.0, 20.0], "Velocity gain K_V per joint (1/s).", 1e-6, 1e4, length=N_JOINTS
+    ),
+    Param(
+        "torque_limits",
+        list(PUMA560_TORQUE_LIMITS),
+        "Symmetric torque limits per joint (N*m); the command is saturated and reported.",
+        1e-3,
+        1e6,
+        length=N_JOINTS,
+    ),
+    Param(
+        "q0",
+        [0.0, 0.0, 0.0],
+        "Start of the reference (rad); set equal to the plant's q0.",
+        -10.0,
+        10.0,
+        length=N_JOINTS,
+    ),
+    Param(
+        "traj_amplitude",
+        list(DEFAULT_AMPLITUDE),
+        "Reference amplitude A per joint (rad): q_d = q0 + A (1 - cos(2 pi f t)).",
+        -5.0,
+        5.0,
+        length=N_JOINTS,
+    ),
+    Param(
+        "traj_frequency",
+        list(DEFAULT_FREQUENCY),
+        "Reference frequency f per joint (Hz); 0.1/0.2/0.3 repeat every 10 s.",
+        0.0,
+        10.0,
+        length=N_JOINTS,
+    ),
+    Param(
+        "stale_ticks",
+        5,
+        "Consecutive ticks without fresh estimates after which the "
+        "controller switches to the safe hold (until then it uses the newest estimates).",
+        1,
+        100000,
+    ),
+    Param(
+        "stale_timeout",
+        0.5,
+        "Wall-clock seconds a measurement may wait for its estimates "
+        "before it counts as a missed tick and is answered anyway (lockstep: the plant waits "
+        "for the torque); 0 = never (pure lockstep).",
+        0.0,
+        3600.0,
+    ),
+    Param(
+        "safe_kp",
+        [400.0, 700.0, 120.0],
+        "Safe hold: PD position gain per joint (N*m/rad).",
+        1e-6,
+        1e6,
+        length=N_JOINTS,
+    ),
+    Param(
+        "safe_kd",
+        [80.0, 140.0, 24.0],
+        "Safe hold: PD damping per joint (N*m*s/rad).",
+        1e-6,
+        1e6,
+        length=N_JOINTS,
+    ),
+    Param(
+        "safe_velocity_filter",
+        0.005,
+        "Safe hold: time constant of the low-pass on the "
+        "finite-difference velocity of y (s); 0 = raw difference.",
+        0.0,
+        10.0,
+    ),
+    Param(
+        "resume_blend",
+        1.0,
+        "After a safe hold: seconds to blend the reference from the "
+        "held position back to q_d(t); 0 = jump.",
+        0.0,
+        100.0,
+    ),
+    Param(
+        "max_estimate",
+        1000.0,
+        "Estimates beyond this magnitude (rad/s, rad/s^2) are refused.",
+        1e-3,
+        1e9,
+    ),
+    Param(
+        "diagnostics_period",
+        0.1,
+        "Period of the /diagnostics status in simulation time (s); "
+        "mode changes are published at once.",
+        1e-3,
+        3600.0,
+    ),
 )
 
 
 def params_from_values(values: dict) -> ControllerParams:
     """ControllerParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
     return ControllerParams(
-        mode=values["mode"], kp=tuple(values["kp"]), kv=tuple(values["kv"]),
+        mode=values["mode"],
+        kp=tuple(values["kp"]),
+        kv=tuple(values["kv"]),
         torque_limits=tuple(values["torque_limits"]),
-        trajectory=TrajectoryParams(q0=tuple(values["q0"]),
-                                    amplitude=tuple(values["traj_amplitude"]),
-                                    frequency=tuple(values["traj_frequency"])),
-        safe_kp=tuple(values["safe_kp"]), safe_kd=tuple(values["safe_kd"]),
+        trajectory=TrajectoryParams(
+            q0=tuple(values["q0"]),
+            amplitude=tuple(values["traj_amplitude"]),
+            frequency=tuple(values["traj_frequency"]),
+        ),
+        safe_kp=tuple(values["safe_kp"]),
+        safe_kd=tuple(values["safe_kd"]),
         safe_velocity_filter=values["safe_velocity_filter"],
-        resume_blend=values["resume_blend"])
+        resume_blend=values["resume_blend"],
+    )
 
 
 def unpack_estimate(est):
@@ -139,7 +227,7 @@ def unpack_estimate(est):
 def saturate(tau, limits):
     """(clipped torque, per-joint clipped flags) for symmetric ``limits`` (N*m)."""
     out, sat = [], []
-    for x, lim in zip(tau, limits):
+    for x, lim in zip(tau, limits, strict=False):
         c = min(max(x, -lim), lim)
         out.append(c)
         sat.append(c != x)
@@ -230,7 +318,7 @@ class SafeHold:
         self._kd = tuple(float(x) for x in p.safe_kd)
         self._tf = float(p.safe_velocity_filter)
         self._limits = tuple(float(x) for x in p.torque_limits)
-        self.velocity = ZERO           # low-passed finite difference of y (rad/s)
+        self.velocity = ZERO  # low-passed finite difference of y (rad/s)
         self.q_hold = None
         self._y, self._t = None, None
         self.saturated = (False, False, False)
@@ -241,8 +329,9 @@ class SafeHold:
             dt = t - self._t
             raw = [(y[i] - self._y[i]) / dt for i in range(3)]
             g = dt / (self._tf + dt)
-            self.velocity = tuple(self.velocity[i] + g * (raw[i] - self.velocity[i])
-                                  for i in range(3))
+            self.velocity = tuple(
+                self.velocity[i] + g * (raw[i] - self.velocity[i]) for i in range(3)
+            )
         self._y, self._t = tuple(y), t
 
     def engage(self, y) -> None:
@@ -260,8 +349,10 @@ class SafeHold:
         """Hold torque (N*m, 3-tuple, saturated) at measurement y; engages at y if not held."""
         if self.q_hold is None:
             self.engage(y)
-        g = bias_torque(y, ZERO)        # H(y, 0) = G(y)
-        raw = [g[i] + self._kp[i] * (self.q_hold[i] - y[i]) - self._kd[i] * self.velocity[i]
-               for i in range(3)]
+        g = bias_torque(y, ZERO)  # H(y, 0) = G(y)
+        raw = [
+            g[i] + self._kp[i] * (self.q_hold[i] - y[i]) - self._kd[i] * self.velocity[i]
+            for i in range(3)
+        ]
         tau, self.saturated = saturate(raw, self._limits)
         return tau

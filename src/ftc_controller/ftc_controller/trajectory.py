@@ -27,8 +27,8 @@ import math
 from dataclasses import dataclass
 
 #: Defaults of the trajectory (also the node parameters' defaults).
-DEFAULT_AMPLITUDE = (0.6, 0.4, 0.3)    # rad
-DEFAULT_FREQUENCY = (0.1, 0.2, 0.3)    # Hz
+DEFAULT_AMPLITUDE = (0.6, 0.4, 0.3)  # rad
+DEFAULT_FREQUENCY = (0.1, 0.2, 0.3)  # Hz
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class Trajectory:
     def sample(self, t: float):
         """(q_d, qd_d, qdd_d) at time t (s), each a 3-tuple (rad, rad/s, rad/s^2)."""
         q, qd, qdd = [], [], []
-        for q0, a, w in zip(self._q0, self._a, self._w):
+        for q0, a, w in zip(self._q0, self._a, self._w, strict=False):
             s, c = math.sin(w * t), math.cos(w * t)
             q.append(q0 + a * (1.0 - c))
             qd.append(a * w * s)
@@ -94,6 +94,8 @@ class ResumeBlend:
         ds = u2 * (30.0 - 60.0 * u + 30.0 * u2) / T
         dds = u * (60.0 - 180.0 * u + 120.0 * u2) / (T * T)
         d = [q[i] - self.q_hold[i] for i in range(3)]
-        return (tuple(self.q_hold[i] + s * d[i] for i in range(3)),
-                tuple(s * qd[i] + ds * d[i] for i in range(3)),
-                tuple(s * qdd[i] + 2.0 * ds * qd[i] + dds * d[i] for i in range(3)))
+        return (
+            tuple(self.q_hold[i] + s * d[i] for i in range(3)),
+            tuple(s * qd[i] + ds * d[i] for i in range(3)),
+            tuple(s * qdd[i] + 2.0 * ds * qd[i] + dds * d[i] for i in range(3)),
+        )

@@ -1,1 +1,3 @@
-"""NN uncertainty observer, super-twisting velocity/fault observer and fault diagnosis (Van & Kang, ICIC 2013)."""
+"""NN uncertainty observer, super-twisting velocity/fault observer and fault diagnosis (Van &
+Kang, ICIC 2013).
+"""

@@ -46,8 +46,14 @@ class FaultDiagnoser:
         Consecutive ticks above threshold that make a detection.
     """
 
-    def __init__(self, startup_time: float = 0.5, calibration_time: float = 2.0,
-                 factor: float = 2.0, floor: float = 0.1, persistence: int = 5):
+    def __init__(
+        self,
+        startup_time: float = 0.5,
+        calibration_time: float = 2.0,
+        factor: float = 2.0,
+        floor: float = 0.1,
+        persistence: int = 5,
+    ):
         if persistence < 1:
             raise ValueError("persistence must be >= 1")
         if min(startup_time, calibration_time, factor, floor) < 0.0:
@@ -67,8 +73,8 @@ class FaultDiagnoser:
         self._run = [0, 0, 0]
         self._run_start = [NAN, NAN, NAN]
         self.status = (0, 0, 0)
-        self.onset = (NAN, NAN, NAN)          # identified onset (s)
-        self.flag_time = (NAN, NAN, NAN)      # time the detection was declared (s)
+        self.onset = (NAN, NAN, NAN)  # identified onset (s)
+        self.flag_time = (NAN, NAN, NAN)  # time the detection was declared (s)
 
     def update(self, t: float, phi_hat, learning: bool):
         """Feed φ̂ at time t (s); return (status, onset) per joint (0/1, s or nan)."""

@@ -37,10 +37,10 @@ import math
 
 import numpy as np
 
-from puma_sim.akb_model import nominal_acceleration
+from puma560_model.akb_model import nominal_acceleration
 
-N_INPUTS = 10          # 3 positions, 3 velocities, 3 torques, bias
-WEIGHTS_FORMAT = 1     # version of the .npz layout
+N_INPUTS = 10  # 3 positions, 3 velocities, 3 torques, bias
+WEIGHTS_FORMAT = 1  # version of the .npz layout
 
 
 class NNUncertaintyObserver:
@@ -62,8 +62,15 @@ class NNUncertaintyObserver:
         Seed of the V̂(0) generator.
     """
 
-    def __init__(self, hidden: int = 20, k=(3.0, 3.0, 3.0), rho=(5.0, 0.03, 5.0, 0.03),
-                 input_scale=(0.5, 0.5, 50.0), init_scale: float = 3.0, seed: int = 0):
+    def __init__(
+        self,
+        hidden: int = 20,
+        k=(3.0, 3.0, 3.0),
+        rho=(5.0, 0.03, 5.0, 0.03),
+        input_scale=(0.5, 0.5, 50.0),
+        init_scale: float = 3.0,
+        seed: int = 0,
+    ):
         if hidden < 1:
             raise ValueError("hidden must be >= 1")
         if len(k) != 3 or min(k) <= 0.0:
@@ -119,12 +126,12 @@ class NNUncertaintyObserver:
         return self.omega
 
     def learn(self, omega_err, h: float) -> None:
-        """Euler step of eq. 10-11 over h (s) with ω̃ = x2 - ω (rad/s), at the x̄ of :meth:`output`."""
-        g = np.array(omega_err) * self._inv_k                       # -∂J/∂U
+        """Euler step of eq. 10-11 over h (s), ω̃ = x2 - ω (rad/s), at the x̄ of :meth:`output`."""
+        g = np.array(omega_err) * self._inv_k  # -∂J/∂U
         norm = math.sqrt(sum(e * e for e in omega_err))
         r1, r2, r3, r4 = self.rho
         s, sig = self._sbar, self._sig
-        back = sig * (1.0 - sig) * (self.W[:, :-1].T @ g)          # -∂J/∂(V̂ x̄)
+        back = sig * (1.0 - sig) * (self.W[:, :-1].T @ g)  # -∂J/∂(V̂ x̄)
         self.W *= 1.0 - h * r2 * norm
         self.W += (h * r1) * np.outer(g, s)
         self.V *= 1.0 - h * r4 * norm
@@ -133,22 +140,34 @@ class NNUncertaintyObserver:
     # --- persistence ------------------------------------------------------------------
     def save(self, path) -> None:
         """Write W, V and the layout they belong to as a numpy .npz file."""
-        np.savez(path, format=WEIGHTS_FORMAT, W=self.W, V=self.V,
-                 input_scale=np.array(self.input_scale), hidden=self.hidden)
+        np.savez(
+            path,
+            format=WEIGHTS_FORMAT,
+            W=self.W,
+            V=self.V,
+            input_scale=np.array(self.input_scale),
+            hidden=self.hidden,
+        )
 
     def load(self, path) -> None:
         """Read weights written by :meth:`save`; refuse a file of another layout or scaling."""
         with np.load(path) as d:
             if int(d["format"]) != WEIGHTS_FORMAT:
-                raise ValueError(f"{path}: weights format {int(d['format'])}, expected {WEIGHTS_FORMAT}")
+                raise ValueError(
+                    f"{path}: weights format {int(d['format'])}, expected {WEIGHTS_FORMAT}"
+                )
             W, V = np.array(d["W"], dtype=float), np.array(d["V"], dtype=float)
             scale = tuple(float(v) for v in d["input_scale"])
         if W.shape != self.W.shape or V.shape != self.V.shape:
-            raise ValueError(f"{path}: weights of shape W{W.shape} V{V.shape}, this network "
-                             f"needs W{self.W.shape} V{self.V.shape}")
+            raise ValueError(
+                f"{path}: weights of shape W{W.shape} V{V.shape}, this network "
+                f"needs W{self.W.shape} V{self.V.shape}"
+            )
         if not np.allclose(scale, self.input_scale, rtol=1e-12):
-            raise ValueError(f"{path}: trained with input_scale {list(scale)}, this network "
-                             f"uses {list(self.input_scale)}")
+            raise ValueError(
+                f"{path}: trained with input_scale {list(scale)}, this network "
+                f"uses {list(self.input_scale)}"
+            )
         if not (np.all(np.isfinite(W)) and np.all(np.isfinite(V))):
             raise ValueError(f"{path}: weights are not finite")
         self.W, self.V = W, V

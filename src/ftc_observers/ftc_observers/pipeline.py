@@ -21,8 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from puma_sim.parameters import Param
-
+from ftc_common.parameters import Param
 from ftc_observers.diagnosis import FaultDiagnoser
 from ftc_observers.nn_observer import NNUncertaintyObserver
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
@@ -78,43 +77,112 @@ class ObserverParams:
 
 #: Parameters of the ``observer`` node (``ros2 param describe /ftc_observers <name>``).
 NODE_PARAMETERS = (
-    Param("rate", 1000.0, "Graph rate (Hz); the observer steps 1/rate s per measurement.",
-          1.0, 10000.0),
-    Param("timing", "lockstep", "lockstep: step on /joint_states t_k and the torque stamped "
-          "t_{k-1}; realtime: step on /joint_states with the newest torque.",
-          choices=("lockstep", "realtime")),
-    Param("scheme", "implicit", "Super-twisting discretization: implicit (set-valued, no "
-          "chattering at the graph rate) or explicit (Euler with sign(), as the paper).",
-          choices=SCHEMES),
+    Param(
+        "rate",
+        1000.0,
+        "Graph rate (Hz); the observer steps 1/rate s per measurement.",
+        1.0,
+        10000.0,
+    ),
+    Param(
+        "timing",
+        "lockstep",
+        "lockstep: step on /joint_states t_k and the torque stamped "
+        "t_{k-1}; realtime: step on /joint_states with the newest torque.",
+        choices=("lockstep", "realtime"),
+    ),
+    Param(
+        "scheme",
+        "implicit",
+        "Super-twisting discretization: implicit (set-valued, no "
+        "chattering at the graph rate) or explicit (Euler with sign(), as the paper).",
+        choices=SCHEMES,
+    ),
     Param("alpha", 12.0, "Super-twisting gain alpha of eq. 15 (rad/s^2); paper 12.", 1e-6, 1e6),
     Param("lambda", 8.0, "Super-twisting gain lambda of eq. 15 (rad^0.5/s); paper 8.", 1e-6, 1e6),
-    Param("filter_time_constant", 0.002, "EOI low-pass time constant a of eq. 21 (s); paper "
-          "0.002; 0 = unfiltered.", 0.0, 10.0),
+    Param(
+        "filter_time_constant",
+        0.002,
+        "EOI low-pass time constant a of eq. 21 (s); paper 0.002; 0 = unfiltered.",
+        0.0,
+        10.0,
+    ),
     Param("hidden", 20, "NN sigmoid hidden units; paper 20.", 1, 1000),
-    Param("rho", [5.0, 0.03, 5.0, 0.03], "NN rates rho1..rho4 of eq. 10-11 (back-propagation, "
-          "e-modification); paper 5, 0.03, 5, 0.03.", 0.0, 1e4, length=4),
-    Param("nn_k", [3.0, 3.0, 3.0], "NN observer gains k, A = -diag(k) in eq. 8 (1/s).",
-          1e-3, 1e4, length=3),
-    Param("nn_input_scale", [0.5, 0.5, 50.0], "NN input scales: position (rad), velocity "
-          "(rad/s), torque (N*m).", 1e-6, 1e6, length=3),
-    Param("nn_init_scale", 3.0, "Initial hidden weights uniform in [-s, s]; output weights 0.",
-          0.0, 100.0),
+    Param(
+        "rho",
+        [5.0, 0.03, 5.0, 0.03],
+        "NN rates rho1..rho4 of eq. 10-11 (back-propagation, "
+        "e-modification); paper 5, 0.03, 5, 0.03.",
+        0.0,
+        1e4,
+        length=4,
+    ),
+    Param(
+        "nn_k",
+        [3.0, 3.0, 3.0],
+        "NN observer gains k, A = -diag(k) in eq. 8 (1/s).",
+        1e-3,
+        1e4,
+        length=3,
+    ),
+    Param(
+        "nn_input_scale",
+        [0.5, 0.5, 50.0],
+        "NN input scales: position (rad), velocity (rad/s), torque (N*m).",
+        1e-6,
+        1e6,
+        length=3,
+    ),
+    Param(
+        "nn_init_scale",
+        3.0,
+        "Initial hidden weights uniform in [-s, s]; output weights 0.",
+        0.0,
+        100.0,
+    ),
     Param("nn_seed", 0, "Seed of the initial hidden weights.", 0, 2**31 - 1),
-    Param("learning_start", 0.2, "NN learning starts at this time (s), after the STO has "
-          "converged.", 0.0, 1e6),
-    Param("learning_duration", 6.0, "NN learning phase length (s); then the weights freeze "
-          "(eq. 13-14). 0 = no learning.", 0.0, 1e6),
-    Param("weights_file", "", "NN weights (.npz) to load at start; loaded weights are frozen. "
-          "Empty = learn from the initial weights."),
-    Param("save_weights_file", "", "Where ~/save_weights (and save_weights_on_exit) write the "
-          "weights (.npz); empty = weights_file."),
+    Param(
+        "learning_start",
+        0.2,
+        "NN learning starts at this time (s), after the STO has converged.",
+        0.0,
+        1e6,
+    ),
+    Param(
+        "learning_duration",
+        6.0,
+        "NN learning phase length (s); then the weights freeze (eq. 13-14). 0 = no learning.",
+        0.0,
+        1e6,
+    ),
+    Param(
+        "weights_file",
+        "",
+        "NN weights (.npz) to load at start; loaded weights are frozen. "
+        "Empty = learn from the initial weights.",
+    ),
+    Param(
+        "save_weights_file",
+        "",
+        "Where ~/save_weights (and save_weights_on_exit) write the "
+        "weights (.npz); empty = weights_file.",
+    ),
     Param("save_weights_on_exit", False, "Save the weights to save_weights_file at shutdown."),
-    Param("diag_startup_time", 0.5, "Diagnosis ignores residuals before this time (s).",
-          0.0, 1e6),
-    Param("diag_calibration_time", 2.0, "Fault-free window after learning from which the "
-          "thresholds are taken (s).", 0.0, 1e6),
-    Param("diag_factor", 2.0, "Threshold = factor * max |fault estimate| in the window + floor.",
-          0.0, 1e6),
+    Param("diag_startup_time", 0.5, "Diagnosis ignores residuals before this time (s).", 0.0, 1e6),
+    Param(
+        "diag_calibration_time",
+        2.0,
+        "Fault-free window after learning from which the thresholds are taken (s).",
+        0.0,
+        1e6,
+    ),
+    Param(
+        "diag_factor",
+        2.0,
+        "Threshold = factor * max |fault estimate| in the window + floor.",
+        0.0,
+        1e6,
+    ),
     Param("diag_floor", 0.1, "Threshold floor (rad/s^2).", 0.0, 1e6),
     Param("diag_persistence", 5, "Consecutive ticks above threshold for a detection.", 1, 100000),
 )
@@ -123,30 +191,40 @@ NODE_PARAMETERS = (
 def params_from_values(values: dict) -> ObserverParams:
     """ObserverParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
     return ObserverParams(
-        tick=1.0 / values["rate"], scheme=values["scheme"], alpha=values["alpha"],
-        lam=values["lambda"], filter_time_constant=values["filter_time_constant"],
-        hidden=values["hidden"], rho=tuple(values["rho"]), nn_k=tuple(values["nn_k"]),
-        nn_input_scale=tuple(values["nn_input_scale"]), nn_init_scale=values["nn_init_scale"],
-        nn_seed=values["nn_seed"], learning_start=values["learning_start"],
-        learning_duration=values["learning_duration"], weights_file=values["weights_file"],
+        tick=1.0 / values["rate"],
+        scheme=values["scheme"],
+        alpha=values["alpha"],
+        lam=values["lambda"],
+        filter_time_constant=values["filter_time_constant"],
+        hidden=values["hidden"],
+        rho=tuple(values["rho"]),
+        nn_k=tuple(values["nn_k"]),
+        nn_input_scale=tuple(values["nn_input_scale"]),
+        nn_init_scale=values["nn_init_scale"],
+        nn_seed=values["nn_seed"],
+        learning_start=values["learning_start"],
+        learning_duration=values["learning_duration"],
+        weights_file=values["weights_file"],
         diag_startup_time=values["diag_startup_time"],
         diag_calibration_time=values["diag_calibration_time"],
-        diag_factor=values["diag_factor"], diag_floor=values["diag_floor"],
-        diag_persistence=values["diag_persistence"])
+        diag_factor=values["diag_factor"],
+        diag_floor=values["diag_floor"],
+        diag_persistence=values["diag_persistence"],
+    )
 
 
 @dataclass
 class Estimate:
     """The observer's outputs at t_k."""
 
-    x1_hat: tuple                 #: position estimate (rad)
-    x2_hat: tuple                 #: velocity estimate (rad/s)
-    delta_hat: tuple              #: NN uncertainty estimate Δ̂ used over [t_{k-1}, t_k] (rad/s²)
-    fault_hat: tuple              #: filtered EOI z̄_eq = φ̂ (eq. 22/23, rad/s²)
-    z_eq: tuple                   #: raw EOI α s (eq. 20, rad/s²)
-    status: tuple                 #: per joint: 0 normal, 1 fault detected and isolated
-    detection_time: tuple         #: per joint: onset estimate (s), or nan
-    learning: bool                #: NN still learning
+    x1_hat: tuple  #: position estimate (rad)
+    x2_hat: tuple  #: velocity estimate (rad/s)
+    delta_hat: tuple  #: NN uncertainty estimate Δ̂ used over [t_{k-1}, t_k] (rad/s²)
+    fault_hat: tuple  #: filtered EOI z̄_eq = φ̂ (eq. 22/23, rad/s²)
+    z_eq: tuple  #: raw EOI α s (eq. 20, rad/s²)
+    status: tuple  #: per joint: 0 normal, 1 fault detected and isolated
+    detection_time: tuple  #: per joint: onset estimate (s), or nan
+    learning: bool  #: NN still learning
     thresholds: tuple = field(default=(math.inf,) * 3)  #: detection thresholds (rad/s²)
 
 
@@ -163,11 +241,17 @@ class ObserverPipeline:
         p.validate()
         self.tick = p.tick
         self.sto = SuperTwistingObserver(p.alpha, p.lam, p.filter_time_constant, p.scheme)
-        self.nn = NNUncertaintyObserver(p.hidden, p.nn_k, p.rho, p.nn_input_scale,
-                                        p.nn_init_scale, p.nn_seed)
-        self.diag = FaultDiagnoser(p.diag_startup_time, p.diag_calibration_time,
-                                   p.diag_factor, p.diag_floor, p.diag_persistence)
-        self.trained = False      # weights loaded: frozen from the start
+        self.nn = NNUncertaintyObserver(
+            p.hidden, p.nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed
+        )
+        self.diag = FaultDiagnoser(
+            p.diag_startup_time,
+            p.diag_calibration_time,
+            p.diag_factor,
+            p.diag_floor,
+            p.diag_persistence,
+        )
+        self.trained = False  # weights loaded: frozen from the start
         if p.weights_file:
             self.load_weights(p.weights_file)
         self.reset(ZERO)
@@ -187,14 +271,20 @@ class ObserverPipeline:
         """True while eq. 10-11 run over the step from t: learning_start <= t - t0 < end."""
         p = self.params
         rel = t - self.t0
-        return (not self.trained and p.learning_duration > 0.0
-                and p.learning_start - 1e-9 <= rel < p.learning_start + p.learning_duration)
+        return (
+            not self.trained
+            and p.learning_duration > 0.0
+            and p.learning_start - 1e-9 <= rel < p.learning_start + p.learning_duration
+        )
 
     def _frozen(self, t: float) -> bool:
         """The weights are final (W0, V0 of eq. 13-14): loaded, no learning, or learning over."""
         p = self.params
-        return (self.trained or p.learning_duration <= 0.0
-                or t - self.t0 >= p.learning_start + p.learning_duration)
+        return (
+            self.trained
+            or p.learning_duration <= 0.0
+            or t - self.t0 >= p.learning_start + p.learning_duration
+        )
 
     def reset(self, y0, t0: float = 0.0, nn_velocity=None) -> Estimate:
         """k = 0: x̂1 = y0 (rad), x̂2 = 0, ω = 0, filters and diagnosis cleared.
@@ -207,8 +297,9 @@ class ObserverPipeline:
         self.diag.reset()
         self._v_nn = tuple(nn_velocity) if nn_velocity is not None else ZERO
         self.learning = self._learning(self.t)
-        return Estimate(self.sto.x1, ZERO, ZERO, ZERO, ZERO, (0, 0, 0),
-                        (math.nan,) * 3, self.learning)
+        return Estimate(
+            self.sto.x1, ZERO, ZERO, ZERO, ZERO, (0, 0, 0), (math.nan,) * 3, self.learning
+        )
 
     def update(self, y, u_prev, t: float, nn_velocity=None) -> Estimate:
         """Advance t_{k-1} -> t_k with y_k (rad) and the torque applied over the step (N·m).
@@ -238,5 +329,6 @@ class ObserverPipeline:
         status, onset = self.diag.update(self.t - self.t0, z_bar, not self._frozen(self.t))
         if self.t0:
             onset = tuple(o + self.t0 for o in onset)
-        return Estimate(x1, x2, delta_hat, z_bar, z_eq, status, onset, self.learning,
-                        self.diag.thresholds)
+        return Estimate(
+            x1, x2, delta_hat, z_bar, z_eq, status, onset, self.learning, self.diag.thresholds
+        )

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 
-from puma_sim.akb_model import nominal_acceleration
+from puma560_model.akb_model import nominal_acceleration
 
 SCHEMES = ("implicit", "explicit")
 
@@ -76,8 +76,13 @@ class SuperTwistingObserver:
         Discretization, see the module docstring.
     """
 
-    def __init__(self, alpha: float = 12.0, lam: float = 8.0,
-                 filter_time_constant: float = 0.002, scheme: str = "implicit"):
+    def __init__(
+        self,
+        alpha: float = 12.0,
+        lam: float = 8.0,
+        filter_time_constant: float = 0.002,
+        scheme: str = "implicit",
+    ):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if not (alpha > 0.0 and lam > 0.0):
@@ -130,8 +135,11 @@ class SuperTwistingObserver:
             zq[i] = alpha * s
         g = self._filter_gain(h)
         zb = self.z_bar
-        self.z_bar = (zb[0] + g * (zq[0] - zb[0]), zb[1] + g * (zq[1] - zb[1]),
-                      zb[2] + g * (zq[2] - zb[2]))
+        self.z_bar = (
+            zb[0] + g * (zq[0] - zb[0]),
+            zb[1] + g * (zq[1] - zb[1]),
+            zb[2] + g * (zq[2] - zb[2]),
+        )
         self.y = (float(y_new[0]), float(y_new[1]), float(y_new[2]))
         self.x1, self.x2, self.z_eq = tuple(n1), tuple(n2), tuple(zq)
         return self.x1, self.x2, self.z_eq, self.z_bar

@@ -27,21 +27,20 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from puma_sim import akb_model
-from puma_sim.akb_model import N_JOINTS, mass_and_bias, solve_inertia
-from puma_sim.parameters import Param
-
-#: Peak joint torques of the PUMA 560, joints 1-3 (N*m), as commonly quoted after
-#: Armstrong, Khatib & Burdick (1986) in trajectory-planning studies.
-PUMA560_TORQUE_LIMITS = (97.6, 186.4, 89.4)
+from ftc_common.parameters import Param
+from puma560_model import akb_model
+from puma560_model.akb_model import N_JOINTS, mass_and_bias, solve_inertia
+from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 
 @njit(cache=True)
 def uncertainty_torque(q, qd, scale=1.0):
     """Delta'(q, qd) of eq. 27 (N*m) times ``scale``, as a 3-tuple."""
-    return (scale * (qd[0] + math.sin(3.0 * q[0])),
-            scale * (1.1 * qd[1] + 0.8 * math.sin(2.0 * q[1])),
-            scale * (0.8 * qd[2] + 1.1 * math.sin(q[2])))
+    return (
+        scale * (qd[0] + math.sin(3.0 * q[0])),
+        scale * (1.1 * qd[1] + 0.8 * math.sin(2.0 * q[1])),
+        scale * (0.8 * qd[2] + 1.1 * math.sin(q[2])),
+    )
 
 
 def uncertainty_acceleration(q, qd, scale: float = 1.0) -> np.ndarray:
@@ -53,7 +52,7 @@ def uncertainty_acceleration(q, qd, scale: float = 1.0) -> np.ndarray:
 
 @njit(cache=True)
 def true_acceleration(q, qd, tau, fault, scale):
-    """Joint acceleration of eq. 1/3 (rad/s^2) under torque ``tau`` (N*m) and ``fault`` (rad/s^2)."""
+    """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)."""
     m, h = mass_and_bias(q, qd)
     d = uncertainty_torque(q, qd, scale)
     a = solve_inertia(m, (tau[0] - h[0] - d[0], tau[1] - h[1] - d[1], tau[2] - h[2] - d[2]))
@@ -75,11 +74,13 @@ def rk4_tick(q, qd, tau, fault, h, n, scale):
         b1 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
         a2 = true_acceleration((q1 + hh * v1, q2 + hh * v2, q3 + hh * v3), b1, tau, fault, scale)
         b2 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
-        a3 = true_acceleration((q1 + hh * b1[0], q2 + hh * b1[1], q3 + hh * b1[2]), b2, tau,
-                               fault, scale)
+        a3 = true_acceleration(
+            (q1 + hh * b1[0], q2 + hh * b1[1], q3 + hh * b1[2]), b2, tau, fault, scale
+        )
         b3 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
-        a4 = true_acceleration((q1 + h * b2[0], q2 + h * b2[1], q3 + h * b2[2]), b3, tau,
-                               fault, scale)
+        a4 = true_acceleration(
+            (q1 + h * b2[0], q2 + h * b2[1], q3 + h * b2[2]), b3, tau, fault, scale
+        )
         q1 += h6 * (v1 + 2.0 * (b1[0] + b2[0]) + b3[0])
         q2 += h6 * (v2 + 2.0 * (b1[1] + b2[1]) + b3[1])
         q3 += h6 * (v3 + 2.0 * (b1[2] + b2[2]) + b3[2])
@@ -90,7 +91,7 @@ def rk4_tick(q, qd, tau, fault, h, n, scale):
 
 
 def warm_up() -> None:
-    """:func:`puma_sim.akb_model.warm_up` and the plant's compiled step, before the first tick."""
+    """:func:`puma560_model.akb_model.warm_up` and the plant's compiled step, before tick 0."""
     akb_model.warm_up()
     z = (0.0, 0.0, 0.0)
     rk4_tick(z, z, z, z, 1e-4, 1, 1.0)
@@ -127,16 +128,20 @@ class PlantParams:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first parameter that is out of range."""
+
         def finite_pos(name, v):
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+
         finite_pos("tick", self.tick)
         finite_pos("internal_step", self.internal_step)
         if self.internal_step > self.tick:
             raise ValueError("internal_step must not exceed tick")
         if abs(self.substeps * self.internal_step - self.tick) > 1e-9 * self.tick:
-            raise ValueError(f"tick ({self.tick} s) must be an integer multiple of "
-                             f"internal_step ({self.internal_step} s)")
+            raise ValueError(
+                f"tick ({self.tick} s) must be an integer multiple of "
+                f"internal_step ({self.internal_step} s)"
+            )
         if not (math.isfinite(self.uncertainty_scale) and self.uncertainty_scale >= 0.0):
             raise ValueError("uncertainty_scale must be finite and >= 0")
         for name in ("torque_limits", "q0", "qd0"):
@@ -171,7 +176,7 @@ class PumaPlant:
         self._limits = tuple(float(x) for x in p.torque_limits)
         self.q = tuple(float(x) for x in p.q0)
         self.qd = tuple(float(x) for x in p.qd0)
-        self.k = 0                      # graph ticks taken
+        self.k = 0  # graph ticks taken
         self.applied_torque = (0.0, 0.0, 0.0)
         self.saturated = (False, False, False)
         self.diverged = False
@@ -185,8 +190,8 @@ class PumaPlant:
     def saturate(self, tau):
         """Clip a torque command to the limits; return (clipped, which joints were clipped)."""
         out, sat = [], []
-        for x, lim in zip(tau, self._limits):
-            x = float(x)       # one compiled signature for rk4_tick: float tuples
+        for x, lim in zip(tau, self._limits, strict=False):
+            x = float(x)  # one compiled signature for rk4_tick: float tuples
             c = min(max(x, -lim), lim)
             out.append(c)
             sat.append(c != x)
@@ -228,42 +233,93 @@ class PumaPlant:
 #: Parameters of the ``plant`` node (``ros2 param describe /puma_sim <name>``).
 NODE_PARAMETERS = (
     Param("rate", 1000.0, "Graph rate (Hz): one measurement, one command per tick.", 1.0, 10000.0),
-    Param("timing", "lockstep", "lockstep: advance when the command for the current step has "
-          "arrived (deterministic); realtime: wall-clock timer, newest inputs.",
-          choices=("lockstep", "realtime")),
+    Param(
+        "timing",
+        "lockstep",
+        "lockstep: advance when the command for the current step has "
+        "arrived (deterministic); realtime: wall-clock timer, newest inputs.",
+        choices=("lockstep", "realtime"),
+    ),
     Param("internal_step", 1e-4, "RK4 step inside a tick (s).", 1e-6, 0.1),
-    Param("uncertainty_scale", 1.0, "Scale of the eq. 27 uncertainty (1 = paper, 0 = off).",
-          0.0, 100.0),
-    Param("torque_limits", list(PUMA560_TORQUE_LIMITS), "Symmetric torque limits per joint (N*m).",
-          1e-3, 1e6, length=N_JOINTS),
+    Param(
+        "uncertainty_scale",
+        1.0,
+        "Scale of the eq. 27 uncertainty (1 = paper, 0 = off).",
+        0.0,
+        100.0,
+    ),
+    Param(
+        "torque_limits",
+        list(PUMA560_TORQUE_LIMITS),
+        "Symmetric torque limits per joint (N*m).",
+        1e-3,
+        1e6,
+        length=N_JOINTS,
+    ),
     Param("q0", [0.0, 0.0, 0.0], "Initial joint positions (rad).", -10.0, 10.0, length=N_JOINTS),
-    Param("qd0", [0.0, 0.0, 0.0], "Initial joint velocities (rad/s).", -100.0, 100.0,
-          length=N_JOINTS),
-    Param("noise_std", 0.0, "Std. dev. of white Gaussian noise on measured q (rad); 0 = off.",
-          0.0, 1.0),
+    Param(
+        "qd0", [0.0, 0.0, 0.0], "Initial joint velocities (rad/s).", -100.0, 100.0, length=N_JOINTS
+    ),
+    Param(
+        "noise_std",
+        0.0,
+        "Std. dev. of white Gaussian noise on measured q (rad); 0 = off.",
+        0.0,
+        1.0,
+    ),
     Param("quantization", 0.0, "Encoder resolution (rad per count); 0 = off.", 0.0, 1.0),
-    Param("noise_seed", 0, "Seed of the measurement noise (runs repeat bit for bit).", 0, 2**31 - 1),
-    Param("max_speed", 100.0, "A joint speed beyond this (rad/s) is divergence: integration stops.",
-          1e-3, 1e6),
+    Param(
+        "noise_seed", 0, "Seed of the measurement noise (runs repeat bit for bit).", 0, 2**31 - 1
+    ),
+    Param(
+        "max_speed",
+        100.0,
+        "A joint speed beyond this (rad/s) is divergence: integration stops.",
+        1e-3,
+        1e6,
+    ),
     Param("max_fault", 1000.0, "Fault accelerations beyond this (rad/s^2) are refused.", 0.0, 1e9),
-    Param("duration", 0.0, "Stop advancing at this simulation time (s); 0 = until shut down.",
-          0.0, 1e7),
-    Param("wait_for_fault", False, "Integrate a step only once one fault message has come "
-          "after it was published (set when a fault injector is in the graph; in real time "
-          "the next tick integrates without it)."),
-    Param("autostart", True, "Start by itself once /joint_states has start_subscribers matched "
-          "subscriptions (else on the ~/start service)."),
-    Param("start_subscribers", 1, "Autostart: matched /joint_states subscriptions to wait for "
-          "before publishing step 0.", 0, 100),
+    Param(
+        "duration",
+        0.0,
+        "Stop advancing at this simulation time (s); 0 = until shut down.",
+        0.0,
+        1e7,
+    ),
+    Param(
+        "wait_for_fault",
+        False,
+        "Integrate a step only once one fault message has come "
+        "after it was published (set when a fault injector is in the graph; in real time "
+        "the next tick integrates without it).",
+    ),
+    Param(
+        "autostart",
+        True,
+        "Start by itself once /joint_states has start_subscribers matched "
+        "subscriptions (else on the ~/start service).",
+    ),
+    Param(
+        "start_subscribers",
+        1,
+        "Autostart: matched /joint_states subscriptions to wait for before publishing step 0.",
+        0,
+        100,
+    ),
 )
 
 
 def params_from_values(values: dict) -> PlantParams:
     """PlantParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
     return PlantParams(
-        tick=1.0 / values["rate"], internal_step=values["internal_step"],
+        tick=1.0 / values["rate"],
+        internal_step=values["internal_step"],
         uncertainty_scale=values["uncertainty_scale"],
-        torque_limits=tuple(values["torque_limits"]), q0=tuple(values["q0"]),
-        qd0=tuple(values["qd0"]), noise_std=values["noise_std"],
-        quantization=values["quantization"], noise_seed=values["noise_seed"],
-        max_speed=values["max_speed"])
+        torque_limits=tuple(values["torque_limits"]),
+        q0=tuple(values["q0"]),
+        qd0=tuple(values["qd0"]),
+        noise_std=values["noise_std"],
+        quantization=values["quantization"],
+        noise_seed=values["noise_seed"],
+        max_speed=values["max_speed"],
+    )

@@ -35,18 +35,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
-from puma_sim import cdr, ros_io
+from ftc_common.timebase import tick_ns
+from ftc_ros import cdr, instrumentation, messages, params, runtime, topics, validation
 from puma_sim.plant import NODE_PARAMETERS, PumaPlant, params_from_values, warm_up
-from puma_sim.timebase import tick_ns
 
 ZERO = (0.0, 0.0, 0.0)
 
 
 class PlantNode(Node):
-
     def __init__(self, **kwargs):
         super().__init__("puma_sim", **kwargs)
-        v = ros_io.declare_table(self, NODE_PARAMETERS)
+        v = params.declare_table(self, NODE_PARAMETERS)
         rate = v["rate"]
         self.timing = v["timing"]
         self.duration = v["duration"]
@@ -54,42 +53,45 @@ class PlantNode(Node):
         self.max_fault = v["max_fault"]
         autostart = v["autostart"]
         self.start_subscribers = v["start_subscribers"]
-        params = params_from_values(v)
-        self.plant = PumaPlant(params)        # raises ValueError naming a bad parameter
-        warm_up()                             # the compiled step, before the first tick
+        plant_params = params_from_values(v)
+        self.plant = PumaPlant(plant_params)  # raises ValueError naming a bad parameter
+        warm_up()  # the compiled step, before the first tick
         self.tick_ns = tick_ns(rate)
-        self.max_torque = 1e6                 # finite but absurd commands are refused, not clipped
+        self.max_torque = 1e6  # finite but absurd commands are refused, not clipped
 
-        self.torque = ZERO                    # last valid command (held when one is refused)
+        self.torque = ZERO  # last valid command (held when one is refused)
         self.fault = ZERO
         self.torque_stamp_ns = -1
-        self.published_ns = -1                # stamp of the last step published
-        self.stepped = False                  # integrated past it, not yet published
-        self.truth_sent = True                # ground truth of the published step sent
+        self.published_ns = -1  # stamp of the last step published
+        self.stepped = False  # integrated past it, not yet published
+        self.truth_sent = True  # ground truth of the published step sent
         self.faults_since_clock = 0
         self.late_ticks = 0
         # Wall time from publishing measurement k to receiving the torque that answers it.
-        self.command_latency = ros_io.LatencyHistogram("command_latency")
+        self.command_latency = instrumentation.LatencyHistogram("command_latency")
         self.sent_ns = 0
-        self.old_torque = 0                   # torque commands not newer than the last
+        self.old_torque = 0  # torque commands not newer than the last
         self.running = False
         self.finished = False
-        self.refused_torque = ros_io.Refusals(self.get_logger(), ros_io.TORQUE)
-        self.refused_fault = ros_io.Refusals(self.get_logger(), ros_io.FAULT)
+        self.refused_torque = validation.Refusals(self.get_logger(), topics.TORQUE)
+        self.refused_fault = validation.Refusals(self.get_logger(), topics.FAULT)
 
-        self.callback_time = ros_io.CallbackTime()   # reported on /diagnostics
+        self.callback_time = instrumentation.CallbackTime()  # reported on /diagnostics
         timed = self.callback_time.wrap
-        qos = ros_io.DATA_QOS
-        self.pub_meas = self.create_publisher(JointState, ros_io.JOINT_STATES, qos)
-        self.pub_truth = self.create_publisher(JointState, ros_io.GROUND_TRUTH, qos)
-        self.pub_clock = self.create_publisher(Clock, ros_io.CLOCK, qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS, qos)
-        self.match_report = ros_io.MatchReport(self, self.pub_diag, (
-            self.pub_meas, self.pub_truth, self.pub_clock))
-        ros_io.subscribe(self, JointState, ros_io.TORQUE, self.on_torque, self.refused_torque,
-                         qos, timed)
-        ros_io.subscribe(self, Float64MultiArray, ros_io.FAULT, self.on_fault,
-                         self.refused_fault, qos, timed)
+        qos = topics.DATA_QOS
+        self.pub_meas = self.create_publisher(JointState, topics.JOINT_STATES, qos)
+        self.pub_truth = self.create_publisher(JointState, topics.GROUND_TRUTH, qos)
+        self.pub_clock = self.create_publisher(Clock, topics.CLOCK, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos)
+        self.match_report = instrumentation.MatchReport(
+            self, self.pub_diag, (self.pub_meas, self.pub_truth, self.pub_clock)
+        )
+        messages.subscribe(
+            self, JointState, topics.TORQUE, self.on_torque, self.refused_torque, qos, timed
+        )
+        messages.subscribe(
+            self, Float64MultiArray, topics.FAULT, self.on_fault, self.refused_fault, qos, timed
+        )
         self.create_service(Trigger, "~/start", self.on_start)
         self.diag_every = max(1, int(round(rate)))  # once per simulated second
 
@@ -98,26 +100,31 @@ class PlantNode(Node):
         if autostart:
             self.request_start()
         self.get_logger().info(
-            f"PUMA 560 plant: {rate:g} Hz {self.timing}, RK4 {params.internal_step:g} s, "
-            f"uncertainty x{params.uncertainty_scale:g}, noise {params.noise_std:g} rad, "
-            f"quantization {params.quantization:g} rad")
+            f"PUMA 560 plant: {rate:g} Hz {self.timing}, RK4 {plant_params.internal_step:g} s, "
+            f"uncertainty x{plant_params.uncertainty_scale:g}, "
+            f"noise {plant_params.noise_std:g} rad, "
+            f"quantization {plant_params.quantization:g} rad"
+        )
 
     # --- inputs --------------------------------------------------------------------
     def on_torque(self, msg: JointState) -> None:
         try:
-            tau = ros_io.joint_vector(msg, "effort", limit=self.max_torque)
-        except ros_io.BadMessage as err:
+            tau = validation.joint_vector(msg, "effort", limit=self.max_torque)
+        except validation.BadMessage as err:
             self.refused_torque.refuse(err)
             return
-        ns = ros_io.stamp_ns(msg.header.stamp)
+        ns = messages.stamp_ns(msg.header.stamp)
         if ns > self.published_ns:
             # It cannot answer a measurement not yet published (kept, it would hide the
             # real command for this step behind the next rule).
-            self.refused_torque.refuse(ros_io.BadMessage(
-                "future_stamp", f"stamp {ns} ns is after the last published step"))
+            self.refused_torque.refuse(
+                validation.BadMessage(
+                    "future_stamp", f"stamp {ns} ns is after the last published step"
+                )
+            )
             return
         if ns <= self.torque_stamp_ns:
-            self.old_torque += 1          # duplicate or late: the newest command stays
+            self.old_torque += 1  # duplicate or late: the newest command stays
             return
         self.torque = tau
         self.torque_stamp_ns = ns
@@ -128,21 +135,27 @@ class PlantNode(Node):
 
     def on_fault(self, msg: Float64MultiArray) -> None:
         try:
-            self.fault = ros_io.array_vector(msg, limit=self.max_fault)
-        except ros_io.BadMessage as err:
+            self.fault = validation.array_vector(msg, limit=self.max_fault)
+        except validation.BadMessage as err:
             self.refused_fault.refuse(err)
             return
         self.faults_since_clock += 1
         self.try_advance()
 
     def on_start(self, request, response):
-        if self.running:    # idempotent: a resent request finds the run going
-            response.success, response.message = True, f"already running (t = {self.plant.time:g} s)"
+        if self.running:  # idempotent: a resent request finds the run going
+            response.success, response.message = (
+                True,
+                f"already running (t = {self.plant.time:g} s)",
+            )
         else:
             self.request_start()
             response.success = True
-            response.message = ("started at t = 0" if self.running else
-                                "starting: step 0 goes out once every subscriber is matched")
+            response.message = (
+                "started at t = 0"
+                if self.running
+                else "starting: step 0 goes out once every subscriber is matched"
+            )
         return response
 
     # --- stepping --------------------------------------------------------------------
@@ -195,7 +208,7 @@ class PlantNode(Node):
             return
         if not self.stepped:
             if self.torque_stamp_ns != self.published_ns:
-                self.late_ticks += 1      # the command for this step has not arrived
+                self.late_ticks += 1  # the command for this step has not arrived
             self.publish_truth()
             self.plant.step(self.torque, self.fault)
         self.publish_step()
@@ -206,7 +219,7 @@ class PlantNode(Node):
         self.published_ns, self.stepped, self.faults_since_clock = ns, False, 0
         # The measurement first: it starts the observers and the controller.
         self.sent_ns = time.perf_counter_ns()
-        ros_io.publish_joint_state(self.pub_meas, ns, p.measure())
+        messages.publish_joint_state(self.pub_meas, ns, p.measure())
         self.truth_sent = False
         if self.duration and p.time >= self.duration - 0.5 * p.params.tick:
             self.finished = True
@@ -214,7 +227,7 @@ class PlantNode(Node):
         if self.timing == "lockstep" or self.finished:
             self.publish_truth()
         if p.k % self.diag_every == 0 or p.diverged or self.finished:
-            self.publish_diagnostics(ros_io.stamp(ns))
+            self.publish_diagnostics(messages.stamp(ns))
 
     def publish_truth(self) -> None:
         """Ground truth and clock of the step just published; in real time once its command
@@ -224,8 +237,9 @@ class PlantNode(Node):
             return
         self.truth_sent = True
         p = self.plant
-        ros_io.publish_joint_state(self.pub_truth, self.published_ns, p.q, p.qd,
-                                   p.applied_torque)
+        messages.publish_joint_state(
+            self.pub_truth, self.published_ns, p.q, p.qd, p.applied_torque
+        )
         self.pub_clock.publish(cdr.encode_clock(self.published_ns))
 
     def publish_diagnostics(self, t) -> None:
@@ -240,23 +254,27 @@ class PlantNode(Node):
             level, text = DiagnosticStatus.OK, f"finished: holding at t = {p.time:g} s"
         else:
             level, text = DiagnosticStatus.OK, "running"
-        kv = [KeyValue(key="time_s", value=f"{p.time:.6f}"),
-              KeyValue(key="timing", value=self.timing),
-              KeyValue(key="saturated", value=str(list(p.saturated))),
-              KeyValue(key="late_ticks", value=str(self.late_ticks)),
-              KeyValue(key="old_torque", value=str(self.old_torque)),
-              KeyValue(key="refused_torque", value=str(self.refused_torque.counts)),
-              KeyValue(key="refused_fault", value=str(self.refused_fault.counts)),
-              *self.callback_time.key_values(p.k), *self.command_latency.key_values()]
-        status = DiagnosticStatus(level=level, name="puma_sim: plant", message=text,
-                                  hardware_id="puma560_sim", values=kv)
+        kv = [
+            KeyValue(key="time_s", value=f"{p.time:.6f}"),
+            KeyValue(key="timing", value=self.timing),
+            KeyValue(key="saturated", value=str(list(p.saturated))),
+            KeyValue(key="late_ticks", value=str(self.late_ticks)),
+            KeyValue(key="old_torque", value=str(self.old_torque)),
+            KeyValue(key="refused_torque", value=str(self.refused_torque.counts)),
+            KeyValue(key="refused_fault", value=str(self.refused_fault.counts)),
+            *self.callback_time.key_values(p.k),
+            *self.command_latency.key_values(),
+        ]
+        status = DiagnosticStatus(
+            level=level, name="puma_sim: plant", message=text, hardware_id="puma560_sim", values=kv
+        )
         self.pub_diag.publish(DiagnosticArray(header=Header(stamp=t), status=[status]))
         if p.diverged:
             self.get_logger().error(text, throttle_duration_sec=1.0)
 
 
 def main(args=None):
-    return ros_io.run_node(PlantNode, "puma_sim plant", args)
+    return runtime.run_node(PlantNode, "puma_sim plant", args)
 
 
 if __name__ == "__main__":

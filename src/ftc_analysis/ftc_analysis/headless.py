@@ -1,0 +1,272 @@
+"""The paper's scenario without ROS: the graph's loop run from the cores alone.
+
+Same cores, same parameter file and the same loop as the graph
+(docs/graph_contract.md, "The same loop without ROS")::
+
+    y = plant.measure(); est = observer.reset(y)          # k = 0
+    for k in range(N):
+        t = seconds(k * tick_ns)
+        tau = controller.torque(t, y, est)
+        fault = injector.acceleration(t, plant.q, plant.qd, tau)
+        plant.step(tau, fault)
+        y = plant.measure()
+        est = observer.update(y, tau, seconds((k + 1) * tick_ns))
+
+Parameters come from ONE ROS 2 parameter YAML file with a section per node (``puma_sim``,
+``fault_injector``, ``ftc_observers``, ``ftc_controller``), resolved against each
+package's ``NODE_PARAMETERS`` exactly as the nodes declare them; the graph runner passes
+the same file to every node with ``--params-file``.  The series also hold the true state
+and the true uncertainty Delta (evaluation only: nothing here feeds them back).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fault_injector import injector as fi
+from ftc_common.parameters import load_node_parameters, resolve
+from ftc_common.timebase import seconds, tick_ns
+from ftc_controller import law
+from ftc_observers import pipeline as obs
+from puma_sim import plant as ps
+
+#: The scenario file of the paper (installed as share/ftc_analysis/scenarios/paper_scenario.yaml).
+PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_scenario.yaml"
+NODES = ("puma_sim", "fault_injector", "ftc_observers", "ftc_controller")
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    """Nested YAML mappings as dotted names (``fault: {onset: 10}`` -> ``fault.onset``)."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def scenario_file() -> Path:
+    """The paper scenario YAML: the source tree's, or the installed copy."""
+    if PAPER_SCENARIO.is_file():
+        return PAPER_SCENARIO
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("ftc_analysis")) / "scenarios" / "paper_scenario.yaml"
+
+
+@dataclass
+class Scenario:
+    """Resolved parameter values per node (the nodes' view of the scenario file)."""
+
+    plant: dict
+    injector: dict
+    observer: dict
+    controller: dict
+    path: str = ""
+
+    @classmethod
+    def load(cls, path=None, overrides: dict | None = None) -> "Scenario":
+        """Read ``path`` (default: the paper scenario); ``overrides`` = {node: {name: value}}."""
+        path = Path(path) if path else scenario_file()
+        tables = {
+            "puma_sim": ps.NODE_PARAMETERS,
+            "fault_injector": fi.NODE_PARAMETERS + fi.FAULT_PARAMETERS,
+            "ftc_observers": obs.NODE_PARAMETERS,
+            "ftc_controller": law.NODE_PARAMETERS,
+        }
+        overrides = overrides or {}
+        unknown = sorted(set(overrides) - set(tables))
+        if unknown:
+            raise ValueError(f"unknown node(s) {unknown}; known: {list(tables)}")
+        vals = {}
+        for node, table in tables.items():
+            given = _flatten(load_node_parameters(path, node))
+            given.update(overrides.get(node, {}))
+            try:
+                vals[node] = resolve(table, given)
+            except ValueError as err:
+                raise ValueError(f"{path}, section {node}: {err}") from None
+        return cls(
+            vals["puma_sim"],
+            vals["fault_injector"],
+            vals["ftc_observers"],
+            vals["ftc_controller"],
+            str(path),
+        )
+
+    def check(self) -> None:
+        """Refuse a scenario whose nodes disagree on what must be shared."""
+        if self.plant["rate"] != self.observer["rate"]:
+            raise ValueError(
+                f"puma_sim.rate {self.plant['rate']} != ftc_observers.rate {self.observer['rate']}"
+            )
+        for node, v in (("ftc_controller", self.controller), ("fault_injector", self.injector)):
+            if list(v["torque_limits"]) != list(self.plant["torque_limits"]):
+                raise ValueError(f"{node}.torque_limits must equal puma_sim.torque_limits")
+        if list(self.controller["q0"]) != list(self.plant["q0"]):
+            raise ValueError("ftc_controller.q0 (reference start) must equal puma_sim.q0")
+        if not self.plant["duration"] > 0.0:
+            raise ValueError("puma_sim.duration must be > 0 for a headless run")
+
+
+@dataclass
+class Series:
+    """Time series of one run, sample k at t_k (numpy arrays, N x 3 unless noted).
+
+    ``tau`` is the command tau_k held over [t_k, t_{k+1}], ``fault`` the true fault applied
+    over the same interval; estimates are those the controller used at t_k.
+    """
+
+    mode: str
+    t: np.ndarray  # (N,) s
+    q: np.ndarray  # true position (rad)
+    qd: np.ndarray  # true velocity (rad/s)
+    y: np.ndarray  # measurement (rad)
+    x1_hat: np.ndarray
+    x2_hat: np.ndarray  # rad/s
+    delta_hat: np.ndarray  # NN output (rad/s^2)
+    delta: np.ndarray  # true Delta(q, qd) of eq. 3 (rad/s^2), evaluation only
+    fault_hat: np.ndarray  # filtered EOI (rad/s^2)
+    z_eq: np.ndarray  # raw EOI (rad/s^2)
+    fault: np.ndarray  # true fault acceleration (rad/s^2)
+    tau: np.ndarray  # N*m
+    saturated: np.ndarray  # (N, 3) bool
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+    status: np.ndarray  # (N, 3) int: 0 normal, 1 fault detected and isolated
+    detection_time: np.ndarray  # (3,) s, nan = none (the observer's onset estimate)
+    learning: np.ndarray  # (N,) bool
+    fault_onset: float  # s, nan if no fault armed
+    wall_time: float  # s for the loop
+    info: dict = field(default_factory=dict)
+
+
+def build(sc: Scenario):
+    """(plant, injector, observer, controller) cores from a scenario, as the nodes build them."""
+    sc.check()
+    plant = ps.PumaPlant(ps.params_from_values(sc.plant))
+    inj = fi.FaultInjector(sc.injector["torque_limits"], sc.injector["max_fault"])
+    if sc.injector["arm_on_start"]:
+        inj.arm(fi.spec_from_values(sc.injector), now=0.0)
+    observer = obs.ObserverPipeline(obs.params_from_values(sc.observer))
+    ctrl = law.FTCController(law.params_from_values(sc.controller))
+    return plant, inj, observer, ctrl
+
+
+def run(sc: Scenario, duration: float | None = None, save_weights=None) -> Series:
+    """Run the loop of the module docstring for ``duration`` s (default puma_sim.duration).
+
+    ``save_weights``: a path to write the NN weights to after the loop
+    (``ObserverPipeline.save_weights``, .npz), e.g. for a pre-training run.
+    """
+    plant, inj, observer, ctrl = build(sc)
+    dt_ns = tick_ns(sc.plant["rate"])
+    n = int(round((duration or sc.plant["duration"]) * 1e9 / dt_ns))
+    scale = plant.params.uncertainty_scale
+    rec = {
+        k: []
+        for k in (
+            "q",
+            "qd",
+            "y",
+            "x1",
+            "x2",
+            "dh",
+            "d",
+            "fh",
+            "zeq",
+            "f",
+            "tau",
+            "sat",
+            "qr",
+            "vr",
+            "ar",
+            "st",
+            "lrn",
+        )
+    }
+    r = rec
+    uncertainty = ps.uncertainty_acceleration
+    wall0 = time.perf_counter()
+    y = plant.measure()
+    est = observer.reset(y)
+    for k in range(n):
+        t = seconds(k * dt_ns)
+        tau = ctrl.torque(t, y, est)
+        fault = inj.acceleration(t, plant.q, plant.qd, tau)
+        r["q"].append(plant.q)
+        r["qd"].append(plant.qd)
+        r["y"].append(y)
+        r["x1"].append(est.x1_hat)
+        r["x2"].append(est.x2_hat)
+        r["dh"].append(est.delta_hat)
+        r["fh"].append(est.fault_hat)
+        r["zeq"].append(est.z_eq)
+        r["st"].append(est.status)
+        r["lrn"].append(est.learning)
+        r["f"].append(fault)
+        r["tau"].append(tau)
+        r["sat"].append(ctrl.saturated)
+        qr, vr, ar = ctrl.reference
+        r["qr"].append(qr)
+        r["vr"].append(vr)
+        r["ar"].append(ar)
+        plant.step(tau, fault)
+        y = plant.measure()
+        est = observer.update(y, tau, seconds((k + 1) * dt_ns))
+    wall = time.perf_counter() - wall0
+    if save_weights:
+        observer.save_weights(save_weights)
+    # Evaluation only, after the loop (it does not cost loop time): the true Delta of eq. 3.
+    r["d"] = [tuple(uncertainty(q, qd, scale)) for q, qd in zip(r["q"], r["qd"], strict=False)]
+    a = {k: np.array(v, dtype=float) for k, v in rec.items() if k not in ("sat", "st", "lrn")}
+    onset = inj.onset if inj.onset is not None else float("nan")
+    return Series(
+        mode=ctrl.params.mode,
+        t=np.array([seconds(k * dt_ns) for k in range(n)]),
+        q=a["q"],
+        qd=a["qd"],
+        y=a["y"],
+        x1_hat=a["x1"],
+        x2_hat=a["x2"],
+        delta_hat=a["dh"],
+        delta=a["d"],
+        fault_hat=a["fh"],
+        z_eq=a["zeq"],
+        fault=a["f"],
+        tau=a["tau"],
+        saturated=np.array(rec["sat"], dtype=bool),
+        q_ref=a["qr"],
+        qd_ref=a["vr"],
+        qdd_ref=a["ar"],
+        status=np.array(rec["st"], dtype=int),
+        detection_time=np.array(est.detection_time, dtype=float),
+        learning=np.array(rec["lrn"], dtype=bool),
+        fault_onset=float(onset),
+        wall_time=wall,
+        info={
+            "scenario": sc.path,
+            "diverged": plant.diverged,
+            "saturation_counts": list(ctrl.saturation_counts),
+            "ticks": n,
+        },
+    )
+
+
+def run_mode(
+    mode: str,
+    path=None,
+    duration: float | None = None,
+    overrides: dict | None = None,
+    save_weights=None,
+) -> Series:
+    """The scenario in ``path`` (default: the paper's) with the controller in ``mode``."""
+    ov = {k: dict(v) for k, v in (overrides or {}).items()}
+    ov.setdefault("ftc_controller", {})["mode"] = mode
+    return run(Scenario.load(path, ov), duration, save_weights)

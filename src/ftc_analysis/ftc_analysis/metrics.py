@@ -1,0 +1,202 @@
+"""Metrics of a run from plain arrays (headless series or a recorded bag alike).
+
+Per joint, for one run with fault onset T_f (s):
+
+* tracking RMS error of e = q_d - q before the fault, over [settle, T_f), and with the
+  fault active, over [T_f + settle, end]  (rad);
+* maximum |e| over the whole run and over [T_f, end] (the onset transient included);
+* velocity estimate RMS error x2_hat - qd over [settle, end] (rad/s);
+* NN uncertainty RMS error Delta_hat - Delta over [settle, T_f) (rad/s^2), and split in
+  the two things it mixes (given the per-tick ``learning`` flag):
+
+  - *during learning*: over the second half of the learning window [t_a, t_b)
+    (t_a = first tick with learning on, t_b = one tick after the last): the NN
+    observer tracking Delta online while eq. 10-11 run, which is what the paper's
+    Fig. 2 shows ("first in normal operation");
+  - *frozen*: over [max(t_b, settle), T_f): the frozen network (eq. 13-14) on data
+    it has not been trained on.  Without learning in the run (weights loaded or
+    learning off), the whole pre-fault window [settle, T_f) is "frozen".
+
+  Each comes with the RMS of Delta over the same window and the ratio error / RMS;
+* fault estimate RMS error phi_hat - phi over [T_f + settle, end], and the RMS of
+  phi_hat over [settle, T_f) (the residual a fault-free joint shows) (rad/s^2);
+* detection delay: the observer's detection (onset estimate) minus T_f (s), and
+  isolation: the joints flagged compared with the joints the fault acts on, with false
+  alarms (a flag raised before T_f).
+
+``settle`` (default 1 s) skips the start-up of the observers and the onset transient,
+as the issue's targets ask ("from 1 s after onset").  Units: rad, rad/s, rad/s^2, s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def _rms(x, mask):
+    x = np.asarray(x)[mask]
+    return [float(v) for v in np.sqrt((x**2).mean(axis=0))] if len(x) else [math.nan] * 3
+
+
+def _max(x, mask):
+    x = np.abs(np.asarray(x)[mask])
+    return [float(v) for v in x.max(axis=0)] if len(x) else [math.nan] * 3
+
+
+def fault_onset(t, fault) -> float:
+    """First t where the true fault is non-zero (s), nan if never."""
+    idx = np.flatnonzero(np.abs(np.asarray(fault)).max(axis=1) > 0.0)
+    return float(np.asarray(t)[idx[0]]) if len(idx) else math.nan
+
+
+def learning_windows(t, learning, onset: float, settle: float = 1.0):
+    """((a, b) of the learning window's second half or None, (a, b) of the frozen window) (s).
+
+    ``learning`` (N,) bool is True at t_k when eq. 10-11 run over [t_k, t_{k+1}].
+    Both windows end at the fault onset at the latest.
+    """
+    t = np.asarray(t, dtype=float)
+    tf = onset if math.isfinite(onset) else math.inf
+    lrn = np.flatnonzero(np.asarray(learning, dtype=bool)) if learning is not None else []
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    if len(lrn) == 0:
+        return None, (settle, min(tf, float(t[-1]) + dt if len(t) else settle))
+    t_a, t_b = float(t[lrn[0]]), float(t[lrn[-1]]) + dt
+    learn = (t_a + 0.5 * (t_b - t_a), min(t_b, tf))
+    frozen = (max(t_b, settle), min(tf, float(t[-1]) + dt))
+    return (learn if learn[1] > learn[0] else None), frozen
+
+
+def _ratio(a, b):
+    return [
+        x / y if (y and math.isfinite(x) and math.isfinite(y)) else None
+        for x, y in zip(a, b, strict=False)
+    ]
+
+
+def compute(
+    t,
+    q,
+    q_ref,
+    qd=None,
+    x2_hat=None,
+    delta=None,
+    delta_hat=None,
+    fault=None,
+    fault_hat=None,
+    status=None,
+    detection_time=None,
+    onset=None,
+    settle: float = 1.0,
+    learning=None,
+) -> dict:
+    """The metrics of the module docstring as a dict of per-joint lists (JSON-ready).
+
+    Arrays are (N, 3) except ``t`` (N,) and ``detection_time`` (3,), s or nan.  Missing
+    inputs (None) leave their metrics out.  ``onset`` defaults to the first non-zero
+    ``fault`` sample; without a fault, the whole run after ``settle`` is "pre".
+    """
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(q_ref, dtype=float) - np.asarray(q, dtype=float)
+    if onset is None:
+        onset = fault_onset(t, fault) if fault is not None else math.nan
+    t_end = t[-1] if len(t) else 0.0
+    tf = onset if math.isfinite(onset) else math.inf
+    pre = (t >= settle) & (t < tf)
+    post = t >= tf + settle
+    during = t >= tf
+    out = {
+        "onset_s": onset if math.isfinite(onset) else None,
+        "duration_s": float(t_end),
+        "settle_s": settle,
+        "rms_error_pre": _rms(e, pre),
+        "rms_error_post": _rms(e, post),
+        "max_error": _max(e, t >= 0.0),
+        "max_error_post": _max(e, during),
+    }
+    if qd is not None and x2_hat is not None:
+        out["rms_velocity_error"] = _rms(np.asarray(x2_hat) - np.asarray(qd), t >= settle)
+    if delta is not None and delta_hat is not None:
+        out["rms_uncertainty_error_pre"] = _rms(np.asarray(delta_hat) - np.asarray(delta), pre)
+        out["rms_uncertainty_pre"] = _rms(delta, pre)
+        err = np.asarray(delta_hat) - np.asarray(delta)
+        learn_w, frozen_w = learning_windows(t, learning, onset, settle)
+        for name, w in (("learning", learn_w), ("frozen", frozen_w)):
+            if w is None or not w[1] > w[0]:
+                out[f"nn_window_{name}_s"] = None
+                for key in ("rms_uncertainty_error", "rms_uncertainty", "rel_uncertainty_error"):
+                    out[f"{key}_{name}"] = [None] * 3
+                continue
+            mask = (t >= w[0]) & (t < w[1])
+            out[f"nn_window_{name}_s"] = [float(w[0]), float(w[1])]
+            out[f"rms_uncertainty_error_{name}"] = _rms(err, mask)
+            out[f"rms_uncertainty_{name}"] = _rms(delta, mask)
+            out[f"rel_uncertainty_error_{name}"] = _ratio(
+                out[f"rms_uncertainty_error_{name}"], out[f"rms_uncertainty_{name}"]
+            )
+    if fault is not None and fault_hat is not None:
+        fault, fault_hat = np.asarray(fault), np.asarray(fault_hat)
+        out["rms_fault_error_post"] = _rms(fault_hat - fault, post)
+        out["rms_fault_post"] = _rms(fault, post)
+        out["rms_fault_estimate_pre"] = _rms(fault_hat, pre)
+        faulty = [
+            bool(np.abs(fault[during, i]).max() > 0.0) if during.any() else False for i in range(3)
+        ]
+        out["faulty_joints"] = [i + 1 for i in range(3) if faulty[i]]
+    if status is not None:
+        status = np.asarray(status)
+        flagged = [bool(status[:, i].max() > 0) for i in range(3)]
+        out["flagged_joints"] = [i + 1 for i in range(3) if flagged[i]]
+        out["false_alarm_joints"] = [i + 1 for i in range(3) if (status[~during, i] > 0).any()]
+        if detection_time is not None:
+            det = [float(x) for x in np.asarray(detection_time, dtype=float)]
+            out["detection_time"] = [x if math.isfinite(x) else None for x in det]
+            out["detection_delay"] = [
+                x - onset if (math.isfinite(x) and math.isfinite(onset)) else None for x in det
+            ]
+        if "faulty_joints" in out:
+            out["isolation_correct"] = (
+                out["flagged_joints"] == out["faulty_joints"] and not out["false_alarm_joints"]
+            )
+    return out
+
+
+def of_series(s, settle: float = 1.0) -> dict:
+    """:func:`compute` on a :class:`ftc_analysis.headless.Series` (or anything with its fields)."""
+    return compute(
+        s.t,
+        s.q,
+        s.q_ref,
+        s.qd,
+        s.x2_hat,
+        s.delta,
+        s.delta_hat,
+        s.fault,
+        s.fault_hat,
+        s.status,
+        s.detection_time,
+        s.fault_onset,
+        settle,
+        learning=getattr(s, "learning", None),
+    )
+
+
+def targets(by_mode: dict) -> list:
+    """The issue's targets on joints 2 and 3 as rows (name, joint, value, limit, passed).
+
+    1. ``ftc`` RMS error with the fault active <= 10 % of ``ctc_nn``'s (ratio <= 0.1);
+    2. ``ftc`` RMS error with the fault active <= 2 x its own pre-fault RMS error.
+    """
+    rows = []
+    ftc, nn = by_mode.get("ftc"), by_mode.get("ctc_nn")
+    if ftc is None:
+        return rows
+    for j in (1, 2):
+        if nn is not None:
+            r = ftc["rms_error_post"][j] / nn["rms_error_post"][j]
+            rows.append(("ftc post / ctc_nn post", j + 1, r, 0.10, r <= 0.10))
+        r = ftc["rms_error_post"][j] / ftc["rms_error_pre"][j]
+        rows.append(("ftc post / ftc pre", j + 1, r, 2.0, r <= 2.0))
+    return rows

@@ -1,0 +1,182 @@
+"""bag_pipe: a bag written by a process of its own, fed through a pipe.
+
+The recorder node appends each message it receives to a buffer (:class:`BagPipe`); a timer
+hands the buffer to the writer process (``python -m ftc_recording.bag_pipe``), which owns the
+:class:`~ftc_recording.bag.BagWriter`.  Why a process and not a thread: in Python a writer
+thread holds the interpreter lock for every message it writes (about 4 µs each with the
+mcap library, in bursts of one hand-over), and a recorder hosted in the graph's process
+then delays the loop's callbacks by that much.  Measured in real time at 1 kHz (15 s runs,
+BENCHMARKS.md section 6): with a writer thread 1.7-3.1 % of the ticks were late, with this
+writer process 0.4-0.5 %.
+
+What the pipe carries (native byte order; one writer, one reader on one host)::
+
+    b"T" u32 n  <n bytes: JSON [topic, type, offered QoS list, type hash or null]>
+    b"M" u16 topic index  u64 receive time ns  u32 n  <n bytes: the serialized message>
+    b"F"        flush to disk (what a hard kill of both processes can lose is after it)
+
+End of file finishes the bag (summary, index, metadata.yaml), so a recorder killed hard
+still leaves a finished bag of everything it had handed over.  The writer ignores SIGINT:
+a Ctrl-C in a terminal reaches the whole process group, and the writer must outlive the
+recorder's last hand-over.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+from ftc_recording.bag import check_new_bag
+
+_TOPIC = struct.Struct("=cI")
+_MESSAGE = struct.Struct("=cHQI")
+_FLUSH = b"F"
+#: Pipe capacity asked for (Linux F_SETPIPE_SZ; the default is 64 KiB): about 0.8 s of
+#: this graph's traffic, so a writer that pauses does not make the recorder buffer.
+PIPE_BYTES = 1 << 20
+
+
+class BagPipe:
+    """The recorder's end: ``add_topic``, ``write`` and ``flush`` as
+    :class:`~ftc_recording.bag.BagWriter` has them, but only buffered; :meth:`hand_over` sends
+    the buffer without ever blocking, :meth:`close` sends the rest and waits for the bag."""
+
+    def __init__(self, path, compression: str = "none"):
+        self.path = Path(path)
+        check_new_bag(self.path, compression)  # here, so that a bad path fails at start-up
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "ftc_recording.bag_pipe", str(path), compression],
+            stdin=subprocess.PIPE,
+        )
+        fd = self.proc.stdin.fileno()
+        try:
+            fcntl.fcntl(fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), PIPE_BYTES)
+        except OSError:
+            pass  # a smaller pipe only means more buffering here
+        os.set_blocking(fd, False)
+        self._fd = fd
+        self._index: dict[str, int] = {}
+        self.counts: dict[str, int] = {}  # messages handed over (or buffered) per topic
+        self._parts: list[bytes] = []
+        self._unsent = bytearray()
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    def add_topic(
+        self, topic: str, msgtype: str, offered_qos: list, type_description_hash: str | None = None
+    ) -> None:
+        if topic in self._index:
+            return
+        self._index[topic] = len(self._index)
+        self.counts[topic] = 0
+        blob = json.dumps([topic, msgtype, offered_qos, type_description_hash]).encode()
+        self._parts += [_TOPIC.pack(b"T", len(blob)), blob]
+
+    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        self._parts += [_MESSAGE.pack(b"M", self._index[topic], log_time_ns, len(data)), data]
+        self.counts[topic] += 1
+
+    def flush(self) -> None:
+        self._parts.append(_FLUSH)
+
+    def hand_over(self) -> None:
+        """Send what the pipe takes now; the rest waits for the next call.  Raises
+        RuntimeError if the writer process has exited (a recorder that cannot write must
+        not look healthy)."""
+        if self.proc.poll() is not None:
+            raise RuntimeError(f"the writer of {self.path} exited with {self.proc.returncode}")
+        if self._parts:
+            self._unsent += b"".join(self._parts)
+            self._parts = []
+        if self._unsent:
+            try:
+                n = os.write(self._fd, self._unsent)
+            except BlockingIOError:
+                return
+            except BrokenPipeError:
+                raise RuntimeError(f"the writer of {self.path} closed its pipe") from None
+            del self._unsent[:n]  # cheap: bytearray drops its front in place
+
+    def close(self, timeout: float = 60.0) -> int:
+        """Send everything, end the pipe, wait for the finished bag; the writer's exit code."""
+        if self._parts:
+            self._unsent += b"".join(self._parts)
+            self._parts = []
+        try:
+            os.set_blocking(self._fd, True)
+            if self._unsent:
+                self.proc.stdin.write(self._unsent)
+            self.proc.stdin.close()
+        except (BrokenPipeError, ValueError):
+            pass  # the writer is gone: its exit code says so
+        self._unsent = bytearray()
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            return self.proc.wait()
+
+
+def _read_exact(stream, n: int) -> bytes:
+    data = stream.read(n)
+    if len(data) != n:
+        raise EOFError
+    return data
+
+
+def serve(stream, path, compression: str) -> int:
+    """The writer process: apply the records of ``stream`` to a new bag at ``path`` until
+    end of file, then finish the bag; 0."""
+    from ftc_recording.bag import BagWriter
+
+    bag = BagWriter(path, compression=compression)
+    topics: list[str] = []
+    try:
+        while True:
+            kind = stream.read(1)
+            if not kind:
+                break
+            if kind == b"M":
+                index, t, n = struct.unpack("=HQI", _read_exact(stream, _MESSAGE.size - 1))
+                bag.write(topics[index], t, _read_exact(stream, n))
+            elif kind == b"T":
+                (n,) = struct.unpack("=I", _read_exact(stream, _TOPIC.size - 1))
+                topic, msgtype, qos, digest = json.loads(_read_exact(stream, n))
+                bag.add_topic(topic, msgtype, qos, digest)
+                topics.append(topic)
+            elif kind == _FLUSH:
+                bag.flush()
+            else:
+                raise ValueError(f"bag_pipe: unknown record {kind!r}")
+    except EOFError:
+        print(
+            f"bag_pipe: {path}: the pipe ended inside a record; that record is dropped",
+            file=sys.stderr,
+        )
+    finally:
+        bag.close()
+    return 0
+
+
+def main(argv=None) -> int:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 2:
+        print(
+            "usage: python -m ftc_recording.bag_pipe <bag directory> <compression>",
+            file=sys.stderr,
+        )
+        return 2
+    return serve(sys.stdin.buffer, args[0], args[1])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""bag_tools: look into a bag of this graph, or recover one cut short by a hard kill.
+
+    python -m ftc_recording.bag_tools info bags/<run>
+    python -m ftc_recording.bag_tools recover bags/<run>
+
+``info`` prints what ``ros2 bag info`` prints (duration, start, per-topic type and count)
+from metadata.yaml.  ``recover`` rebuilds the MCAP index and metadata.yaml of a bag whose
+recorder was killed (SIGKILL, power loss): every chunk the recorder flushed (once a second)
+is kept, an interrupted last chunk is dropped (:func:`ftc_recording.bag.recover`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import yaml
+
+from ftc_recording.bag import recover
+
+
+def info(path: Path) -> str:
+    meta_path = path / "metadata.yaml"
+    if not meta_path.is_file():
+        raise FileNotFoundError(
+            f"{path}: no metadata.yaml (recover it: "
+            f"python -m ftc_recording.bag_tools recover {path})"
+        )
+    try:
+        m = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
+    except (yaml.YAMLError, KeyError, TypeError) as err:
+        raise ValueError(f"{meta_path}: not rosbag2 metadata ({err})") from None
+    lines = [
+        f"Files:             {', '.join(m['relative_file_paths'])}",
+        f"Storage id:        {m['storage_identifier']} (metadata version {m['version']})",
+        f"Duration:          {m['duration']['nanoseconds'] * 1e-9:.3f} s",
+        f"Start:             {m['starting_time']['nanoseconds_since_epoch'] * 1e-9:.3f} s "
+        "(Unix time)",
+        f"Messages:          {m['message_count']}",
+        "Topic information:",
+    ]
+    for t in m["topics_with_message_count"]:
+        md = t["topic_metadata"]
+        lines.append(f"  {md['name']:<32} {md['type']:<40} {t['message_count']:>8}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="bag_tools", description=__doc__.split("\n\n")[0])
+    ap.add_argument("command", choices=("info", "recover"))
+    ap.add_argument("bag", type=Path, help="rosbag2 directory")
+    args = ap.parse_args(argv)
+    try:
+        if args.command == "recover":
+            meta = recover(args.bag)
+            m = meta["rosbag2_bagfile_information"]
+            print(
+                f"recovered {args.bag}: {m['message_count']} messages, "
+                f"{m['duration']['nanoseconds'] * 1e-9:.3f} s"
+            )
+            if "recovery_stopped" in meta:
+                s = meta["recovery_stopped"]
+                print(
+                    f"  the file was read up to byte {s['byte']} of {s['file_bytes']} "
+                    f"({s['reason']}): later data, if any, is lost"
+                )
+        print(info(args.bag))
+    except (FileNotFoundError, FileExistsError, ValueError) as err:
+        print(f"bag_tools: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""Topic names and QoS of the graph contract (docs/graph_contract.md)."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# --- topics of the graph contract (README, "Graph") -------------------------------
+JOINT_STATES = "/joint_states"  # sensor_msgs/JointState, positions only
+GROUND_TRUTH = "/puma_sim/ground_truth"  # sensor_msgs/JointState, q, qd, applied tau
+CLOCK = "/clock"  # rosgraph_msgs/Clock
+TORQUE = "/ftc_controller/torque"  # sensor_msgs/JointState, effort = tau (N*m)
+REFERENCE = "/ftc_controller/reference"  # sensor_msgs/JointState, q_d, qd_d, qdd_d
+FAULT = "/fault_injector/fault"  # std_msgs/Float64MultiArray (rad/s^2)
+FAULT_STATE = "/fault_injector/state"  # diagnostic_msgs/DiagnosticStatus-like state
+VELOCITY_ESTIMATE = "/ftc_observers/velocity"  # sensor_msgs/JointState, x1_hat, x2_hat
+UNCERTAINTY_ESTIMATE = "/ftc_observers/uncertainty"  # std_msgs/Float64MultiArray (rad/s^2)
+FAULT_ESTIMATE = "/ftc_observers/fault"  # std_msgs/Float64MultiArray (rad/s^2)
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/DiagnosticArray
+FAULT_STATUS = "/ftc_observers/fault_status"  # std_msgs/Float64MultiArray, 0/1 per joint (latched)
+FAULT_ONSET = (
+    "/ftc_observers/fault_onset"  # std_msgs/Float64MultiArray, onset (s) or NaN (latched)
+)
+
+#: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost.
+#: The depth is what a publisher keeps for a subscriber that falls behind: 2000 samples, 2 s
+#: at 1 kHz, 1.3 s of lockstep at 1,500 ticks/s.  A recorder stalled for 0.5 s lost ~300
+#: ticks of every topic with 100, and up to 18 with 1000 once lockstep ran at 1,500 ticks/s
+#: (test_reliability_graph, BENCHMARKS.md section 5).
+DATA_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=2000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Latched state topics (the fault injector's state): late joiners get the last value.
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)

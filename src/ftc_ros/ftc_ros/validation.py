@@ -1,0 +1,74 @@
+"""What every receiver checks: a message refused at the graph's boundary, with its reason.
+
+Every node validates what it receives with :func:`joint_vector` or :func:`array_vector`,
+which raise :class:`BadMessage` with the reason, and counts refusals with :class:`Refusals`.
+No rclpy import: the codec and the tests use it as it is.
+"""
+
+from __future__ import annotations
+
+import math
+
+from puma560_model.joints import JOINT_NAMES, N_JOINTS
+
+
+class BadMessage(ValueError):
+    """A message refused at the graph's boundary; ``reason`` is a short counter key."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+def _finite_vector(values, what: str, limit: float | None = None):
+    if len(values) != N_JOINTS:
+        raise BadMessage("wrong_length", f"{what} has {len(values)} values, expected {N_JOINTS}")
+    out = tuple(float(v) for v in values)
+    if not all(math.isfinite(v) for v in out):
+        raise BadMessage("non_finite", f"{what} contains NaN or inf: {list(out)}")
+    if limit is not None and max(abs(v) for v in out) > limit:
+        raise BadMessage("out_of_range", f"{what} exceeds {limit:g} in magnitude: {list(out)}")
+    return out
+
+
+def joint_vector(msg, field: str, limit: float | None = None):
+    """The ``field`` ('position', 'velocity' or 'effort') of a JointState, in joint order.
+
+    The message must name exactly ``joint_1..joint_3`` (any order: values are
+    reordered by name) and carry three finite values in ``field``.
+    """
+    names = list(msg.name)
+    if sorted(names) != sorted(JOINT_NAMES):
+        raise BadMessage("wrong_names", f"joint names {names}, expected {list(JOINT_NAMES)}")
+    values = _finite_vector(getattr(msg, field), f"JointState.{field}", limit)
+    if names != list(JOINT_NAMES):
+        by_name = dict(zip(names, values, strict=False))
+        values = tuple(by_name[n] for n in JOINT_NAMES)
+    return values
+
+
+def array_vector(msg, limit: float | None = None):
+    """The three finite values of a Float64MultiArray, one per joint."""
+    return _finite_vector(msg.data, "Float64MultiArray.data", limit)
+
+
+class Refusals:
+    """Counts refused messages by reason and warns, throttled, through a node's logger."""
+
+    def __init__(self, logger, topic: str, throttle_s: float = 1.0):
+        self.counts: dict[str, int] = {}
+        self._logger = logger
+        self._topic = topic
+        self._throttle = throttle_s
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def refuse(self, err: BadMessage) -> None:
+        self.counts[err.reason] = self.counts.get(err.reason, 0) + 1
+        self._logger.warning(
+            f"refused message on {self._topic} ({err}); holding the last valid value "
+            f"[{self.total} refused so far]",
+            throttle_duration_sec=self._throttle,
+        )
