@@ -126,3 +126,11 @@ def test_package_xml_declares_what_the_package_imports(pkg):
     uses = internal_graph()[pkg] | (set().union(*package_imports(pkg).values()) & ROS_MODULES)
     missing = uses - declared(pkg)
     assert not missing, f"{pkg}/package.xml does not declare {sorted(missing)}"
+
+
+def test_every_pip_rosdep_key_is_defined_in_the_projects_rosdep_file():
+    import yaml
+
+    defined = set(yaml.safe_load((SRC.parent / "rosdep" / "ftc.yaml").read_text()))
+    used = {key for pkg in PACKAGES for key in declared(pkg) if key.endswith("-pip")}
+    assert used <= defined, f"rosdep/ftc.yaml lacks {sorted(used - defined)}"
