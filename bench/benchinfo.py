@@ -51,6 +51,12 @@ def machine_info() -> dict:
     except Exception:  # not installed / not a distribution: leave it out
         pass
     info["rmw"] = os.environ.get("RMW_IMPLEMENTATION", "default (rmw_fastrtps_cpp)")
+    try:  # what an idle CPU does between ticks depends on it ('none': it always halts)
+        info["cpuidle_driver"] = (
+            Path("/sys/devices/system/cpu/cpuidle/current_driver").read_text().strip()
+        )
+    except OSError:
+        info["cpuidle_driver"] = None
     return info
 
 
