@@ -157,9 +157,8 @@ def header(all_runs: list[dict]) -> list[str]:
         "nothing in the test suite asserts a timing.",
         "",
         "    . .venv/bin/activate && . install/setup.sh",
-        "    bench/run_all.sh                   # every benchmark below but the soak, about "
-        "15 minutes",
-        "    python bench/benchmarks_md.py      # this file from bench/results/*.json",
+        "    bench/run_all.sh               # every benchmark but the soak, then this file",
+        "    python bench/benchmarks_md.py  # this file from bench/results/*.json",
         "",
         f"Machine of the figures: {m['cpu_model']}, {m['nproc']} vCPUs (KVM guest), "
         f"{m['platform'].split('-with')[0]}, Python {m['python']}, numpy {m['numpy']}, "

@@ -50,3 +50,5 @@ echo "== bench/recorder_stall.py"
 python bench/recorder_stall.py
 echo "== bench/message_costs.py"
 python bench/message_costs.py
+echo "== bench/benchmarks_md.py"
+python bench/benchmarks_md.py
