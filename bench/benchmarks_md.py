@@ -733,6 +733,43 @@ FILES = [
 ]
 
 
+#: Result files that a section above renders (graph_lockstep*, graph_realtime* by prefix).
+KNOWN = ("transport_floor", "core_costs", "message_costs", "recorder_stall", "soak_10min")
+
+
+def scalars(obj, prefix: str = "") -> list[tuple[str, object]]:
+    """The numbers and strings of a JSON value, flattened to dotted names."""
+    if isinstance(obj, dict):
+        out = []
+        for k, v in obj.items():
+            out += scalars(v, f"{prefix}{k}.")
+        return out
+    if isinstance(obj, (int, float, str, bool)) or obj is None:
+        return [(prefix.rstrip("."), obj)]
+    return []  # lists: too long for a table row
+
+
+def others() -> list[str]:
+    """Result files no section renders: their command and figures as they are, so that a new
+    benchmark is in this file as soon as its JSON is in bench/results."""
+    out = []
+    for path in sorted(RESULTS.glob("*.json")):
+        stem = path.stem
+        if stem in KNOWN or stem.startswith(("graph_lockstep", "graph_realtime")):
+            continue
+        d = json.loads(path.read_text())
+        cmd = command(d, stem) if "command" in d else "(no command recorded)"
+        when = f" ({date(d)})" if "machine" in d else ""
+        rows = [
+            [f"`{k}`", f"{v:.4g}" if isinstance(v, float) else str(v)]
+            for k, v in scalars(d.get("results", d))
+            if k
+        ]
+        out += [f"### `bench/results/{stem}.json`{when}", "", f"`{cmd}`", ""]
+        out += table(["figure", "value"], rows[:40]) + [""]
+    return ["## Other results", ""] + out if out else []
+
+
 def render() -> str:
     transport_d = load("transport_floor")
     cores_d = load("core_costs")
@@ -758,6 +795,7 @@ def render() -> str:
         lines += stall_section(stall)
     if soak:
         lines += soak_section(soak)
+    lines += others()
     lines += FILES
     return "\n".join(lines).rstrip("\n") + "\n"
 
