@@ -596,7 +596,7 @@ def message_costs(d: dict) -> list[str]:
     n = d["results"][0]["messages"]
     return (
         [
-            f"## 5. Message costs — `{command(d, 'message_costs')}`",
+            f"## 6. Message costs — `{command(d, 'message_costs')}`",
             "",
             f"One node on an EventsExecutor publishes {n:,} JointState messages to its own",
             "subscription(s); wall and CPU time of the publishing process per message "
@@ -621,7 +621,7 @@ def stall_section(d: dict) -> list[str]:
         runner = f"exit {r['runner_exit']}" + (f": \"{says}\"" if says else "")
         rows.append([f"{r['stall_s']:g} s", f"{js['count']}{span}", str(worst), runner])
     out = [
-        f"## 6. A stalled recorder — `{command(d, 'recorder_stall')}`",
+        f"### A stalled recorder — `{command(d, 'recorder_stall')}`",
         "",
         f"{d['results'][0]['duration_s']:g} s lockstep runs with one process per node",
         "(`--layout processes`: in the default layout the recorder shares the graph's process,",
@@ -692,7 +692,7 @@ def soak_section(d: dict) -> list[str]:
     ]
     return (
         [
-            "## 7. Ten minutes in real time — `python scripts/soak.py --minutes 10`",
+            "### Ten minutes in real time — `python scripts/soak.py --minutes 10`",
             "",
             "The whole graph in real time at 1 kHz with the runner's layout and defaults, the",
             "paper's fault at 10 s, the RSS of every process sampled, a counting subscriber "
@@ -718,13 +718,14 @@ FILES = [
     "  `--rt-priority`, `--cpu-latency`, `--idle-spin`, `--compression`, `--set`, `--keep`, "
     "`--out`).",
     "* `bench/graph_realtime.py` — section 4 (the same options; `--duration` default 60).",
-    "* `bench/message_costs.py` — section 5 (`--messages`, `--out`).",
-    "* `bench/recorder_stall.py` — section 6 (`--stalls`, `--duration`, `--rss-stalls`, `--out`).",
-    "* `scripts/soak.py` — section 7 (`--minutes`, `--rate`, `--timing`, `--out`, and the "
+    "* `bench/message_costs.py` — section 6 (`--messages`, `--out`).",
+    "* `bench/recorder_stall.py` — section 5 (`--stalls`, `--duration`, `--rss-stalls`, `--out`).",
+    "* `scripts/soak.py` — section 5 (`--minutes`, `--rate`, `--timing`, `--out`, and the "
     "runner's",
     "  options).",
     "* `bench/benchinfo.py` — machine description, percentiles, JSON output.",
-    "* `bench/run_all.sh` — sections 1–6 in one go; `bench/results/*.json` — their figures.",
+    "* `bench/run_all.sh` — every section but the soak in one go;",
+    "  `bench/results/*.json` — their figures.",
     "* `bench/benchmarks_md.py` — this file from them.",
     "",
     "What was measured and not kept (writer thread, asynchronous publication, CPU pinning, ...)",
@@ -789,12 +790,14 @@ def render() -> str:
         lines += lockstep(lock)
     if rt:
         lines += realtime(rt)
-    if msg:
-        lines += message_costs(msg)
-    if stall:
-        lines += stall_section(stall)
+    if soak or stall:
+        lines += ["## 5. Memory and a stalled recorder", ""]
     if soak:
         lines += soak_section(soak)
+    if stall:
+        lines += stall_section(stall)
+    if msg:
+        lines += message_costs(msg)
     lines += others()
     lines += FILES
     return "\n".join(lines).rstrip("\n") + "\n"

@@ -6,7 +6,7 @@ hands the buffer to the writer process (``python -m ftc_recording.bag_pipe``), w
 thread holds the interpreter lock for every message it writes (about 4 µs each with the
 mcap library, in bursts of one hand-over), and a recorder hosted in the graph's process
 then delays the loop's callbacks by that much.  Measured in real time at 1 kHz (15 s runs,
-BENCHMARKS.md section 6): with a writer thread 1.7-3.1 % of the ticks were late, with this
+docs/decisions.md): with a writer thread 1.7-3.1 % of the ticks were late, with this
 writer process 0.4-0.5 %.
 
 What the pipe carries (native byte order; one writer, one reader on one host)::
