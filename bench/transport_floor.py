@@ -26,7 +26,7 @@ reported.  The parent never imports rclpy.
 
 EventsExecutor with these wheels (rclpy 7.1.6): ``spin()`` and
 ``spin_until_future_complete(f)`` without a timeout dispatch no callback at all and do not
-return on SIGINT (the "hang" of DESIGN.md); ``spin_once(timeout_sec=...)`` and
+return on SIGINT (docs/decisions.md); ``spin_once(timeout_sec=...)`` and
 ``spin_until_future_complete(f, timeout_sec=...)`` work and return on SIGINT.  So pong
 spins EventsExecutor with ``spin_until_future_complete(never, timeout_sec=3600)`` in a loop
 (``--pong-spin spin`` shows the failure).

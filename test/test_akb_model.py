@@ -5,7 +5,8 @@ import pytest
 
 from puma560_model import akb_model as akb
 
-# shared/reference/puma560_akb.md, "Values to test against"
+# Reference values of M(q), G(q) and V_m(q, qd) qd at qd = [1, 1, 1] from AKB's closed-form
+# terms (rounded).
 REFERENCE = [
     (
         [0.0, 0.0, 0.0],

@@ -1,4 +1,4 @@
-"""Issue 8, parts 2-5: a diverging plant, a dying observer, a killed recorder, two graphs.
+"""A diverging plant, a dying observer, a killed recorder, two graphs.
 
 Real node processes (resolved through the ament index), lockstep, polling with timeouts.
 """

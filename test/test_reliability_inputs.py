@@ -1,4 +1,4 @@
-"""Issue 8, part 1: bad input everywhere it enters is refused, says why, and changes nothing.
+"""Bad input everywhere it enters is refused, says why, and changes nothing.
 
 Property-based (hypothesis, bounded examples) over the fault injector's core and its real
 node's parameter and ~/inject services, the plant's and the controller's input callbacks

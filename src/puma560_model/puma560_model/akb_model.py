@@ -1,8 +1,9 @@
 """Explicit dynamic model of the PUMA 560, joints 1-3 (wrist held at zero).
 
 Armstrong, Khatib & Burdick, "The Explicit Dynamic Model and Inertial
-Parameters of the PUMA 560 Arm", IEEE ICRA 1986 (AKB), as transcribed and
-checked in ``shared/reference/puma560_akb.md``::
+Parameters of the PUMA 560 Arm", IEEE ICRA 1986 (AKB), with the wrist joints held at
+q4 = q5 = q6 = 0; the expressions were checked against each other and for internal
+consistency (the velocity terms are exactly the Christoffel symbols of M(q))::
 
     tau = M(q) qdd + B(q) [qd1 qd2, qd1 qd3, qd2 qd3] + C(q) [qd1^2, qd2^2, qd3^2] + G(q)
 
