@@ -15,4 +15,4 @@
     fault.phase: [0.0, 0.0, 0.0]
     fault.profile: abrupt
     fault.evolution_rate: [1.0, 1.0, 1.0]
-    fault.onset: 10.0                    # s of simulation time
+    fault.onset: 10.0                    # s; not the default -1 (= at injection): the paper T_f

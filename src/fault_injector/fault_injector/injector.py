@@ -16,7 +16,7 @@ import math
 
 from fault_injector.faults import LOSS_OF_EFFECTIVENESS, MAGNITUDE_UNIT, SHAPES, ZERO, FaultSpec
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
-from ftc_common.parameters import Param
+from ftc_common.parameters import NODE_ONLY, Param, build
 from puma560_model.akb_model import N_JOINTS
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
@@ -132,65 +132,108 @@ class FaultInjector:
         return out
 
 
-#: Start-up parameters of the ``fault_injector`` node (read-only).
+#: Start-up parameters of the ``fault_injector`` node (read-only): the arguments of
+#: :class:`FaultInjector` and the start-up switch.
 NODE_PARAMETERS = (
     Param(
         "torque_limits",
         list(PUMA560_TORQUE_LIMITS),
-        "Torque limits per joint (N*m) that "
+        "Torque limits per joint that "
         "the loss of effectiveness applies to; must match the plant's torque_limits.",
         1e-3,
         1e6,
         length=N_JOINTS,
+        units="N·m",
+        field=NODE_ONLY,
     ),
     Param(
         "max_fault",
         1000.0,
-        "Largest constant/sinusoid magnitude accepted (rad/s^2); "
+        "Largest constant/sinusoid magnitude accepted; "
         "the plant refuses larger fault messages (its max_fault).",
         1e-6,
         1e9,
+        units="rad/s²",
+        field=NODE_ONLY,
     ),
     Param(
         "arm_on_start",
         False,
         "Arm the fault described by the fault.* parameters at "
         "start-up (unattended runs: the paper's fault at 10 s).",
+        field=NODE_ONLY,
     ),
 )
 
 _D = FaultSpec()
-#: Fault description, settable at run time; takes effect on the next ~/inject call.
+#: Fault description, settable at run time; takes effect on the next ~/inject call.  The one
+#: source of :class:`~fault_injector.faults.FaultSpec`'s fields (:func:`spec_from_values`).
 FAULT_PARAMETERS = (
-    Param("fault.shape", _D.shape, "Fault shape phi.", choices=SHAPES),
-    Param("fault.joints", list(_D.joints), "Faulty joints (actuators), 1-based indices."),
+    Param("fault.shape", _D.shape, "Fault shape phi.", choices=SHAPES, field="shape"),
+    Param(
+        "fault.joints",
+        list(_D.joints),
+        "Faulty joints (actuators), 1-based indices.",
+        1,
+        N_JOINTS,
+        units="1",
+        field="joints",
+    ),
     Param(
         "fault.magnitude",
         list(_D.magnitude),
-        "Per joint: rad/s^2 (constant, sinusoid), "
-        "N*m (torque_bias), fraction in [0, 1] (loss_of_effectiveness); unused by paper.",
+        "Per joint: rad/s² (constant, sinusoid), "
+        "N·m (torque_bias), fraction in [0, 1] (loss_of_effectiveness); unused by paper.",
         length=N_JOINTS,
+        units="by shape",
+        field="magnitude",
     ),
     Param(
         "fault.frequency",
         list(_D.frequency),
-        "Sinusoid frequency per joint (Hz), >= 0.",
+        "Sinusoid frequency per joint.",
+        0.0,
         length=N_JOINTS,
+        units="Hz",
+        field="frequency",
     ),
-    Param("fault.phase", list(_D.phase), "Sinusoid phase per joint (rad).", length=N_JOINTS),
-    Param("fault.profile", _D.profile, "Time profile beta of eq. 2.", choices=PROFILES),
+    Param(
+        "fault.phase",
+        list(_D.phase),
+        "Sinusoid phase per joint.",
+        length=N_JOINTS,
+        units="rad",
+        field="phase",
+    ),
+    Param(
+        "fault.profile",
+        _D.profile,
+        "Time profile beta of eq. 2.",
+        choices=PROFILES,
+        field="profile",
+    ),
     Param(
         "fault.evolution_rate",
         list(_D.evolution_rate),
-        "Evolution rate phi_i of eq. 2 per joint (1/s), > 0 for incipient faults.",
+        "Evolution rate phi_i of eq. 2 per joint, > 0 for incipient faults.",
+        0.0,
         length=N_JOINTS,
+        units="1/s",
+        field="evolution_rate",
     ),
-    Param("fault.onset", _D.onset, "Onset T_f (s of simulation time); negative = now."),
+    Param(
+        "fault.onset",
+        _D.onset,
+        "Onset T_f in simulation time; negative = when injected.",
+        units="s",
+        field="onset",
+    ),
 )
 
 
 def spec_from_values(values: dict) -> FaultSpec:
-    """A FaultSpec from ``fault.*`` parameter values (other names are ignored), unvalidated."""
-    return FaultSpec(
-        **{name[len("fault.") :]: v for name, v in values.items() if name.startswith("fault.")}
-    )
+    """A FaultSpec from ``fault.*`` parameter values (other names are ignored; defaults for
+    what is missing), each value checked against :data:`FAULT_PARAMETERS`; the checks that
+    combine fields are :meth:`FaultSpec.validate`'s."""
+    fault = {name: v for name, v in values.items() if name.startswith("fault.")}
+    return build(FaultSpec, FAULT_PARAMETERS, fault)

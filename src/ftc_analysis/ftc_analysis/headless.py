@@ -28,10 +28,11 @@ from pathlib import Path
 import numpy as np
 
 from fault_injector import injector as fi
-from ftc_common.parameters import load_node_parameters, resolve
+from ftc_common.parameters import load_scenario
 from ftc_common.timebase import seconds, tick_ns
 from ftc_controller import law
 from ftc_observers import pipeline as obs
+from ftc_recording import recorder_parameters
 from puma_sim import plant as ps
 
 #: The scenario file of the paper (installed as share/ftc_analysis/scenarios/paper_scenario.yaml).
@@ -39,15 +40,15 @@ PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_scen
 NODES = ("puma_sim", "fault_injector", "ftc_observers", "ftc_controller")
 
 
-def _flatten(d: dict, prefix: str = "") -> dict:
-    """Nested YAML mappings as dotted names (``fault: {onset: 10}`` -> ``fault.onset``)."""
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
+#: Each node of the graph and its parameter table: what a scenario file is checked against
+#: (``ftc_common.parameters.validate_scenario``), here and in the graph runner.
+NODE_TABLES = {
+    "puma_sim": ps.NODE_PARAMETERS,
+    "fault_injector": fi.NODE_PARAMETERS + fi.FAULT_PARAMETERS,
+    "ftc_observers": obs.NODE_PARAMETERS,
+    "ftc_controller": law.NODE_PARAMETERS,
+    "recorder": recorder_parameters.NODE_PARAMETERS,
+}
 
 
 def scenario_file() -> Path:
@@ -71,26 +72,14 @@ class Scenario:
 
     @classmethod
     def load(cls, path=None, overrides: dict | None = None) -> "Scenario":
-        """Read ``path`` (default: the paper scenario); ``overrides`` = {node: {name: value}}."""
+        """Read ``path`` (default: the paper scenario); ``overrides`` = {node: {name: value}}.
+
+        The whole file is checked first (:func:`ftc_common.parameters.validate_scenario`):
+        unknown sections and names, types, ranges and list lengths; ValueError names the
+        file and each bad ``section.parameter``.
+        """
         path = Path(path) if path else scenario_file()
-        tables = {
-            "puma_sim": ps.NODE_PARAMETERS,
-            "fault_injector": fi.NODE_PARAMETERS + fi.FAULT_PARAMETERS,
-            "ftc_observers": obs.NODE_PARAMETERS,
-            "ftc_controller": law.NODE_PARAMETERS,
-        }
-        overrides = overrides or {}
-        unknown = sorted(set(overrides) - set(tables))
-        if unknown:
-            raise ValueError(f"unknown node(s) {unknown}; known: {list(tables)}")
-        vals = {}
-        for node, table in tables.items():
-            given = _flatten(load_node_parameters(path, node))
-            given.update(overrides.get(node, {}))
-            try:
-                vals[node] = resolve(table, given)
-            except ValueError as err:
-                raise ValueError(f"{path}, section {node}: {err}") from None
+        vals = load_scenario(path, NODE_TABLES, overrides)
         return cls(
             vals["puma_sim"],
             vals["fault_injector"],

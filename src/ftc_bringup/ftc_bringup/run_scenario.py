@@ -31,9 +31,15 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
 
+from ftc_analysis.headless import NODE_TABLES
 from ftc_bringup import idle_spin
 from ftc_bringup.processes import NodeProcess, ros_args, share_path
-from ftc_common.parameters import load_node_parameters
+from ftc_common.parameters import (
+    load_node_parameters,
+    read_yaml,
+    validate_scenario,
+    write_scenario,
+)
 from ftc_ros import instrumentation, runtime, services, topics
 
 #: (package, executable) of the graph's nodes, in start order: the recorder first, so it
@@ -527,10 +533,12 @@ def run(args) -> int:
     if not Path(scenario).is_file():
         print(f"run_scenario: no scenario file {scenario}", file=sys.stderr)
         return 2
+    sets = {node: args.overrides.get(key, {}) for node, key in NODE_NAMES.items()}
     try:
+        # The whole scenario and every --set, checked before anything starts.
+        document = read_yaml(scenario)
+        validate_scenario(document, NODE_TABLES, sets)
         plant_cfg = load_node_parameters(scenario, "puma_sim")
-        for node_name in ("fault_injector", "ftc_observers", "ftc_controller", "recorder"):
-            load_node_parameters(scenario, node_name)
         duration = args.duration or float(plant_cfg.get("duration") or 20.0)
         if not (duration > 0 and math.isfinite(duration)):
             raise ValueError(f"puma_sim duration must be > 0 for a run, got {duration!r}")
@@ -587,7 +595,19 @@ def run(args) -> int:
         f"cpu latency {args.cpu_latency}{'' if args.cpu_latency == 'off' else ' µs'}, "
         f"idle spin {args.idle_spin}, ROS_DOMAIN_ID={domain}, scenario {scenario}"
     )
-    procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
+    # What the nodes get: the scenario resolved with every override, written with the
+    # tables' types (rcl refuses an integer for a double parameter, e.g. --set kp=[50,50,50]).
+    try:
+        resolved = validate_scenario(
+            document, NODE_TABLES, {n: overrides.get(k, {}) for n, k in NODE_NAMES.items()}
+        )
+    except ValueError as err:
+        print(f"run_scenario: scenario {scenario}: {err}", file=sys.stderr)
+        return 2
+    node_file = write_scenario(
+        resolved, results / "logs" / "scenario.yaml", header=f"{scenario}, resolved for run {name}"
+    )
+    procs = node_processes(args.layout, node_file, {}, env, results / "logs")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     watcher = Watcher(ctx)

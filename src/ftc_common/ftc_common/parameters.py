@@ -1,22 +1,53 @@
-"""Parameter tables: one declaration serves the node, the headless run and the docs.
+"""Parameter tables: one declaration per parameter set, and everything else derived from it.
 
-Each package lists its node's parameters once, as a tuple of :class:`Param`.  The node
-declares them with descriptions and ranges (``ftc_ros.params.declare_table``); the
-headless scenario and the bag replay read the same ROS 2 parameter YAML file with
-:func:`load_node_parameters` and :func:`resolve`, so a scenario file means the same thing
-with or without ROS.  No rclpy import here.
+Each package lists its node's parameters once, as a tuple of :class:`Param` (name, default
+and with it the type, range, units, description, and the field of the core's dataclass it
+sets).  From that table:
+
+* the node declares its ROS 2 parameters (``ftc_ros.params.declare_table``);
+* :func:`build` makes the core's parameter dataclass from resolved values, and fails when
+  a table entry has no field or a field no table entry (:func:`check_dataclass`);
+* :func:`validate_scenario` checks a whole scenario file (ROS 2 parameter YAML, one
+  section per node) against the tables of the graph before anything starts, and
+  :func:`write_scenario` writes the resolved values back with the tables' types (rcl
+  refuses an integer for a double parameter);
+* ``python -m ftc_common.parameters docs [--check]`` writes the Markdown tables of the
+  package READMEs between ``<!-- parameters: module.TABLE -->`` and ``<!-- end -->``.
+
+No rclpy import here, and no import of the packages that hold the tables: the tables are
+passed in (the docs command imports the module a marker names).
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
+import difflib
+import importlib
 import math
+import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
+
+#: ``Param.field`` for a parameter of the node alone (no field of the core's dataclass).
+NODE_ONLY = None
 
 
 @dataclass(frozen=True)
 class Param:
-    """A node parameter: name, default (its type is the parameter's), description, range."""
+    """A node parameter.
+
+    ``default`` gives the type (:attr:`type`): bool, int, float, str, or a non-empty list of
+    one of them.  ``lo``/``hi`` bound a number or every element of a list, ``choices`` a
+    string, ``length`` a list.  ``units`` are those of the value (``"1"`` for a pure number,
+    ``""`` only for strings and booleans).  ``field`` names the attribute of the core's
+    parameter dataclass the value sets (``""``: the parameter's name with dots as
+    underscores; a dotted path reaches into a nested dataclass; :data:`NODE_ONLY`: a
+    parameter of the node alone); ``convert`` maps the value to the field's (e.g. a rate in
+    Hz to a period in s), else a list becomes a tuple.
+    """
 
     name: str
     default: object
@@ -24,95 +55,508 @@ class Param:
     lo: float | None = None
     hi: float | None = None
     choices: tuple | None = None
-    length: int | None = None  # for list parameters: required length
+    length: int | None = None
+    units: str = ""
+    field: str | None = ""
+    convert: Callable | None = None
+
+    def __post_init__(self):
+        self.type  # noqa: B018 (raises on a default of no parameter type)
+        number = self.type in ("double", "integer", "double[]", "integer[]")
+        if number and not self.units:
+            raise ValueError(f"{self.name}: a number needs its units ('1' if it has none)")
+        check(self, self.default)  # the default passes its own checks
+
+    @property
+    def type(self) -> str:
+        """The ROS 2 parameter type: bool, integer, double, string, or one of them + ``[]``."""
+        d = self.default
+        if isinstance(d, (list, tuple)):
+            if not d:
+                raise ValueError(f"{self.name}: a list default must not be empty")
+            kinds = {_scalar_type(x) for x in d}
+            if len(kinds) != 1 or None in kinds:
+                raise ValueError(f"{self.name}: a list default must hold one type, got {d!r}")
+            return kinds.pop() + "[]"
+        kind = _scalar_type(d)
+        if kind is None:
+            raise ValueError(f"{self.name}: default {d!r} is not of a parameter type")
+        return kind
+
+    @property
+    def field_path(self) -> str | None:
+        """The dataclass field this parameter sets (None: node only)."""
+        if self.field is NODE_ONLY:
+            return None
+        return self.field or self.name.replace(".", "_")
+
+    def range_text(self) -> str:
+        """The range or the choices, as the docs show them."""
+        if self.choices:
+            return " / ".join(self.choices)
+        if self.lo is not None or self.hi is not None:
+            lo = "−∞" if self.lo is None else _number(self.lo)
+            hi = "∞" if self.hi is None else _number(self.hi)
+            return f"[{lo}, {hi}]"
+        return ""
 
 
-def check(p: Param, value):
-    """Return ``value`` converted to ``p``'s type, or raise ValueError naming ``p.name``."""
-    d = p.default
-    if isinstance(d, bool):
-        if not isinstance(value, bool):
-            raise ValueError(f"{p.name} must be true or false, got {value!r}")
-    elif isinstance(d, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{p.name} must be an integer, got {value!r}")
-    elif isinstance(d, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{p.name} must be a number, got {value!r}")
+def _scalar_type(x) -> str | None:
+    if isinstance(x, bool):
+        return "bool"
+    if isinstance(x, int):
+        return "integer"
+    if isinstance(x, float):
+        return "double"
+    if isinstance(x, str):
+        return "string"
+    return None
+
+
+def _number(x) -> str:
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e6:
+        return str(int(x))
+    if isinstance(x, int) and abs(x) >= 1e6:
+        return f"{x:,}"
+    return f"{x:g}".replace("e+0", "e").replace("e-0", "e-").replace("e+", "e")
+
+
+_TYPE_WORDS = {
+    "bool": "true or false",
+    "integer": "an integer",
+    "double": "a number",
+    "string": "a string",
+}
+_PLURAL = {"bool": "booleans", "integer": "integers", "double": "numbers", "string": "strings"}
+
+
+def _scalar(kind: str, value, where: str):
+    """``value`` as a ``kind`` (see :attr:`Param.type`); only an int widens to a float."""
+    ok = {
+        "bool": isinstance(value, bool),
+        "integer": isinstance(value, int) and not isinstance(value, bool),
+        "double": isinstance(value, (int, float)) and not isinstance(value, bool),
+        "string": isinstance(value, str),
+    }[kind]
+    if not ok:
+        raise ValueError(f"{where} must be {_TYPE_WORDS[kind]}, got {value!r}")
+    if kind == "double":
         value = float(value)
         if not math.isfinite(value):
-            raise ValueError(f"{p.name} must be finite, got {value!r}")
-    elif isinstance(d, str):
-        if not isinstance(value, str):
-            raise ValueError(f"{p.name} must be a string, got {value!r}")
-    elif isinstance(d, (list, tuple)):
-        if not isinstance(value, (list, tuple)):
-            raise ValueError(f"{p.name} must be a list, got {value!r}")
-        if p.length is not None and len(value) != p.length:
-            raise ValueError(f"{p.name} must have {p.length} values, got {len(value)}")
-        if d and isinstance(d[0], float):
-            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
-                raise ValueError(f"{p.name} must be a list of numbers, got {value!r}")
-            value = [float(x) for x in value]
-            if not all(math.isfinite(x) for x in value):
-                raise ValueError(f"{p.name} must be finite, got {value!r}")
-    if p.lo is not None and (min(value) if isinstance(value, list) else value) < p.lo:
-        raise ValueError(f"{p.name} = {value!r} is below its minimum {p.lo:g}")
-    if p.hi is not None and (max(value) if isinstance(value, list) else value) > p.hi:
-        raise ValueError(f"{p.name} = {value!r} is above its maximum {p.hi:g}")
-    if p.choices is not None and value not in p.choices:
-        raise ValueError(f"{p.name} = {value!r}: must be one of {', '.join(p.choices)}")
+            raise ValueError(f"{where} must be finite, got {value!r}")
     return value
 
 
-def resolve(table, overrides: dict | None = None) -> dict:
-    """Defaults of ``table`` updated with ``overrides``, each checked; unknown names refused."""
+def check(p: Param, value, section: str | None = None):
+    """``value`` converted to ``p``'s type, or ValueError naming ``section.name``.
+
+    An integer is accepted where a float is expected (and becomes a float), a list of
+    integers where a list of floats is; nothing else is converted: a float for an integer,
+    a bool or a string for a number are refused.  Then the range, the choices and the
+    length of a list are checked.
+    """
+    where = f"{section}.{p.name}" if section else p.name
+    kind = p.type
+    if kind.endswith("[]"):
+        if isinstance(value, tuple):
+            value = list(value)
+        if not isinstance(value, list):
+            raise ValueError(f"{where} must be a list, got {value!r}")
+        if p.length is not None and len(value) != p.length:
+            raise ValueError(f"{where} must have {p.length} values, got {len(value)}: {value!r}")
+        if not value:
+            raise ValueError(f"{where} must have at least one value")
+        try:
+            value = [_scalar(kind[:-2], x, where) for x in value]
+        except ValueError:
+            raise ValueError(
+                f"{where} must be a list of {_PLURAL[kind[:-2]]}, got {value!r}"
+            ) from None
+        items = value
+    else:
+        value = _scalar(kind, value, where)
+        items = [value]
+    if p.lo is not None and min(items) < p.lo:
+        raise ValueError(f"{where} = {value!r} is below its minimum {_number(p.lo)}")
+    if p.hi is not None and max(items) > p.hi:
+        raise ValueError(f"{where} = {value!r} is above its maximum {_number(p.hi)}")
+    if p.choices is not None and value not in p.choices:
+        raise ValueError(f"{where} = {value!r}: must be one of {', '.join(p.choices)}")
+    return value
+
+
+def _suggest(name: str, known) -> str:
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
+def resolve(table, overrides: dict | None = None, section: str | None = None) -> dict:
+    """Defaults of ``table`` updated with ``overrides``, each checked; unknown names refused
+    (with the closest known name as a suggestion)."""
     overrides = dict(overrides or {})
     known = {p.name for p in table}
-    unknown = sorted(set(overrides) - known)
-    if unknown:
-        raise ValueError(
-            f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
-        )
-    return {p.name: check(p, overrides.get(p.name, p.default)) for p in table}
+    for name in overrides:
+        if name not in known:
+            of = f" of {section}" if section else ""
+            raise ValueError(f"{name}: unknown parameter{of}{_suggest(name, known)}")
+    return {p.name: check(p, overrides.get(p.name, p.default), section) for p in table}
 
 
-def load_node_parameters(path, node_name: str) -> dict:
-    """The ``ros__parameters`` of ``node_name`` in a ROS 2 parameter YAML file ({} if absent).
+# --- the core's dataclass -------------------------------------------------------------------
 
-    Accepts the node name with or without a leading slash, and the ``/**`` wildcard
-    section, which applies to every node (as ``--params-file`` does).
-    """
-    import yaml
 
-    text = Path(path).read_text()
-    try:
-        data = yaml.safe_load(text) or {}
-    except yaml.YAMLError as err:
-        raise ValueError(f"{path}: not valid YAML ({err})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a mapping of node names to ros__parameters")
+def _fields(cls, prefix: str = "") -> dict:
+    """{dotted field path: default} of dataclass ``cls``, nested dataclasses expanded."""
     out = {}
-    for key in ("/**", node_name.lstrip("/"), "/" + node_name.lstrip("/")):
-        section = data.get(key)
-        if section is None:
-            continue
-        if not isinstance(section, dict) or not isinstance(
-            section.get("ros__parameters", {}), dict
-        ):
-            raise ValueError(f"{path}: section '{key}' must hold a ros__parameters mapping")
-        out.update(section.get("ros__parameters") or {})
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = dataclasses.MISSING
+        if dataclasses.is_dataclass(default):
+            out.update(_fields(type(default), f"{prefix}{f.name}."))
+        else:
+            out[prefix + f.name] = default
     return out
 
 
-def markdown_table(table) -> str:
-    """The parameters as a Markdown table (name, default, range, description) for the docs."""
-    rows = ["| parameter | default | range | description |", "|---|---|---|---|"]
+def _field_value(p: Param, value):
+    if p.convert is not None:
+        return p.convert(value)
+    return tuple(value) if isinstance(value, list) else value
+
+
+def check_dataclass(cls, table) -> None:
+    """ValueError unless the fields of dataclass ``cls`` and the entries of ``table`` agree:
+    every entry that is not :data:`NODE_ONLY` names a field, every field has an entry, and
+    each field's default is its entry's default (after ``convert``)."""
+    fields = _fields(cls)
+    entries = {p.field_path: p for p in table if p.field_path is not None}
+    problems = [
+        f"table entry {p.name} has no field {path} in {cls.__name__}"
+        for path, p in entries.items()
+        if path not in fields
+    ]
+    problems += [
+        f"field {cls.__name__}.{path} has no table entry" for path in fields if path not in entries
+    ]
+    for path, p in entries.items():
+        if path in fields and _field_value(p, p.default) != fields[path]:
+            problems.append(
+                f"{cls.__name__}.{path} defaults to {fields[path]!r}, its table entry "
+                f"{p.name} to {p.default!r}"
+            )
+    if problems:
+        raise ValueError("; ".join(problems))
+
+
+def build(cls, table, values: dict | None = None):
+    """The core's parameter dataclass ``cls`` from ``values`` (resolved against ``table``:
+    defaults for what is missing, each value checked), after :func:`check_dataclass`."""
+    check_dataclass(cls, table)
+    values = resolve(table, values)
+    tree: dict = {}
     for p in table:
-        rng = ""
-        if p.choices:
-            rng = " / ".join(p.choices)
-        elif p.lo is not None or p.hi is not None:
-            rng = f"[{p.lo:g}, {p.hi:g}]"
-        rows.append(f"| `{p.name}` | `{p.default!r}` | {rng} | {p.description} |")
+        path = p.field_path
+        if path is None:
+            continue
+        *outer, last = path.split(".")
+        node = tree
+        for part in outer:
+            node = node.setdefault(part, {})
+        node[last] = _field_value(p, values[p.name])
+
+    def make(c, kwargs):
+        defaults = {f.name: f.default for f in dataclasses.fields(c)}
+        for name, v in kwargs.items():
+            if isinstance(v, dict):  # a nested dataclass: its type is that of its default
+                kwargs[name] = make(type(defaults[name]), v)
+        return c(**kwargs)
+
+    return make(cls, tree)
+
+
+def period(rate: float) -> float:
+    """1 / ``rate``: a rate in Hz as a period in s (the tick of the cores' dataclasses)."""
+    return 1.0 / rate
+
+
+# --- scenario files -------------------------------------------------------------------------
+
+
+def read_yaml(path) -> dict:
+    """A ROS 2 parameter YAML file as a mapping (ValueError if it is not one)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as err:
+        raise ValueError(f"{path}: not valid YAML ({err})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a mapping of node names to ros__parameters")
+    return data
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    """Nested mappings as dotted names (``fault: {onset: 10}`` -> ``fault.onset``), as rcl
+    reads them."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _matches(pattern: list, name: list) -> bool:
+    """rcl's node-name wildcards over ``/``-separated tokens: ``*`` one, ``**`` any number."""
+    if not pattern:
+        return not name
+    if pattern[0] == "**":
+        return any(_matches(pattern[1:], name[i:]) for i in range(len(name) + 1))
+    return bool(name) and pattern[0] in ("*", name[0]) and _matches(pattern[1:], name[1:])
+
+
+def _section_nodes(key, nodes) -> list:
+    """The nodes (of root namespace) a section key applies to: ``node``, ``/node``, or a
+    wildcard such as ``/**`` or ``/*``."""
+    if not isinstance(key, str) or not key.strip("/"):
+        return []
+    tokens = key.strip("/").split("/")
+    if "*" not in key:
+        return [n for n in nodes if tokens == [n]]
+    return [n for n in nodes if _matches(tokens, [n])]
+
+
+def section_parameters(document: dict, section) -> dict:
+    """The ``ros__parameters`` of ``section`` as dotted names; ValueError if malformed."""
+    body = document[section]
+    if not isinstance(body, dict) or set(body) != {"ros__parameters"}:
+        raise ValueError(f"{section}: a section must hold exactly one key, ros__parameters")
+    params = body["ros__parameters"]
+    if params is None:
+        return {}
+    if not isinstance(params, dict):
+        raise ValueError(f"{section}.ros__parameters must be a mapping of names to values")
+    return _flatten(params)
+
+
+def validate_scenario(
+    document: dict, tables: dict, overrides: dict | None = None
+) -> dict[str, dict]:
+    """Every node's resolved values {node: {name: value}} from a scenario document.
+
+    ``document``: a ROS 2 parameter file as parsed YAML (``{node: {ros__parameters:
+    {...}}}``; a key may also be ``/node`` or a wildcard ``/**``, ``/*``, whose parameters
+    go to every node whose table declares them, before the node's own section, as rcl
+    applies them).  ``tables``: {node name: its Param table}.  ``overrides``: {node: {name:
+    value}} on top (e.g. ``--set``).  Refused, each error naming ``section.parameter``: an
+    unknown section (with the closest node name as a suggestion), an unknown parameter
+    (with a suggestion), a value of the wrong type (an int for a float is converted, nothing
+    else), out of range, or a list of the wrong length.  All errors are reported at once.
+    """
+    if not isinstance(document, dict):
+        raise ValueError("a scenario must be a mapping of node names to ros__parameters")
+    nodes = list(tables)
+    given: dict[str, dict] = {n: {} for n in nodes}
+    errors = []
+    wildcard, own = [], []
+    for key in document:
+        (wildcard if isinstance(key, str) and "*" in key else own).append(key)
+    for key in wildcard + own:
+        targets = _section_nodes(key, nodes)
+        if not targets and "*" not in str(key):
+            errors.append(f"{key}: unknown section{_suggest(str(key).strip('/'), nodes)}")
+            continue
+        try:
+            params = section_parameters(document, key)
+        except ValueError as err:
+            errors.append(str(err))
+            continue
+        for name, value in params.items():
+            takers = [n for n in targets if any(p.name == name for p in tables[n])]
+            if not takers:
+                known = {p.name for n in targets for p in tables[n]}
+                of = targets[0] if len(targets) == 1 else f"any node {key} applies to"
+                errors.append(f"{key}.{name}: unknown parameter of {of}{_suggest(name, known)}")
+            elif "*" in str(key):
+                for n in takers:
+                    given[n][name] = value
+            else:
+                given[targets[0]][name] = value
+    for node, values in (overrides or {}).items():
+        if node not in tables:
+            errors.append(f"{node}: unknown section{_suggest(str(node), nodes)}")
+            continue
+        given[node].update(values)
+    out = {}
+    for node, table in tables.items():
+        known = {p.name for p in table}
+        for name in given[node]:
+            if name not in known:
+                errors.append(f"{node}.{name}: unknown parameter of {node}{_suggest(name, known)}")
+        for p in table:
+            try:
+                out.setdefault(node, {})[p.name] = check(
+                    p, given[node].get(p.name, p.default), node
+                )
+            except ValueError as err:
+                errors.append(str(err))
+    errors = list(dict.fromkeys(errors))
+    if errors:
+        raise ValueError("; ".join(errors))
+    return out
+
+
+def load_scenario(path, tables: dict, overrides: dict | None = None) -> dict[str, dict]:
+    """:func:`validate_scenario` of the file at ``path``; errors start with the path."""
+    document = read_yaml(path)
+    try:
+        return validate_scenario(document, tables, overrides)
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+def load_node_parameters(path, node_name: str) -> dict:
+    """The ``ros__parameters`` of ``node_name`` in a ROS 2 parameter YAML file ({} if absent),
+    as dotted names, unchecked; ``/**`` and ``/*`` sections first, as rcl applies them."""
+    document = read_yaml(path)
+    out = {}
+    wildcard = [k for k in document if isinstance(k, str) and "*" in k]
+    own = [k for k in document if k not in wildcard]
+    for key in wildcard + own:
+        if _section_nodes(key, [node_name.lstrip("/")]):
+            out.update(section_parameters(document, key))
+    return out
+
+
+def write_scenario(values: dict, path, tables: dict | None = None, header: str = "") -> Path:
+    """Write {node: {name: value}} as a ROS 2 parameter file the nodes load unchanged.
+
+    With ``tables`` every value is checked (and converted) first.  Floats are always
+    written as floats (``50.0``, never ``50``: rcl refuses an integer for a double
+    parameter), strings that look like numbers or booleans are quoted.
+    """
+    import yaml
+
+    document = {}
+    for node, vals in values.items():
+        if tables is not None:
+            vals = resolve(tables[node], vals, node)
+        document[node] = {"ros__parameters": {k: _plain(v) for k, v in vals.items()}}
+    text = yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=1000)
+    if header:
+        text = "".join(f"# {line}\n" for line in header.splitlines()) + text
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def _plain(v):
+    return [_plain(x) for x in v] if isinstance(v, (list, tuple)) else v
+
+
+# --- docs -----------------------------------------------------------------------------------
+
+
+def _value_text(v) -> str:
+    """A value as a ROS 2 parameter file writes it."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value_text(x) for x in v) + "]"
+    return repr(v)
+
+
+def markdown_table(table) -> str:
+    """The parameters as a Markdown table (name, type, default, range, units, description)."""
+    rows = [
+        "| parameter | type | default | range | units | description |",
+        "|---|---|---|---|---|---|",
+    ]
+    for p in table:
+        desc = p.description.replace("|", "\\|")
+        rows.append(
+            f"| `{p.name}` | {p.type} | `{_value_text(p.default)}` | {p.range_text()} | "
+            f"{p.units} | {desc} |"
+        )
     return "\n".join(rows)
+
+
+MARKER = re.compile(
+    r"(<!-- parameters: (?P<ref>[\w.]+(?: \+ [\w.]+)*) -->\n)(?P<body>.*?)(<!-- end -->)", re.S
+)
+
+
+def table_by_reference(ref: str) -> tuple:
+    """The table a marker names: ``module.ATTR``, or several joined by `` + ``."""
+    table = ()
+    for part in ref.split(" + "):
+        module, _, attr = part.rpartition(".")
+        table += tuple(getattr(importlib.import_module(module), attr))
+    return table
+
+
+def render_docs(text: str) -> str:
+    """``text`` with every marked table regenerated."""
+
+    def table(m):
+        generated = markdown_table(table_by_reference(m["ref"]))
+        note = f"\n(Generated from `{m['ref']}` by `python -m ftc_common.parameters docs`.)\n"
+        return f"{m[1]}{generated}\n{note}{m[4]}"
+
+    return MARKER.sub(table, text)
+
+
+def doc_files(root: Path) -> list[Path]:
+    """The Markdown files of the repository at ``root`` that hold a parameter marker."""
+    candidates = [root / "README.md", *sorted(root.glob("src/*/README.md"))]
+    candidates += sorted((root / "docs").glob("*.md"))
+    return [f for f in candidates if f.is_file() and MARKER.search(f.read_text())]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m ftc_common.parameters",
+        description="Write the parameter tables of the docs from the packages' tables.",
+    )
+    sub = ap.add_subparsers(dest="command", required=True)
+    docs = sub.add_parser("docs", help="rewrite the tables between parameter markers")
+    docs.add_argument("files", nargs="*", type=Path, help="default: the repository's READMEs")
+    docs.add_argument("--root", type=Path, default=Path.cwd(), help="repository root")
+    docs.add_argument(
+        "--check", action="store_true", help="change nothing; exit 1 if a file is stale"
+    )
+    args = ap.parse_args(argv)
+    files = args.files or doc_files(args.root)
+    stale = []
+    for f in files:
+        old = f.read_text()
+        new = render_docs(old)
+        if new != old:
+            stale.append(f)
+            if not args.check:
+                f.write_text(new)
+    verb = "stale" if args.check else "rewrote"
+    for f in stale:
+        try:
+            f = f.resolve().relative_to(args.root.resolve())
+        except ValueError:
+            pass
+        print(f"{verb}: {f}")
+    if not files:
+        print("no file with a parameter marker", file=sys.stderr)
+        return 1
+    return 1 if (args.check and stale) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ftc_common.parameters import Param
+from ftc_common.parameters import NODE_ONLY, Param, build
 from ftc_controller.trajectory import (
     DEFAULT_AMPLITUDE,
     DEFAULT_FREQUENCY,
@@ -76,8 +76,9 @@ class ControllerParams:
                 raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
 
 
-#: Parameters of the ``ftc_controller`` node (``ros2 param describe /ftc_controller <name>``).
-#: The headless run reads the same table from the scenario YAML.
+#: Parameters of the ``ftc_controller`` node (``ros2 param describe /ftc_controller <name>``):
+#: the one source of :class:`ControllerParams` (:func:`params_from_values`), of the README's
+#: table, and of the headless run's reading of the scenario YAML.
 NODE_PARAMETERS = (
     Param(
         "mode",
@@ -89,45 +90,59 @@ NODE_PARAMETERS = (
     Param(
         "kp",
         [100.0, 100.0, 100.0],
-        "Position gain K_P per joint (1/s^2).",
+        "Position gain K_P per joint (omega_n^2, omega_n = 10 rad/s).",
         1e-6,
         1e6,
         length=N_JOINTS,
+        units="1/s²",
     ),
     Param(
-        "kv", [20.0, 20.0, 20.0], "Velocity gain K_V per joint (1/s).", 1e-6, 1e4, length=N_JOINTS
+        "kv",
+        [20.0, 20.0, 20.0],
+        "Velocity gain K_V per joint (2 omega_n: critically damped).",
+        1e-6,
+        1e4,
+        length=N_JOINTS,
+        units="1/s",
     ),
     Param(
         "torque_limits",
         list(PUMA560_TORQUE_LIMITS),
-        "Symmetric torque limits per joint (N*m); the command is saturated and reported.",
+        "Symmetric torque limits per joint; the command is saturated and reported.",
         1e-3,
         1e6,
         length=N_JOINTS,
+        units="N·m",
     ),
     Param(
         "q0",
         [0.0, 0.0, 0.0],
-        "Start of the reference (rad); set equal to the plant's q0.",
+        "Start of the reference; set equal to the plant's q0.",
         -10.0,
         10.0,
         length=N_JOINTS,
+        units="rad",
+        field="trajectory.q0",
     ),
     Param(
         "traj_amplitude",
         list(DEFAULT_AMPLITUDE),
-        "Reference amplitude A per joint (rad): q_d = q0 + A (1 - cos(2 pi f t)).",
+        "Reference amplitude A per joint: q_d = q0 + A (1 - cos(2 pi f t)).",
         -5.0,
         5.0,
         length=N_JOINTS,
+        units="rad",
+        field="trajectory.amplitude",
     ),
     Param(
         "traj_frequency",
         list(DEFAULT_FREQUENCY),
-        "Reference frequency f per joint (Hz); 0.1/0.2/0.3 repeat every 10 s.",
+        "Reference frequency f per joint; 0.1/0.2/0.3 repeat every 10 s.",
         0.0,
         10.0,
         length=N_JOINTS,
+        units="Hz",
+        field="trajectory.frequency",
     ),
     Param(
         "stale_ticks",
@@ -136,83 +151,82 @@ NODE_PARAMETERS = (
         "controller switches to the safe hold (until then it uses the newest estimates).",
         1,
         100000,
+        units="ticks",
+        field=NODE_ONLY,
     ),
     Param(
         "stale_timeout",
         0.5,
-        "Wall-clock seconds a measurement may wait for its estimates "
+        "Wall-clock time a measurement may wait for its estimates "
         "before it counts as a missed tick and is answered anyway (lockstep: the plant waits "
         "for the torque); 0 = never (pure lockstep).",
         0.0,
         3600.0,
+        units="s",
+        field=NODE_ONLY,
     ),
     Param(
         "safe_kp",
         [400.0, 700.0, 120.0],
-        "Safe hold: PD position gain per joint (N*m/rad).",
+        "Safe hold: PD position gain per joint.",
         1e-6,
         1e6,
         length=N_JOINTS,
+        units="N·m/rad",
     ),
     Param(
         "safe_kd",
         [80.0, 140.0, 24.0],
-        "Safe hold: PD damping per joint (N*m*s/rad).",
+        "Safe hold: PD damping per joint.",
         1e-6,
         1e6,
         length=N_JOINTS,
+        units="N·m·s/rad",
     ),
     Param(
         "safe_velocity_filter",
         0.005,
         "Safe hold: time constant of the low-pass on the "
-        "finite-difference velocity of y (s); 0 = raw difference.",
+        "finite-difference velocity of y; 0 = raw difference.",
         0.0,
         10.0,
+        units="s",
     ),
     Param(
         "resume_blend",
         1.0,
-        "After a safe hold: seconds to blend the reference from the "
+        "After a safe hold: time to blend the reference from the "
         "held position back to q_d(t); 0 = jump.",
         0.0,
         100.0,
+        units="s",
     ),
     Param(
         "max_estimate",
         1000.0,
-        "Estimates beyond this magnitude (rad/s, rad/s^2) are refused.",
+        "Estimates beyond this magnitude are refused.",
         1e-3,
         1e9,
+        units="rad/s, rad/s²",
+        field=NODE_ONLY,
     ),
     Param(
         "diagnostics_period",
         0.1,
-        "Period of the /diagnostics status in simulation time (s); "
+        "Period of the /diagnostics status in simulation time; "
         "mode changes are published at once.",
         1e-3,
         3600.0,
+        units="s",
+        field=NODE_ONLY,
     ),
 )
 
 
-def params_from_values(values: dict) -> ControllerParams:
-    """ControllerParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
-    return ControllerParams(
-        mode=values["mode"],
-        kp=tuple(values["kp"]),
-        kv=tuple(values["kv"]),
-        torque_limits=tuple(values["torque_limits"]),
-        trajectory=TrajectoryParams(
-            q0=tuple(values["q0"]),
-            amplitude=tuple(values["traj_amplitude"]),
-            frequency=tuple(values["traj_frequency"]),
-        ),
-        safe_kp=tuple(values["safe_kp"]),
-        safe_kd=tuple(values["safe_kd"]),
-        safe_velocity_filter=values["safe_velocity_filter"],
-        resume_blend=values["resume_blend"],
-    )
+def params_from_values(values: dict | None = None) -> ControllerParams:
+    """ControllerParams from node parameter values (see :data:`NODE_PARAMETERS`; defaults for
+    what is missing, each value checked)."""
+    return build(ControllerParams, NODE_PARAMETERS, values)
 
 
 def unpack_estimate(est):

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ftc_common.parameters import Param
+from ftc_common.parameters import NODE_ONLY, Param, build, period
 from ftc_observers.diagnosis import FaultDiagnoser
 from ftc_observers.nn_observer import NNUncertaintyObserver
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
@@ -75,14 +75,18 @@ class ObserverParams:
                 raise ValueError(f"{name} must be >= 0")
 
 
-#: Parameters of the ``observer`` node (``ros2 param describe /ftc_observers <name>``).
+#: Parameters of the ``observer`` node (``ros2 param describe /ftc_observers <name>``): the one
+#: source of :class:`ObserverParams` (:func:`params_from_values`) and of the README's table.
 NODE_PARAMETERS = (
     Param(
         "rate",
         1000.0,
-        "Graph rate (Hz); the observer steps 1/rate s per measurement.",
+        "Graph rate; the observer steps 1/rate s per measurement (ObserverParams.tick).",
         1.0,
         10000.0,
+        units="Hz",
+        field="tick",
+        convert=period,
     ),
     Param(
         "timing",
@@ -90,6 +94,7 @@ NODE_PARAMETERS = (
         "lockstep: step on /joint_states t_k and the torque stamped "
         "t_{k-1}; realtime: step on /joint_states with the newest torque.",
         choices=("lockstep", "realtime"),
+        field=NODE_ONLY,
     ),
     Param(
         "scheme",
@@ -98,16 +103,27 @@ NODE_PARAMETERS = (
         "chattering at the graph rate) or explicit (Euler with sign(), as the paper).",
         choices=SCHEMES,
     ),
-    Param("alpha", 12.0, "Super-twisting gain alpha of eq. 15 (rad/s^2); paper 12.", 1e-6, 1e6),
-    Param("lambda", 8.0, "Super-twisting gain lambda of eq. 15 (rad^0.5/s); paper 8.", 1e-6, 1e6),
+    Param(
+        "alpha", 12.0, "Super-twisting gain alpha of eq. 15; paper 12.", 1e-6, 1e6, units="rad/s²"
+    ),
+    Param(
+        "lambda",
+        8.0,
+        "Super-twisting gain lambda of eq. 15 (the paper's beta); paper 8.",
+        1e-6,
+        1e6,
+        units="rad^0.5/s",
+        field="lam",
+    ),
     Param(
         "filter_time_constant",
         0.002,
-        "EOI low-pass time constant a of eq. 21 (s); paper 0.002; 0 = unfiltered.",
+        "EOI low-pass time constant a of eq. 21; paper 0.002; 0 = unfiltered.",
         0.0,
         10.0,
+        units="s",
     ),
-    Param("hidden", 20, "NN sigmoid hidden units; paper 20.", 1, 1000),
+    Param("hidden", 20, "NN sigmoid hidden units; paper 20.", 1, 1000, units="1"),
     Param(
         "rho",
         [5.0, 0.03, 5.0, 0.03],
@@ -116,22 +132,25 @@ NODE_PARAMETERS = (
         0.0,
         1e4,
         length=4,
+        units="1",
     ),
     Param(
         "nn_k",
         [3.0, 3.0, 3.0],
-        "NN observer gains k, A = -diag(k) in eq. 8 (1/s).",
+        "NN observer gains k, A = -diag(k) in eq. 8 (the paper gives none).",
         1e-3,
         1e4,
         length=3,
+        units="1/s",
     ),
     Param(
         "nn_input_scale",
         [0.5, 0.5, 50.0],
-        "NN input scales: position (rad), velocity (rad/s), torque (N*m).",
+        "NN input scales: position, velocity, torque.",
         1e-6,
         1e6,
         length=3,
+        units="rad, rad/s, N·m",
     ),
     Param(
         "nn_init_scale",
@@ -139,21 +158,24 @@ NODE_PARAMETERS = (
         "Initial hidden weights uniform in [-s, s]; output weights 0.",
         0.0,
         100.0,
+        units="1",
     ),
-    Param("nn_seed", 0, "Seed of the initial hidden weights.", 0, 2**31 - 1),
+    Param("nn_seed", 0, "Seed of the initial hidden weights.", 0, 2**31 - 1, units="1"),
     Param(
         "learning_start",
         0.2,
-        "NN learning starts at this time (s), after the STO has converged.",
+        "NN learning starts at this time, after the STO has converged.",
         0.0,
         1e6,
+        units="s",
     ),
     Param(
         "learning_duration",
         6.0,
-        "NN learning phase length (s); then the weights freeze (eq. 13-14). 0 = no learning.",
+        "NN learning phase length; then the weights freeze (eq. 13-14). 0 = no learning.",
         0.0,
         1e6,
+        units="s",
     ),
     Param(
         "weights_file",
@@ -166,15 +188,29 @@ NODE_PARAMETERS = (
         "",
         "Where ~/save_weights (and save_weights_on_exit) write the "
         "weights (.npz); empty = weights_file.",
+        field=NODE_ONLY,
     ),
-    Param("save_weights_on_exit", False, "Save the weights to save_weights_file at shutdown."),
-    Param("diag_startup_time", 0.5, "Diagnosis ignores residuals before this time (s).", 0.0, 1e6),
+    Param(
+        "save_weights_on_exit",
+        False,
+        "Save the weights to save_weights_file at shutdown.",
+        field=NODE_ONLY,
+    ),
+    Param(
+        "diag_startup_time",
+        0.5,
+        "Diagnosis ignores residuals before this time.",
+        0.0,
+        1e6,
+        units="s",
+    ),
     Param(
         "diag_calibration_time",
         2.0,
-        "Fault-free window after learning from which the thresholds are taken (s).",
+        "Fault-free window after learning from which the thresholds are taken.",
         0.0,
         1e6,
+        units="s",
     ),
     Param(
         "diag_factor",
@@ -182,35 +218,24 @@ NODE_PARAMETERS = (
         "Threshold = factor * max |fault estimate| in the window + floor.",
         0.0,
         1e6,
+        units="1",
     ),
-    Param("diag_floor", 0.1, "Threshold floor (rad/s^2).", 0.0, 1e6),
-    Param("diag_persistence", 5, "Consecutive ticks above threshold for a detection.", 1, 100000),
+    Param("diag_floor", 0.1, "Threshold floor.", 0.0, 1e6, units="rad/s²"),
+    Param(
+        "diag_persistence",
+        5,
+        "Consecutive ticks above threshold for a detection.",
+        1,
+        100000,
+        units="ticks",
+    ),
 )
 
 
-def params_from_values(values: dict) -> ObserverParams:
-    """ObserverParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
-    return ObserverParams(
-        tick=1.0 / values["rate"],
-        scheme=values["scheme"],
-        alpha=values["alpha"],
-        lam=values["lambda"],
-        filter_time_constant=values["filter_time_constant"],
-        hidden=values["hidden"],
-        rho=tuple(values["rho"]),
-        nn_k=tuple(values["nn_k"]),
-        nn_input_scale=tuple(values["nn_input_scale"]),
-        nn_init_scale=values["nn_init_scale"],
-        nn_seed=values["nn_seed"],
-        learning_start=values["learning_start"],
-        learning_duration=values["learning_duration"],
-        weights_file=values["weights_file"],
-        diag_startup_time=values["diag_startup_time"],
-        diag_calibration_time=values["diag_calibration_time"],
-        diag_factor=values["diag_factor"],
-        diag_floor=values["diag_floor"],
-        diag_persistence=values["diag_persistence"],
-    )
+def params_from_values(values: dict | None = None) -> ObserverParams:
+    """ObserverParams from node parameter values (see :data:`NODE_PARAMETERS`; defaults for
+    what is missing, each value checked)."""
+    return build(ObserverParams, NODE_PARAMETERS, values)
 
 
 @dataclass

@@ -35,44 +35,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ftc_common.parameters import Param
 from ftc_recording.bag import message_definition
 from ftc_recording.bag_pipe import BagPipe
+from ftc_recording.recorder_parameters import NODE_PARAMETERS
 from ftc_ros import params, runtime, topics
-
-NODE_PARAMETERS = (
-    Param(
-        "output", "", "Bag directory to create; empty = bags/<date-time> in the working directory."
-    ),
-    Param("compression", "none", "MCAP chunk compression.", choices=("none", "zstd", "lz4")),
-    Param("exclude", "", "Regular expression of topic names not to record; empty = none."),
-    Param(
-        "discovery_period", 0.1, "How often to look for new topics (s, wall clock).", 0.01, 10.0
-    ),
-    Param(
-        "flush_period",
-        1.0,
-        "How often the writer flushes to disk (s, wall clock): the "
-        "most a hard kill of the recorder and its writer together can lose.",
-        0.05,
-        60.0,
-    ),
-    Param(
-        "write_period",
-        0.02,
-        "How often the received messages go to the writer process (s, wall clock).",
-        0.001,
-        1.0,
-    ),
-    Param(
-        "queue_depth",
-        2000,
-        "Subscription queue depth per topic (messages): what the "
-        "recorder can fall behind by; as deep as the publishers' (topics.DATA_QOS).",
-        1,
-        100000,
-    ),
-)
 
 
 def message_class(msgtype: str):

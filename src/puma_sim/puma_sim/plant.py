@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ftc_common.parameters import Param
+from ftc_common.parameters import NODE_ONLY, Param, build, period
 from puma560_model import akb_model
 from puma560_model.akb_model import N_JOINTS, mass_and_bias, solve_inertia
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
@@ -230,61 +230,112 @@ class PumaPlant:
         return y
 
 
-#: Parameters of the ``plant`` node (``ros2 param describe /puma_sim <name>``).
+#: Parameters of the ``plant`` node (``ros2 param describe /puma_sim <name>``): the one
+#: source of :class:`PlantParams` (:func:`params_from_values`) and of the README's table.
 NODE_PARAMETERS = (
-    Param("rate", 1000.0, "Graph rate (Hz): one measurement, one command per tick.", 1.0, 10000.0),
+    Param(
+        "rate",
+        1000.0,
+        "Graph rate: one measurement, one command per tick (PlantParams.tick = 1 / rate).",
+        1.0,
+        10000.0,
+        units="Hz",
+        field="tick",
+        convert=period,
+    ),
     Param(
         "timing",
         "lockstep",
         "lockstep: advance when the command for the current step has "
         "arrived (deterministic); realtime: wall-clock timer, newest inputs.",
         choices=("lockstep", "realtime"),
+        field=NODE_ONLY,
     ),
-    Param("internal_step", 1e-4, "RK4 step inside a tick (s).", 1e-6, 0.1),
+    Param("internal_step", 1e-4, "RK4 step inside a tick.", 1e-6, 0.1, units="s"),
     Param(
         "uncertainty_scale",
         1.0,
         "Scale of the eq. 27 uncertainty (1 = paper, 0 = off).",
         0.0,
         100.0,
+        units="1",
     ),
     Param(
         "torque_limits",
         list(PUMA560_TORQUE_LIMITS),
-        "Symmetric torque limits per joint (N*m).",
+        "Symmetric torque limits per joint; commands beyond are saturated.",
         1e-3,
         1e6,
         length=N_JOINTS,
+        units="N·m",
     ),
-    Param("q0", [0.0, 0.0, 0.0], "Initial joint positions (rad).", -10.0, 10.0, length=N_JOINTS),
     Param(
-        "qd0", [0.0, 0.0, 0.0], "Initial joint velocities (rad/s).", -100.0, 100.0, length=N_JOINTS
+        "q0",
+        [0.0, 0.0, 0.0],
+        "Initial joint positions.",
+        -10.0,
+        10.0,
+        length=N_JOINTS,
+        units="rad",
+    ),
+    Param(
+        "qd0",
+        [0.0, 0.0, 0.0],
+        "Initial joint velocities.",
+        -100.0,
+        100.0,
+        length=N_JOINTS,
+        units="rad/s",
     ),
     Param(
         "noise_std",
         0.0,
-        "Std. dev. of white Gaussian noise on measured q (rad); 0 = off.",
+        "Standard deviation of white Gaussian noise on measured q; 0 = off.",
         0.0,
         1.0,
+        units="rad",
     ),
-    Param("quantization", 0.0, "Encoder resolution (rad per count); 0 = off.", 0.0, 1.0),
     Param(
-        "noise_seed", 0, "Seed of the measurement noise (runs repeat bit for bit).", 0, 2**31 - 1
+        "quantization",
+        0.0,
+        "Encoder resolution (per count); 0 = off.",
+        0.0,
+        1.0,
+        units="rad",
+    ),
+    Param(
+        "noise_seed",
+        0,
+        "Seed of the measurement noise (runs repeat bit for bit).",
+        0,
+        2**31 - 1,
+        units="1",
     ),
     Param(
         "max_speed",
         100.0,
-        "A joint speed beyond this (rad/s) is divergence: integration stops.",
+        "A joint speed beyond this is divergence: integration stops.",
         1e-3,
         1e6,
+        units="rad/s",
     ),
-    Param("max_fault", 1000.0, "Fault accelerations beyond this (rad/s^2) are refused.", 0.0, 1e9),
+    Param(
+        "max_fault",
+        1000.0,
+        "Fault accelerations beyond this are refused.",
+        0.0,
+        1e9,
+        units="rad/s²",
+        field=NODE_ONLY,
+    ),
     Param(
         "duration",
         0.0,
-        "Stop advancing at this simulation time (s); 0 = until shut down.",
+        "Stop advancing at this simulation time; 0 = until shut down.",
         0.0,
         1e7,
+        units="s",
+        field=NODE_ONLY,
     ),
     Param(
         "wait_for_fault",
@@ -292,12 +343,14 @@ NODE_PARAMETERS = (
         "Integrate a step only once one fault message has come "
         "after it was published (set when a fault injector is in the graph; in real time "
         "the next tick integrates without it).",
+        field=NODE_ONLY,
     ),
     Param(
         "autostart",
         True,
         "Start by itself once /joint_states has start_subscribers matched "
         "subscriptions (else on the ~/start service).",
+        field=NODE_ONLY,
     ),
     Param(
         "start_subscribers",
@@ -305,21 +358,13 @@ NODE_PARAMETERS = (
         "Autostart: matched /joint_states subscriptions to wait for before publishing step 0.",
         0,
         100,
+        units="1",
+        field=NODE_ONLY,
     ),
 )
 
 
-def params_from_values(values: dict) -> PlantParams:
-    """PlantParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
-    return PlantParams(
-        tick=1.0 / values["rate"],
-        internal_step=values["internal_step"],
-        uncertainty_scale=values["uncertainty_scale"],
-        torque_limits=tuple(values["torque_limits"]),
-        q0=tuple(values["q0"]),
-        qd0=tuple(values["qd0"]),
-        noise_std=values["noise_std"],
-        quantization=values["quantization"],
-        noise_seed=values["noise_seed"],
-        max_speed=values["max_speed"],
-    )
+def params_from_values(values: dict | None = None) -> PlantParams:
+    """PlantParams from node parameter values (see :data:`NODE_PARAMETERS`; defaults for what
+    is missing, each value checked)."""
+    return build(PlantParams, NODE_PARAMETERS, values)
