@@ -291,6 +291,10 @@ def test_section_keys_and_wildcards_as_rcl_reads_them():
         {"/**": {"ros__parameters": {"nosuch": 1}}},
     )
     refused("must hold exactly one key, ros__parameters", {"puma_sim": {"rate": 1000.0}})
+    refused(
+        r"^ftc_controller\.kpp: unknown parameter of ftc_controller; did you mean kp\?$",
+        {"/ftc_controller": {"ros__parameters": {"kpp": [1.0, 1.0, 1.0]}}},
+    )
 
 
 def test_scenario_load_refuses_a_bad_file_naming_it(tmp_path):

@@ -382,8 +382,11 @@ def validate_scenario(
             takers = [n for n in targets if any(p.name == name for p in tables[n])]
             if not takers:
                 known = {p.name for n in targets for p in tables[n]}
-                of = targets[0] if len(targets) == 1 else f"any node {key} applies to"
-                errors.append(f"{key}.{name}: unknown parameter of {of}{_suggest(name, known)}")
+                if "*" in str(key):
+                    where, of = key, f"any node {key} applies to"
+                else:
+                    where = of = targets[0]
+                errors.append(f"{where}.{name}: unknown parameter of {of}{_suggest(name, known)}")
             elif "*" in str(key):
                 for n in takers:
                     given[n][name] = value
