@@ -372,3 +372,16 @@ def test_rcl_loads_the_written_file_where_it_refuses_the_int_list(tmp_path):
     assert got == values["ftc_controller"]
     with pytest.raises(InvalidParameterTypeException):
         declared(untyped)
+
+
+def test_the_runner_refuses_a_bad_set_before_it_starts_anything(tmp_path, capsys):
+    from ftc_bringup import run_scenario
+
+    args = run_scenario.parse_args(
+        ["--set", "ftc_controller.kpp=1", "puma_sim.rate=fast", "--results", str(tmp_path)]
+    )
+    assert run_scenario.run(args) == 2
+    err = capsys.readouterr().err
+    assert "ftc_controller.kpp: unknown parameter of ftc_controller; did you mean kp?" in err
+    assert "puma_sim.rate must be a number, got 'fast'" in err
+    assert not any(tmp_path.iterdir())  # no run directory, no process log

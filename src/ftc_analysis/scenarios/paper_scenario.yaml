@@ -1,8 +1,11 @@
 # The paper's scenario (Van & Kang, ICIC 2013, Sec. 6): 20 s, NN learning in normal
 # operation, fault phi = [0, 6, 4 sin t] rad/s^2 on joints 2 and 3 from T_f = 10 s.
-# ONE file for the whole graph: the graph runner passes it to every node with
-# --params-file, and the headless run (python -m ftc_analysis.paper) resolves each section
-# against the node's parameter table.  Parameters not given take the node's defaults.
+# ONE file for the whole graph, in ROS 2's parameter file format (ros2 run <pkg> <exe>
+# --ros-args --params-file <this> loads it as it is).  The graph runner and the headless run
+# (python -m ftc_analysis.paper) check every section and value against the nodes' parameter
+# tables before anything starts (docs/parameters.md); the runner then gives the nodes the
+# file resolved, with its --set overrides and the tables' types.  Parameters not given take
+# the node's defaults.
 puma_sim:
   ros__parameters:
     rate: 1000.0                       # Hz, graph tick 1 ms

@@ -20,7 +20,7 @@ def declare_table(node, table) -> dict:
     for p in table:
         desc = ParameterDescriptor(description=p.description, read_only=True)
         scalar = isinstance(p.default, (int, float)) and not isinstance(p.default, bool)
-        if scalar and (p.lo is not None or p.hi is not None):
+        if scalar and p.lo is not None and p.hi is not None:
             if isinstance(p.default, int):
                 desc.integer_range = [
                     IntegerRange(from_value=int(p.lo), to_value=int(p.hi), step=0)
@@ -32,7 +32,11 @@ def declare_table(node, table) -> dict:
         if p.choices:
             desc.additional_constraints = "one of: " + ", ".join(p.choices)
         elif p.lo is not None or p.hi is not None:
-            desc.additional_constraints = f"range [{p.lo:g}, {p.hi:g}]"
+            desc.additional_constraints = f"range {p.range_text()}"
+        if p.units:
+            desc.additional_constraints += (
+                f"{'; ' if desc.additional_constraints else ''}units {p.units}"
+            )
         default = list(p.default) if isinstance(p.default, tuple) else p.default
         values[p.name] = check(p, node.declare_parameter(p.name, default, desc).value)
     return values
