@@ -20,6 +20,14 @@ any node executable::
         --ros-args --params-file paper_scenario.yaml -p output:=bags/run1
     ros2 run ftc_bringup graph_container --nodes observer controller --ros-args ...
 
+The process's executor, real-time priority and CPU wake-up latency request are options of
+the container (``--executor``, ``--rt-priority``, ``--cpu-latency``, before ``--ros-args``),
+with the environment variables FTC_EXECUTOR, FTC_RT_PRIORITY and FTC_CPU_LATENCY_US as
+fallback (:mod:`ftc_ros.runtime`)::
+
+    ros2 run ftc_bringup graph_container --executor events --rt-priority 50 --cpu-latency 0 \
+        --ros-args --params-file paper_scenario.yaml
+
 ``--params-file`` is read by every node of the process, each taking its own section (the
 sections are node names: ``puma_sim``, ``fault_injector``, ``ftc_observers``,
 ``ftc_controller``); a ``-p name:=value`` reaches every node that declares ``name``, so
@@ -70,13 +78,16 @@ def main(args=None):
         default=list(GRAPH_NODES),
         help="nodes to host (default: the graph's four, without the recorder)",
     )
+    runtime.add_process_arguments(ap)
     try:
         own = remove_ros_args(argv)[1:]
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"graph_container: {err}", file=sys.stderr)
         return 2
     opts = ap.parse_args(own)
-    return runtime.run_nodes(factories(opts.nodes), "graph_container", argv)
+    return runtime.run_nodes(
+        factories(opts.nodes), "graph_container", argv, settings=runtime.settings_from_args(opts)
+    )
 
 
 if __name__ == "__main__":

@@ -76,7 +76,8 @@ class NodeProcess:
     """One node executable as a child process, with its output in a log file.
 
     Stop it with :meth:`stop`: SIGINT first (rclpy shuts down cleanly), then SIGTERM,
-    then SIGKILL, each after ``timeout`` seconds.
+    then SIGKILL, each after ``timeout`` seconds (a process stopped by SIGSTOP is continued
+    first, so that it can take the SIGINT).
     """
 
     def __init__(
@@ -131,6 +132,8 @@ class NodeProcess:
             if self.proc.poll() is not None:
                 break
             self.proc.send_signal(sig)
+            if sig == signal.SIGINT:
+                self.proc.send_signal(signal.SIGCONT)
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:

@@ -1,5 +1,11 @@
 """run_scenario: the paper's scenario over ROS 2, recorded to MCAP, then analysed.
 
+A run is six phases (:class:`GraphRun`, one method each, which ``scripts/soak.py`` reuses):
+**prepare** (the scenario file and the ``--set`` overrides validated in full and written,
+typed, to ``results/<run>/scenario.yaml``, the one parameter file every node is given; the
+run's own ROS domain), **start**, **wait for matching**, **inject**, **run** (until the
+duration, watching for a graph that stops making progress), **stop**, then **analyse**.
+
 Starts the recorder and the graph's four nodes (fault injector, observer, controller,
 plant) -- by default all five in one ``graph_container`` process, with ``--layout processes``
 each in its own -- every executable resolved through the ament index as ``ros2 run`` does and given
@@ -17,9 +23,13 @@ run the same way with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>
 from __future__ import annotations
 
 import argparse
+import difflib
 import fcntl
 import math
 import os
+import re
+import shutil
+import signal
 import sys
 import tempfile
 import time
@@ -33,8 +43,35 @@ from std_srvs.srv import Trigger
 
 from ftc_bringup import idle_spin
 from ftc_bringup.processes import NodeProcess, ros_args, share_path
-from ftc_common.parameters import load_node_parameters
 from ftc_ros import instrumentation, runtime, services, topics
+
+#: Exit codes of the runner (also in ``--help`` and the package README).
+EXIT_OK = 0
+EXIT_FAILED = 1  # a node exited, the graph did not connect, the recorder missed messages
+EXIT_USAGE = 2  # bad options or scenario: refused before anything started
+EXIT_STALLED = 3  # the graph stopped making progress for --stall-timeout s
+EXIT_REFUSED = 4  # a node refused input (unless --tolerate-refusals)
+EXIT_DISK = 5  # the bag or the results could not be written (read-only, no space, ...)
+EXIT_INTERRUPTED = 130  # Ctrl-C (SIGINT) or SIGTERM
+
+EXIT_CODES_HELP = """exit status:
+  0    the run completed and was analysed
+  1    the run failed: a node exited, the graph did not connect, the recorder missed messages
+  2    refused before anything started: bad option, scenario file or --set override
+  3    stalled: simulated time did not advance for --stall-timeout s (the reason is printed)
+  4    a node refused input (summary per node, topic and reason; see --tolerate-refusals)
+  5    the bag or the results could not be written (read-only directory, no space left...)
+  130  interrupted (Ctrl-C or SIGTERM): every node stopped
+"""
+
+
+class RunError(Exception):
+    """A run that cannot go on: the one-line message and the runner's exit code."""
+
+    def __init__(self, message: str, code: int = EXIT_FAILED, show_logs: bool = False):
+        super().__init__(message)
+        self.code, self.show_logs = code, show_logs
+
 
 #: (package, executable) of the graph's nodes, in start order: the recorder first, so it
 #: sees every topic from the first message; the plant last (it is the clock).
@@ -94,17 +131,13 @@ def default_idle_spin(timing: str, cpu_latency: str) -> str:
     return "on" if wanted and idle_spin.needed() else "off"
 
 
-def scheduling_env(rt_priority: int, cpu_latency: str) -> dict:
-    """The environment that gives the graph's processes ``rt_priority`` (0 = normal) and the
-    CPU wake-up latency request ``cpu_latency`` (µs, or "off")."""
-    return {
-        runtime.RT_PRIORITY_ENV: str(rt_priority),
-        runtime.CPU_LATENCY_ENV: "" if cpu_latency == "off" else cpu_latency,
-    }
-
-
 def parse_args(argv=None):
-    ap = argparse.ArgumentParser(prog="run_scenario", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="run_scenario",
+        description=__doc__.split("\n\n")[0],
+        epilog=EXIT_CODES_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument(
         "--mode",
         choices=("ctc", "ctc_nn", "ftc"),
@@ -147,8 +180,8 @@ def parse_args(argv=None):
         "--executor",
         choices=runtime.EXECUTORS,
         default=os.environ.get("FTC_EXECUTOR", "events"),
-        help="rclpy executor of every node (default: $FTC_EXECUTOR, else events: "
-        "the fastest measured, BENCHMARKS.md)",
+        help="rclpy executor of every node, given to each process as its --executor "
+        "(default: $FTC_EXECUTOR, else events: the fastest measured, BENCHMARKS.md)",
     )
     ap.add_argument(
         "--layout",
@@ -196,6 +229,19 @@ def parse_args(argv=None):
     )
     ap.add_argument("--no-analysis", action="store_true", help="record only")
     ap.add_argument(
+        "--stall-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="stop the run (exit 3) when simulated time has not advanced for S s of wall "
+        "time (default %(default)s)",
+    )
+    ap.add_argument(
+        "--tolerate-refusals",
+        action="store_true",
+        help="a node that refused input is reported, but the run still exits 0",
+    )
+    ap.add_argument(
         "--timeout",
         type=float,
         default=30.0,
@@ -218,6 +264,10 @@ def parse_args(argv=None):
         args.idle_spin = default_idle_spin(args.timing, args.cpu_latency)
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         ap.error(f"--timeout must be a finite number of seconds > 0, got {args.timeout!r}")
+    if not (args.stall_timeout > 0 and math.isfinite(args.stall_timeout)):
+        ap.error(
+            f"--stall-timeout must be a finite number of seconds > 0, got {args.stall_timeout!r}"
+        )
     if args.fault_onset not in (None, "none"):
         try:
             onset = float(args.fault_onset)
@@ -247,7 +297,7 @@ NODE_NAMES = {
 
 
 def parse_sets(items) -> dict:
-    """{(package, executable): {param: value}} from ``NODE.NAME=VALUE`` items (YAML values)."""
+    """{node name: {param: value}} from ``NODE.NAME=VALUE`` items (YAML values)."""
     import yaml
 
     out: dict = {}
@@ -258,10 +308,21 @@ def parse_sets(items) -> dict:
             raise ValueError(f"--set takes NODE.NAME=VALUE, got {item!r}")
         if node not in NODE_NAMES:
             raise ValueError(
-                f"--set {item!r}: unknown node {node!r}; one of {', '.join(NODE_NAMES)}"
+                f"--set {item!r}: unknown node {node!r}"
+                + did_you_mean(node, NODE_NAMES)
+                + f"; one of {', '.join(NODE_NAMES)}"
             )
-        out.setdefault(NODE_NAMES[node], {})[name] = yaml.safe_load(value)
+        try:
+            out.setdefault(node, {})[name] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ValueError(f"--set {item!r}: {value!r} is not a YAML value") from None
     return out
+
+
+def did_you_mean(word: str, known) -> str:
+    """ " (did you mean 'x'?)" for the closest of ``known``, or ""."""
+    close = difflib.get_close_matches(word, list(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 class Progress:
@@ -301,6 +362,11 @@ class Watcher:
         self.recorded: list[int] = []
         self.recorder_counts: dict[str, int] = {}  # the recorder's last per-topic report
         self.matched: dict[str, int] = {}  # per topic, as its publisher reports (MatchReport)
+        self.refusals: dict[str, dict] = {}  # node -> {(topic, reason): count}, newest reports
+        self.plant: dict[str, str] = {}  # the plant's newest report (late ticks, latency)
+        # Wall time (monotonic) of the newest progress: the plant's simulated time or the
+        # recorder's /clock count advancing.
+        self.progressed = time.monotonic()
         self.node.create_subscription(
             DiagnosticArray, topics.DIAGNOSTICS, self.on_diag, topics.DATA_QOS
         )
@@ -310,10 +376,21 @@ class Watcher:
             values = {kv.key: kv.value for kv in s.values}
             if s.name.endswith(instrumentation.MATCHED_STATUS):
                 self.matched.update({k: int(v) for k, v in values.items()})
+            elif (refused := parse_refusals(s)) is not None:
+                node, counts = refused
+                mine = self.refusals.setdefault(node, {})
+                for key, n in counts.items():  # counts only grow: keep the largest seen
+                    mine[key] = max(n, mine.get(key, 0))
             elif s.name == "puma_sim: plant" and "time_s" in values:
-                self.sim_time = max(self.sim_time, float(values["time_s"]))
+                self.plant = values
+                t = float(values["time_s"])
+                if t > self.sim_time:
+                    self.sim_time, self.progressed = t, time.monotonic()
             elif s.name == "recorder":
+                clock = self.recorder_counts.get(topics.CLOCK, 0)
                 self.recorder_counts = {k: int(v) for k, v in values.items()}
+                if self.recorder_counts.get(topics.CLOCK, 0) > clock:
+                    self.progressed = time.monotonic()
                 # Data topics only: the recorder records its own reports and the log.
                 self.recorded.append(
                     sum(n for k, n in self.recorder_counts.items() if k not in QUIET)
@@ -469,231 +546,693 @@ def fault_argv(injector_params: dict, onset: str) -> list:
     return argv + ["--onset", str(onset)]
 
 
-def node_processes(layout: str, scenario: Path, overrides: dict, env: dict, logs: Path) -> list:
-    """The graph's processes, the one hosting the recorder first: one per node, or one
-    graph_container hosting all five.
+def parameter_tables() -> dict:
+    """{node name: its parameter table} of the graph's five nodes (what each declares)."""
+    from fault_injector import injector as fi
+    from ftc_controller import law
+    from ftc_observers import pipeline as obs
+    from ftc_recording.recorder_node import NODE_PARAMETERS as RECORDER_PARAMETERS
+    from puma_sim import plant as ps
 
-    In a container a ``-p`` override would reach every node declaring that name, so the
-    per-node overrides go into a parameter file of their own (``logs/overrides.yaml``), read
-    after the scenario's.
+    return {
+        "recorder": RECORDER_PARAMETERS,
+        "fault_injector": fi.NODE_PARAMETERS + fi.FAULT_PARAMETERS,
+        "ftc_observers": obs.NODE_PARAMETERS,
+        "ftc_controller": law.NODE_PARAMETERS,
+        "puma_sim": ps.NODE_PARAMETERS,
+    }
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    """Nested YAML mappings as dotted names (``fault: {onset: 10}`` -> ``fault.onset``)."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+#: Parameters the runner gives a node beyond its table (a node that does not declare one
+#: ignores it: rclpy drops an undeclared override unless the node allows them).
+EXTRA_PARAMETERS = {"recorder": ("scenario_file",)}
+
+
+def resolve_scenario(path: Path, overrides: dict) -> dict:
+    """The scenario file ``path`` with ``overrides`` ({node name: {name: value}}) on top,
+    validated in full before anything starts; ValueError with one line saying what is wrong.
+
+    Refused: a file that is not a ROS 2 parameter file, a section that is no node of the
+    graph, a parameter a node does not declare (each with the closest known name), a value
+    of the wrong type or out of range, and nodes that disagree on what they share
+    (:meth:`ftc_analysis.headless.Scenario.check`).  The four graph nodes are resolved by
+    :meth:`ftc_analysis.headless.Scenario.load`, as the headless run reads the file; the
+    recorder against its own table.  A whole number given for a float parameter becomes a
+    float (``--set ftc_controller.kp=[50,50,50]``), as the nodes declare them.
+
+    The result is a ROS 2 parameter file, ``{node: {"ros__parameters": {name: value}}}``,
+    with every parameter the file or the overrides give, typed (the others keep the defaults
+    the nodes declare).
     """
-
-    def proc(key, args):
-        # The recorder stays at normal priority: it must not preempt the loop, and its
-        # queues absorb a delay (topics.DATA_QOS).
-        own = {**env, runtime.RT_PRIORITY_ENV: "0"} if key == NODES[0] else env
-        return NodeProcess(*key, args, env=own, log_path=logs / f"{key[1]}.log")
-
-    if layout == "processes":
-        return [proc(key, ros_args(overrides.get(key), [scenario])) for key in NODES]
     import yaml
 
+    from ftc_analysis.headless import Scenario
+    from ftc_common.parameters import load_node_parameters, resolve
+
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except yaml.YAMLError as err:
+        raise ValueError(f"not valid YAML ({' '.join(str(err).split())})") from None
+    if not isinstance(data, dict):
+        raise ValueError("expected a mapping of node names to ros__parameters")
+    for key in data:
+        name = str(key).lstrip("/")
+        if key != "/**" and name not in NODE_NAMES:
+            raise ValueError(
+                f"unknown section {key!r}{did_you_mean(name, NODE_NAMES)}; "
+                f"the sections are the node names {', '.join(NODE_NAMES)} (and /**)"
+            )
+    tables = parameter_tables()
+    given = {}
+    for node, table in tables.items():
+        values = _flatten(load_node_parameters(path, node))
+        values.update(overrides.get(node, {}))
+        known = {p.name for p in table}
+        for name in values:
+            if name not in known and name not in EXTRA_PARAMETERS.get(node, ()):
+                raise ValueError(
+                    f"{node} has no parameter {name!r}{did_you_mean(name, known)} "
+                    f"(its parameters: src/{tables_package(node)}/README.md)"
+                )
+        given[node] = values
+    graph = {n: {k: v for k, v in given[n].items()} for n in given if n != "recorder"}
+    try:
+        sc = Scenario.load(path, graph)
+    except ValueError as err:
+        raise ValueError(str(err).removeprefix(f"{path}, ")) from None
+    shared = Scenario(**{**sc.__dict__, "plant": {**sc.plant, "duration": 1.0}})
+    shared.check()  # the plant's duration 0 (until stopped) is a graph run's choice too
+    extra = {k: v for k, v in given["recorder"].items() if k in EXTRA_PARAMETERS["recorder"]}
+    try:
+        recorder = resolve(
+            tables["recorder"], {k: v for k, v in given["recorder"].items() if k not in extra}
+        )
+    except ValueError as err:
+        raise ValueError(f"section recorder: {err}") from None
+    resolved = {
+        "recorder": {**recorder, **extra},
+        "fault_injector": sc.injector,
+        "ftc_observers": sc.observer,
+        "ftc_controller": sc.controller,
+        "puma_sim": sc.plant,
+    }
+    return {
+        node: {"ros__parameters": {k: resolved[node][k] for k in given[node]}}
+        for node in NODE_NAMES
+        if given[node]
+    }
+
+
+def tables_package(node: str) -> str:
+    return NODE_NAMES[node][0]
+
+
+def node_processes(
+    layout: str, scenario: Path, process_argv: list, logs: Path, recorder_argv=None
+) -> list:
+    """The graph's processes, the one hosting the recorder first: one per node, or one
+    graph_container hosting all five; each given ``scenario`` (the resolved scenario: every
+    node's parameters, the runner's included) as its one parameter file and
+    ``process_argv`` (:func:`ftc_ros.runtime.process_argv`) as its process settings.
+
+    A recorder in a process of its own gets ``recorder_argv`` instead (default: normal
+    scheduling, no CPU latency request): it must not preempt the loop, and its queues absorb
+    a delay (topics.DATA_QOS).
+    """
+    if recorder_argv is None:
+        recorder_argv = runtime.process_argv(process_argv[1], 0, "off")
+
+    def proc(key, args):
+        return NodeProcess(*key, args, log_path=logs / f"{key[1]}.log")
+
+    if layout == "processes":
+        return [
+            proc(
+                key,
+                [
+                    *(recorder_argv if key == NODES[0] else process_argv),
+                    *ros_args(None, [scenario]),
+                ],
+            )
+            for key in NODES
+        ]
     from ftc_bringup.container import NODES as HOSTED
 
-    logs.mkdir(parents=True, exist_ok=True)
-    path = logs / "overrides.yaml"
-    path.write_text(
-        yaml.safe_dump(
-            {
-                name: {"ros__parameters": overrides[key]}
-                for name, key in NODE_NAMES.items()
-                if overrides.get(key)
-            }
-        )
-    )
     return [
         proc(
             ("ftc_bringup", "graph_container"),
-            ["--nodes", *HOSTED, *ros_args(None, [scenario, path])],
+            ["--nodes", *HOSTED, *process_argv, *ros_args(None, [scenario])],
         )
     ]
 
 
-def fail(procs, message: str, show_logs: bool = False) -> int:
-    """Print why the run failed, and the end of the log of every node that exited (of every
-    node with ``show_logs``); 1."""
-    print(f"run_scenario: {message}", file=sys.stderr)
-    for p in procs:
-        if p.proc is None or (p.alive() and not show_logs):
-            continue
-        tail = "\n    ".join(p.output().strip().splitlines()[-8:])
-        state = f"log {p.log_path}" if p.alive() else f"exited with {p.proc.returncode}"
-        print(f"  {p.name} ({state}):\n    {tail}", file=sys.stderr)
-    return 1
+#: Name suffix of the DiagnosticStatus in which every graph node counts the input it refused
+#: (docs/graph_contract.md): "<node name>: refused input", KeyValues "<topic>: <reason>" with
+#: the count (decimal) as value.
+REFUSED_STATUS = ": refused input"
 
 
-def run(args) -> int:
-    scenario = args.scenario or share_path("ftc_analysis", "scenarios", "paper_scenario.yaml")
-    if not Path(scenario).is_file():
-        print(f"run_scenario: no scenario file {scenario}", file=sys.stderr)
-        return 2
-    try:
-        plant_cfg = load_node_parameters(scenario, "puma_sim")
-        for node_name in ("fault_injector", "ftc_observers", "ftc_controller", "recorder"):
-            load_node_parameters(scenario, node_name)
-        duration = args.duration or float(plant_cfg.get("duration") or 20.0)
-        if not (duration > 0 and math.isfinite(duration)):
-            raise ValueError(f"puma_sim duration must be > 0 for a run, got {duration!r}")
-    except (ValueError, TypeError, OSError) as err:
-        print(f"run_scenario: scenario {scenario}: {err}", file=sys.stderr)
-        return 2
-    name = args.name or f"{datetime.now():%Y%m%d_%H%M%S}_{args.mode}"
-    bag, results = args.bags / name, args.results / name
-    if bag.exists() and any(bag.iterdir()):
-        print(
-            f"run_scenario: bag directory {bag} exists and is not empty (choose another "
-            "--name or --bags)",
-            file=sys.stderr,
-        )
-        return 2
-    try:
-        domain, domain_lock = reserve_domain(args.domain_id)  # held until the process exits
-    except ValueError as err:
-        print(f"run_scenario: {err}", file=sys.stderr)
-        return 2
-    env = {
-        "ROS_DOMAIN_ID": str(domain),
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get(
-            "ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"
-        ),
-    }
-    env["FTC_EXECUTOR"] = args.executor
-    env.update(scheduling_env(args.rt_priority, args.cpu_latency))
-    os.environ.update(env)
-    overrides = {
-        ("ftc_recording", "recorder"): {"output": str(bag)},
-        ("fault_injector", "injector"): {"arm_on_start": False},  # the service call arms it
-        # The observer follows the plant's timing: a lockstep observer in a real-time graph
-        # waits forever for the torque of a tick the controller skipped (it stops for good).
-        ("ftc_observers", "observer"): {"timing": args.timing},
-        ("ftc_controller", "controller"): {"mode": args.mode},
-        # start_subscribers: the plant itself must have matched every /joint_states
-        # subscriber the runner checks for before it publishes step 0.  wait_for_fault:
-        # each step integrates the injector's fault for it (in real time, at the latest
-        # at the next tick).
-        ("puma_sim", "plant"): {
-            "timing": args.timing,
-            "duration": duration,
-            "autostart": False,
-            "wait_for_fault": True,
-            "start_subscribers": EDGES[0][2],
-        },
-    }
-    for key, values in args.overrides.items():  # --set, on top of the runner's own
-        overrides.setdefault(key, {}).update(values)
-    print(
-        f"run {name}: mode {args.mode}, {args.timing}, {duration:g} s simulated, "
-        f"layout {args.layout}, executor {args.executor}, rt priority {args.rt_priority}, "
-        f"cpu latency {args.cpu_latency}{'' if args.cpu_latency == 'off' else ' µs'}, "
-        f"idle spin {args.idle_spin}, ROS_DOMAIN_ID={domain}, scenario {scenario}"
+def parse_refusals(status):
+    """``(node name, {(topic, reason): count})`` of a refusal status, None for any other
+    status; entries whose key is not ``<topic>: <reason>`` or whose value is not a whole
+    number are skipped."""
+    if not status.name.endswith(REFUSED_STATUS):
+        return None
+    node = status.name[: -len(REFUSED_STATUS)]
+    counts = {}
+    for kv in status.values:
+        topic, sep, reason = kv.key.partition(": ")
+        value = kv.value.strip()
+        if sep and topic and reason and value.isdigit():
+            counts[(topic, reason)] = int(value)
+    return node, counts
+
+
+def refusal_summary(refusals: dict) -> list:
+    """The lines of the refusal summary, one per node, topic and reason with a count > 0."""
+    return [
+        f"{node}: {topic}: {reason} {n}"
+        for node, counts in sorted(refusals.items())
+        for (topic, reason), n in sorted(counts.items())
+        if n > 0
+    ]
+
+
+#: The per-tick topics in the order one lockstep tick publishes them, and their publisher.
+TICK_ORDER = (
+    (topics.JOINT_STATES, "puma_sim"),
+    (topics.GROUND_TRUTH, "puma_sim"),
+    (topics.CLOCK, "puma_sim"),
+    (topics.VELOCITY_ESTIMATE, "ftc_observers"),
+    (topics.UNCERTAINTY_ESTIMATE, "ftc_observers"),
+    (topics.FAULT_ESTIMATE, "ftc_observers"),
+    (topics.TORQUE, "ftc_controller"),
+    (topics.REFERENCE, "ftc_controller"),
+    (topics.FAULT, "fault_injector"),
+)
+
+
+def stall_reason(counts: dict) -> str:
+    """Which node's topic stopped, from the recorder's per-topic counts: the first per-tick
+    topic (in tick order) behind the others; all level, the plant's next measurement."""
+    if not counts:
+        return "no count from the recorder at all"
+    got = [(t, node, counts.get(t, 0)) for t, node in TICK_ORDER]
+    top = max(c for _, _, c in got)
+    for t, node, c in got:
+        if c < top:
+            return f"{node} stopped publishing {t} ({c} recorded, {top} on the topics before it)"
+    return (
+        f"puma_sim did not publish the next {topics.JOINT_STATES} (every per-tick topic has "
+        f"{top} messages recorded)"
     )
-    procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    watcher = Watcher(ctx)
-    spinners = idle_spin.IdleSpinners() if args.idle_spin == "on" else None
+
+
+#: errno values of a bag or result that cannot be written, as the writer's log shows them.
+DISK_ERRNOS = (13, 28, 30, 122, 5)  # EACCES, ENOSPC, EROFS, EDQUOT, EIO
+_ERRNO_LINE = re.compile(r"(\w*Error): \[Errno (\d+)\] (.*)")
+
+
+def disk_error(text: str) -> str | None:
+    """The last "<Error>: [Errno N] ..." line of a log with a disk errno, or None."""
+    found = None
+    for line in text.splitlines():
+        m = _ERRNO_LINE.search(line)
+        if m and int(m.group(2)) in DISK_ERRNOS:
+            found = f"[Errno {m.group(2)}] {m.group(3).strip()}"
+    return found
+
+
+def process_state(pid: int) -> str:
+    """The state letter of a process (/proc/<pid>/stat: R, S, T = stopped ...), or "?"."""
     try:
-        if spinners:
-            spinners.start()
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return "?"
+
+
+class GraphRun:
+    """One run of the graph, phase by phase::
+
+        run = GraphRun(args)        # args: parse_args(...)
+        try:
+            run.prepare()           # scenario validated and written, domain, processes
+            run.start()             # processes started
+            run.wait_connected()    # every edge matched, as each publisher reports
+            run.inject()            # the scenario's fault, by the injector's services
+            run.go()                # the plant started
+            run.run()               # until the duration (stall detection)
+            run.stop()              # nodes stopped, the recorder last
+        finally:
+            run.close()
+        run.report(); run.analyse()
+
+    Every phase raises :class:`RunError` (message, exit code) when the run cannot go on.
+    ``bag`` and ``results`` default to ``<args.bags>/<name>`` and ``<args.results>/<name>``;
+    ``duration`` (s simulated, default the option's or the scenario's; 0 = until stopped).
+    """
+
+    def __init__(
+        self,
+        args,
+        bag: Path | None = None,
+        results: Path | None = None,
+        duration: float | None = None,
+    ):
+        self.args = args
+        self.name = args.name or f"{datetime.now():%Y%m%d_%H%M%S}_{args.mode}"
+        self.bag = Path(bag) if bag else args.bags / self.name
+        self.results = Path(results) if results else args.results / self.name
+        self.logs = self.results / "logs"
+        self.duration = duration
+        self.scenario_in = Path(
+            args.scenario or share_path("ftc_analysis", "scenarios", "paper_scenario.yaml")
+        )
+        self.scenario = self.results / "scenario.yaml"  # the resolved one, given to every node
+        self.params: dict = {}
+        self.procs: list = []
+        self.watcher = None
+        self.ctx = None
+        self.spinners = None
+        self.domain = self.domain_lock = None
+        self.started = False  # the plant was started: the bag belongs to a run
+        self.created: list = []  # directories this run created (removed if its start fails)
+        self.t_run = None
+        self.wall = math.nan
+        self.bag_counts: dict = {}
+
+    # -- phase 1
+    def runner_overrides(self, duration: float) -> dict:
+        a = self.args
+        return {
+            "recorder": {"output": str(self.bag)},
+            "fault_injector": {"arm_on_start": False},  # the service call arms it
+            # The observer follows the plant's timing: a lockstep observer in a real-time
+            # graph waits forever for the torque of a tick the controller skipped.
+            "ftc_observers": {"timing": a.timing},
+            "ftc_controller": {"mode": a.mode},
+            # start_subscribers: the plant itself must have matched every /joint_states
+            # subscriber the runner checks for before it publishes step 0.  wait_for_fault:
+            # each step integrates the injector's fault for it (in real time, at the latest
+            # at the next tick).
+            "puma_sim": {
+                "timing": a.timing,
+                "duration": duration,
+                "autostart": False,
+                "wait_for_fault": True,
+                "start_subscribers": EDGES[0][2],
+            },
+        }
+
+    def prepare(self) -> None:
+        """Validate the scenario and the overrides in full, claim the run name and a ROS
+        domain, write the resolved scenario; nothing is created before it is valid."""
+        import yaml
+
+        from ftc_common.parameters import load_node_parameters
+
+        a = self.args
+        where = f"scenario {self.scenario_in}"
+        if not self.scenario_in.is_file():
+            raise RunError(f"no scenario file {self.scenario_in}", EXIT_USAGE)
+        try:
+            plant_cfg = load_node_parameters(self.scenario_in, "puma_sim")
+            plant_cfg.update(a.overrides.get("puma_sim", {}))
+            duration = self.duration
+            if duration is None:
+                duration = a.duration or plant_cfg.get("duration") or 20.0
+            if not isinstance(duration, (int, float)) or isinstance(duration, bool):
+                raise ValueError(f"puma_sim.duration must be a number, got {duration!r}")
+            if not (duration >= 0 and math.isfinite(duration)) or (
+                self.duration is None and duration == 0
+            ):
+                raise ValueError(f"puma_sim duration must be > 0 for a run, got {duration!r}")
+            overrides = self.runner_overrides(float(duration))
+            for node, values in a.overrides.items():  # --set, on top of the runner's own
+                overrides.setdefault(node, {}).update(values)
+            overrides["puma_sim"]["duration"] = float(duration)
+            self.params = resolve_scenario(self.scenario_in, overrides)
+        except (ValueError, TypeError, OSError) as err:
+            raise RunError(f"{where}: {err}", EXIT_USAGE) from None
+        self.duration = float(duration)
+        plant = self.params["puma_sim"]["ros__parameters"]
+        self.rate = float(plant.get("rate", 1000.0))
+        if self.bag.exists() and (not self.bag.is_dir() or any(self.bag.iterdir())):
+            raise RunError(
+                f"bag directory {self.bag} exists and is not empty (choose another "
+                "--name or --bags)",
+                EXIT_USAGE,
+            )
+        try:
+            self.domain, self.domain_lock = reserve_domain(a.domain_id)  # held for the run
+        except ValueError as err:
+            raise RunError(str(err), EXIT_USAGE) from None
+        # The recorder stores the scenario it was given in the bag (parameter scenario_file).
+        self.params.setdefault("recorder", {"ros__parameters": {}})["ros__parameters"][
+            "scenario_file"
+        ] = str(self.scenario)
+        for d in (self.bag, self.logs):
+            self._mkdir(d)
+        try:
+            probe = self.bag / ".write_test"
+            probe.write_bytes(b"")
+            probe.unlink()
+            self.scenario.write_text(
+                f"# The scenario of run {self.name}: {self.scenario_in}\n"
+                "# with the runner's and the --set overrides, typed; every node's parameter file.\n"
+                + yaml.safe_dump(self.params, sort_keys=False)
+            )
+        except OSError as err:
+            raise RunError(
+                f"cannot write {err.filename or self.bag}: {err.strerror}", EXIT_DISK
+            ) from None
+        argv = runtime.process_argv(a.executor, a.rt_priority, a.cpu_latency)
+        self.procs = node_processes(a.layout, self.scenario, argv, self.logs)
+        for p in self.procs:  # the run's own domain, whatever the caller's environment says
+            p.env["ROS_DOMAIN_ID"] = str(self.domain)
+            p.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+    def _mkdir(self, d: Path) -> None:
+        missing = [q for q in (d, *d.parents) if not q.exists()]
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise RunError(
+                f"cannot create {err.filename or d}: {err.strerror}", EXIT_DISK
+            ) from None
+        if missing:
+            self.created.append(missing[-1])
+
+    def header(self) -> str:
+        a = self.args
+        return (
+            f"run {self.name}: mode {a.mode}, {a.timing}, {self.duration:g} s simulated, "
+            f"layout {a.layout}, executor {a.executor}, rt priority {a.rt_priority}, "
+            f"cpu latency {a.cpu_latency}{'' if a.cpu_latency == 'off' else ' µs'}, "
+            f"idle spin {a.idle_spin}, ROS_DOMAIN_ID={self.domain}, "
+            f"scenario {self.scenario_in}"
+        )
+
+    # -- phase 2
+    def start(self) -> None:
+        """The runner's own node on the run's domain, the idle spinners, every process."""
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=self.domain)
+        self.watcher = Watcher(self.ctx)
+        if self.args.idle_spin == "on":
+            self.spinners = idle_spin.IdleSpinners()
+            self.spinners.start()
             print(
-                f"  idle spin: {spinners.count} SCHED_IDLE busy loops "
+                f"  idle spin: {self.spinners.count} SCHED_IDLE busy loops "
                 f"(cpuidle driver: {idle_spin.cpuidle_driver()})"
             )
-        for p in procs:
+        for p in self.procs:
             p.start()
-        # 1. wait until every edge of the graph is matched (and nobody died)
-        t_start = time.monotonic()
-        deadline = t_start + args.timeout
-        while missing := watcher.missing_edges():
-            if not all(p.alive() for p in procs):
-                return fail(procs, "a node exited during start-up")
-            if time.monotonic() > deadline:
-                return fail(
-                    procs, f"graph not connected after {args.timeout:g} s: {'; '.join(missing)}"
-                )
-            watcher.spin(0.05)
-        print(
-            f"  graph connected: {len(procs)} process{'es' if len(procs) > 1 else ''}, "
-            f"{time.monotonic() - t_start:.1f} s after their start"
-        )
-        # 2. the fault, by the injector's services, as a user would
-        if args.fault_onset != "none":
-            from fault_injector import cli
+        self.t_start = time.monotonic()
 
-            inj = load_node_parameters(scenario, "fault_injector")
-            onset = (
-                args.fault_onset
-                if args.fault_onset is not None
-                else str(inj.get("fault.onset", 10.0))
-            )
-            argv = fault_argv(inj, onset)
-            fault_args = cli.parse_args(argv)
-            print(f"  inject_fault {' '.join(argv)}: ", end="")
-            if cli.run(fault_args, watcher.node) != 0:
-                return fail(procs, "the injector refused the scenario's fault")
-        # 3. go
-        answer = watcher.trigger("/puma_sim/start")
-        if not answer.success:
-            return fail(procs, f"plant did not start: {answer.message}")
-        progress = Progress(duration)
-        while watcher.sim_time < duration - 1e-9:
-            if not all(p.alive() for p in procs):
-                progress.done()
-                return fail(procs, "a node exited during the run")
-            watcher.spin(0.1)
-            progress.update(watcher.sim_time)
-        progress.done()
-        # 4. the plant holds at the end: wait until the last step has gone round the graph
-        # and into the bag, stop the nodes, then the recorder (in the container, the one
-        # process: the recorder closes the bag as it stops).
-        watcher.wait_quiet(procs[0])
-        wall = time.monotonic() - progress.t0
-        ticks = round(watcher.sim_time * float(plant_cfg.get("rate") or 1000.0)) + 1
-        if short := watcher.unrecorded(ticks, args.timing):
-            return fail(
-                procs,
-                f"the recorder missed messages: {', '.join(short)}; see {procs[0].log_path}",
-                show_logs=True,
-            )
-        cpu = ", ".join(
-            f"{p.executable} {c:.1f}" for p in procs if (c := p.cpu_seconds()) is not None
+    # -- phase 3
+    def wait_connected(self, timeout: float | None = None) -> None:
+        """Until every edge of the graph is matched, as its publisher reports."""
+        timeout = self.args.timeout if timeout is None else timeout
+        deadline = self.t_start + timeout
+        while missing := self.watcher.missing_edges():
+            if not all(p.alive() for p in self.procs):
+                raise RunError("a node exited during start-up")
+            if time.monotonic() > deadline:
+                raise RunError(f"graph not connected after {timeout:g} s: {'; '.join(missing)}")
+            self.watcher.spin(0.05)
+        n = len(self.procs)
+        print(
+            f"  graph connected: {n} process{'es' if n > 1 else ''}, "
+            f"{time.monotonic() - self.t_start:.1f} s after their start"
         )
-        print(f"  CPU time per process since start-up (s), over {wall:.1f} s of run: {cpu}")
-        for p in procs[1:]:
+
+    # -- phase 4
+    def inject(self, onset: str | None = None) -> None:
+        """The scenario's fault (``onset`` s, default --fault-onset or the scenario's), by the
+        injector's services as ``inject_fault`` calls them; nothing with --fault-onset none."""
+        onset = self.args.fault_onset if onset is None else onset
+        if onset == "none":
+            return
+        from fault_injector import cli
+
+        inj = self.params.get("fault_injector", {}).get("ros__parameters", {})
+        onset = onset if onset is not None else str(inj.get("fault.onset", 10.0))
+        argv = fault_argv(inj, onset)
+        print(f"  inject_fault {' '.join(argv)}: ", end="", flush=True)
+        if cli.run(cli.parse_args(argv), self.watcher.node) != 0:
+            raise RunError("the injector refused the scenario's fault")
+
+    # -- phase 5
+    def go(self) -> None:
+        """Start the plant (its ~/start service): from here the bag is the run's."""
+        answer = self.watcher.trigger("/puma_sim/start")
+        if not answer.success:
+            raise RunError(f"plant did not start: {answer.message}")
+        self.started = True
+        self.t_run = time.monotonic()
+        self.watcher.progressed = self.t_run
+
+    def check_alive(self) -> None:
+        if not all(p.alive() for p in self.procs):
+            raise RunError("a node exited during the run")
+
+    def check_stall(self) -> None:
+        """RunError(EXIT_STALLED) once simulated time has not advanced for --stall-timeout s."""
+        idle = time.monotonic() - self.watcher.progressed
+        if idle <= self.args.stall_timeout:
+            return
+        stopped = [
+            p.name for p in self.procs if p.proc is not None and process_state(p.proc.pid) == "T"
+        ]
+        raise RunError(
+            f"stalled: simulated time has not advanced for {idle:.0f} s of wall time "
+            f"(t = {self.watcher.sim_time:g} s): {stall_reason(self.watcher.recorder_counts)}"
+            + (f"; process stopped (SIGSTOP): {', '.join(stopped)}" if stopped else ""),
+            EXIT_STALLED,
+        )
+
+    def run(self) -> None:
+        """Until the plant reports the duration, with a progress line."""
+        progress = Progress(self.duration)
+        try:
+            while self.watcher.sim_time < self.duration - 1e-9:
+                self.check_alive()
+                self.check_stall()
+                self.watcher.spin(0.1)
+                progress.update(self.watcher.sim_time)
+        finally:
+            progress.done()
+
+    # -- phase 6
+    def stop(self, plant_first: bool = False) -> None:
+        """Wait until the last step has gone round the graph and into the bag, check that
+        every per-tick message is there (lockstep with a duration), stop the nodes, then
+        the recorder (in the container, the one process: it closes the bag as it stops).
+        ``plant_first``: stop the plant's process first (a plant without a duration)."""
+        w = self.watcher
+        if plant_first and len(self.procs) > 1:
+            self.procs[-1].stop()
+        self.wait_quiet()
+        self.wall = time.monotonic() - (self.t_run or self.t_start)
+        if self.duration > 0:
+            ticks = round(w.sim_time * self.rate) + 1
+            if short := w.unrecorded(ticks, self.args.timing):
+                raise RunError(
+                    f"the recorder missed messages: {', '.join(short)}; "
+                    f"see {self.procs[0].log_path}",
+                    show_logs=True,
+                )
+        cpu = ", ".join(
+            f"{p.executable} {c:.1f}" for p in self.procs if (c := p.cpu_seconds()) is not None
+        )
+        print(f"  CPU time per process since start-up (s), over {self.wall:.1f} s of run: {cpu}")
+        for p in self.procs[1:]:
             code = p.stop()
             if code not in (0, None):
                 print(f"  warning: {p.name} exited with {code} (see {p.log_path})")
-        watcher.wait_quiet(procs[0])
-        code = procs[0].stop()
+        self.wait_quiet()
+        code = self.procs[0].stop()
         if code != 0:
-            return fail(procs, f"{procs[0].name}, the recorder's process, exited with {code}")
-    finally:
-        for p in procs:
-            p.stop()
-        if spinners:
-            spinners.stop()
-        watcher.node.destroy_node()
-        ctx.try_shutdown()
-    print(f"  bag: {bag} ({watcher.recorded[-1]} messages)")
-    print(f"  logs: {results / 'logs'}")
-    if args.no_analysis:
-        return 0
-    from ftc_analysis import analyze
+            raise RunError(f"{self.procs[0].name}, the recorder's process, exited with {code}")
 
-    return analyze.main(
-        [str(bag), "--out", str(results), "--mode", args.mode, "--scenario", str(scenario)]
-    )
+    def wait_quiet(self) -> None:
+        try:
+            self.watcher.wait_quiet(self.procs[0])
+        except RuntimeError as err:
+            raise RunError(str(err)) from None
+
+    def close(self) -> None:
+        """Stop whatever still runs; after a failed start, remove the bag directory it
+        created (the run name stays free; the logs stay in results/<run>/logs)."""
+        for p in self.procs:
+            p.stop()
+        if self.spinners:
+            self.spinners.stop()
+        if self.watcher:
+            self.watcher.node.destroy_node()
+        if self.ctx:
+            self.ctx.try_shutdown()
+        if not self.started:
+            for d in self.created:
+                if (
+                    d == self.bag
+                    or self.bag.is_relative_to(d)
+                    and not self.results.is_relative_to(d)
+                ):
+                    shutil.rmtree(d, ignore_errors=True)
+        self._read_bag_counts()
+
+    def _read_bag_counts(self) -> None:
+        import yaml
+
+        try:
+            meta = yaml.safe_load((self.bag / "metadata.yaml").read_text())
+            info = meta["rosbag2_bagfile_information"]
+            self.bag_counts = {
+                t["topic_metadata"]["name"]: t["message_count"]
+                for t in info["topics_with_message_count"]
+            }
+        except (OSError, KeyError, TypeError, ValueError):
+            self.bag_counts = {}
+
+    def failure(self, err: RunError) -> int:
+        """Print why the run failed (the cause of a disk error from the logs) and the end of
+        the log of every node that exited (of every node with ``show_logs``); the exit code."""
+        code, message = err.code, str(err)
+        if code == EXIT_FAILED:
+            for p in self.procs:
+                if cause := disk_error(p.output()):
+                    code = EXIT_DISK
+                    message = f"the bag could not be written: {cause} (in {p.log_path})"
+                    break
+        print(f"run_scenario: {message}", file=sys.stderr)
+        if code in (EXIT_FAILED, EXIT_STALLED):
+            for p in self.procs:
+                if p.proc is None or (p.proc.poll() is None and not err.show_logs):
+                    continue
+                tail = "\n    ".join(p.output().strip().splitlines()[-8:])
+                done = p.proc.poll() is not None
+                state = f"exited with {p.proc.returncode}" if done else f"log {p.log_path}"
+                print(f"  {p.name} ({state}):\n    {tail}", file=sys.stderr)
+        if self.bag.exists() and self.started:
+            print(f"  bag (incomplete): {self.bag}", file=sys.stderr)
+        return code
+
+    # -- after the run
+    def report(self) -> int:
+        """The bag's message count (as ``bag_tools info`` counts it), the late ticks of a
+        real-time run and the refusals; EXIT_REFUSED if a node refused input (unless
+        --tolerate-refusals), else EXIT_OK."""
+        w = self.watcher
+        total = sum(self.bag_counts.values())
+        data = sum(n for t, n in self.bag_counts.items() if t not in QUIET)
+        print(
+            f"  bag: {self.bag} ({total} messages: {data} on the graph's topics, "
+            f"{total - data} on {', '.join(QUIET)})"
+        )
+        print(f"  logs: {self.logs}; scenario as run: {self.scenario}")
+        if self.args.timing == "realtime" and "late_ticks" in w.plant:
+            ticks = round(w.sim_time * self.rate)
+            late = int(w.plant["late_ticks"])
+            share = f" ({100 * late / ticks:.3f} %)" if ticks else ""
+            p99 = w.plant.get("command_latency_us_p99")
+            print(
+                f"  late ticks: {late} of {ticks}{share} (the torque of the previous tick not "
+                "there at the next)"
+                + (f"; command latency p99 {float(p99):.0f} µs" if p99 else "")
+            )
+        if lines := refusal_summary(w.refusals):
+            print("  refused input (node: topic: reason count):")
+            for line in lines:
+                print(f"    {line}")
+            if not self.args.tolerate_refusals:
+                print(
+                    "run_scenario: nodes refused input (exit 4; --tolerate-refusals to accept)",
+                    file=sys.stderr,
+                )
+                return EXIT_REFUSED
+        return EXIT_OK
+
+    def analyse(self) -> int:
+        from ftc_analysis import analyze
+
+        return analyze.main(
+            [
+                str(self.bag),
+                "--out",
+                str(self.results),
+                "--mode",
+                self.args.mode,
+                "--scenario",
+                str(self.scenario),
+            ]
+        )
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run(args) -> int:
+    graph = GraphRun(args)
+    try:
+        graph.prepare()
+    except RunError as err:
+        print(f"run_scenario: {err}", file=sys.stderr)
+        return err.code
+    print(graph.header(), flush=True)
+    code = EXIT_OK
+    try:
+        try:
+            graph.start()
+            graph.wait_connected()
+            graph.inject()
+            graph.go()
+            graph.run()
+            graph.stop()
+        except RunError as err:
+            code = graph.failure(err)
+        except KeyboardInterrupt:
+            code = EXIT_INTERRUPTED
+    finally:
+        if code == EXIT_INTERRUPTED:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C: no traceback
+        graph.close()
+    if code == EXIT_INTERRUPTED:
+        where = f"; bag (incomplete): {graph.bag}" if graph.started else ""
+        print(f"\nrun_scenario: interrupted: every node stopped{where}", file=sys.stderr)
+        return code
+    if code != EXIT_OK:
+        return code
+    code = graph.report()
+    if args.no_analysis:
+        return code
+    return graph.analyse() or code
 
 
 def main(argv=None):
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         return run(parse_args(argv))
     except RuntimeError as err:  # a node or service that stopped answering
         print(f"run_scenario: {err}", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         print("\nrun_scenario: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -1,9 +1,24 @@
-"""The life of a node process: executor, real-time priority, CPU wake-up latency, exit codes."""
+"""The life of a node process: executor, real-time priority, CPU wake-up latency, exit codes.
+
+A process's settings come, in this order of precedence, from its own command-line options
+(``--executor``, ``--rt-priority``, ``--cpu-latency``, before ``--ros-args``: what the
+scenario runner passes to the container and to every node process), else from the
+environment variables FTC_EXECUTOR, FTC_RT_PRIORITY and FTC_CPU_LATENCY_US, else from the
+defaults (single-threaded executor, normal scheduling, no CPU latency request)::
+
+    ros2 run ftc_bringup graph_container --executor events --rt-priority 50 --cpu-latency 0 \
+        --ros-args --params-file scenario.yaml
+    ros2 run puma_sim plant --rt-priority 50 --ros-args --params-file scenario.yaml
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 #: Executors a node can spin with (environment variable FTC_EXECUTOR, default "single").
 EXECUTORS = ("single", "events")
+#: Environment variable: the executor (one of EXECUTORS) when no ``--executor`` is given.
+EXECUTOR_ENV = "FTC_EXECUTOR"
 
 
 #: Environment variable: SCHED_FIFO priority (1-99) of the thread spinning a process's
@@ -94,7 +109,102 @@ def request_cpu_latency(logger, microseconds: int | None = None) -> bool:
     return True
 
 
-def spin(nodes, kind: str | None = None) -> None:
+@dataclass(frozen=True)
+class ProcessSettings:
+    """Executor, SCHED_FIFO priority (0 = normal) and CPU wake-up latency request (µs, None
+    = no request) of a node process; None in a field = take the environment's value."""
+
+    executor: str | None = None
+    rt_priority: int | None = None
+    cpu_latency_us: int | None = None
+    #: True when ``--cpu-latency off`` was given: no request, whatever the environment says.
+    cpu_latency_off: bool = False
+
+
+def _cpu_latency_arg(text: str):
+    if text == "off":
+        return "off"
+    if not text.isdigit():
+        raise ValueError(f"must be a whole number of µs >= 0 or 'off', got {text!r}")
+    return int(text)
+
+
+def add_process_arguments(ap) -> None:
+    """The process options (``--executor``, ``--rt-priority``, ``--cpu-latency``) on an
+    argparse parser; read them back with :func:`settings_from_args`."""
+    import argparse
+
+    def latency(text):
+        try:
+            return _cpu_latency_arg(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    ap.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default=None,
+        help=f"rclpy executor (default: ${EXECUTOR_ENV}, else single)",
+    )
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        choices=range(100),
+        default=None,
+        metavar="0-99",
+        help=f"SCHED_FIFO priority of the executor thread, 0 = normal scheduling "
+        f"(default: ${RT_PRIORITY_ENV}, else 0)",
+    )
+    ap.add_argument(
+        "--cpu-latency",
+        type=latency,
+        default=None,
+        metavar="US|off",
+        help=f"CPU wake-up latency (µs) to request while the process lives, off = none "
+        f"(default: ${CPU_LATENCY_ENV}, else none)",
+    )
+
+
+def settings_from_args(ns) -> ProcessSettings:
+    """The :class:`ProcessSettings` of options parsed with :func:`add_process_arguments`."""
+    off = ns.cpu_latency == "off"
+    return ProcessSettings(
+        executor=ns.executor,
+        rt_priority=ns.rt_priority,
+        cpu_latency_us=None if off else ns.cpu_latency,
+        cpu_latency_off=off,
+    )
+
+
+def process_argv(executor: str, rt_priority: int, cpu_latency: str) -> list:
+    """The command-line options that give a node process these settings (``cpu_latency``:
+    µs as text, or "off")."""
+    return [
+        "--executor",
+        executor,
+        "--rt-priority",
+        str(rt_priority),
+        "--cpu-latency",
+        str(cpu_latency),
+    ]
+
+
+def parse_process_settings(argv) -> ProcessSettings:
+    """The process options among ``argv`` (a node's argv without its ROS arguments; other
+    options are left alone).  ValueError for a bad value."""
+    import argparse
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message):
+            raise ValueError(message)
+
+    ap = Parser(add_help=False)
+    add_process_arguments(ap)
+    ns, _ = ap.parse_known_args(list(argv))
+    return settings_from_args(ns)
+
+
+def spin(nodes, kind: str | None = None, settings: ProcessSettings | None = None) -> None:
     """Spin a node, or several nodes on one executor, until their context shuts down.
 
     ``kind`` (default: environment variable FTC_EXECUTOR, else ``single``): ``single`` is
@@ -111,14 +221,16 @@ def spin(nodes, kind: str | None = None) -> None:
     from rclpy.executors import SingleThreadedExecutor
 
     nodes = list(nodes) if isinstance(nodes, (list, tuple)) else [nodes]
-    kind = kind or os.environ.get("FTC_EXECUTOR", "single")
+    settings = settings or ProcessSettings()
+    kind = kind or settings.executor or os.environ.get(EXECUTOR_ENV, "single")
     if kind not in EXECUTORS:
-        raise ValueError(f"FTC_EXECUTOR={kind!r}: must be one of {', '.join(EXECUTORS)}")
+        raise ValueError(f"{EXECUTOR_ENV}={kind!r}: must be one of {', '.join(EXECUTORS)}")
     context = nodes[0].context
     # Before the executor exists: its own threads inherit the policy; the middleware's,
     # created with the context, keep the normal one (all under SCHED_FIFO was worse).
-    raise_priority(nodes[0].get_logger())
-    request_cpu_latency(nodes[0].get_logger())
+    raise_priority(nodes[0].get_logger(), settings.rt_priority)
+    if not settings.cpu_latency_off:
+        request_cpu_latency(nodes[0].get_logger(), settings.cpu_latency_us)
     # What start-up built (rclpy, numba, the nodes: 130,000 objects in the container) stays;
     # left to the collector, a full collection of it stops the loop for 35 ms.
     gc.collect()
@@ -158,7 +270,7 @@ def run_node(make_node, label: str, args=None, on_exit=None) -> int:
     return run_nodes([(make_node, on_exit)], label, args)
 
 
-def run_nodes(factories, label: str, args=None) -> int:
+def run_nodes(factories, label: str, args=None, settings: ProcessSettings | None = None) -> int:
     """The whole life of a process of one or more nodes on one executor; the exit code.
 
     ``factories`` is a sequence of ``(make_node, on_exit)``.  Start-up errors (a parameter
@@ -191,7 +303,7 @@ def run_nodes(factories, label: str, args=None) -> int:
         return 2
     code = 0
     try:
-        spin([node for node, _ in nodes])
+        spin([node for node, _ in nodes], settings=settings)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as err:  # a bad FTC_EXECUTOR, FTC_RT_PRIORITY or FTC_CPU_LATENCY_US
