@@ -38,14 +38,10 @@ import sys
 import time
 from pathlib import Path
 
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
-from fault_injector import cli
-from ftc_analysis.headless import scenario_file
-from ftc_bringup import idle_spin
 from ftc_bringup import run_scenario as rs
 from ftc_bringup.processes import pids_with
 from ftc_ros import messages, runtime, topics
@@ -200,15 +196,17 @@ def diagnosis_window(samples, t0, t1):
     return win[-1][1], math.sqrt(sum(err) / (3 * len(err)))
 
 
-def wait_quiet(watcher, recorder, timeout: float = 30.0) -> None:
-    """Until two recorder reports show the same count (bounded: the recorder may be dead)."""
-    seen, deadline = len(watcher.recorded), time.monotonic() + timeout
-    while (
-        recorder.alive()
-        and time.monotonic() < deadline
-        and (len(watcher.recorded) < seen + 2 or watcher.recorded[-1] != watcher.recorded[-2])
-    ):
-        watcher.spin(0.1)
+def runner_args(args):
+    """The runner's options for this soak (``run_scenario.parse_args``): the same defaults
+    for what is not given, the rate on the plant and the observer."""
+    argv = ["--timing", args.timing, "--layout", args.layout, "--executor", args.executor]
+    argv += ["--idle-spin", args.idle_spin, "--fault-onset", repr(args.onset), "--name", "soak"]
+    if args.rt_priority is not None:
+        argv += ["--rt-priority", str(args.rt_priority)]
+    if args.cpu_latency is not None:
+        argv += ["--cpu-latency", args.cpu_latency]
+    argv += ["--set", f"puma_sim.rate={args.rate!r}", f"ftc_observers.rate={args.rate!r}"]
+    return rs.parse_args(argv)
 
 
 def main(argv=None) -> int:
@@ -217,70 +215,33 @@ def main(argv=None) -> int:
     if out.exists() and any(out.iterdir()):
         print(f"soak: {out} exists and is not empty", file=sys.stderr)
         return 2
-    out.mkdir(parents=True, exist_ok=True)
-    sc = yaml.safe_load(scenario_file().read_text())
-    for node_name in ("puma_sim", "ftc_observers"):
-        sc[node_name]["ros__parameters"]["rate"] = args.rate
-    scenario = out / "scenario.yaml"
-    scenario.write_text(yaml.safe_dump(sc))
-    domain, _lock = rs.reserve_domain(None)
-    env = {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    bag = out / "bag"
-    overrides = {
-        ("ftc_recording", "recorder"): {"output": str(bag)},
-        ("fault_injector", "injector"): {"arm_on_start": False},
-        ("ftc_observers", "observer"): {"timing": args.timing},
-        ("puma_sim", "plant"): {
-            "timing": args.timing,
-            "duration": 0.0,
-            "autostart": False,
-            "wait_for_fault": True,
-        },
-    }
-    os.environ["FTC_EXECUTOR"] = env["FTC_EXECUTOR"] = args.executor
-    # as the runner: the graph nodes' executor thread under SCHED_FIFO in real time
-    priority = (
-        args.rt_priority if args.rt_priority is not None else rs.default_rt_priority(args.timing)
-    )
-    latency = args.cpu_latency or rs.default_cpu_latency(args.timing)
-    env.update(rs.scheduling_env(priority, latency))
-    spin = (
-        args.idle_spin if args.idle_spin != "auto" else rs.default_idle_spin(args.timing, latency)
-    )
-    procs = rs.node_processes(args.layout, scenario, overrides, env, out / "logs")
+    ra = runner_args(args)
+    # The runner's phases (run_scenario.GraphRun): the plant without a duration, stopped
+    # when the time is up; the bag in <out>/bag, logs and the scenario as run in <out>.
+    graph = rs.GraphRun(ra, bag=out / "bag", results=out, duration=0.0)
+    try:
+        graph.prepare()
+    except rs.RunError as err:
+        print(f"soak: {err}", file=sys.stderr)
+        return err.code
+    bag, procs = graph.bag, graph.procs
     print(
         f"soak: {args.minutes:g} min wall, {args.rate:g} Hz {args.timing}, "
-        f"layout {args.layout}, executor {args.executor}, rt priority {priority}, "
-        f"cpu latency {latency}, idle spin {spin}, "
-        f"ROS_DOMAIN_ID={domain}, out {out}",
+        f"layout {ra.layout}, executor {ra.executor}, rt priority {ra.rt_priority}, "
+        f"cpu latency {ra.cpu_latency}, idle spin {ra.idle_spin}, "
+        f"ROS_DOMAIN_ID={graph.domain}, out {out}",
         flush=True,
     )
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    watcher = rs.Watcher(ctx)
-    counter = Counter(watcher.node)
     rss = {p.executable: [] for p in procs}
     rss[WRITER] = []  # the recorder's writer process (ftc_recording.bag_pipe)
     died = []
-    spinners = idle_spin.IdleSpinners() if spin == "on" else None
+    rec_code = None
     try:
-        if spinners:
-            spinners.start()
-        for p in procs:
-            p.start()
-        deadline = time.monotonic() + 60.0
-        while watcher.missing_edges():
-            if time.monotonic() > deadline or not all(p.alive() for p in procs):
-                print(f"soak: graph did not connect: {watcher.missing_edges()}", file=sys.stderr)
-                return 1
-            watcher.spin(0.05)
-        fault = cli.parse_args(["--shape", "paper", "--onset", str(args.onset)])
-        fault.joints = [2, 3]
-        print("  inject_fault --shape paper --joints 2 3: ", end="", flush=True)
-        if cli.run(fault, watcher.node) != 0:
-            return 1
-        if not watcher.trigger("/puma_sim/start").success:
-            return 1
+        graph.start()
+        counter = Counter(graph.watcher.node)
+        graph.wait_connected(timeout=60.0)
+        graph.inject()
+        graph.go()
         t_start = time.monotonic()
         next_sample = t_start
         while (wall := time.monotonic() - t_start) < args.minutes * 60.0:
@@ -292,30 +253,25 @@ def main(argv=None) -> int:
                 next_sample += args.sample
                 if int(wall) % 60 < args.sample:
                     print(
-                        f"  {wall:6.0f} s wall, t = {watcher.sim_time:8.2f} s simulated, RSS "
-                        + ", ".join(f"{k} {v[-1][1]:.0f}" for k, v in rss.items())
-                        + " MB",
+                        f"  {wall:6.0f} s wall, t = {graph.watcher.sim_time:8.2f} s simulated, "
+                        "RSS " + ", ".join(f"{k} {v[-1][1]:.0f}" for k, v in rss.items()) + " MB",
                         flush=True,
                     )
             died = [p.name for p in procs if not p.alive()]
             if died:
                 print(f"soak: {died} died", file=sys.stderr)
                 break
-            watcher.spin(0.05)
-        sim_end = watcher.sim_time
-        procs[-1].stop()  # the plant (or the container): the clock stops
-        wait_quiet(watcher, procs[0])
-        for p in procs[1:-1]:
-            p.stop()
-        wait_quiet(watcher, procs[0])
-        rec_code = procs[0].stop()
+            graph.watcher.spin(0.05)
+        sim_end = graph.watcher.sim_time
+        try:
+            rec_code = graph.stop(plant_first=True)
+        except rs.RunError as err:
+            print(f"soak: {err}", file=sys.stderr)
+            rec_code = rs.EXIT_FAILED
+    except rs.RunError as err:
+        return graph.failure(err)
     finally:
-        for p in procs:
-            p.stop()
-        if spinners:
-            spinners.stop()
-        watcher.node.destroy_node()
-        ctx.try_shutdown()
+        graph.close()
 
     tick = round(1e9 / args.rate)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]

@@ -910,7 +910,7 @@ class GraphRun:
             probe.unlink()
             self.scenario.write_text(
                 f"# The scenario of run {self.name}: {self.scenario_in}\n"
-                "# with the runner's and the --set overrides, typed; every node's parameter file.\n"
+                "# with the runner's and the --set overrides, typed: every node's parameters.\n"
                 + yaml.safe_dump(self.params, sort_keys=False)
             )
         except OSError as err:
@@ -950,6 +950,10 @@ class GraphRun:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=self.domain)
         self.watcher = Watcher(self.ctx)
+        if signal.getsignal(signal.SIGTERM) is _interrupt:
+            # rclpy.init installs a SIGINT handler of its own (to wake executors); main()'s
+            # takes SIGINT back (the runner's node spins with timeouts).
+            signal.signal(signal.SIGINT, _interrupt)
         if self.args.idle_spin == "on":
             self.spinners = idle_spin.IdleSpinners()
             self.spinners.start()
@@ -1036,13 +1040,20 @@ class GraphRun:
             progress.done()
 
     # -- phase 6
-    def stop(self, plant_first: bool = False) -> None:
+    def stop(self, plant_first: bool = False) -> int:
         """Wait until the last step has gone round the graph and into the bag, check that
         every per-tick message is there (lockstep with a duration), stop the nodes, then
         the recorder (in the container, the one process: it closes the bag as it stops).
-        ``plant_first``: stop the plant's process first (a plant without a duration)."""
+        ``plant_first``: stop the plant first (a plant without a duration, which never
+        holds): its process, or the container as a whole (the recorder closes the bag as it
+        stops; the last ticks in flight may be left out).  0, the recorder's exit code."""
         w = self.watcher
-        if plant_first and len(self.procs) > 1:
+        if plant_first and len(self.procs) == 1:
+            self.wall = time.monotonic() - (self.t_run or self.t_start)
+            if (code := self.procs[0].stop()) != 0:
+                raise RunError(f"{self.procs[0].name}, the recorder's process, exited with {code}")
+            return code
+        if plant_first:
             self.procs[-1].stop()
         self.wait_quiet()
         self.wall = time.monotonic() - (self.t_run or self.t_start)
@@ -1066,6 +1077,7 @@ class GraphRun:
         code = self.procs[0].stop()
         if code != 0:
             raise RunError(f"{self.procs[0].name}, the recorder's process, exited with {code}")
+        return code
 
     def wait_quiet(self) -> None:
         try:
@@ -1181,7 +1193,14 @@ class GraphRun:
         )
 
 
+#: The signal that interrupted the run (SIGINT or SIGTERM), if any.
+_interrupted: list = []
+
+
 def _interrupt(signum, frame):
+    """Ctrl-C or SIGTERM: remembered (the nodes, in the same process group, may exit before
+    the runner notices the signal: that is no failure of theirs), then KeyboardInterrupt."""
+    _interrupted.append(signum)
     raise KeyboardInterrupt
 
 
@@ -1203,7 +1222,7 @@ def run(args) -> int:
             graph.run()
             graph.stop()
         except RunError as err:
-            code = graph.failure(err)
+            code = EXIT_INTERRUPTED if _interrupted else graph.failure(err)
         except KeyboardInterrupt:
             code = EXIT_INTERRUPTED
     finally:
@@ -1224,6 +1243,7 @@ def run(args) -> int:
 
 def main(argv=None):
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
     try:
         return run(parse_args(argv))
     except RuntimeError as err:  # a node or service that stopped answering
