@@ -16,15 +16,30 @@ WS_ENV  := . $(VENV)/bin/activate && . install/setup.sh &&
 .PHONY: run report test lint format build venv lock clean
 .DEFAULT_GOAL := run
 
+# pip's output goes to $(VENV)/pip.log; on the terminal a line per 10 packages collected and
+# the outcome (the first set-up takes about a minute, most of it pip).
+PIP_PROGRESS := awk '{ print > "$(VENV)/pip.log" } \
+	/^Collecting / { n++; if (n % 10 == 1) { printf "  pip: %d packages collected (%s)\n", n, $$2; fflush() } } \
+	/^Installing collected packages/ { printf "  pip: installing %d packages\n", n; fflush() } \
+	/^(Successfully installed|ERROR)/ { print "  pip: " substr($$0, 1, 95) (length($$0) > 95 ? "..." : "") }'
+
 $(STAMP): requirements.txt constraints.txt
+	@echo "make: setting up $(VENV): a virtual environment with the pinned dependencies (requirements.txt, constraints.txt)"
 	$(PYTHON) -m venv $(VENV)
-	$(VPY) -m pip install --quiet --disable-pip-version-check -r requirements.txt -c constraints.txt
+	@echo "make: pip install -r requirements.txt -c constraints.txt (log: $(VENV)/pip.log)"
+	@rc=$$(mktemp); \
+	{ $(VPY) -m pip install --disable-pip-version-check --progress-bar off \
+		-r requirements.txt -c constraints.txt 2>&1; echo $$? > $$rc; } | $(PIP_PROGRESS); \
+	code=$$(cat $$rc); rm -f $$rc; \
+	if [ "$$code" != 0 ]; then echo "make: pip failed (exit $$code); see $(VENV)/pip.log"; fi; \
+	exit $$code
 	touch $@
 
 venv: $(STAMP)
 
 # --symlink-install: edits to Python sources take effect without a rebuild.
 $(BUILT): $(STAMP) $(PKG_FILES)
+	@echo "make: colcon build --symlink-install: the workspace's packages into install/"
 	. $(VENV)/bin/activate && colcon --log-base log build --symlink-install \
 		--base-paths src --build-base build --install-base install --event-handlers console_cohesion-
 	touch $@
