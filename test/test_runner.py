@@ -145,12 +145,54 @@ def test_process_settings_options_before_environment(monkeypatch):
     with pytest.raises(ValueError):
         runtime.parse_process_settings(["--cpu-latency", "soon"])
     # the runner passes the settings as options to every process, never through the env
-    argv = runtime.process_argv("single", 0, "off")
+    argv = runtime.process_argv("single", 7, "off")
     procs = rs.node_processes("processes", Path("s.yaml"), argv, Path("logs"))
-    for p in procs:
-        assert p.cmd[1 : 1 + len(argv)] == argv
-    assert procs[-1].cmd[1:7] == runtime.process_argv("single", 0, "off")
-    assert not any(k in p.env and p.env[k] != os.environ.get(k) for k in ("FTC_EXECUTOR",))
+    assert [p.cmd[1:7] for p in procs[1:]] == [argv] * 4
+    assert procs[0].cmd[1:7] == runtime.process_argv("single", 0, "off")  # the recorder
+    (container,) = rs.node_processes("container", Path("s.yaml"), argv, Path("logs"))
+    assert container.cmd[1 + container.cmd.index("plant") :][:6] == argv
+    for p in (*procs, container):
+        for k in (runtime.EXECUTOR_ENV, runtime.RT_PRIORITY_ENV, runtime.CPU_LATENCY_ENV):
+            assert p.env.get(k) == os.environ.get(k)
+
+
+def test_process_options_take_precedence_over_the_environment(ros_context, ros_env, tmp_path):
+    """A plant given --executor, --rt-priority and --cpu-latency spins with them although
+    its environment holds values it would refuse (exit 2 at start, test_runtime_timing)."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from ftc_bringup.processes import NodeProcess, ros_args
+    from ftc_ros import topics
+
+    bad = {runtime.EXECUTOR_ENV: "bogus", runtime.RT_PRIORITY_ENV: "urgent"}
+    params = {"timing": "realtime", "autostart": True, "start_subscribers": 1}
+    plant = NodeProcess(
+        "puma_sim",
+        "plant",
+        [*runtime.process_argv("single", 0, "off"), *ros_args(params, [scenario_file()])],
+        env={**ros_env, **bad},
+        log_path=tmp_path / "plant.log",
+    )
+    node = rclpy.create_node("probe", context=ros_context)
+    got = []
+    node.create_subscription(JointState, topics.JOINT_STATES, got.append, topics.DATA_QOS)
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    try:
+        plant.start()
+        deadline = time.monotonic() + 60
+        while len(got) < 10:  # it ticks: its executor spins
+            assert plant.alive(), plant.output()
+            assert time.monotonic() < deadline, plant.output()
+            ex.spin_once(timeout_sec=0.05)
+        assert plant.stop() == 0, plant.output()
+    finally:
+        plant.stop()
+        ex.shutdown()
+        node.destroy_node()
 
 
 def test_refusal_statuses_parsed_from_diagnostics(ros_context):

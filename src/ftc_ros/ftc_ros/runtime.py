@@ -279,15 +279,23 @@ def run_nodes(factories, label: str, args=None, settings: ProcessSettings | None
     spin (:func:`spin`) until SIGINT/SIGTERM or shutdown; each ``on_exit(node)`` (may be
     None) runs before its node is destroyed (e.g. to close a bag), and the process exits
     with 0 (2 for a bad FTC_EXECUTOR, FTC_RT_PRIORITY or FTC_CPU_LATENCY_US).
+
+    ``settings`` (default: the process options ``--executor``, ``--rt-priority`` and
+    ``--cpu-latency`` found in ``args``, default ``sys.argv``, before ``--ros-args``; a bad
+    one exits with 2) take precedence over those environment variables.
     """
     import sys
 
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
+    from rclpy.utilities import remove_ros_args
 
     try:
-        rclpy.init(args=args)
+        argv = sys.argv if args is None else args
+        if settings is None:
+            settings = parse_process_settings(remove_ros_args(argv)[1:])
+        rclpy.init(args=argv)
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"{label}: {err}", file=sys.stderr)
         return 2
