@@ -80,7 +80,7 @@ def start(duration: float, base: Path):
         lines.append(line)
         if line.strip().startswith("t =") and not line.strip().startswith("t =   0.00"):
             break
-    (recorder,) = pids_with("recorder", f"output:={bag}")
+    (recorder,) = pids_with("lib/ftc_recording/recorder", str(base / "results"))
     return run, lines, recorder, bag
 
 

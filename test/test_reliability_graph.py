@@ -343,7 +343,7 @@ def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
             lines.append(line)
             if line.strip().startswith("t =") and not line.strip().startswith("t =   0.00"):
                 break
-        (recorder,) = pids_with("recorder", f"output:={bag}")
+        (recorder,) = pids_with("lib/ftc_recording/recorder", str(tmp_path / "results"))
         try:
             os.kill(recorder, signal.SIGSTOP)
             time.sleep(0.5)  # the stall itself, not a wait for readiness

@@ -1209,6 +1209,7 @@ def run(args) -> int:
     try:
         graph.prepare()
     except RunError as err:
+        graph.close()  # what it created, if anything
         print(f"run_scenario: {err}", file=sys.stderr)
         return err.code
     print(graph.header(), flush=True)
