@@ -185,7 +185,8 @@ def check(p: Param, value, section: str | None = None):
     return value
 
 
-def _suggest(name: str, known) -> str:
+def suggest(name: str, known) -> str:
+    """ "; did you mean x?" for the closest of ``known``, or ""."""
     close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
     return f"; did you mean {close[0]}?" if close else ""
 
@@ -198,7 +199,7 @@ def resolve(table, overrides: dict | None = None, section: str | None = None) ->
     for name in overrides:
         if name not in known:
             of = f" of {section}" if section else ""
-            raise ValueError(f"{name}: unknown parameter{of}{_suggest(name, known)}")
+            raise ValueError(f"{name}: unknown parameter{of}{suggest(name, known)}")
     return {p.name: check(p, overrides.get(p.name, p.default), section) for p in table}
 
 
@@ -371,7 +372,7 @@ def validate_scenario(
     for key in wildcard + own:
         targets = _section_nodes(key, nodes)
         if not targets and "*" not in str(key):
-            errors.append(f"{key}: unknown section{_suggest(str(key).strip('/'), nodes)}")
+            errors.append(f"{key}: unknown section{suggest(str(key).strip('/'), nodes)}")
             continue
         try:
             params = section_parameters(document, key)
@@ -386,7 +387,7 @@ def validate_scenario(
                     where, of = key, f"any node {key} applies to"
                 else:
                     where = of = targets[0]
-                errors.append(f"{where}.{name}: unknown parameter of {of}{_suggest(name, known)}")
+                errors.append(f"{where}.{name}: unknown parameter of {of}{suggest(name, known)}")
             elif "*" in str(key):
                 for n in takers:
                     given[n][name] = value
@@ -394,7 +395,7 @@ def validate_scenario(
                 given[targets[0]][name] = value
     for node, values in (overrides or {}).items():
         if node not in tables:
-            errors.append(f"{node}: unknown section{_suggest(str(node), nodes)}")
+            errors.append(f"{node}: unknown section{suggest(str(node), nodes)}")
             continue
         given[node].update(values)
     out = {}
@@ -402,7 +403,7 @@ def validate_scenario(
         known = {p.name for p in table}
         for name in given[node]:
             if name not in known:
-                errors.append(f"{node}.{name}: unknown parameter of {node}{_suggest(name, known)}")
+                errors.append(f"{node}.{name}: unknown parameter of {node}{suggest(name, known)}")
         for p in table:
             try:
                 out.setdefault(node, {})[p.name] = check(

@@ -63,4 +63,11 @@ NODE_PARAMETERS = (
         units="messages",
         field=NODE_ONLY,
     ),
+    Param(
+        "scenario_file",
+        "",
+        "The scenario the run's nodes were given (the runner passes its resolved file), "
+        "stored in the bag so that the analysis reads back what was run; empty = none.",
+        field=NODE_ONLY,
+    ),
 )
