@@ -14,6 +14,13 @@ changed as given, and compares its estimates with the recorded ones on identical
 estimates, so tracking figures are those of the recorded run.)  ``--compare-headless``
 runs the same scenario without ROS (same mode, fault onset and duration) and prints the
 largest difference between the two runs' trajectories: in lockstep it should be zero.
+
+The scenario is the one recorded in the bag (the parameter file the run's nodes were given,
+``--set`` overrides included), unless ``--scenario`` names another; the summary says which,
+and ``<out>/scenario.yaml`` is a copy of it.  The summary and ``bag_metrics.json`` also
+report the ticks missing per topic (the series are paired by stamps: a missing tick is left
+out, never shifted onto its neighbour) and the messages that could not be decoded (skipped).
+A bad ``--replay`` is refused before the bag is read.
 """
 
 from __future__ import annotations
@@ -22,13 +29,14 @@ import argparse
 import dataclasses
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from ftc_analysis import figures, metrics, report
-from ftc_analysis.bag_series import BagError, series_from_bag
+from ftc_analysis.bag_series import BagError, scenario_of_bag, series_from_bag
 
 #: Metrics of the observers, compared between the recorded run and a replay.
 OBSERVER_METRICS = (
@@ -50,7 +58,8 @@ def parse_args(argv=None):
         "--scenario",
         type=Path,
         default=None,
-        help="scenario file the run used (default: the paper's)",
+        help="scenario file to analyse the bag with (default: the one recorded in the bag, "
+        "else the paper's)",
     )
     ap.add_argument("--mode", default=None, help="label of the run (default: from the bag)")
     ap.add_argument(
@@ -78,17 +87,32 @@ def parse_overrides(items) -> dict:
     return out
 
 
-def replay(series, scenario=None, overrides: dict | None = None):
-    """The recorded run's measurements and torques through an observer with ``overrides``.
-
-    Returns a copy of ``series`` whose estimates are the replayed observer's.
-    """
+def replay_pipeline(scenario=None, overrides: dict | None = None):
+    """The observer core of ``scenario`` with ``overrides``; ValueError naming a bad one."""
     from ftc_analysis.headless import Scenario
     from ftc_observers import pipeline as obs
 
-    sc = Scenario.load(scenario, {"ftc_observers": dict(overrides or {})})
-    pipe = obs.ObserverPipeline(obs.params_from_values(sc.observer))
+    try:
+        sc = Scenario.load(scenario, {"ftc_observers": dict(overrides or {})})
+        return obs.ObserverPipeline(obs.params_from_values(sc.observer))
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"--replay: {err}") from None
+
+
+def replay(series, scenario=None, overrides: dict | None = None):
+    """The recorded run's measurements and torques through an observer with ``overrides``.
+
+    Returns a copy of ``series`` whose estimates are the replayed observer's.  The observer
+    needs every tick's measurement and the torque before it: a series with missing ticks is
+    refused (ValueError).
+    """
+    pipe = replay_pipeline(scenario, overrides)
     y, tau, t = series.y, series.tau, series.t
+    missing = series.info.get("grid_ticks", len(t)) - len(t) if series.info else 0
+    if missing:
+        raise ValueError(
+            f"--replay needs every tick; the bag misses {missing} (see the gaps above)"
+        )
     ests = [pipe.reset(tuple(y[0]), float(t[0]))]
     for k in range(1, len(t)):
         ests.append(pipe.update(tuple(y[k]), tuple(tau[k - 1]), float(t[k])))
@@ -121,15 +145,20 @@ def compare_headless(series, scenario=None) -> dict:
     else:
         overrides["fault_injector"] = {"arm_on_start": False}
     sc = headless.Scenario.load(scenario, overrides)
-    n = len(series.t)
-    h = headless.run(sc, duration=(n - 1) * (series.t[1] - series.t[0]))
-    m = min(n - 1, len(h.t))
-    if not np.array_equal(series.t[:m], h.t[:m]):
+    h = headless.run(sc, duration=float(series.t[-1] - series.t[0]))
+    if not len(h.t) or h.t[0] != series.t[0]:
+        raise ValueError("the bag's ticks are not the headless run's (another start?)")
+    # Tick by tick, on the ticks both runs have (a tick missing from the bag is left out).
+    index = {t: i for i, t in enumerate(h.t)}
+    if any(t not in index for t in series.t[:-1]):
         raise ValueError("the bag's ticks are not the headless run's (another rate?)")
+    pairs = [(i, index[t]) for i, t in enumerate(series.t) if t in index]
+    ours = np.array([i for i, _ in pairs], dtype=int)
+    theirs = np.array([j for _, j in pairs], dtype=int)
     return {
-        name: float(np.abs(getattr(series, name)[:m] - getattr(h, name)[:m]).max())
+        name: float(np.abs(getattr(series, name)[ours] - getattr(h, name)[theirs]).max())
         for name in ("q", "qd", "y", "x2_hat", "delta_hat", "fault_hat", "tau", "fault")
-    } | {"ticks_compared": m}
+    } | {"ticks_compared": len(pairs)}
 
 
 def _fmt(v):
@@ -156,30 +185,77 @@ def comparison_table(rows: dict) -> str:
     return "\n".join(out)
 
 
+def data_report(info: dict) -> list[str]:
+    """Lines of the summary on what the bag lacks: gaps and unreadable messages per topic."""
+    lines = []
+    for topic, g in info.get("gaps", {}).items():
+        parts = []
+        if g["missing"]:
+            first = ", ".join(f"{t:.3f}" for t in g["first_missing_s"])
+            more = ", ..." if g["missing"] > len(g["first_missing_s"]) else ""
+            parts.append(f"{g['missing']} ticks missing (at {first}{more} s)")
+        if g["unpaired"]:
+            parts.append(f"{g['unpaired']} messages belong to no tick")
+        if g["duplicates"]:
+            parts.append(f"{g['duplicates']} duplicate stamps")
+        lines.append(f"  gaps: {topic}: " + "; ".join(parts))
+    for topic, u in info.get("unreadable", {}).items():
+        first = u["first"]
+        lines.append(
+            f"  unreadable: {topic}: {u['count']} messages skipped (first at log time "
+            f"{first['log_time_ns'] * 1e-9:.6f} s: {first['reason']})"
+        )
+    return lines
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     out = args.out or Path("results") / args.bag.name
+    with tempfile.TemporaryDirectory() as tmp:
+        return _main(args, out, Path(tmp))
+
+
+def _main(args, out: Path, tmp: Path) -> int:
+    from ftc_analysis.bag_series import load_scenario
+
     try:
         overrides = parse_overrides(args.replay)
-        from ftc_analysis.headless import Scenario
-
-        sc = Scenario.load(args.scenario)
-        s = series_from_bag(args.bag, sc.plant["uncertainty_scale"], args.mode)
-    except (BagError, ValueError, FileNotFoundError) as err:
+        text, source = scenario_of_bag(args.bag, args.scenario)
+        scenario = tmp / "scenario.yaml"
+        scenario.write_text(text)
+        sc, _ = load_scenario(args.bag, scenario)
+        sc.path = source
+        if overrides:
+            replay_pipeline(scenario, overrides)  # refused here, before the bag is read
+        s = series_from_bag(args.bag, None, args.mode, sc)
+    except (BagError, ValueError, OSError) as err:
         print(f"analyze_bag: {err}", file=sys.stderr)
         return 2
     m = metrics.of_series(s)
-    print(f"{args.bag}: {s.info['ticks']} ticks, {s.t[-1]:.3f} s simulated")
+    m["saturation_counts"] = s.info["saturation_counts"]
+    info = s.info
+    missing = info["grid_ticks"] - info["ticks"]
+    print(
+        f"{args.bag}: {info['ticks']} ticks, {s.t[-1]:.3f} s simulated"
+        + (f" ({missing} of {info['grid_ticks']} ticks incomplete, left out)" if missing else "")
+    )
+    print(f"  scenario: {source}")
+    for line in data_report(info):
+        print(line)
     print(report.results_table({s.mode: m}, {s.mode: float("nan")}))
     result = {
         "bag": str(args.bag),
-        "ticks": s.info["ticks"],
-        "counts": s.info["counts"],
+        "scenario": source,
+        "ticks": info["ticks"],
+        "grid_ticks": info["grid_ticks"],
+        "counts": info["counts"],
+        "gaps": info["gaps"],
+        "unreadable": info["unreadable"],
         "metrics": m,
     }
     if overrides:
         try:
-            r = replay(s, args.scenario, overrides)
+            r = replay(s, scenario, overrides)
         except ValueError as err:
             print(f"analyze_bag: {err}", file=sys.stderr)
             return 2
@@ -189,7 +265,7 @@ def main(argv=None) -> int:
         result["replay"] = {"overrides": overrides, "metrics": rm}
     if args.compare_headless:
         try:
-            diff = compare_headless(s, args.scenario)
+            diff = compare_headless(s, scenario)
         except ValueError as err:
             print(f"analyze_bag: {err}", file=sys.stderr)
             return 2
@@ -200,6 +276,7 @@ def main(argv=None) -> int:
         )
         result["headless_difference"] = diff
     out.mkdir(parents=True, exist_ok=True)
+    (out / "scenario.yaml").write_text(text)
     (out / "bag_metrics.json").write_text(json.dumps(result, indent=2))
     paths = [] if args.no_figures else figures.write_all({s.mode: s}, out / "figures")
     print(

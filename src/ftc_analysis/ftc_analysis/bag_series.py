@@ -1,57 +1,163 @@
 """A recorded run as the same time series the headless run produces.
 
-Reads a bag of this graph (any reader-compatible rosbag2 directory) with ``rosbags`` and
-aligns it per tick k (docs/graph_contract.md):
+Reads a bag of this graph (a rosbag2 directory; MCAP storage read with ``mcap``, any other
+storage with ``rosbags``) and aligns it per tick k (docs/graph_contract.md), by stamps,
+never by position:
 
 * stamped JointState topics (measurement, ground truth, velocity estimate, torque,
   reference) by their header stamps;
-* the observer's Float64MultiArray estimates (uncertainty, fault) by order: the observer
-  publishes exactly one of each per velocity estimate, so the i-th belongs to the i-th
-  velocity estimate's stamp;
-* the injector's fault by order against the torque stamps it answers;
+* the observer's Float64MultiArray estimates (uncertainty, fault), which carry no stamp, by
+  send time: the observer publishes uncertainty, fault, then the velocity estimate of the
+  same tick, so each belongs to the first velocity estimate sent at or after it;
+* the injector's fault (no stamp either) by send time: it answers the ground truth of its
+  tick, so it belongs to the last ground truth sent at or before it;
 * the per-joint fault status from the observer's stamped ``/diagnostics`` entries.
 
-Errors in the bag (missing topics, counts that do not match) raise :class:`BagError` with
-what is wrong, never a bare traceback.
+The send time is the publisher's (the middleware's source timestamp, MCAP publish time) where
+the recorder got it, else the recorder's receive time (MCAP log time), which keeps the
+publishers' order of one tick.
+
+What the bag lacks is reported, not guessed: the ticks missing per topic (on the plant's
+tick grid, from the first to the last measurement), unstamped messages that no tick claims,
+duplicate stamps, and messages that cannot be decoded or do not hold three joint values
+(skipped and counted per topic).  A tick enters the series only if every per-tick value is
+there; metrics are computed on the ticks that are.
+
+The scenario file of the run (:func:`recorded_scenario`) is read from the bag: the
+recorder's attachment ``scenario.yaml``, else metadata.yaml's ``custom_data`` entry.
+
+Errors that leave nothing to analyse (missing topics, no metadata, a damaged file) raise
+:class:`BagError` with what is wrong, never a bare traceback.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
+import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ftc_analysis.metrics import fault_onset
-from ftc_common.timebase import seconds
+from ftc_common.timebase import seconds, tick_ns
 from ftc_ros import topics
 from puma_sim.plant import uncertainty_acceleration
+
+#: Name of the scenario file in the bag (attachment and custom_data key; the recorder's).
+SCENARIO_NAME = "scenario.yaml"
+#: How many missing stamps per topic the report lists (the count is always complete).
+FIRST_MISSING = 5
+
+#: Per-tick topics and, per field used, the number of values it must hold.
+STAMPED = {
+    topics.JOINT_STATES: ("position",),
+    topics.GROUND_TRUTH: ("position", "velocity"),
+    topics.TORQUE: ("effort",),
+    topics.REFERENCE: ("position", "velocity", "effort"),
+    topics.VELOCITY_ESTIMATE: ("position", "velocity"),
+}
+UNSTAMPED = {
+    topics.UNCERTAINTY_ESTIMATE: ("data",),
+    topics.FAULT_ESTIMATE: ("data",),
+    topics.FAULT: ("data",),
+}
 
 
 class BagError(ValueError):
     """The bag cannot be analysed; the message says why."""
 
 
-def read_topics(path) -> dict:
-    """{topic: [(log_time_ns, message), ...]} of every message in the bag, in log order."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
+@dataclass
+class Received:
+    """One message as the bag holds it."""
 
-    from ftc_recording.bag import typestore
+    log_ns: int  # the recorder's receive time
+    sent_ns: int  # the publisher's send time (the receive time if the bag lacks it)
+    msg: object
 
-    path = Path(path)
+
+@dataclass
+class Recording:
+    """Every readable message of a bag, per topic in file order, and what could not be read."""
+
+    path: Path
+    messages: dict = field(default_factory=dict)  # topic -> [Received]
+    unreadable: dict = field(default_factory=dict)  # topic -> {"count", "first"}
+    attachments: dict = field(default_factory=dict)  # name -> bytes
+    custom_data: dict = field(default_factory=dict)
+
+    def skip(self, topic: str, log_ns: int, reason: str) -> None:
+        u = self.unreadable.setdefault(topic, {"count": 0, "first": None})
+        u["count"] += 1
+        if u["first"] is None:
+            u["first"] = {"log_time_ns": int(log_ns), "reason": reason}
+
+
+def _metadata(path: Path) -> dict:
     if not path.is_dir():
         raise BagError(f"{path}: not a bag directory")
-    if not (path / "metadata.yaml").is_file():
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
         raise BagError(
             f"{path}: no metadata.yaml (a bag cut short by a hard kill? "
             f"recover it: python -m ftc_recording.bag_tools recover {path})"
         )
-    out: dict = {}
     try:
-        with AnyReader([path], default_typestore=typestore()) as reader:
-            for conn, t, raw in reader.messages():
-                out.setdefault(conn.topic, []).append((t, reader.deserialize(raw, conn.msgtype)))
-    except (AnyReaderError, OSError, KeyError, ValueError, EOFError) as err:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        info["relative_file_paths"]
+    except (yaml.YAMLError, KeyError, TypeError) as err:
+        raise BagError(f"{meta}: not rosbag2 metadata ({err})") from None
+    return info
+
+
+def recorded_scenario(path) -> tuple[str | None, str]:
+    """(text of the scenario file recorded in the bag or None, where it was found)."""
+    path = Path(path)
+    info = _metadata(path)
+    if info.get("storage_identifier") == "mcap":
+        from mcap.reader import make_reader
+
+        for rel in info["relative_file_paths"]:
+            try:
+                with open(path / rel, "rb") as f:
+                    for a in make_reader(f).iter_attachments():
+                        if a.name == SCENARIO_NAME:
+                            return a.data.decode("utf-8"), f"attachment {SCENARIO_NAME}"
+            except Exception:  # noqa: BLE001 - a damaged file: custom_data may still say it
+                break
+    text = (info.get("custom_data") or {}).get(SCENARIO_NAME)
+    if text:
+        return str(text), f"metadata.yaml custom_data {SCENARIO_NAME}"
+    return None, "none recorded"
+
+
+def read_bag(path) -> Recording:
+    """Every message of the bag, decoded; undecodable ones skipped and counted per topic."""
+    from ftc_recording.bag import typestore
+
+    path = Path(path)
+    info = _metadata(path)
+    rec = Recording(path, custom_data=dict(info.get("custom_data") or {}))
+    store = typestore()
+    try:
+        if info.get("storage_identifier") == "mcap":
+            from mcap.reader import make_reader
+
+            for rel in info["relative_file_paths"]:
+                with open(path / rel, "rb") as f:
+                    reader = make_reader(f)
+                    for a in reader.iter_attachments():
+                        rec.attachments[a.name] = a.data
+                    for schema, channel, m in reader.iter_messages(log_time_order=False):
+                        _decode(rec, store, channel.topic, schema.name if schema else "", m)
+        else:
+            _read_with_rosbags(rec, store)
+    except BagError:
+        raise
+    except (OSError, EOFError) as err:
         raise BagError(f"{path}: cannot read the bag ({err})") from None
     except Exception as err:  # noqa: BLE001 - a corrupted file fails in the reader's depths
         raise BagError(
@@ -59,15 +165,103 @@ def read_topics(path) -> dict:
             f"({type(err).__name__}: {err}); try "
             f"python -m ftc_recording.bag_tools recover {path}"
         ) from None
-    return out
+    return rec
+
+
+def _decode(rec: Recording, store, topic: str, msgtype: str, m) -> None:
+    try:
+        msg = store.deserialize_cdr(bytes(m.data), msgtype)
+    except Exception as err:  # noqa: BLE001 - garbage fails anywhere in the deserializer
+        rec.skip(topic, m.log_time, f"cannot decode as {msgtype} ({type(err).__name__})")
+        return
+    sent = m.publish_time or m.log_time
+    rec.messages.setdefault(topic, []).append(Received(m.log_time, sent, msg))
+
+
+def _read_with_rosbags(rec: Recording, store) -> None:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([rec.path], default_typestore=store) as reader:
+        for conn, t, raw in reader.messages():
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as err:  # noqa: BLE001
+                rec.skip(conn.topic, t, f"cannot decode as {conn.msgtype} ({type(err).__name__})")
+                continue
+            rec.messages.setdefault(conn.topic, []).append(Received(t, t, msg))
+
+
+def read_topics(path) -> dict:
+    """{topic: [(log_time_ns, message), ...]} of every readable message, in log order."""
+    rec = read_bag(path)
+    return {t: [(r.log_ns, r.msg) for r in v] for t, v in rec.messages.items()}
 
 
 def _stamp(m) -> int:
     return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
 
-def _by_stamp(msgs, field):
-    return {_stamp(m): tuple(getattr(m, field)) for _, m in msgs}
+def _usable(rec: Recording, topic: str, fields, received: list) -> list:
+    """The messages of ``received`` whose ``fields`` hold three values; the rest skipped."""
+    out = []
+    for r in received:
+        bad = [f for f in fields if len(getattr(r.msg, f, ())) != 3]
+        if bad:
+            rec.skip(
+                topic,
+                r.log_ns,
+                "malformed: "
+                + ", ".join(f"{f} has {len(getattr(r.msg, f, ()))} values" for f in bad),
+            )
+        else:
+            out.append(r)
+    return out
+
+
+def _by_stamp(received: list) -> tuple[dict, int]:
+    """({stamp: Received}, duplicates): the first message of each stamp."""
+    out, dup = {}, 0
+    for r in received:
+        k = _stamp(r.msg)
+        if k in out:
+            dup += 1
+        else:
+            out[k] = r
+    return out, dup
+
+
+def pair_by_send_time(anchors: dict, received: list, side: str) -> tuple[dict, int]:
+    """Give each unstamped message the stamp of its anchor; ({stamp: Received}, unpaired).
+
+    ``anchors`` = {stamp: Received} of a stamped topic.  ``side="next"``: a message belongs
+    to the first anchor sent at or after it (of the ones it could belong to, the last one
+    sent before the anchor wins); ``side="previous"``: to the last anchor sent at or before
+    it (the first one sent after the anchor wins).  Messages no anchor claims are unpaired.
+    """
+    order = sorted(anchors.items(), key=lambda kv: kv[1].sent_ns)
+    times = [r.sent_ns for _, r in order]
+    out, unpaired = {}, 0
+    for r in received:
+        if side == "next":
+            i = bisect.bisect_left(times, r.sent_ns)
+            if i == len(order):
+                unpaired += 1
+                continue
+            k = order[i][0]
+            if k in out:
+                unpaired += 1  # an earlier message of the same anchor: superseded
+            out[k] = r
+        else:
+            i = bisect.bisect_right(times, r.sent_ns) - 1
+            if i < 0:
+                unpaired += 1
+                continue
+            k = order[i][0]
+            if k in out:
+                unpaired += 1  # a later message of the same anchor: the first one answered it
+                continue
+            out[k] = r
+    return out, unpaired
 
 
 def _status_steps(diag_msgs):
@@ -77,17 +271,20 @@ def _status_steps(diag_msgs):
         joints = {s.name: s for s in m.status if s.name.startswith("ftc_observers: joint_")}
         if len(joints) != 3:
             continue
-        levels = tuple(
-            int(joints[f"ftc_observers: joint_{i} fault"].level == 2) for i in (1, 2, 3)
-        )
-        onsets = tuple(
-            float(
-                {kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"].values}.get(
-                    "onset_s", "nan"
-                )
+        try:
+            levels = tuple(
+                int(joints[f"ftc_observers: joint_{i} fault"].level == 2) for i in (1, 2, 3)
             )
-            for i in (1, 2, 3)
-        )
+            onsets = tuple(
+                float(
+                    {
+                        kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"].values
+                    }.get("onset_s", "nan")
+                )
+                for i in (1, 2, 3)
+            )
+        except (KeyError, ValueError):
+            continue
         steps.append((_stamp(m), levels, onsets))
     steps.sort(key=lambda s: s[0])
     return steps
@@ -127,86 +324,145 @@ def controller_mode(diag_msgs) -> str | None:
     return None
 
 
-def series_from_bag(path, uncertainty_scale: float = 1.0, mode: str | None = None):
+def scenario_of_bag(path, scenario=None) -> tuple[str, str]:
+    """(text of the scenario file to analyse the bag with, where it came from): the file
+    ``scenario`` if given, else the one recorded in the bag, else the paper's."""
+    from ftc_analysis.headless import scenario_file
+
+    if scenario is not None:
+        return Path(scenario).read_text(), f"{scenario} (given with --scenario)"
+    text, where = recorded_scenario(path)
+    if text is None:
+        return scenario_file().read_text(), f"{scenario_file()} (the paper's: the bag has none)"
+    return text, f"recorded in the bag ({where})"
+
+
+def load_scenario(path, scenario=None):
+    """(the :class:`ftc_analysis.headless.Scenario` to analyse the bag with, where it came
+    from), as :func:`scenario_of_bag` chooses it."""
+    from ftc_analysis.headless import Scenario
+
+    text, source = scenario_of_bag(path, scenario)
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / SCENARIO_NAME
+        f.write_text(text)
+        try:
+            sc = Scenario.load(f)
+        except ValueError as err:
+            raise BagError(f"{path}: the scenario {source}: {err}") from None
+    sc.path = source
+    return sc, source
+
+
+def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, scenario=None):
     """The run recorded in ``path`` as a :class:`ftc_analysis.headless.Series`.
 
-    ``uncertainty_scale`` is the plant's (the true Δ is computed from the recorded ground
-    truth, for evaluation, as the headless run does); ``mode`` defaults to the controller
-    mode the bag's /diagnostics report.
+    ``scenario`` (a :class:`~ftc_analysis.headless.Scenario`, default: the one recorded in
+    the bag, else the paper's) gives the plant's rate (the tick grid), its
+    ``uncertainty_scale`` (the true Δ is computed from the recorded ground truth, for
+    evaluation, as the headless run does; the argument overrides it) and the torque limits
+    (a tick is saturated where |τ| is at the limit).  ``mode`` defaults to the controller
+    mode the bag's /diagnostics report.  ``info`` holds the per-topic counts, ``gaps``,
+    ``unreadable`` messages and ``scenario_source``.
     """
-    from ftc_analysis.headless import Series
+    from ftc_analysis.headless import Scenario, Series
 
-    by_topic = read_topics(path)
-    needed = (
-        topics.JOINT_STATES,
-        topics.GROUND_TRUTH,
-        topics.TORQUE,
-        topics.REFERENCE,
-        topics.VELOCITY_ESTIMATE,
-        topics.UNCERTAINTY_ESTIMATE,
-        topics.FAULT_ESTIMATE,
-    )
+    path = Path(path)
+    if scenario is None:
+        scenario, source = load_scenario(path)
+    else:
+        source = scenario.path or "given"
+    if not isinstance(scenario, Scenario):
+        raise TypeError("scenario must be a ftc_analysis.headless.Scenario")
+    if uncertainty_scale is None:
+        uncertainty_scale = scenario.plant["uncertainty_scale"]
+    rec = read_bag(path)
+    by_topic = rec.messages
+    needed = (*STAMPED, topics.UNCERTAINTY_ESTIMATE, topics.FAULT_ESTIMATE)
     missing = [t for t in needed if not by_topic.get(t)]
     if missing:
         raise BagError(f"{path}: no messages on {', '.join(missing)} (not a bag of this graph?)")
-    y = _by_stamp(by_topic[topics.JOINT_STATES], "position")
-    q = _by_stamp(by_topic[topics.GROUND_TRUTH], "position")
-    qd = _by_stamp(by_topic[topics.GROUND_TRUTH], "velocity")
-    tau = _by_stamp(by_topic[topics.TORQUE], "effort")
-    q_ref = _by_stamp(by_topic[topics.REFERENCE], "position")
-    qd_ref = _by_stamp(by_topic[topics.REFERENCE], "velocity")
-    qdd_ref = _by_stamp(by_topic[topics.REFERENCE], "effort")
-    vel = by_topic[topics.VELOCITY_ESTIMATE]
-    unc, fhat = by_topic[topics.UNCERTAINTY_ESTIMATE], by_topic[topics.FAULT_ESTIMATE]
-    if not len(vel) == len(unc) == len(fhat):
-        raise BagError(
-            f"{path}: the observer's outputs do not match in count (velocity "
-            f"{len(vel)}, uncertainty {len(unc)}, fault {len(fhat)}): messages lost"
+    stamped, duplicates = {}, {}
+    for topic, fields in STAMPED.items():
+        stamped[topic], duplicates[topic] = _by_stamp(_usable(rec, topic, fields, by_topic[topic]))
+    usable = {t: _usable(rec, t, f, by_topic.get(t, [])) for t, f in UNSTAMPED.items()}
+    paired, unpaired = {}, {}
+    for topic in (topics.UNCERTAINTY_ESTIMATE, topics.FAULT_ESTIMATE):
+        paired[topic], unpaired[topic] = pair_by_send_time(
+            stamped[topics.VELOCITY_ESTIMATE], usable[topic], "next"
         )
-    x1 = {_stamp(m): tuple(m.position) for _, m in vel}
-    x2 = {_stamp(m): tuple(m.velocity) for _, m in vel}
-    dh = {_stamp(m): tuple(u.data) for (_, m), (_, u) in zip(vel, unc, strict=False)}
-    fh = {_stamp(m): tuple(f.data) for (_, m), (_, f) in zip(vel, fhat, strict=False)}
-    faults = by_topic.get(topics.FAULT, [])
-    torque_stamps = [_stamp(m) for _, m in by_topic[topics.TORQUE]]
-    fault = {ns: tuple(f.data) for ns, (_, f) in zip(torque_stamps, faults, strict=False)}
+    faults_recorded = bool(by_topic.get(topics.FAULT))
+    if faults_recorded:
+        paired[topics.FAULT], unpaired[topics.FAULT] = pair_by_send_time(
+            stamped[topics.GROUND_TRUTH], usable[topics.FAULT], "previous"
+        )
 
-    ticks = sorted(set(y) & set(q) & set(tau) & set(q_ref) & set(x2))
+    # The tick grid: the plant's rate, from the first to the last measurement.
+    step = tick_ns(scenario.plant["rate"])
+    meas = sorted(stamped[topics.JOINT_STATES])
+    if len(meas) < 2:
+        raise BagError(f"{path}: fewer than two measurements recorded")
+    first, last = meas[0], meas[-1]
+    off_grid = [k for k in meas if (k - first) % step]
+    if off_grid:
+        raise BagError(
+            f"{path}: measurement stamps off the {scenario.plant['rate']:g} Hz grid "
+            f"(first {seconds(off_grid[0]):.9f} s): another rate than the scenario's?"
+        )
+    grid = range(first, last + step, step)
+    per_tick = {**stamped, **paired}
+    gaps = {}
+    for topic, values in per_tick.items():
+        absent = [k for k in grid if k not in values]
+        gaps[topic] = {
+            "missing": len(absent),
+            "first_missing_s": [seconds(k) for k in absent[:FIRST_MISSING]],
+            "unpaired": unpaired.get(topic, 0),
+            "duplicates": duplicates.get(topic, 0),
+        }
+    ticks = [k for k in grid if all(k in values for values in per_tick.values())]
     if len(ticks) < 2:
         raise BagError(f"{path}: fewer than two complete ticks recorded")
-    mode = mode or controller_mode(by_topic.get(topics.DIAGNOSTICS, [])) or "recorded"
-    zero = (0.0, 0.0, 0.0)
-    arr = lambda d, default=None: np.array([d.get(k, default) for k in ticks], dtype=float)  # noqa: E731
-    diag = by_topic.get(topics.DIAGNOSTICS, [])
+
+    mode = mode or controller_mode(read_diag(by_topic)) or "recorded"
+
+    def arr(topic, name):
+        d = per_tick[topic]
+        return np.array([tuple(getattr(d[k].msg, name)) for k in ticks], dtype=float)
+
+    diag = read_diag(by_topic)
     steps = _status_steps(diag)
     status = _step_function(ticks, [(ns, levels) for ns, levels, _ in steps], (0, 0, 0))
     learning = _step_function(ticks, _learning_steps(diag), False)
     detection = steps[-1][2] if steps else (math.nan,) * 3
-    qa, qda = arr(q), arr(qd)
+    qa, qda = arr(topics.GROUND_TRUTH, "position"), arr(topics.GROUND_TRUTH, "velocity")
     delta = np.array(
         [uncertainty_acceleration(a, b, uncertainty_scale) for a, b in zip(qa, qda, strict=False)]
     )
     nan3 = np.full((len(ticks), 3), math.nan)
     t = np.array([seconds(k) for k in ticks])
-    fault_arr = arr(fault, zero) if faults else np.zeros((len(ticks), 3))
+    fault_arr = arr(topics.FAULT, "data") if faults_recorded else np.zeros((len(ticks), 3))
+    tau = arr(topics.TORQUE, "effort")
+    limits = np.asarray(scenario.controller["torque_limits"], dtype=float)
+    saturated = np.abs(tau) >= limits  # the controller clips to the limit exactly
     return Series(
         mode=mode,
         t=t,
         q=qa,
         qd=qda,
-        y=arr(y),
-        x1_hat=arr(x1),
-        x2_hat=arr(x2),
-        delta_hat=arr(dh),
+        y=arr(topics.JOINT_STATES, "position"),
+        x1_hat=arr(topics.VELOCITY_ESTIMATE, "position"),
+        x2_hat=arr(topics.VELOCITY_ESTIMATE, "velocity"),
+        delta_hat=arr(topics.UNCERTAINTY_ESTIMATE, "data"),
         delta=delta,
-        fault_hat=arr(fh),
+        fault_hat=arr(topics.FAULT_ESTIMATE, "data"),
         z_eq=nan3,
         fault=fault_arr,
-        tau=arr(tau),
-        saturated=np.zeros((len(ticks), 3), dtype=bool),
-        q_ref=arr(q_ref),
-        qd_ref=arr(qd_ref),
-        qdd_ref=arr(qdd_ref),
+        tau=tau,
+        saturated=saturated,
+        q_ref=arr(topics.REFERENCE, "position"),
+        qd_ref=arr(topics.REFERENCE, "velocity"),
+        qdd_ref=arr(topics.REFERENCE, "effort"),
         status=np.array(status, dtype=int),
         detection_time=np.array(detection, dtype=float),
         learning=np.array(learning, dtype=bool),
@@ -215,7 +471,20 @@ def series_from_bag(path, uncertainty_scale: float = 1.0, mode: str | None = Non
         info={
             "bag": str(path),
             "ticks": len(ticks),
+            "grid_ticks": len(grid),
             "counts": {t: len(v) for t, v in by_topic.items()},
-            "faults_recorded": bool(faults),
+            "faults_recorded": faults_recorded,
+            "gaps": {
+                t: g for t, g in gaps.items() if g["missing"] or g["unpaired"] or g["duplicates"]
+            },
+            "unreadable": rec.unreadable,
+            "scenario_source": source,
+            "saturation_counts": [int(n) for n in saturated.sum(axis=0)],
+            "torque_limits": [float(x) for x in limits],
         },
     )
+
+
+def read_diag(by_topic) -> list:
+    """[(log_ns, DiagnosticArray)] of the bag."""
+    return [(r.log_ns, r.msg) for r in by_topic.get(topics.DIAGNOSTICS, [])]

@@ -6,6 +6,16 @@ schemas in ``ros2msg`` encoding holding the full message definition (dependencie
 in their metadata, and a ``rosbag2`` metadata record.  ``ros2 bag info``, Foxglove,
 PlotJuggler, ``rosbags`` and the ``mcap`` readers open it.
 
+Each message keeps two times, as rosbag2 (Jazzy) stores them: ``log_time`` when the recorder
+received it and ``publish_time`` when its publisher sent it (the middleware's source
+timestamp); the MCAP ``sequence`` is the publisher's publication sequence number when the
+middleware gives one (a gap in it is a message the recorder did not get).
+
+Files that say how the run was made (the scenario parameter file every node was given) go
+into the bag twice: as an MCAP attachment, written at once so that it survives a hard kill
+and :func:`recover`, and as an entry of ``custom_data`` in metadata.yaml (a string map in
+rosbag2's metadata version 9), which rosbag2's own API reads (:meth:`BagWriter.attach`).
+
 Durability: :meth:`BagWriter.flush` closes the chunk in progress and hands it to the OS;
 the recorder calls it once a second, so a hard kill loses at most the last second, and
 :func:`recover` rebuilds ``metadata.yaml`` (and a readable index) from what is on disk.
@@ -13,7 +23,9 @@ the recorder calls it once a second, so a hard kill loses at most the last secon
 
 from __future__ import annotations
 
+import errno
 import os
+import shutil
 from pathlib import Path
 
 import yaml
@@ -42,6 +54,33 @@ QOS_DEFAULTS = {
     "liveliness_lease_duration": _INFINITE,
     "avoid_ros_namespace_conventions": False,
 }
+
+
+#: Media types of attachments that are text (their content also goes to custom_data).
+TEXT_MEDIA_TYPES = ("application/yaml", "application/json")
+#: Name and media type of the attached scenario parameter file.
+SCENARIO_ATTACHMENT = ("scenario.yaml", "application/yaml")
+
+#: What a disk error means, for a one-line report (errno -> words).
+DISK_ERRORS = {
+    errno.ENOSPC: "no space left on device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "read-only file system",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.EIO: "input/output error",
+}
+
+
+def disk_error_cause(err: OSError) -> str:
+    """``"no space left on device (ENOSPC)"`` and the like, for an OSError of a write."""
+    code = err.errno
+    if code is None:
+        return str(err)
+    words = DISK_ERRORS.get(code) or os.strerror(code).lower()
+    name = errno.errorcode.get(code, str(code))
+    where = f": {err.filename}" if err.filename else ""
+    return f"{words} ({name}){where}"
 
 
 def typestore():
@@ -98,6 +137,8 @@ class BagWriter:
         self.compression = compression
         self.topics: dict[str, dict] = {}  # name -> {type, qos, hash, channel, count}
         self._schemas: dict[str, int] = {}
+        self.custom_data: dict[str, str] = {}
+        self.attachments: list[str] = []
         self.start_ns: int | None = None
         self.end_ns = 0
         self.closed = False
@@ -134,20 +175,44 @@ class BagWriter:
         }
         return channel
 
-    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
-        """Append one serialized (CDR) message received at ``log_time_ns``."""
+    def write(
+        self,
+        topic: str,
+        log_time_ns: int,
+        data: bytes,
+        publish_time_ns: int | None = None,
+        sequence: int | None = None,
+    ) -> None:
+        """Append one serialized (CDR) message received at ``log_time_ns``, sent at
+        ``publish_time_ns`` (default: the receive time) with the publisher's ``sequence``
+        number (default: the topic's message count)."""
         t = self.topics[topic]
         self._mcap.add_message(
             channel_id=t["channel"],
             log_time=log_time_ns,
-            publish_time=log_time_ns,
+            publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
             data=bytes(data),
-            sequence=t["count"],
+            sequence=t["count"] if sequence is None else sequence & 0xFFFFFFFF,
         )
         t["count"] += 1
         if self.start_ns is None or log_time_ns < self.start_ns:
             self.start_ns = log_time_ns
         self.end_ns = max(self.end_ns, log_time_ns)
+
+    def attach(self, name: str, media_type: str, data: bytes, log_time_ns: int = 0) -> None:
+        """Store a file in the bag: an MCAP attachment now, and (text media types) the entry
+        ``name`` of metadata.yaml's ``custom_data`` when the bag is closed."""
+        data = bytes(data)
+        self._mcap.add_attachment(
+            create_time=log_time_ns,
+            log_time=log_time_ns,
+            name=name,
+            media_type=media_type,
+            data=data,
+        )
+        self.attachments.append(name)
+        if media_type in TEXT_MEDIA_TYPES or media_type.startswith("text/"):
+            self.custom_data[name] = data.decode("utf-8", errors="replace")
 
     @property
     def message_count(self) -> int:
@@ -177,15 +242,31 @@ class BagWriter:
         _write_metadata(self.path, meta)
         self.closed = True
 
+    def abandon(self) -> None:
+        """Close the file without finishing it (after a write error); never raises."""
+        self.closed = True
+        try:
+            self._stream.close()
+        except OSError:
+            pass
+
     def metadata(self) -> dict:
         counts = {name: t["count"] for name, t in self.topics.items()}
         topics = [(name, t["type"], t["qos"], t["hash"]) for name, t in self.topics.items()]
         return bag_metadata(
-            self.file_name, topics, counts, self.start_ns or 0, self.end_ns, self.compression
+            self.file_name,
+            topics,
+            counts,
+            self.start_ns or 0,
+            self.end_ns,
+            self.compression,
+            self.custom_data,
         )
 
 
-def bag_metadata(file_name, topics, counts, start_ns, end_ns, compression="none") -> dict:
+def bag_metadata(
+    file_name, topics, counts, start_ns, end_ns, compression="none", custom_data=None
+) -> dict:
     """metadata.yaml content (rosbag2 format version 9) for one MCAP file."""
     duration = max(0, end_ns - start_ns)
     total = sum(counts.values())
@@ -222,10 +303,14 @@ def bag_metadata(file_name, topics, counts, start_ns, end_ns, compression="none"
                     "message_count": total,
                 }
             ],
-            "custom_data": {"chunk_compression": compression},
+            "custom_data": {"chunk_compression": compression, **(custom_data or {})},
             "ros_distro": "jazzy",
         }
     }
+
+
+class BagDiskError(OSError):
+    """A bag could not be written (full disk, read-only file system...); says which."""
 
 
 def _write_metadata(path: Path, meta: dict) -> None:
@@ -242,7 +327,7 @@ def recover(path) -> dict:
     metadata.yaml.  Returns the metadata.
     """
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Schema
+    from mcap.records import Attachment, Channel, Message, Schema
     from mcap.stream_reader import StreamReader
 
     path = Path(path)
@@ -256,7 +341,7 @@ def recover(path) -> dict:
             raise ValueError(
                 f"{src}: not an MCAP file (no MCAP magic at its start); left as it is"
             )
-    schemas, channels, messages = {}, {}, []
+    schemas, channels, messages, attachments = {}, {}, [], []
     stopped = None
     with open(src, "rb") as f:
         try:
@@ -266,7 +351,17 @@ def recover(path) -> dict:
                 elif isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Message):
-                    messages.append((record.channel_id, record.log_time, record.data))
+                    messages.append(
+                        (
+                            record.channel_id,
+                            record.log_time,
+                            record.data,
+                            record.publish_time,
+                            record.sequence,
+                        )
+                    )
+                elif isinstance(record, Attachment):
+                    attachments.append(record)
         except (McapError, EOFError, ValueError, OverflowError, MemoryError) as err:
             # the interrupted tail, or damage (a garbage length reads as 2^64 - 1):
             # everything complete before it is kept
@@ -276,15 +371,33 @@ def recover(path) -> dict:
                 "reason": str(err) or type(err).__name__,
             }
     tmpdir = path.parent / (path.name + ".recovering")
-    writer = BagWriter(tmpdir, file_name=src.name)
-    for ch in channels.values():
-        qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "[]")) or []
-        writer.add_topic(
-            ch.topic, schemas[ch.schema_id].name, qos, ch.metadata.get("topic_type_hash") or None
-        )
-    for cid, t, payload in messages:
-        writer.write(channels[cid].topic, t, payload)
-    writer.close()
+    if tmpdir.exists():  # left by a recover that was killed: ours, and incomplete
+        shutil.rmtree(tmpdir)
+    writer = None
+    try:
+        writer = BagWriter(tmpdir, file_name=src.name)
+        for a in attachments:
+            writer.attach(a.name, a.media_type, a.data, a.log_time)
+        for ch in channels.values():
+            qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "[]")) or []
+            writer.add_topic(
+                ch.topic,
+                schemas[ch.schema_id].name,
+                qos,
+                ch.metadata.get("topic_type_hash") or None,
+            )
+        for cid, t, payload, sent, seq in messages:
+            writer.write(channels[cid].topic, t, payload, sent, seq)
+        writer.close()
+    except OSError as err:
+        # A full or read-only disk: nothing of the bag is touched, nothing is left behind.
+        if writer is not None:
+            writer.abandon()
+        shutil.rmtree(tmpdir, ignore_errors=True)
+        raise BagDiskError(
+            f"{path}: cannot write the recovered bag ({disk_error_cause(err)}); "
+            "the bag is left as it was"
+        ) from None
     (tmpdir / src.name).replace(src)
     (tmpdir / "metadata.yaml").replace(path / "metadata.yaml")
     tmpdir.rmdir()

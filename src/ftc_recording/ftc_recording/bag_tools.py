@@ -6,7 +6,11 @@
 ``info`` prints what ``ros2 bag info`` prints (duration, start, per-topic type and count)
 from metadata.yaml.  ``recover`` rebuilds the MCAP index and metadata.yaml of a bag whose
 recorder was killed (SIGKILL, power loss): every chunk the recorder flushed (once a second)
-is kept, an interrupted last chunk is dropped (:func:`ftc_recording.bag.recover`).
+is kept, an interrupted last chunk is dropped (:func:`ftc_recording.bag.recover`).  If the
+recovered bag cannot be written (a full disk, a read-only file system) the bag is left as it
+was, nothing else stays behind, and one line says why (exit code 3).
+
+Exit codes: 0 done, 2 not a bag this tool can read or recover, 3 a disk error.
 """
 
 from __future__ import annotations
@@ -17,7 +21,10 @@ from pathlib import Path
 
 import yaml
 
-from ftc_recording.bag import recover
+from ftc_recording.bag import BagDiskError, disk_error_cause, recover
+
+#: Exit code of a disk error (full, read-only), as the recorder's writer process uses it.
+EXIT_DISK_ERROR = 3
 
 
 def info(path: Path) -> str:
@@ -69,6 +76,12 @@ def main(argv=None) -> int:
     except (FileNotFoundError, FileExistsError, ValueError) as err:
         print(f"bag_tools: {err}", file=sys.stderr)
         return 2
+    except BagDiskError as err:
+        print(f"bag_tools: {err}", file=sys.stderr)
+        return EXIT_DISK_ERROR
+    except OSError as err:
+        print(f"bag_tools: {args.bag}: {disk_error_cause(err)}", file=sys.stderr)
+        return EXIT_DISK_ERROR
     return 0
 
 

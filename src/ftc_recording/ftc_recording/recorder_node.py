@@ -19,12 +19,29 @@ On SIGINT or SIGTERM, and if the recorder is killed hard, the writer finishes th
 writer flushes the chunk in progress to disk, so if both are killed (or the power fails)
 ``python -m ftc_recording.bag_tools recover <bag>`` loses at most the last second.
 
+Each message is stored with its receive time (MCAP log time), its publisher's send time
+(the middleware's source timestamp: MCAP publish time, as rosbag2 stores it) and the
+publisher's publication sequence number (MCAP sequence), from the subscription's message
+info (under rclpy's EventsExecutor, which cannot pass it, the send time is the receive time
+and the sequence the topic's count).
+
+With ``scenario_file`` set, that file (the parameter file the graph's nodes were given)
+goes into the bag as the attachment ``scenario.yaml`` and as metadata.yaml's
+``custom_data`` entry of the same name (:meth:`ftc_recording.bag.BagWriter.attach`); the
+analysis reads it back.
+
 Once a second (wall clock) it reports its per-topic counts on ``/diagnostics``.
+
+If the writer process fails (a full disk, a read-only file system) the recorder prints one
+line on standard error, ``recorder: bag writer failed: the writer of <bag> exited with 3:
+bag_pipe: <bag>: disk error, recording stopped: <cause>; ...``, reports it on
+``/diagnostics`` (level ERROR) and exits with :data:`EXIT_WRITER_FAILED` (3).
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import re
 import sys
 import time
@@ -36,9 +53,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ftc_common.parameters import Param
-from ftc_recording.bag import message_definition
-from ftc_recording.bag_pipe import BagPipe
+from ftc_recording.bag import SCENARIO_ATTACHMENT, message_definition
+from ftc_recording.bag_pipe import BagPipe, WriterFailed
 from ftc_ros import params, runtime, topics
+
+#: Exit code of the recorder once its writer process has failed (e.g. a disk error).
+EXIT_WRITER_FAILED = 3
 
 NODE_PARAMETERS = (
     Param(
@@ -71,6 +91,12 @@ NODE_PARAMETERS = (
         "recorder can fall behind by; as deep as the publishers' (topics.DATA_QOS).",
         1,
         100000,
+    ),
+    Param(
+        "scenario_file",
+        "",
+        "Scenario parameter file the graph's nodes were given, stored in the bag (attachment "
+        "scenario.yaml and metadata custom_data); empty = none.",
     ),
 )
 
@@ -107,12 +133,17 @@ class Recorder(Node):
         out = v["output"] or str(Path("bags") / datetime.now().strftime("%Y%m%d_%H%M%S"))
         self.exclude = re.compile(v["exclude"]) if v["exclude"] else None
         self.depth = v["queue_depth"]
+        scenario = Path(v["scenario_file"]).read_bytes() if v["scenario_file"] else None
         self.bag = BagPipe(out, compression=v["compression"])
+        if scenario is not None:
+            self.bag.attach(*SCENARIO_ATTACHMENT, scenario, time.time_ns())
+        self.failed: str | None = None
+        self.message_info = os.environ.get("FTC_EXECUTOR", "single") != "events"
         self.subs = {}
         self.skipped: set[str] = set()
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
         self.create_timer(v["discovery_period"], self.discover)
-        self.create_timer(v["write_period"], self.bag.hand_over)
+        self.create_timer(v["write_period"], self.hand_over)
         self.create_timer(v["flush_period"], self.bag.flush)
         self.create_timer(1.0, self.report)
         self.get_logger().info(f"recording every topic into {self.bag.path}")
@@ -147,13 +178,24 @@ class Recorder(Node):
                 digest if digest and digest.startswith("RIHS01_") else None,
             )
             self.subs[topic] = self.create_subscription(
-                cls,
-                topic,
-                lambda data, t=topic: self.bag.write(t, time.time_ns(), data),
-                qos,
-                raw=True,
+                cls, topic, self.callback(topic), qos, raw=True
             )
             self.get_logger().info(f"recording {topic} [{msgtype}]")
+
+    def callback(self, topic: str):
+        """The subscription callback of ``topic``: with the message info (send time, sequence
+        number) where the executor passes it; rclpy's EventsExecutor of these wheels fails on
+        such a callback, so under it (FTC_EXECUTOR=events) the send time is the receive time."""
+        write = self.bag.write
+        if not self.message_info:
+            return lambda data: write(topic, time.time_ns(), data)
+        return lambda data, info: write(
+            topic,
+            info.get("received_timestamp") or time.time_ns(),
+            data,
+            info.get("source_timestamp"),
+            info.get("publication_sequence_number"),
+        )
 
     def subscription_qos(self, infos) -> QoSProfile:
         reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
@@ -165,12 +207,23 @@ class Recorder(Node):
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         )
 
+    def hand_over(self) -> None:
+        try:
+            self.bag.hand_over()
+        except WriterFailed as err:
+            self.failed = str(err)
+            print(f"recorder: bag writer failed: {err}", file=sys.stderr, flush=True)
+            self.report()
+            raise SystemExit(EXIT_WRITER_FAILED) from None
+
     def report(self) -> None:
         counts = [KeyValue(key=name, value=str(n)) for name, n in self.bag.counts.items()]
         status = DiagnosticStatus(
-            level=DiagnosticStatus.OK,
+            level=DiagnosticStatus.ERROR if self.failed else DiagnosticStatus.OK,
             name="recorder",
-            message=f"{self.bag.message_count} messages in {self.bag.path}",
+            message=f"bag writer failed: {self.failed}"
+            if self.failed
+            else f"{self.bag.message_count} messages in {self.bag.path}",
             hardware_id=str(self.bag.path),
             values=counts,
         )
@@ -184,8 +237,8 @@ class Recorder(Node):
                 f"recorder: bag closed: {self.bag.path} ({self.bag.message_count} messages)",
                 file=sys.stderr,
             )
-        else:
-            print(f"recorder: the writer of {self.bag.path} exited with {code}", file=sys.stderr)
+        elif not self.failed:  # else said already
+            print(f"recorder: {self.bag.failure()}", file=sys.stderr)
 
 
 def main(args=None):
