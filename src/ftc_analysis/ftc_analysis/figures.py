@@ -158,9 +158,16 @@ def tracking_error(runs: dict, path) -> Path:
         ax.set_ylabel(f"|e{i + 1}| (rad)")
         ax.set_ylim(1e-8, 1.0)
         ax.legend(loc="lower right", fontsize=8, ncol=3)
-    axes[0].set_title("tracking error |q_d − q| per mode")
+    axes[0].set_title(f"tracking error |q_d − q| ({', '.join(runs)})")
     axes[-1].set_xlabel("t (s)")
     return _save(fig, path)
+
+
+def summary_title(runs: dict) -> str:
+    """Title of the tracking panels, naming the modes that are there and no other."""
+    if "ctc_nn" in runs and "ftc" in runs:
+        return "tracking error: without (ctc_nn) and with (ftc) fault compensation"
+    return f"tracking error ({', '.join(runs)})"
 
 
 def summary(runs: dict, path) -> Path:
@@ -169,12 +176,9 @@ def summary(runs: dict, path) -> Path:
     ref = runs.get("ftc") or next(iter(runs.values()))
     for row, i in enumerate((1, 2)):
         ax = axes[row, 0]
-        for mode, style in (("ctc_nn", "C1"), ("ftc", "C0")):
-            if mode in runs:
-                s = runs[mode]
-                ax.semilogy(
-                    s.t, np.abs(s.q_ref[:, i] - s.q[:, i]) + 1e-12, style, lw=1, label=mode
-                )
+        for mode, s in runs.items():
+            style = {"ctc": "C7", "ctc_nn": "C1", "ftc": "C0"}.get(mode, "C2")
+            ax.semilogy(s.t, np.abs(s.q_ref[:, i] - s.q[:, i]) + 1e-12, style, lw=1, label=mode)
         ax.set_ylim(1e-7, 1.0)
         ax.set_ylabel(f"|e{i + 1}| (rad)")
         _onset(ax, ref)
@@ -185,9 +189,7 @@ def summary(runs: dict, path) -> Path:
         ax.set_ylabel(f"joint {i + 1} (rad/s²)")
         _onset(ax, ref)
         ax.legend(loc="upper left", fontsize=8)
-    axes[0, 0].set_title(
-        "tracking error: without (ctc_nn) and with (ftc) fault compensation", fontsize=10
-    )
+    axes[0, 0].set_title(summary_title(runs), fontsize=10)
     axes[0, 1].set_title(f"fault reconstruction ({ref.mode})", fontsize=10)
     for ax in axes[1]:
         ax.set_xlabel("t (s)")
