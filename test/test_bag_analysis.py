@@ -352,3 +352,47 @@ def test_disk_error_cause_names_the_error():
         "no space left on device (ENOSPC): f.mcap"
     )
     assert bagmod.disk_error_cause(OSError(errno.EROFS, "x")) == "read-only file system (EROFS)"
+
+
+def test_the_recorder_says_why_its_writer_failed_and_exits_3(executor, tmp_path, capfd):
+    """A recorder node whose writer process fails: one line on stderr naming the cause,
+    ERROR on /diagnostics, and SystemExit(3) out of the executor (the process's exit code)."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.parameter import Parameter
+
+    from ftc_recording.recorder_node import EXIT_WRITER_FAILED, Recorder
+    from ftc_ros import topics
+
+    from rosutil import spin_until
+
+    (tmp_path / "file").write_text("")
+    rec = Recorder(
+        context=executor.context,
+        parameter_overrides=[Parameter("output", value=str(tmp_path / "file" / "bag"))],
+    )
+    probe = rclpy.create_node("probe", context=executor.context)
+    reports = []
+    probe.create_subscription(
+        DiagnosticArray,
+        topics.DIAGNOSTICS,
+        lambda m: reports.extend(s for s in m.status if s.name == "recorder"),
+        topics.DATA_QOS,
+    )
+    executor.add_node(probe)
+    executor.add_node(rec)
+    rec.bag.proc.wait(60)
+    with pytest.raises(SystemExit) as stop:
+        spin_until(executor, lambda: False, timeout=30, what="the recorder to give up")
+    assert stop.value.code == EXIT_WRITER_FAILED == 3
+    error = DiagnosticStatus.ERROR
+    spin_until(executor, lambda: any(r.level == error for r in reports), what="an ERROR status")
+    err = [r for r in reports if r.level == error][0]
+    assert "bag writer failed" in err.message and "ENOTDIR" in err.message
+    rec.close()
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if "recorder: " in ln]
+    (line,) = [ln for ln in lines if "bag writer failed" in ln]
+    assert (
+        line.startswith("recorder: bag writer failed: the writer of ") and "exited with 3" in line
+    )
+    assert "disk error, recording stopped: not a directory (ENOTDIR)" in line

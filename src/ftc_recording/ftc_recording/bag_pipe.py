@@ -161,8 +161,9 @@ class BagPipe:
         why = f": {lines[-1]}" if lines else ""
         return f"the writer of {self.path} exited with {self.proc.returncode}{why}"
 
-    def close(self, timeout: float = 60.0) -> int:
-        """Send everything, end the pipe, wait for the finished bag; the writer's exit code."""
+    def close(self, timeout: float = 60.0, relay: bool = True) -> int:
+        """Send everything, end the pipe, wait for the finished bag; the writer's exit code.
+        What the writer said on its standard error is printed on ours (``relay``)."""
         if self._parts:
             self._unsent += b"".join(self._parts)
             self._parts = []
@@ -179,7 +180,7 @@ class BagPipe:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             code = self.proc.wait()
-        for line in self.errors():  # what the writer said goes where the recorder's output goes
+        for line in self.errors() if relay else ():  # where the recorder's output goes
             print(line, file=sys.stderr)
         return code
 

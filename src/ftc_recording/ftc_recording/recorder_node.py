@@ -208,6 +208,8 @@ class Recorder(Node):
         )
 
     def hand_over(self) -> None:
+        if self.failed:
+            return  # said once; the process is on its way out
         try:
             self.bag.hand_over()
         except WriterFailed as err:
@@ -230,7 +232,7 @@ class Recorder(Node):
         self.pub_diag.publish(DiagnosticArray(status=[status]))
 
     def close(self) -> None:
-        code = self.bag.close()
+        code = self.bag.close(relay=not self.failed)  # a failure was said once already
         # The context may be shut down already (signal): print rather than log to /rosout.
         if code == 0:
             print(
