@@ -188,6 +188,13 @@ def test_the_scenario_is_in_the_bag_and_the_analysis_uses_it(recorded, capsys, t
     assert code == 0 and f"scenario: {scenario_file()} (given with --scenario)" in out
     m = json.loads((tmp_path / "b" / "bag_metrics.json").read_text())
     assert min(m["metrics"]["rms_uncertainty_pre"]) > 0.0
+    # ... and that the run's nodes declared otherwise (/parameter_events in the bag).
+    assert "WARNING: the run's nodes declared other values than this scenario's: " in out
+    assert "puma_sim.uncertainty_scale 0.0 (scenario 1.0)" in out
+    assert {"node": "puma_sim", "name": "uncertainty_scale", "declared": 0.0, "scenario": 1.0} in (
+        m["parameter_mismatches"]
+    )
+    assert series_from_bag(bag).info["parameter_mismatches"] == []  # the recorded one agrees
 
 
 # --- a missing tick -------------------------------------------------------------------------

@@ -199,6 +199,12 @@ def data_report(info: dict) -> list[str]:
         if g["duplicates"]:
             parts.append(f"{g['duplicates']} duplicate stamps")
         lines.append(f"  gaps: {topic}: " + "; ".join(parts))
+    mismatches = info.get("parameter_mismatches", [])
+    if mismatches:
+        lines.append(
+            "  WARNING: the run's nodes declared other values than this scenario's: "
+            + ", ".join(f"{n}.{k} {d!r} (scenario {u!r})" for n, k, d, u in mismatches)
+        )
     for topic, u in info.get("unreadable", {}).items():
         first = u["first"]
         lines.append(
@@ -251,6 +257,10 @@ def _main(args, out: Path, tmp: Path) -> int:
         "counts": info["counts"],
         "gaps": info["gaps"],
         "unreadable": info["unreadable"],
+        "parameter_mismatches": [
+            {"node": n, "name": k, "declared": d, "scenario": u}
+            for n, k, d, u in info["parameter_mismatches"]
+        ],
         "metrics": m,
     }
     if overrides:

@@ -425,6 +425,7 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         raise BagError(f"{path}: fewer than two complete ticks recorded")
 
     mode = mode or controller_mode(read_diag(by_topic)) or "recorded"
+    declared = declared_parameters(rec)
 
     def arr(topic, name):
         d = per_tick[topic]
@@ -480,9 +481,82 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
             "unreadable": rec.unreadable,
             "scenario_source": source,
             "saturation_counts": [int(n) for n in saturated.sum(axis=0)],
+            "parameter_mismatches": parameter_mismatches(declared, scenario),
+            "declared_parameter_nodes": sorted(declared),
             "torque_limits": [float(x) for x in limits],
         },
     )
+
+
+#: ParameterValue fields by rcl_interfaces/ParameterType.
+_PARAMETER_FIELDS = {
+    1: "bool_value",
+    2: "integer_value",
+    3: "double_value",
+    4: "string_value",
+    5: "byte_array_value",
+    6: "bool_array_value",
+    7: "integer_array_value",
+    8: "double_array_value",
+    9: "string_array_value",
+}
+
+
+def declared_parameters(rec: Recording) -> dict:
+    """{node: {name: value}} as the nodes declared and set them on ``/parameter_events``
+    (what the recorder received: a node that declared before the recorder subscribed is
+    absent)."""
+    out: dict = {}
+    events = sorted(rec.messages.get("/parameter_events", []), key=lambda r: r.log_ns)
+    for r in events:
+        node = r.msg.node.lstrip("/")
+        for p in (*r.msg.new_parameters, *r.msg.changed_parameters):
+            name = _PARAMETER_FIELDS.get(p.value.type)
+            if name is None:
+                continue
+            v = getattr(p.value, name)
+            out.setdefault(node, {})[p.name] = v.tolist() if hasattr(v, "tolist") else v
+    return out
+
+
+#: Parameters a runner sets for the run's control, not its numbers (the fault's onset is
+#: read from the recorded fault): not compared with the scenario.
+RUN_CONTROL = {
+    ("puma_sim", "duration"),
+    ("puma_sim", "autostart"),
+    ("puma_sim", "start_subscribers"),
+    ("fault_injector", "arm_on_start"),
+    ("fault_injector", "fault.onset"),
+}
+
+
+def parameter_mismatches(declared: dict, scenario) -> list:
+    """[(node, name, declared, scenario's)] where a node declared another value than the
+    scenario's resolved one (nodes and parameters the bag has no declaration of, and
+    :data:`RUN_CONTROL`, are skipped)."""
+    tables = {
+        "puma_sim": scenario.plant,
+        "fault_injector": scenario.injector,
+        "ftc_observers": scenario.observer,
+        "ftc_controller": scenario.controller,
+    }
+    out = []
+    for node, values in tables.items():
+        for name, v in declared.get(node, {}).items():
+            if (node, name) in RUN_CONTROL:
+                continue
+            if name in values and not _same(v, values[name]):
+                out.append((node, name, v, values[name]))
+    return out
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, (list, tuple)) or isinstance(b, (list, tuple)):
+        a, b = list(a or []), list(b or [])
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=False))
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        return float(a) == float(b)
+    return a == b
 
 
 def read_diag(by_topic) -> list:
