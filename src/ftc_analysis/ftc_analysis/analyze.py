@@ -87,8 +87,9 @@ def parse_overrides(items) -> dict:
     return out
 
 
-def replay_pipeline(scenario=None, overrides: dict | None = None):
-    """The observer core of ``scenario`` with ``overrides``; ValueError naming a bad one."""
+def replay_pipeline(scenario=None, overrides: dict | None = None, label: str | None = None):
+    """The observer core of ``scenario`` with ``overrides``; ValueError naming a bad one
+    (and the scenario as ``label``, if given, rather than its path)."""
     from ftc_analysis.headless import Scenario
     from ftc_observers import pipeline as obs
 
@@ -96,7 +97,8 @@ def replay_pipeline(scenario=None, overrides: dict | None = None):
         sc = Scenario.load(scenario, {"ftc_observers": dict(overrides or {})})
         return obs.ObserverPipeline(obs.params_from_values(sc.observer))
     except (ValueError, TypeError) as err:
-        raise ValueError(f"--replay: {err}") from None
+        text = str(err).replace(str(scenario), label) if label and scenario else str(err)
+        raise ValueError(f"--replay: {text}") from None
 
 
 def replay(series, scenario=None, overrides: dict | None = None):
@@ -232,7 +234,7 @@ def _main(args, out: Path, tmp: Path) -> int:
         sc, _ = load_scenario(args.bag, scenario)
         sc.path = source
         if overrides:
-            replay_pipeline(scenario, overrides)  # refused here, before the bag is read
+            replay_pipeline(scenario, overrides, f"the scenario {source}")  # before reading
         s = series_from_bag(args.bag, None, args.mode, sc)
     except (BagError, ValueError, OSError) as err:
         print(f"analyze_bag: {err}", file=sys.stderr)
