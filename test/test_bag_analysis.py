@@ -161,6 +161,8 @@ def test_the_scenario_is_in_the_bag_and_the_analysis_uses_it(recorded, capsys, t
     out = capsys.readouterr().out
     assert code == 0, out
     assert "scenario: recorded in the bag (attachment scenario.yaml)" in out
+    assert "| saturated ticks per joint | [0, 0, 0] |" in out  # counted from the torque
+    assert "wall time" not in out  # a headless loop's figure, not a recorded run's
     m = json.loads((tmp_path / "a" / "bag_metrics.json").read_text())
     assert m["scenario"].startswith("recorded in the bag")
     assert m["metrics"]["rms_uncertainty_pre"] == [0.0, 0.0, 0.0]
@@ -403,3 +405,12 @@ def test_the_recorder_says_why_its_writer_failed_and_exits_3(executor, tmp_path,
         line.startswith("recorder: bag writer failed: the writer of ") and "exited with 3" in line
     )
     assert "disk error, recording stopped: not a directory (ENOTDIR)" in line
+
+
+def test_figure_titles_name_the_modes_that_are_there():
+    from ftc_analysis import figures
+
+    assert figures.summary_title({"ftc": None}) == "tracking error (ftc)"
+    assert figures.summary_title({"ctc": None}) == "tracking error (ctc)"
+    both = figures.summary_title({"ctc_nn": None, "ftc": None})
+    assert "ctc_nn" in both and "ftc" in both

@@ -250,7 +250,7 @@ def _main(args, out: Path, tmp: Path) -> int:
     print(f"  scenario: {source}")
     for line in data_report(info):
         print(line)
-    print(report.results_table({s.mode: m}, {s.mode: float("nan")}))
+    print(report.results_table({s.mode: m}, None))
     result = {
         "bag": str(args.bag),
         "scenario": source,

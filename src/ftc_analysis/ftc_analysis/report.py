@@ -24,8 +24,9 @@ def _joints(v, fmt="{:.3g}"):
     return " / ".join(_f(x, fmt) for x in v)
 
 
-def results_table(metrics: dict, wall: dict) -> str:
-    """The per-mode, per-joint table (markdown); joints as 1 / 2 / 3."""
+def results_table(metrics: dict, wall: dict | None) -> str:
+    """The per-mode, per-joint table (markdown); joints as 1 / 2 / 3.  ``wall`` = {mode: s}
+    of the headless loop, None for no wall-time row."""
     rows = [
         "| metric (joints 1 / 2 / 3) | " + " | ".join(m for m in MODES if m in metrics) + " |",
         "|---|" + "---|" * len([m for m in MODES if m in metrics]),
@@ -60,14 +61,20 @@ def results_table(metrics: dict, wall: dict) -> str:
     rows.append("| isolation | " + " | ".join(iso) + " |")
     rows.append(
         "| saturated ticks per joint | "
-        + " | ".join(str(metrics[m].get("saturation_counts")) for m in modes)
+        + " | ".join(
+            "not counted"
+            if metrics[m].get("saturation_counts") is None
+            else str(metrics[m]["saturation_counts"])
+            for m in modes
+        )
         + " |"
     )
-    rows.append(
-        "| wall time of the 20 s loop (s) | "
-        + " | ".join(_f(wall.get(m), "{:.2f}") for m in modes)
-        + " |"
-    )
+    if wall is not None:  # a headless run's; a recorded run has none
+        rows.append(
+            "| wall time of the 20 s loop (s) | "
+            + " | ".join(_f(wall.get(m), "{:.2f}") for m in modes)
+            + " |"
+        )
     return "\n".join(rows)
 
 
