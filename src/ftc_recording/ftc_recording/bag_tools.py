@@ -45,6 +45,7 @@ def info(path: Path) -> str:
         f"Start:             {m['starting_time']['nanoseconds_since_epoch'] * 1e-9:.3f} s "
         "(Unix time)",
         f"Messages:          {m['message_count']}",
+        f"Custom data:       {', '.join(sorted(m.get('custom_data') or {})) or '-'}",
         "Topic information:",
     ]
     for t in m["topics_with_message_count"]:
@@ -79,6 +80,8 @@ def main(argv=None) -> int:
     except BagDiskError as err:
         print(f"bag_tools: {err}", file=sys.stderr)
         return EXIT_DISK_ERROR
+    except BrokenPipeError:
+        raise  # our own output cut short (| head): not the bag's business
     except OSError as err:
         print(f"bag_tools: {args.bag}: {disk_error_cause(err)}", file=sys.stderr)
         return EXIT_DISK_ERROR
