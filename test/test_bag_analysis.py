@@ -414,3 +414,34 @@ def test_figure_titles_name_the_modes_that_are_there():
     assert figures.summary_title({"ctc": None}) == "tracking error (ctc)"
     both = figures.summary_title({"ctc_nn": None, "ftc": None})
     assert "ctc_nn" in both and "ftc" in both
+
+
+@pytest.mark.graph
+def test_a_message_with_a_garbage_stamp_is_skipped_not_a_tick(recorded, tmp_path):
+    """A decodable measurement whose stamp is garbage (far off, or off the tick's phase)
+    neither stretches the tick grid nor aborts the analysis: skipped and counted."""
+    from ftc_recording.bag import typestore
+
+    store = typestore()
+
+    def restamp(data, sec, nanosec):
+        msg = store.deserialize_cdr(bytes(data), "sensor_msgs/msg/JointState")
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        return bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+
+    bad = {1200: (2_000_000_000, 0), 2200: (2, 200_000_123)}  # far future; off the phase
+    damaged = tmp_path / "restamped"
+    copy_bag(
+        recorded["bag"],
+        damaged,
+        lambda t, i, d: restamp(d, *bad[i]) if t == "/joint_states" and i in bad else d,
+    )
+    s = series_from_bag(damaged)
+    assert s.info["unreadable"]["/joint_states"]["count"] == 2
+    assert "off the run's tick grid" in s.info["unreadable"]["/joint_states"]["first"]["reason"]
+    assert s.info["grid_ticks"] == series_from_bag(recorded["bag"]).info["grid_ticks"]
+    gap = s.info["gaps"]["/joint_states"]
+    assert gap["missing"] == 2 and gap["first_missing_s"] == [
+        pytest.approx(1.2),
+        pytest.approx(2.2),
+    ]

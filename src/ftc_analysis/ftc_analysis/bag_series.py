@@ -230,6 +230,39 @@ def _by_stamp(received: list) -> tuple[dict, int]:
     return out, dup
 
 
+#: A measurement stamp this far (ticks) from both neighbours is garbage, not a tick.
+MAX_JUMP_TICKS = 10_000
+#: More measurements off the grid than this fraction: the scenario's rate is not the run's.
+MAX_OFF_GRID = 0.01
+
+
+def tick_grid(path, measurements: dict, rate: float) -> range:
+    """The run's ticks (ns): the plant's rate, from the first to the last measurement.
+
+    Stamps off the grid's phase and isolated stamps (more than :data:`MAX_JUMP_TICKS` from
+    both neighbours) are not ticks; the caller skips them as unreadable.
+    """
+    step = tick_ns(rate)
+    meas = np.array(sorted(measurements), dtype=np.int64)
+    if len(meas) < 2:
+        raise BagError(f"{path}: fewer than two measurements recorded")
+    phases, counts = np.unique(meas % step, return_counts=True)
+    phase = phases[np.argmax(counts)]
+    on = meas[meas % step == phase]
+    if len(meas) - len(on) > MAX_OFF_GRID * len(meas):
+        raise BagError(
+            f"{path}: {len(meas) - len(on)} of {len(meas)} measurement stamps off the "
+            f"{rate:g} Hz grid: another rate than the scenario's?"
+        )
+    if len(on) >= 2:
+        far = np.diff(on) > MAX_JUMP_TICKS * step
+        alone = np.concatenate(([far[0]], far[:-1] & far[1:], [far[-1]]))
+        on = on[~alone]
+    if len(on) < 2:
+        raise BagError(f"{path}: fewer than two measurements on the tick grid")
+    return range(int(on[0]), int(on[-1]) + step, step)
+
+
 def pair_by_send_time(anchors: dict, received: list, side: str) -> tuple[dict, int]:
     """Give each unstamped message the stamp of its anchor; ({stamp: Received}, unpaired).
 
@@ -385,6 +418,13 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
     stamped, duplicates = {}, {}
     for topic, fields in STAMPED.items():
         stamped[topic], duplicates[topic] = _by_stamp(_usable(rec, topic, fields, by_topic[topic]))
+    # The tick grid: the plant's rate, from the first to the last measurement.
+    grid = tick_grid(path, stamped[topics.JOINT_STATES], scenario.plant["rate"])
+    on_grid = set(grid)
+    for topic in STAMPED:
+        for k in [k for k in stamped[topic] if k not in on_grid]:
+            r = stamped[topic].pop(k)
+            rec.skip(topic, r.log_ns, f"stamp {seconds(k):.9f} s off the run's tick grid")
     usable = {t: _usable(rec, t, f, by_topic.get(t, [])) for t, f in UNSTAMPED.items()}
     paired, unpaired = {}, {}
     for topic in (topics.UNCERTAINTY_ESTIMATE, topics.FAULT_ESTIMATE):
@@ -397,19 +437,6 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
             stamped[topics.GROUND_TRUTH], usable[topics.FAULT], "previous"
         )
 
-    # The tick grid: the plant's rate, from the first to the last measurement.
-    step = tick_ns(scenario.plant["rate"])
-    meas = sorted(stamped[topics.JOINT_STATES])
-    if len(meas) < 2:
-        raise BagError(f"{path}: fewer than two measurements recorded")
-    first, last = meas[0], meas[-1]
-    off_grid = [k for k in meas if (k - first) % step]
-    if off_grid:
-        raise BagError(
-            f"{path}: measurement stamps off the {scenario.plant['rate']:g} Hz grid "
-            f"(first {seconds(off_grid[0]):.9f} s): another rate than the scenario's?"
-        )
-    grid = range(first, last + step, step)
     per_tick = {**stamped, **paired}
     gaps = {}
     for topic, values in per_tick.items():
