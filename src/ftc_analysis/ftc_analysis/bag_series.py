@@ -19,9 +19,9 @@ publishers' order of one tick.
 
 What the bag lacks is reported, not guessed: the ticks missing per topic (on the plant's
 tick grid, from the first to the last measurement), unstamped messages that no tick claims,
-duplicate stamps, and messages that cannot be decoded or do not hold three joint values
-(skipped and counted per topic).  A tick enters the series only if every per-tick value is
-there; metrics are computed on the ticks that are.
+duplicate stamps, and messages that cannot be decoded, do not hold three joint values or
+carry a stamp off the run's tick grid (skipped and counted per topic).  A tick enters the
+series only if every per-tick value is there; metrics are computed on the ticks that are.
 
 The scenario file of the run (:func:`recorded_scenario`) is read from the bag: the
 recorder's attachment ``scenario.yaml``, else metadata.yaml's ``custom_data`` entry.
