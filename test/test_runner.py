@@ -130,6 +130,11 @@ def test_disk_error_is_read_from_a_writer_log():
     )
     assert rs.disk_error(log) == "[Errno 28] No space left on device"
     assert rs.disk_error("FileNotFoundError: [Errno 2] No such file") is None
+    writer = (
+        "recorder: bag writer failed: the writer of b exited with 3: bag_pipe: b: disk error, "
+        "recording stopped: no space left on device (ENOSPC): b/b_0.mcap; what was flushed..."
+    )
+    assert rs.disk_error(writer) == "no space left on device (ENOSPC): b/b_0.mcap"
 
 
 def test_process_settings_options_before_environment(monkeypatch):
@@ -429,7 +434,7 @@ def test_full_disk_during_the_run_reported_with_its_cause(ros_env, tmp_path, sma
         r.kill()
     err = "".join(r.err)
     assert code == rs.EXIT_DISK, r.text()
-    assert "No space left on device" in err.splitlines()[0], err
+    assert "no space left on device" in err.splitlines()[0].lower(), err
     assert "Traceback" not in err
 
 

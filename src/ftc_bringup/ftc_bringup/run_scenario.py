@@ -678,12 +678,21 @@ DISK_ERRNOS = (13, 28, 30, 122, 5)  # EACCES, ENOSPC, EROFS, EDQUOT, EIO
 _ERRNO_LINE = re.compile(r"(\w*Error): \[Errno (\d+)\] (.*)")
 
 
+#: The bag writer's own line for a disk error (ftc_recording.bag_pipe).
+_WRITER_LINE = re.compile(r"disk error, recording stopped: ([^;]*)")
+
+
 def disk_error(text: str) -> str | None:
-    """The last "<Error>: [Errno N] ..." line of a log with a disk errno, or None."""
+    """The cause of the last disk error in a log, or None: the bag writer's line
+    ("disk error, recording stopped: no space left on device (ENOSPC): ..."), or an
+    "<Error>: [Errno N] ..." line with a disk errno."""
     found = None
     for line in text.splitlines():
+        w = _WRITER_LINE.search(line)
         m = _ERRNO_LINE.search(line)
-        if m and int(m.group(2)) in DISK_ERRNOS:
+        if w:
+            found = w.group(1).strip()
+        elif m and int(m.group(2)) in DISK_ERRNOS:
             found = f"[Errno {m.group(2)}] {m.group(3).strip()}"
     return found
 

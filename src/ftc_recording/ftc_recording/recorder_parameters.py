@@ -66,8 +66,9 @@ NODE_PARAMETERS = (
     Param(
         "scenario_file",
         "",
-        "The scenario the run's nodes were given (the runner passes its resolved file), "
-        "stored in the bag so that the analysis reads back what was run; empty = none.",
+        "Scenario parameter file the graph's nodes were given (the runner passes its "
+        "resolved file), stored in the bag (attachment scenario.yaml and metadata "
+        "custom_data) so that the analysis reads back what was run; empty = none.",
         field=NODE_ONLY,
     ),
 )

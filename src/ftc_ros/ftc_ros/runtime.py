@@ -176,6 +176,19 @@ def settings_from_args(ns) -> ProcessSettings:
     )
 
 
+#: The executor kind :func:`run_nodes` resolved for this process (None before it runs).
+_process_executor: str | None = None
+
+
+def process_executor() -> str:
+    """The executor this process spins its nodes with: what :func:`run_nodes` resolved
+    from ``--executor``, else $FTC_EXECUTOR, else ``single`` (for a node that must know
+    before it spins, e.g. the recorder: EventsExecutor cannot take message info)."""
+    import os
+
+    return _process_executor or os.environ.get(EXECUTOR_ENV, "single")
+
+
 def process_argv(executor: str, rt_priority: int, cpu_latency: str) -> list:
     """The command-line options that give a node process these settings (``cpu_latency``:
     µs as text, or "off")."""
@@ -295,6 +308,8 @@ def run_nodes(factories, label: str, args=None, settings: ProcessSettings | None
         argv = sys.argv if args is None else args
         if settings is None:
             settings = parse_process_settings(remove_ros_args(argv)[1:])
+        global _process_executor
+        _process_executor = settings.executor
         rclpy.init(args=argv)
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"{label}: {err}", file=sys.stderr)
