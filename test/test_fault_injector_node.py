@@ -231,13 +231,19 @@ def test_inject_then_clear(ros_context, executor):
         lambda: any("cleared" in a.status[0].message for a in d.diagnostics.msgs),
         what="cleared on /diagnostics",
     )
-    levels = {a.status[0].values[0].value: a.status[0].level for a in d.diagnostics.msgs}
+    # (the matched-subscriptions and refused-input reports share the topic)
+    fault_msgs = [a for a in d.diagnostics.msgs if a.status[0].name == "fault_injector: fault"]
+    levels = {a.status[0].values[0].value: a.status[0].level for a in fault_msgs}
     assert levels == {
         "idle": DiagnosticStatus.OK,
         "active": DiagnosticStatus.WARN,
         "cleared": DiagnosticStatus.OK,
     }
-    assert {a.status[0].name for a in d.diagnostics.msgs} == {"fault_injector: fault"}
+    assert {a.status[0].name for a in d.diagnostics.msgs} <= {
+        "fault_injector: fault",
+        "fault_injector: matched subscriptions",
+        "fault_injector: refused input",
+    }
 
 
 def test_scheduled_onset_fires_at_the_right_simulation_time(ros_context, executor):
@@ -289,11 +295,14 @@ def test_one_fault_per_step_duplicates_and_bad_messages_ignored(ros_context, exe
     d.pub_tau.publish(d.msg(0, {"effort": TAU}))
     d.pub_truth.publish(d.msg(d.k * TICK_NS, {"position": Q, "velocity": QD}))
     d.pub_tau.publish(d.msg(d.k * TICK_NS, {"effort": TAU}, names=("a", "b", "c")))
-    spin_until(executor, lambda: inj.refused_torque.total == 1, what="refusal")
+    spin_until(executor, lambda: inj.refused_torque.total == 2, what="refusals")
     assert len(d.faults) == n
     d.step()  # the valid torque for the same stamp answers it
     assert len(d.faults) == n + 1 and inj.published == 3
-    assert inj.refused_torque.counts == {"wrong_names": 1}
+    # The stale stamps are refused too (counted with their reason), the foreign arm's names.
+    assert inj.refused_torque.counts == {"stale_stamp": 1, "wrong_names": 1}
+    assert inj.refused_truth.counts["stale_stamp"] == 1  # (d.step resends t_k: a duplicate)
+    assert set(inj.refused_truth.counts) <= {"stale_stamp", "duplicate_stamp"}
 
 
 def test_bad_parameter_set_at_run_time_is_refused(ros_context, executor):

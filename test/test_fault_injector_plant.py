@@ -26,6 +26,7 @@ def test_injected_fault_is_the_change_of_the_plants_true_acceleration(ros_contex
             Parameter("rate", value=1000.0),
             Parameter("wait_for_fault", value=True),
             Parameter("autostart", value=False),
+            Parameter("start_nodes", value=""),
         ],
     )
     inj = FaultInjectorNode(

@@ -63,7 +63,7 @@ def test_node_publishes_every_output_once_per_tick(ros_context, executor, tmp_pa
         else:  # even ticks: the measurement first; the step waits for the torque
             pub_meas.publish(_js(k * TICK_NS, "position", y))
             if k:
-                spin_until(executor, lambda: obs.pending is not None, what="pending measurement")
+                spin_until(executor, lambda: bool(obs.matcher.pending), what="pending measurement")
                 assert len(vel) == k  # not stepped without its torque
                 pub_tau.publish(_js((k - 1) * TICK_NS, "effort", (1.0, -30.0, 2.0)))
         spin_until(
@@ -95,7 +95,8 @@ def test_node_publishes_every_output_once_per_tick(ros_context, executor, tmp_pa
         assert tuple(vel.msgs[k].position) == est.x1_hat
         assert tuple(unc.msgs[k].data) == est.delta_hat
         assert tuple(fault.msgs[k].data) == est.fault_hat
-    names = [s.name for s in diag.last.status]
+    last = [m for m in diag.msgs if any(s.name == "ftc_observers: observer" for s in m.status)]
+    names = [s.name for s in last[-1].status]
     assert names == [f"ftc_observers: {j} fault" for j in JOINT_NAMES] + [
         "ftc_observers: observer"
     ]

@@ -41,6 +41,7 @@ class Driver:
 
 
 def plant(ctx, **params):
+    params.setdefault("start_nodes", "")  # the Driver stands in for observer and controller
     return PlantNode(
         context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]
     )
@@ -222,7 +223,7 @@ def test_executable_resolves_through_ament_index_and_runs_as_a_process(
     proc = NodeProcess(
         "puma_sim",
         "plant",
-        ros_args({"rate": 250.0}),
+        ros_args({"rate": 250.0, "start_nodes": ""}),
         env=ros_env,
         log_path=tmp_path / "plant.log",
     ).start()

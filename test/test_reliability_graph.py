@@ -46,6 +46,7 @@ def test_diverging_plant_holds_a_finite_state_reports_error_and_stays_responsive
         parameter_overrides=[
             Parameter("wait_for_fault", value=True),
             Parameter("max_speed", value=5.0),
+            Parameter("start_nodes", value=""),
         ],
     )
     drv = rclpy.create_node("diverger", context=ros_context)

@@ -196,7 +196,11 @@ def oracle(msg, field, limit=None):
 
 def test_plant_inputs_refused_or_applied_never_crash(ros_context, executor):
     node = PlantNode(
-        context=ros_context, parameter_overrides=[Parameter("start_subscribers", value=0)]
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("start_subscribers", value=0),
+            Parameter("start_nodes", value=""),
+        ],
     )
     executor.add_node(node)
     spin_until(executor, lambda: node.running, what="plant started")
@@ -273,6 +277,7 @@ def test_plant_refuses_bytes_that_are_not_a_message_and_keeps_stepping(ros_conte
         context=ros_context,
         parameter_overrides=[
             Parameter("start_subscribers", value=0),
+            Parameter("start_nodes", value=""),
             Parameter("wait_for_fault", value=False),
         ],
     )

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 from fault_injector.profiles import INCIPIENT, PROFILES, beta_vector
 from puma560_model.akb_model import N_JOINTS, inertia_terms, solve_inertia
+from puma560_model.limits import MIN_INERTIA_EIGENVALUE, torque_acceleration_bound
 
 NONE, CONSTANT, SINUSOID, PAPER = "none", "constant", "sinusoid", "paper"
 TORQUE_BIAS, LOSS_OF_EFFECTIVENESS = "torque_bias", "loss_of_effectiveness"
@@ -152,11 +153,15 @@ class FaultSpec:
         spec = cls(**{k: check_field(k, v) for k, v in values.items()})
         return spec.validate()
 
-    def validate(self, max_fault: float = math.inf) -> "FaultSpec":
+    def validate(self, max_fault: float = math.inf, torque_limits=None) -> "FaultSpec":
         """Return the spec normalised, or raise ValueError naming the first bad field.
 
-        ``max_fault`` (rad/s^2) bounds the magnitudes of the acceleration shapes (the plant
-        refuses larger fault messages).
+        ``max_fault`` (rad/s^2) bounds every fault acceleration the spec can produce (the
+        plant refuses larger fault messages, so a fault the injector accepts is one the
+        plant applies): the magnitudes of the acceleration shapes, and for the torque-space
+        shapes the bound through the inertia, |torque|_2 / MIN_INERTIA_EIGENVALUE
+        (puma560_model.limits), of the bias or of the lost share of ``torque_limits``
+        (N*m; not checked when None).
         """
         s = FaultSpec(**{k: check_field(k, getattr(self, k)) for k in self.FIELDS})
         faulty = [j - 1 for j in s.joints]
@@ -170,12 +175,31 @@ class FaultSpec:
                 raise ValueError(
                     f"fault.magnitude {big[0]:g} rad/s^2 exceeds max_fault {max_fault:g} rad/s^2"
                 )
+        if s.shape == TORQUE_BIAS:
+            bias = [s.magnitude[i] for i in faulty]
+            bound = torque_acceleration_bound(bias)
+            if bound > max_fault:
+                raise ValueError(
+                    f"fault.magnitude: a torque bias of |b| = {math.hypot(*bias):g} N*m can "
+                    f"accelerate a joint by up to {bound:g} rad/s^2 (|b| / "
+                    f"{MIN_INERTIA_EIGENVALUE:g} kg*m^2, the smallest inertia eigenvalue), above "
+                    f"max_fault {max_fault:g} rad/s^2 that the plant accepts"
+                )
         if s.shape == LOSS_OF_EFFECTIVENESS:
             bad = [s.magnitude[i] for i in faulty if not 0.0 <= s.magnitude[i] <= 1.0]
             if bad:
                 raise ValueError(
                     f"fault.magnitude {bad[0]:g}: a loss of effectiveness is a fraction in [0, 1]"
                 )
+            if torque_limits is not None:
+                lost = [s.magnitude[i] * torque_limits[i] for i in faulty]
+                bound = torque_acceleration_bound(lost)
+                if bound > max_fault:
+                    raise ValueError(
+                        f"fault.magnitude: losing {list(s.magnitude)} of the torque limits "
+                        f"can accelerate a joint by up to {bound:g} rad/s^2, above max_fault "
+                        f"{max_fault:g} rad/s^2 that the plant accepts"
+                    )
         if s.profile == INCIPIENT:
             zero = [i + 1 for i in faulty if s.evolution_rate[i] <= 0.0]
             if zero:

@@ -59,7 +59,7 @@ class FaultInjector:
         activates it (it shows from the next tick).  Raises ValueError naming the field,
         with the current fault left exactly as it was.
         """
-        spec = spec.validate(self.max_fault)
+        spec = spec.validate(self.max_fault, self.torque_limits)
         if spec.onset < 0.0:
             onset = now
         elif spec.onset < now - ONSET_TOLERANCE:

@@ -35,6 +35,7 @@ from fault_injector.injector import (
     FaultInjector,
     spec_from_values,
 )
+from ftc_common.lockstep import Horizon, StampGate, TickMatcher
 from ftc_common.timebase import seconds
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
 from puma560_model import akb_model
@@ -69,8 +70,11 @@ class FaultInjectorNode(Node):
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.last_ns = -1  # stamp of the last published fault
-        self.torques: dict[int, tuple] = {}
-        self.truths: dict[int, tuple] = {}
+        # Tick k: the ground truth t_k, and the torque t_k when the fault needs it.
+        self.matcher = TickMatcher({"truth": 0, "tau": 0}, window=PENDING)
+        self.horizon = Horizon()  # the injector's view of graph time: the newest ground truth
+        self.truth_gate, self.torque_gate = StampGate(), StampGate()
+        self.missed = 0  # ticks given up: the torque of a torque-dependent fault never came
         self.published = 0
         self.diag_second = -1
         self.refused_torque = validation.Refusals(self.get_logger(), topics.TORQUE)
@@ -95,6 +99,16 @@ class FaultInjectorNode(Node):
         )
         self.create_service(Trigger, "~/inject", self.on_inject)
         self.create_service(Trigger, "~/clear", self.on_clear)
+        self.refusal_report = instrumentation.RefusalReport(
+            self, self.pub_diag, (self.refused_torque, self.refused_truth)
+        )
+        self.wait_report = instrumentation.WaitReport(
+            self,
+            self.pub_diag,
+            lambda: self.published,
+            self.waiting_for,
+            instrumentation.declare_wait_parameter(self),
+        )
 
         if v["arm_on_start"]:
             text = self.core.arm(self.requested_spec(), now=0.0)  # ValueError: exit 2
@@ -152,7 +166,12 @@ class FaultInjectorNode(Node):
         except validation.BadMessage as err:
             self.refused_torque.refuse(err)
             return
-        self.remember(self.torques, messages.stamp_ns(msg.header.stamp), tau)
+        ns = messages.stamp_ns(msg.header.stamp)
+        refusal = self.torque_gate.admit(ns, self.horizon)
+        if refusal is not None:
+            self.refused_torque.refuse_stamp(refusal)
+            return
+        self.remember("tau", ns, tau)
 
     def on_truth(self, msg: JointState) -> None:
         try:
@@ -161,25 +180,45 @@ class FaultInjectorNode(Node):
         except validation.BadMessage as err:
             self.refused_truth.refuse(err)
             return
-        self.remember(self.truths, messages.stamp_ns(msg.header.stamp), (q, qd))
+        ns = messages.stamp_ns(msg.header.stamp)
+        refusal = self.truth_gate.admit(ns)
+        if refusal is not None:
+            self.refused_truth.refuse_stamp(refusal)
+            return
+        self.horizon.see(ns)
+        self.remember("truth", ns, (q, qd))
 
-    def remember(self, pending: dict, ns: int, value) -> None:
-        if ns <= self.last_ns:
-            return  # duplicate or stale: already answered
-        pending[ns] = value
-        if len(pending) > PENDING:
-            del pending[min(pending)]
+    def remember(self, name: str, ns: int, value) -> None:
         # A fault that does not depend on the torque is published on the ground truth alone,
-        # in parallel with the observer and the controller rather than one hop after them.
-        if ns in self.truths and (ns in self.torques or not self.core.needs_torque()):
-            self.publish_fault(ns)
+        # in parallel with the observer and the controller rather than one hop after them;
+        # its tick's torque then comes after the tick is done, and is not needed.
+        required = ("truth", "tau") if self.core.needs_torque() else ("truth",)
+        ready = self.matcher.put(name, ns, value, required)
+        if not isinstance(ready, list):
+            return  # the tick of this torque is done already
+        for match in ready:
+            if match.complete:
+                self.publish_fault(match.key_ns, match.values)
+            elif "truth" in match.values:
+                self.missed += 1
+                self.get_logger().warning(
+                    f"no fault for t = {seconds(match.key_ns):.3f} s: the torque it needs "
+                    "never came",
+                    throttle_duration_sec=1.0,
+                )
 
-    def publish_fault(self, ns: int) -> None:
-        tau = self.torques.get(ns, ZERO)  # unused unless the fault needs it
-        q, qd = self.truths[ns]
-        for pending in (self.torques, self.truths):
-            for old in [k for k in pending if k <= ns]:
-                del pending[old]
+    def waiting_for(self):
+        """(topic, stamp ns, text) of what the next fault waits for, or None (WaitReport)."""
+        required = ("truth", "tau") if self.core.needs_torque() else ("truth",)
+        wait = self.matcher.waiting(required)
+        if wait is None or not wait[1] or "truth" not in self.matcher.pending[wait[0]]:
+            return None  # waiting for the next ground truth: the plant's business
+        ns = wait[0]
+        return (topics.TORQUE, ns, f"{topics.TORQUE} stamped {ns} ns (t = {seconds(ns):g} s)")
+
+    def publish_fault(self, ns: int, values: dict) -> None:
+        tau = values.get("tau", ZERO)  # unused unless the fault needs it
+        q, qd = values["truth"]
         self.last_ns = ns
         before = self.core.state
         t = seconds(ns)

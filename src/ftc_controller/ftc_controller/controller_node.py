@@ -22,7 +22,11 @@ stamped t_k and one uncertainty and one fault message since the last command
 * fresh estimates for the newest measurement end the hold: the reference blends back
   to q_d(t) over ``resume_blend`` s and ``/diagnostics`` returns to OK.
 
-The node never reads the plant's true state.
+The decisions are :class:`ftc_controller.supervisor.Supervisor`'s (ROS-free, tested on
+its own); this node checks the inputs, feeds it the events and carries out its actions.
+Every stamp is checked against the newest measurement (:mod:`ftc_common.lockstep`): a
+velocity estimate stamped ahead of it is refused.  The node never reads the plant's true
+state.
 """
 
 from __future__ import annotations
@@ -36,13 +40,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from ftc_common.lockstep import Horizon, StampGate
 from ftc_common.timebase import seconds
 from ftc_controller.law import NODE_PARAMETERS, FTCController, SafeHold, params_from_values
+from ftc_controller.supervisor import ANSWER, HOLDING, SAFE, TRACKING, Supervisor
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
 from puma560_model import akb_model
 
 ZERO = (0.0, 0.0, 0.0)
-TRACKING, HOLDING, SAFE = "tracking", "holding_estimates", "safe_hold"
+__all__ = ["ControllerNode", "HOLDING", "SAFE", "TRACKING"]
 
 
 class ControllerNode(Node):
@@ -58,18 +64,14 @@ class ControllerNode(Node):
         self.max_estimate = v["max_estimate"]
         self.diag_period = v["diagnostics_period"]
 
-        # Newest measurement and whether it has been answered.
-        self.y, self.y_ns, self.answered, self.y_wall = None, -1, True, 0.0
-        # Newest valid estimates; counts since the last command (count-matched lockstep).
-        self.x2, self.vel_ns, self.delta, self.fault = ZERO, -1, ZERO, ZERO
-        self.n_unc = self.n_fault = 0
-        self.missed = 0  # consecutive missed ticks
-        self.state = TRACKING
-        self.safe_entries = 0
-        self.missed_total = 0
-        self.commands = 0
+        self.sup = Supervisor(self.stale_ticks, self.stale_timeout)
+        # Newest measurement; newest valid estimates.
+        self.y, self.x2, self.delta, self.fault = None, ZERO, ZERO, ZERO
+        self.horizon = Horizon()  # the controller's view of graph time
+        self.meas_gate, self.vel_gate = StampGate(), StampGate()
         self.saturated = (False, False, False)
         self.last_diag_t = None
+        self._diag_state = TRACKING  # the state the last diagnostics reported
         self.refused = {
             t: validation.Refusals(self.get_logger(), t)
             for t in (
@@ -97,6 +99,16 @@ class ControllerNode(Node):
             (Float64MultiArray, topics.FAULT_ESTIMATE, self.on_fault),
         ):
             messages.subscribe(self, msg_type, topic, callback, self.refused[topic], qos, timed)
+        self.refusal_report = instrumentation.RefusalReport(
+            self, self.pub_diag, self.refused.values()
+        )
+        self.wait_report = instrumentation.WaitReport(
+            self,
+            self.pub_diag,
+            lambda: self.sup.commands,
+            self.waiting_for,
+            instrumentation.declare_wait_parameter(self),
+        )
         if self.stale_timeout > 0.0:
             # Steady wall clock: in lockstep simulation time stops when the estimates do.
             self.create_timer(
@@ -110,12 +122,27 @@ class ControllerNode(Node):
             f"{self.stale_ticks} missed ticks (wall timeout {self.stale_timeout:g} s)"
         )
 
+    # --- the supervisor's state, by name (diagnostics, tests) ------------------------------
+    state = property(lambda self: self.sup.state)
+    y_ns = property(lambda self: -1 if self.sup.y_ns is None else self.sup.y_ns)
+    vel_ns = property(lambda self: self.sup.vel_ns)
+    n_unc = property(lambda self: self.sup.n_unc)
+    n_fault = property(lambda self: self.sup.n_fault)
+    missed = property(lambda self: self.sup.missed)
+    missed_total = property(lambda self: self.sup.missed_total)
+    safe_entries = property(lambda self: self.sup.safe_entries)
+    commands = property(lambda self: self.sup.commands)
+    answered = property(lambda self: self.sup.answered)
+
     # --- inputs --------------------------------------------------------------------------
-    def _newer(self, ns: int, last: int) -> bool:
-        if ns <= last:
+    def _admit(self, topic: str, gate: StampGate, ns: int, horizon=None) -> bool:
+        refusal = gate.admit(ns, horizon)
+        if refusal is None:
+            return True
+        if refusal.reason != "future_stamp":
             self.old_stamps += 1
-            return False
-        return True
+        self.refused[topic].refuse_stamp(refusal)
+        return False
 
     def on_measurement(self, msg: JointState) -> None:
         try:
@@ -124,15 +151,12 @@ class ControllerNode(Node):
             self.refused[topics.JOINT_STATES].refuse(err)
             return
         ns = messages.stamp_ns(msg.header.stamp)
-        if not self._newer(ns, self.y_ns):
+        if not self._admit(topics.JOINT_STATES, self.meas_gate, ns):
             return
-        if not self.answered:
-            self._miss()  # its estimates did not come before the next tick
-        self.y, self.y_ns, self.answered, self.y_wall = y, ns, False, time.monotonic()
+        self.horizon.see(ns)
+        self.y = y
         self.hold.update(seconds(ns), y)
-        self._try_answer()  # its estimates may have been delivered first
-        if not self.answered and self.missed >= self.stale_ticks:
-            self._answer(SAFE)
+        self._do(self.sup.measurement(ns, time.monotonic()))
 
     def on_velocity(self, msg: JointState) -> None:
         try:
@@ -142,10 +166,10 @@ class ControllerNode(Node):
             self.refused[topics.VELOCITY_ESTIMATE].refuse(err)
             return
         ns = messages.stamp_ns(msg.header.stamp)
-        if not self._newer(ns, self.vel_ns):
+        if not self._admit(topics.VELOCITY_ESTIMATE, self.vel_gate, ns, self.horizon):
             return
-        self.x2, self.vel_ns = x2, ns
-        self._try_answer()
+        self.x2 = x2
+        self._do(self.sup.velocity(ns))
 
     def on_uncertainty(self, msg: Float64MultiArray) -> None:
         try:
@@ -153,8 +177,7 @@ class ControllerNode(Node):
         except validation.BadMessage as err:
             self.refused[topics.UNCERTAINTY_ESTIMATE].refuse(err)
             return
-        self.n_unc += 1
-        self._try_answer()
+        self._do(self.sup.uncertainty())
 
     def on_fault(self, msg: Float64MultiArray) -> None:
         try:
@@ -162,38 +185,39 @@ class ControllerNode(Node):
         except validation.BadMessage as err:
             self.refused[topics.FAULT_ESTIMATE].refuse(err)
             return
-        self.n_fault += 1
-        self._try_answer()
+        self._do(self.sup.fault())
 
     def on_timer(self) -> None:
-        if self.answered or self.y is None:
-            return
-        if time.monotonic() - self.y_wall < self.stale_timeout:
-            return
-        self._miss()
-        self.get_logger().warning(
-            f"no estimates for t = {seconds(self.y_ns):.3f} s after {self.stale_timeout:g} s "
-            f"(wall); {self.missed} consecutive missed ticks",
-            throttle_duration_sec=1.0,
-        )
-        self._answer(SAFE if self.missed >= self.stale_ticks else HOLDING)
+        actions = self.sup.timer(time.monotonic())
+        if actions:
+            self.get_logger().warning(
+                f"no estimates for t = {seconds(self.y_ns):.3f} s after {self.stale_timeout:g} s "
+                f"(wall); {self.missed} consecutive missed ticks",
+                throttle_duration_sec=1.0,
+            )
+        self._do(actions)
 
-    # --- decisions -----------------------------------------------------------------------
-    def _miss(self) -> None:
-        self.missed += 1
-        self.missed_total += 1
+    def waiting_for(self):
+        """(topic, stamp ns, text) of the estimate the newest measurement waits for, or None."""
+        missing = self.sup.waiting_for()
+        if not missing:
+            return None
+        topic = {
+            "velocity": topics.VELOCITY_ESTIMATE,
+            "uncertainty": topics.UNCERTAINTY_ESTIMATE,
+            "fault": topics.FAULT_ESTIMATE,
+        }[missing[0]]
+        ns = self.y_ns
+        text = f"{topic} for the measurement stamped {ns} ns (t = {seconds(ns):g} s)"
+        return (topic, ns, text)
 
-    def _try_answer(self) -> None:
-        if self.y is None:
-            return
-        fresh = self.vel_ns == self.y_ns and self.n_unc >= 1 and self.n_fault >= 1
-        if not fresh:
-            return
-        self.missed = 0
-        if self.state == SAFE:
-            self._resume()
-        if not self.answered:
-            self._answer(TRACKING)
+    # --- carrying out the supervisor's actions -------------------------------------------
+    def _do(self, actions) -> None:
+        for action in actions:
+            if action.kind == ANSWER:
+                self._answer(action)
+            else:
+                self._resume()
 
     def _resume(self) -> None:
         t = seconds(self.y_ns)
@@ -203,14 +227,13 @@ class ControllerNode(Node):
             f"estimates are back at t = {t:.3f} s: leaving the safe hold, "
             f"blending to the reference over {self.params.resume_blend:g} s"
         )
-        self._set_state(TRACKING, t)
+        self._state_changed(t, True)
 
-    def _answer(self, kind: str) -> None:
+    def _answer(self, action) -> None:
         t = seconds(self.y_ns)
-        if kind == SAFE:
-            if self.state != SAFE:
+        if action.mode == SAFE:
+            if action.engage:
                 self.hold.engage(self.y)
-                self.safe_entries += 1
                 self.get_logger().error(
                     f"estimates stale for {self.missed} ticks at t = {t:.3f} s: safe hold at "
                     f"q = {[round(x, 4) for x in self.y]} rad"
@@ -223,21 +246,18 @@ class ControllerNode(Node):
         # The torque first: the plant (and the injector) wait for it.
         messages.publish_joint_state(self.pub_tau, self.y_ns, effort=tau)
         messages.publish_joint_state(self.pub_ref, self.y_ns, *ref)
-        self.answered = True
-        self.n_unc = self.n_fault = 0
-        self.commands += 1
+        changed = self._diag_state != self.state
         self.saturated = saturated
-        self._set_state(kind, t)
+        self._state_changed(t, changed)
 
     # --- diagnostics ---------------------------------------------------------------------
-    def _set_state(self, state: str, t: float) -> None:
-        changed = state != self.state
-        self.state = state
+    def _state_changed(self, t: float, changed: bool) -> None:
         if changed or self.last_diag_t is None or t - self.last_diag_t >= self.diag_period - 1e-9:
             self.publish_diagnostics(t)
 
     def publish_diagnostics(self, t: float) -> None:
         self.last_diag_t = t
+        self._diag_state = self.state
         sat = self.saturated
         if self.state == SAFE:
             level = DiagnosticStatus.ERROR

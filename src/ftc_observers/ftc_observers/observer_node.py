@@ -30,6 +30,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from ftc_common.lockstep import Horizon, StampGate, TickMatcher
 from ftc_common.timebase import seconds, tick_ns
 from ftc_observers.pipeline import NODE_PARAMETERS, ObserverPipeline, params_from_values
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
@@ -54,9 +55,14 @@ class ObserverNode(Node):
         self.tick_ns = tick_ns(v["rate"])
 
         self.last_ns = None  # stamp of the measurement of the last step
-        self.pending = None  # (stamp, y) of a measurement waiting for its torque
+        self.horizon = Horizon()  # newest measurement seen: the observer's view of graph time
         self.torque, self.torque_ns = (0.0, 0.0, 0.0), -1
         self.ignored = 0  # messages with non-newer stamps
+        self.missed = 0  # lockstep ticks given up: an input never came (or was refused)
+        self.meas_gate = StampGate()
+        self.torque_gate = StampGate()
+        # Lockstep: step k needs the measurement t_k and the torque t_{k-1}.
+        self.matcher = TickMatcher({"y": 0, "tau": self.tick_ns})
         self.steps = 0
         self.refused_meas = validation.Refusals(self.get_logger(), topics.JOINT_STATES)
         self.refused_torque = validation.Refusals(self.get_logger(), topics.TORQUE)
@@ -94,6 +100,16 @@ class ObserverNode(Node):
             self, JointState, topics.TORQUE, self.on_torque, self.refused_torque, qos, timed
         )
         self.create_service(Trigger, "~/save_weights", self.on_save_weights)
+        self.refusal_report = instrumentation.RefusalReport(
+            self, self.pub_diag, (self.refused_meas, self.refused_torque)
+        )
+        self.wait_report = instrumentation.WaitReport(
+            self,
+            self.pub_diag,
+            lambda: self.steps,
+            self.waiting_for,
+            instrumentation.declare_wait_parameter(self),
+        )
         p = self.params
         self.get_logger().info(
             f"observers: {1.0 / p.tick:g} Hz {self.timing}, {p.scheme} super-twisting "
@@ -113,16 +129,21 @@ class ObserverNode(Node):
             self.refused_meas.refuse(err)
             return
         ns = messages.stamp_ns(msg.header.stamp)
-        newest = self.pending[0] if self.pending else self.last_ns
-        if newest is not None and ns <= newest:
+        refusal = self.meas_gate.admit(ns)
+        if refusal is not None:
             self.ignored += 1
+            self.refused_meas.refuse_stamp(refusal)
             return
+        self.horizon.see(ns)
         if self.last_ns is None:
             self.last_ns = ns
+            self.matcher.start_after(ns)  # the first measurement initialises
             self.publish(self.pipe.reset(y, seconds(ns)), ns)
             return
-        self.pending = (ns, y)
-        self.try_step()
+        if self.timing == "lockstep":
+            self.feed("y", ns, y)
+        else:
+            self.step(ns, y, self.torque)
 
     def on_torque(self, msg: JointState) -> None:
         try:
@@ -131,27 +152,59 @@ class ObserverNode(Node):
             self.refused_torque.refuse(err)
             return
         ns = messages.stamp_ns(msg.header.stamp)
-        if ns <= self.torque_ns:
-            self.ignored += 1
+        # Not newer than the last, or ahead of the newest measurement seen: refused.
+        refusal = self.torque_gate.admit(ns, horizon_ns=self.horizon)
+        if refusal is not None:
+            self.ignored += refusal.reason != "future_stamp"
+            self.refused_torque.refuse_stamp(refusal)
             return
         self.torque, self.torque_ns = tau, ns
         if self.timing == "lockstep":
-            self.try_step()
+            self.feed("tau", ns, tau)
 
-    def try_step(self) -> None:
-        if self.pending is None:
+    def feed(self, name: str, ns: int, value) -> None:
+        """Lockstep: match measurement t_k with the torque t_{k-1}, then step.
+
+        A tick whose input never came (the loop went on without this observer: it was
+        restarted, the controller held safe) is given up and counted, never filled in; the
+        next complete tick steps from the last estimate.  In an ordinary run this never
+        happens.
+        """
+        ready = self.matcher.put(name, ns, value)
+        if not isinstance(ready, list):
+            self.ignored += 1  # its tick is done (already stepped or given up)
             return
-        if self.timing == "lockstep" and self.torque_ns < self.last_ns:
-            return  # the torque applied over [t_{k-1}, t_k] is not here yet
-        # torque_ns > last_ns: the loop went on without this observer (it was restarted, the
-        # controller held safe): the torque it waits for will never come; catch up with the
-        # newest, as in real time.  In an ordinary lockstep run this never happens.
-        ns, y = self.pending
-        self.pending = None
-        est = self.pipe.update(y, self.torque, seconds(ns))
+        for match in ready:
+            if match.complete:
+                self.step(match.key_ns, match.values["y"], match.values["tau"])
+            else:
+                self.missed += 1
+                self.get_logger().warning(
+                    f"lockstep tick t = {seconds(match.key_ns):.3f} s given up: no "
+                    + " and no ".join(
+                        {"y": topics.JOINT_STATES, "tau": topics.TORQUE}[n] for n in match.missing
+                    ),
+                    throttle_duration_sec=1.0,
+                )
+
+    def step(self, ns: int, y, tau) -> None:
+        est = self.pipe.update(y, tau, seconds(ns))
         self.last_ns = ns
         self.steps += 1
         self.publish(est, ns)
+
+    def waiting_for(self):
+        """(topic, stamp ns, text) of the input the next lockstep step waits for, or None."""
+        if self.timing != "lockstep":
+            return None
+        wait = self.matcher.waiting()
+        if wait is None or not wait[1]:
+            return None
+        key, missing = wait
+        if "tau" in missing:
+            ns = key - self.tick_ns
+            return (topics.TORQUE, ns, f"{topics.TORQUE} stamped {ns} ns (t = {seconds(ns):g} s)")
+        return (topics.JOINT_STATES, key, f"{topics.JOINT_STATES} stamped {key} ns")
 
     # --- outputs -------------------------------------------------------------------
     def publish(self, est, ns: int) -> None:
@@ -210,6 +263,7 @@ class ObserverNode(Node):
             KeyValue(key="learning", value=str(est.learning)),
             KeyValue(key="steps", value=str(self.steps)),
             KeyValue(key="ignored_stale", value=str(self.ignored)),
+            KeyValue(key="missed_ticks", value=str(self.missed)),
             KeyValue(key="refused_joint_states", value=str(self.refused_meas.counts)),
             KeyValue(key="refused_torque", value=str(self.refused_torque.counts)),
             *self.callback_time.key_values(self.steps),

@@ -133,3 +133,184 @@ class MatchReport:
         )
         array.header.stamp = self._node.get_clock().now().to_msg()
         self._diag.publish(array)
+
+
+#: Name of the DiagnosticStatus of a node's :class:`RefusalReport`: ``<node name>: <this>``.
+REFUSED_STATUS = "refused input"
+
+
+def refusal_status(node_name: str, counts: dict):
+    """The DiagnosticStatus ``"<node name>: refused input"`` of ``counts``.
+
+    ``counts``: ``{(topic, reason): count}``.  One KeyValue per (topic, reason), key
+    ``"<topic>: <reason>"``, value the count as a decimal integer; level WARN when any count
+    is non-zero, else OK (docs/graph_contract.md, "Refused input").
+    """
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    total = sum(counts.values())
+    return DiagnosticStatus(
+        level=DiagnosticStatus.WARN if total else DiagnosticStatus.OK,
+        name=f"{node_name}: {REFUSED_STATUS}",
+        message=f"{total} messages refused" if total else "nothing refused",
+        values=[
+            KeyValue(key=f"{topic}: {reason}", value=str(int(n)))
+            for (topic, reason), n in sorted(counts.items())
+        ],
+    )
+
+
+def parse_refusal_status(status):
+    """``(node name, {(topic, reason): count})`` of a refusal status, or None if ``status``
+    is not one.  ValueError if it is named as one but breaks the contract."""
+    suffix = f": {REFUSED_STATUS}"
+    if not status.name.endswith(suffix):
+        return None
+    node = status.name[: -len(suffix)]
+    counts = {}
+    for kv in status.values:
+        topic, sep, reason = kv.key.rpartition(": ")
+        if not sep or not topic or not reason or not kv.value.isdigit():
+            raise ValueError(f"{status.name}: bad entry {kv.key!r} = {kv.value!r}")
+        counts[(topic, reason)] = int(kv.value)
+    return node, counts
+
+
+class RefusalReport:
+    """A node's refusals on ``/diagnostics``: :func:`refusal_status` of its
+    :class:`ftc_ros.validation.Refusals`, sent when a count changes (polled every
+    ``poll_s``: at most 10 Hz), at least every ``heartbeat_s``, and by :meth:`final` when the
+    node shuts down cleanly.  Steady clock: in lockstep simulated time may stand still."""
+
+    def __init__(
+        self, node, diag_publisher, refusals, poll_s: float = 0.1, heartbeat_s: float = 1.0
+    ):
+        import time
+
+        from rclpy.clock import Clock, ClockType
+
+        self._node, self._diag, self._refusals = node, diag_publisher, list(refusals)
+        self._heartbeat_ns, self._now = int(heartbeat_s * 1e9), time.monotonic_ns
+        self._last, self._sent_ns = None, 0
+        node.create_timer(poll_s, self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def counts(self) -> dict:
+        """{(topic, reason): count} over every input of the node."""
+        out = {}
+        for r in self._refusals:
+            for reason, n in r.counts.items():
+                out[(r.topic, reason)] = out.get((r.topic, reason), 0) + n
+        return out
+
+    def poll(self) -> None:
+        counts, now = self.counts(), self._now()
+        if counts == self._last and now - self._sent_ns < self._heartbeat_ns:
+            return
+        self.send(counts, now)
+
+    def send(self, counts=None, now=None) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        counts = self.counts() if counts is None else counts
+        self._last, self._sent_ns = counts, self._now() if now is None else now
+        array = DiagnosticArray(status=[refusal_status(self._node.get_name(), counts)])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._diag.publish(array)
+
+    def final(self) -> None:
+        """Send the counts once more (at a clean shutdown, while the context is valid)."""
+        try:
+            self.send()
+        except Exception:  # noqa: BLE001 (the context went down first: nothing to send on)
+            pass
+
+
+#: Name of the DiagnosticStatus of a node's :class:`WaitReport`: ``<node name>: <this>``.
+WAIT_STATUS = "lockstep wait"
+#: Parameter: wall seconds without progress after which a waiting node says what it waits for.
+WAIT_PARAMETER = "wait_report_after"
+
+
+def declare_wait_parameter(node, default: float = 5.0) -> float:
+    """Declare :data:`WAIT_PARAMETER` on ``node`` (read-only, s of wall time, 0 = never);
+    its value."""
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+
+    desc = ParameterDescriptor(
+        description="Wall time without progress (s) after which a node waiting for an input "
+        "says which topic and stamp it waits for (log line and /diagnostics); 0 = never.",
+        read_only=True,
+        floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)],
+        additional_constraints="range [0, 3600]",
+    )
+    return float(node.declare_parameter(WAIT_PARAMETER, default, desc).value)
+
+
+class WaitReport:
+    """Says what a node waits for when it makes no progress for ``after_s`` of wall time.
+
+    ``progress()`` is any counter that moves while the node works (ticks answered);
+    ``describe()`` returns ``(topic, stamp_ns or None, text)`` of what it waits for now, or
+    None when it waits for nothing in particular.  Checked every ``poll_s`` on the steady
+    clock (no cost per tick): a warning (throttled, every ``after_s``) and a status
+    ``"<node name>: lockstep wait"`` (WARN, keys topic, stamp_ns, waited_s) on
+    ``/diagnostics``; an OK status once when the wait is over.
+    """
+
+    def __init__(self, node, diag_publisher, progress, describe, after_s: float, poll_s=0.5):
+        import time
+
+        from rclpy.clock import Clock, ClockType
+
+        self._node, self._diag = node, diag_publisher
+        self._progress, self._describe, self._after = progress, describe, after_s
+        self._now = time.monotonic
+        self._last, self._since, self._reported, self._logged = None, self._now(), False, 0.0
+        self.reports = 0
+        if after_s > 0:
+            node.create_timer(
+                min(poll_s, after_s), self.poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
+
+    def poll(self) -> None:
+        now, mark = self._now(), self._progress()
+        if mark != self._last:
+            self._last, self._since = mark, now
+            if self._reported:
+                self._reported = False
+                self._send(None, 0.0)
+            return
+        waited = now - self._since
+        if waited < self._after:
+            return
+        what = self._describe()
+        if what is None:
+            return
+        self._reported = True
+        self.reports += 1
+        self._send(what, waited)
+        if now - self._logged >= self._after:
+            self._logged = now
+            self._node.get_logger().warning(f"waiting {waited:.0f} s (wall) for {what[2]}")
+
+    def _send(self, what, waited: float) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        name = f"{self._node.get_name()}: {WAIT_STATUS}"
+        if what is None:
+            status = DiagnosticStatus(level=DiagnosticStatus.OK, name=name, message="progressing")
+        else:
+            topic, stamp_ns, text = what
+            status = DiagnosticStatus(
+                level=DiagnosticStatus.WARN,
+                name=name,
+                message=f"waiting for {text}",
+                values=[
+                    KeyValue(key="topic", value=topic),
+                    KeyValue(key="stamp_ns", value="" if stamp_ns is None else str(stamp_ns)),
+                    KeyValue(key="waited_s", value=f"{waited:.1f}"),
+                ],
+            )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._diag.publish(array)

@@ -12,11 +12,25 @@ import math
 from puma560_model.joints import JOINT_NAMES, N_JOINTS
 
 
+#: Longest text of a refused value echoed in a reason or a log line (characters).
+ECHO_LIMIT = 200
+
+
+def shorten(text: str, limit: int = ECHO_LIMIT) -> str:
+    """``text`` cut to ``limit`` characters, saying how long it was: a refusal never echoes
+    a huge value back whole."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
 class BadMessage(ValueError):
-    """A message refused at the graph's boundary; ``reason`` is a short counter key."""
+    """A message refused at the graph's boundary; ``reason`` is a short counter key.  The
+    detail is shortened (:func:`shorten`)."""
 
     def __init__(self, reason: str, detail: str):
-        super().__init__(f"{reason}: {detail}")
+        super().__init__(f"{reason}: {shorten(detail)}")
         self.reason = reason
 
 
@@ -39,7 +53,7 @@ def joint_vector(msg, field: str, limit: float | None = None):
     """
     names = list(msg.name)
     if sorted(names) != sorted(JOINT_NAMES):
-        raise BadMessage("wrong_names", f"joint names {names}, expected {list(JOINT_NAMES)}")
+        raise BadMessage("wrong_names", f"expected joint names {list(JOINT_NAMES)}, got {names}")
     values = _finite_vector(getattr(msg, field), f"JointState.{field}", limit)
     if names != list(JOINT_NAMES):
         by_name = dict(zip(names, values, strict=False))
@@ -53,12 +67,13 @@ def array_vector(msg, limit: float | None = None):
 
 
 class Refusals:
-    """Counts refused messages by reason and warns, throttled, through a node's logger."""
+    """Counts the refused messages of one input (``topic``) by reason and warns, throttled,
+    through a node's logger.  :class:`ftc_ros.instrumentation.RefusalReport` reports them."""
 
     def __init__(self, logger, topic: str, throttle_s: float = 1.0):
         self.counts: dict[str, int] = {}
         self._logger = logger
-        self._topic = topic
+        self.topic = topic
         self._throttle = throttle_s
 
     @property
@@ -68,7 +83,11 @@ class Refusals:
     def refuse(self, err: BadMessage) -> None:
         self.counts[err.reason] = self.counts.get(err.reason, 0) + 1
         self._logger.warning(
-            f"refused message on {self._topic} ({err}); holding the last valid value "
+            f"refused message on {self.topic} ({err}); holding the last valid value "
             f"[{self.total} refused so far]",
             throttle_duration_sec=self._throttle,
         )
+
+    def refuse_stamp(self, refusal) -> None:
+        """Count a :class:`ftc_common.lockstep.Refusal` (a stamp refused) like a bad message."""
+        self.refuse(BadMessage(refusal.reason, refusal.detail))

@@ -3,3 +3,16 @@
 #: Peak joint torques of the PUMA 560, joints 1-3 (N*m), as commonly quoted after
 #: Armstrong, Khatib & Burdick (1986) in trajectory-planning studies.
 PUMA560_TORQUE_LIMITS = (97.6, 186.4, 89.4)
+
+#: Lower bound of the smallest eigenvalue of the inertia matrix M(q) of the AKB model
+#: (kg*m^2), over every joint position (M depends on q2 and q3 only, periodically): the
+#: minimum is 1.0833 kg*m^2 near q3 = 1.60 rad; 1.08 leaves a margin.  A torque b then
+#: accelerates the arm by at most |M^-1 b| <= |b|_2 / MIN_INERTIA_EIGENVALUE in every joint,
+#: which is how a torque-space fault is bounded to what the plant accepts (its max_fault).
+MIN_INERTIA_EIGENVALUE = 1.08
+
+
+def torque_acceleration_bound(torque) -> float:
+    """The largest joint acceleration (rad/s^2) that ``torque`` (N*m per joint) can cause
+    through M(q)^-1 at any joint position: |torque|_2 / MIN_INERTIA_EIGENVALUE."""
+    return sum(float(x) ** 2 for x in torque) ** 0.5 / MIN_INERTIA_EIGENVALUE

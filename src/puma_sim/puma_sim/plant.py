@@ -306,6 +306,12 @@ NODE_PARAMETERS = (
         0,
         100,
     ),
+    Param(
+        "start_nodes",
+        "ftc_observers,ftc_controller",
+        "Nodes (comma-separated names) whose /joint_states subscriptions must be in the graph "
+        "and matched before step 0 (the tick needs them); empty = none.",
+    ),
 )
 
 

@@ -35,7 +35,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import Trigger
 
-from ftc_common.timebase import tick_ns
+from ftc_common.lockstep import StampGate
+from ftc_common.timebase import seconds, tick_ns
 from ftc_ros import cdr, instrumentation, messages, params, runtime, topics, validation
 from puma_sim.plant import NODE_PARAMETERS, PumaPlant, params_from_values, warm_up
 
@@ -53,6 +54,7 @@ class PlantNode(Node):
         self.max_fault = v["max_fault"]
         autostart = v["autostart"]
         self.start_subscribers = v["start_subscribers"]
+        self.start_nodes = tuple(n.strip() for n in v["start_nodes"].split(",") if n.strip())
         plant_params = params_from_values(v)
         self.plant = PumaPlant(plant_params)  # raises ValueError naming a bad parameter
         warm_up()  # the compiled step, before the first tick
@@ -71,6 +73,8 @@ class PlantNode(Node):
         self.command_latency = instrumentation.LatencyHistogram("command_latency")
         self.sent_ns = 0
         self.old_torque = 0  # torque commands not newer than the last
+        # The plant is the clock: a command may answer the last step published, no later.
+        self.torque_gate = StampGate(lead_ns=0)
         self.running = False
         self.finished = False
         self.refused_torque = validation.Refusals(self.get_logger(), topics.TORQUE)
@@ -93,6 +97,16 @@ class PlantNode(Node):
             self, Float64MultiArray, topics.FAULT, self.on_fault, self.refused_fault, qos, timed
         )
         self.create_service(Trigger, "~/start", self.on_start)
+        self.refusal_report = instrumentation.RefusalReport(
+            self, self.pub_diag, (self.refused_torque, self.refused_fault)
+        )
+        self.wait_report = instrumentation.WaitReport(
+            self,
+            self.pub_diag,
+            lambda: (self.plant.k, self.running),
+            self.waiting_for,
+            instrumentation.declare_wait_parameter(self),
+        )
         self.diag_every = max(1, int(round(rate)))  # once per simulated second
 
         self.period = 1.0 / rate
@@ -114,17 +128,14 @@ class PlantNode(Node):
             self.refused_torque.refuse(err)
             return
         ns = messages.stamp_ns(msg.header.stamp)
-        if ns > self.published_ns:
-            # It cannot answer a measurement not yet published (kept, it would hide the
-            # real command for this step behind the next rule).
-            self.refused_torque.refuse(
-                validation.BadMessage(
-                    "future_stamp", f"stamp {ns} ns is after the last published step"
-                )
-            )
-            return
-        if ns <= self.torque_stamp_ns:
-            self.old_torque += 1  # duplicate or late: the newest command stays
+        # A command answering a step not yet published is refused (kept, it would hide the
+        # real command for this step); one not newer than the last is refused too: the
+        # newest command stays.
+        refusal = self.torque_gate.admit(ns, horizon_ns=self.published_ns)
+        if refusal is not None:
+            if refusal.reason != "future_stamp":
+                self.old_torque += 1
+            self.refused_torque.refuse_stamp(refusal)
             return
         self.torque = tau
         self.torque_stamp_ns = ns
@@ -137,8 +148,9 @@ class PlantNode(Node):
         try:
             self.fault = validation.array_vector(msg, limit=self.max_fault)
         except validation.BadMessage as err:
+            # The fault of this step came, but is refused: the last valid one is applied
+            # and the refusal counted, the tick is not held up.
             self.refused_fault.refuse(err)
-            return
         self.faults_since_clock += 1
         self.try_advance()
 
@@ -183,11 +195,51 @@ class PlantNode(Node):
             return
         if self.pub_meas.get_subscription_count() < self.start_subscribers:
             return
+        if self.missing_start_nodes():
+            return
         for pub in (self.pub_meas, self.pub_truth, self.pub_clock, self.pub_diag):
             if pub.get_subscription_count() < self.count_subscribers(pub.topic_name):
                 return
         self.start_poll.cancel()
         self.start()
+
+    def missing_start_nodes(self) -> list:
+        """The ``start_nodes`` with no ``/joint_states`` subscription in this node's graph."""
+        if not self.start_nodes:
+            return []
+        present = {
+            i.node_name for i in self.get_subscriptions_info_by_topic(topics.JOINT_STATES)
+        }
+        return [n for n in self.start_nodes if n not in present]
+
+    def waiting_for(self):
+        """(topic, stamp ns, text) of what the plant waits for, or None (WaitReport)."""
+        if self.finished:
+            return None
+        if not self.running:
+            if self.start_poll is None:
+                return None  # not asked to start
+            missing = self.missing_start_nodes()
+            if missing:
+                return (
+                    topics.JOINT_STATES,
+                    None,
+                    f"subscriptions of {', '.join(missing)} on {topics.JOINT_STATES} "
+                    "before step 0",
+                )
+            return (topics.JOINT_STATES, None, "every subscription matched before step 0")
+        if self.timing != "lockstep" or self.stepped:
+            return None
+        ns = self.published_ns
+        if self.torque_stamp_ns != ns:
+            return (topics.TORQUE, ns, f"{topics.TORQUE} stamped {ns} ns (t = {seconds(ns):g} s)")
+        if self.wait_for_fault and self.faults_since_clock == 0:
+            return (
+                topics.FAULT,
+                ns,
+                f"{topics.FAULT} for the step stamped {ns} ns (t = {seconds(ns):g} s)",
+            )
+        return None
 
     def try_advance(self) -> None:
         """Integrate step k -> k+1 once the command for step k (and its fault) is here:
