@@ -17,6 +17,10 @@ The state (idle, armed, active, cleared, with onset) goes on ``/fault_injector/s
 
 from __future__ import annotations
 
+# First: Ctrl-C during the slow imports below ends the process quietly.
+import ftc_ros.interrupt  # noqa: F401
+
+# isort: split
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -102,6 +106,7 @@ class FaultInjectorNode(Node):
         self.refusal_report = instrumentation.RefusalReport(
             self, self.pub_diag, (self.refused_torque, self.refused_truth)
         )
+        self.shutdown_hooks = (self.refusal_report.final,)  # runtime.run_nodes
         self.wait_report = instrumentation.WaitReport(
             self,
             self.pub_diag,

@@ -31,6 +31,10 @@ state.
 
 from __future__ import annotations
 
+# First: Ctrl-C during the slow imports below ends the process quietly.
+import ftc_ros.interrupt  # noqa: F401
+
+# isort: split
 import sys
 import time
 
@@ -102,6 +106,7 @@ class ControllerNode(Node):
         self.refusal_report = instrumentation.RefusalReport(
             self, self.pub_diag, self.refused.values()
         )
+        self.shutdown_hooks = (self.refusal_report.final,)  # runtime.run_nodes
         self.wait_report = instrumentation.WaitReport(
             self,
             self.pub_diag,

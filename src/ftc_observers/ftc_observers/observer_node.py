@@ -21,6 +21,10 @@ Messages whose stamp is not newer than the last one used are ignored.
 
 from __future__ import annotations
 
+# First: Ctrl-C during the slow imports below ends the process quietly.
+import ftc_ros.interrupt  # noqa: F401
+
+# isort: split
 import math
 import sys
 
@@ -103,6 +107,7 @@ class ObserverNode(Node):
         self.refusal_report = instrumentation.RefusalReport(
             self, self.pub_diag, (self.refused_meas, self.refused_torque)
         )
+        self.shutdown_hooks = (self.refusal_report.final,)  # runtime.run_nodes
         self.wait_report = instrumentation.WaitReport(
             self,
             self.pub_diag,

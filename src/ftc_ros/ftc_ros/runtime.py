@@ -110,6 +110,8 @@ def spin(nodes, kind: str | None = None) -> None:
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import SingleThreadedExecutor
 
+    from ftc_ros.interrupt import on_stop, stop_requested
+
     nodes = list(nodes) if isinstance(nodes, (list, tuple)) else [nodes]
     kind = kind or os.environ.get("FTC_EXECUTOR", "single")
     if kind not in EXECUTORS:
@@ -132,15 +134,17 @@ def spin(nodes, kind: str | None = None) -> None:
     try:
         for node in nodes:
             executor.add_node(node)
+        # Until shutdown or a stop requested by SIGINT/SIGTERM (ftc_ros.interrupt).
         if kind == "single":
-            while context.ok():
+            while context.ok() and not stop_requested():
                 executor.spin_once(timeout_sec=0.1)
         else:
             from rclpy.task import Future
 
-            never = Future()
-            while context.ok():
-                executor.spin_until_future_complete(never, timeout_sec=1.0)
+            stop = Future()
+            on_stop(lambda: stop.done() or stop.set_result(None))
+            while context.ok() and not stop_requested():
+                executor.spin_until_future_complete(stop, timeout_sec=1.0)
     except RCLError:
         # A signal that shuts the context down while the executor builds its wait set
         # surfaces as "context is not valid" rather than ExternalShutdownException.
@@ -164,18 +168,26 @@ def run_nodes(factories, label: str, args=None) -> int:
     ``factories`` is a sequence of ``(make_node, on_exit)``.  Start-up errors (a parameter
     file rcl cannot parse, a parameter out of range, a file that cannot be read) are printed
     on one line prefixed with ``label`` and exit with 2, without a traceback.  The nodes then
-    spin (:func:`spin`) until SIGINT/SIGTERM or shutdown; each ``on_exit(node)`` (may be
-    None) runs before its node is destroyed (e.g. to close a bag), and the process exits
-    with 0 (2 for a bad FTC_EXECUTOR, FTC_RT_PRIORITY or FTC_CPU_LATENCY_US).
+    spin (:func:`spin`) until SIGINT/SIGTERM or shutdown; then, while the context is still
+    valid, each node's ``shutdown_hooks`` run (e.g. its last refusal report), each
+    ``on_exit(node)`` (may be None) runs before its node is destroyed (e.g. to close a bag),
+    and the process exits with 0 (2 for a bad FTC_EXECUTOR, FTC_RT_PRIORITY or
+    FTC_CPU_LATENCY_US).  The signals are Python's (:mod:`ftc_ros.interrupt`), not rclpy's:
+    rclpy's handler would shut the context down before the nodes could say goodbye, and a
+    Ctrl-C before the nodes spin ends the process quietly, without a traceback.
     """
     import sys
 
     import rclpy
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
+    from ftc_ros import interrupt
+
+    interrupt.exit_on_signal()
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"{label}: {err}", file=sys.stderr)
         return 2
@@ -191,6 +203,7 @@ def run_nodes(factories, label: str, args=None) -> int:
         return 2
     code = 0
     try:
+        interrupt.stop_on_signal()
         spin([node for node, _ in nodes])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -198,6 +211,10 @@ def run_nodes(factories, label: str, args=None) -> int:
         print(f"{label}: {err}", file=sys.stderr)
         code = 2
     finally:
+        interrupt.ignore_signals()
+        for node, _ in nodes:
+            for hook in getattr(node, "shutdown_hooks", ()):
+                hook()
         for node, on_exit in nodes:
             if on_exit is not None:
                 on_exit(node)

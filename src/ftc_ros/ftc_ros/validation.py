@@ -11,7 +11,6 @@ import math
 
 from puma560_model.joints import JOINT_NAMES, N_JOINTS
 
-
 #: Longest text of a refused value echoed in a reason or a log line (characters).
 ECHO_LIMIT = 200
 

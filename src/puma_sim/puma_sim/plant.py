@@ -309,8 +309,9 @@ NODE_PARAMETERS = (
     Param(
         "start_nodes",
         "ftc_observers,ftc_controller",
-        "Nodes (comma-separated names) whose /joint_states subscriptions must be in the graph "
-        "and matched before step 0 (the tick needs them); empty = none.",
+        "Nodes (comma-separated names) the tick needs: before step 0 each must subscribe to "
+        "the plant and report every subscription of its publishers matched (with "
+        "wait_for_fault, fault_injector too); empty = none.",
     ),
 )
 

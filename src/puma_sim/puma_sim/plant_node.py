@@ -25,6 +25,10 @@ receiving the command that answers it) and the time spent in callbacks.
 
 from __future__ import annotations
 
+# First: Ctrl-C during the slow imports below ends the process quietly.
+import ftc_ros.interrupt  # noqa: F401
+
+# isort: split
 import sys
 import time
 
@@ -55,6 +59,9 @@ class PlantNode(Node):
         autostart = v["autostart"]
         self.start_subscribers = v["start_subscribers"]
         self.start_nodes = tuple(n.strip() for n in v["start_nodes"].split(",") if n.strip())
+        if self.start_nodes and self.wait_for_fault and "fault_injector" not in self.start_nodes:
+            self.start_nodes += ("fault_injector",)  # the tick waits for its fault as well
+        self.match_reports: dict[str, dict] = {}  # start node -> {topic: matched count}
         plant_params = params_from_values(v)
         self.plant = PumaPlant(plant_params)  # raises ValueError naming a bad parameter
         warm_up()  # the compiled step, before the first tick
@@ -97,9 +104,16 @@ class PlantNode(Node):
             self, Float64MultiArray, topics.FAULT, self.on_fault, self.refused_fault, qos, timed
         )
         self.create_service(Trigger, "~/start", self.on_start)
+        # Until step 0: the start nodes' own matched counts (instrumentation.MatchReport).
+        self.diag_sub = None
+        if self.start_nodes:
+            self.diag_sub = self.create_subscription(
+                DiagnosticArray, topics.DIAGNOSTICS, self.on_match_report, 50
+            )
         self.refusal_report = instrumentation.RefusalReport(
             self, self.pub_diag, (self.refused_torque, self.refused_fault)
         )
+        self.shutdown_hooks = (self.refusal_report.final,)  # runtime.run_nodes
         self.wait_report = instrumentation.WaitReport(
             self,
             self.pub_diag,
@@ -201,16 +215,41 @@ class PlantNode(Node):
             if pub.get_subscription_count() < self.count_subscribers(pub.topic_name):
                 return
         self.start_poll.cancel()
+        if self.diag_sub is not None:
+            self.destroy_subscription(self.diag_sub)
+            self.diag_sub = None
         self.start()
 
+    def on_match_report(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            node, _, what = status.name.partition(": ")
+            if what == instrumentation.MATCHED_STATUS and node in self.start_nodes:
+                self.match_reports[node] = {kv.key: int(kv.value) for kv in status.values}
+
     def missing_start_nodes(self) -> list:
-        """The ``start_nodes`` with no ``/joint_states`` subscription in this node's graph."""
+        """What the ``start_nodes`` still lack before step 0, one phrase each: a subscription
+        to the plant's measurement (or ground truth) in this node's graph, their own report
+        of matched subscriptions, or a publisher that has not matched every subscription the
+        graph shows for its topic (what it published first would be lost to it)."""
         if not self.start_nodes:
             return []
         present = {
-            i.node_name for i in self.get_subscriptions_info_by_topic(topics.JOINT_STATES)
+            i.node_name
+            for topic in (topics.JOINT_STATES, topics.GROUND_TRUTH)
+            for i in self.get_subscriptions_info_by_topic(topic)
         }
-        return [n for n in self.start_nodes if n not in present]
+        missing = []
+        for n in self.start_nodes:
+            report = self.match_reports.get(n)
+            if n not in present:
+                missing.append(f"{n} (no subscription to the plant yet)")
+            elif report is None:
+                missing.append(f"{n} (no report of its matched subscriptions yet)")
+            else:
+                short = [t for t, c in report.items() if c < self.count_subscribers(t)]
+                if short:
+                    missing.append(f"{n} (its publisher on {short[0]} not matched yet)")
+        return missing
 
     def waiting_for(self):
         """(topic, stamp ns, text) of what the plant waits for, or None (WaitReport)."""
@@ -221,12 +260,7 @@ class PlantNode(Node):
                 return None  # not asked to start
             missing = self.missing_start_nodes()
             if missing:
-                return (
-                    topics.JOINT_STATES,
-                    None,
-                    f"subscriptions of {', '.join(missing)} on {topics.JOINT_STATES} "
-                    "before step 0",
-                )
+                return (topics.JOINT_STATES, None, f"{'; '.join(missing)} before step 0")
             return (topics.JOINT_STATES, None, "every subscription matched before step 0")
         if self.timing != "lockstep" or self.stepped:
             return None
