@@ -12,6 +12,9 @@ service, then calls ``~/inject`` (std_srvs/Trigger) and prints the answer::
 A vector option takes one value per joint, or one value for all joints.  Exit code 0 when
 the injector accepted the request, 1 when it refused it (the reason names the field), 2
 when the injector could not be reached.
+
+Callable as ``inject_fault`` (on PATH after ``. install/setup.sh``), ``python -m
+fault_injector.cli`` or ``ros2 run fault_injector inject_fault``.
 """
 
 from __future__ import annotations
@@ -38,8 +41,38 @@ VECTORS = {
 }
 
 
+EPILOG = """\
+The injector is found through ROS 2 discovery: this shell must use the run's
+ROS_DOMAIN_ID (and ROS_AUTOMATIC_DISCOVERY_RANGE, LOCALHOST for the project's runs).
+The runner prints the domain of its run ("ROS_DOMAIN_ID=46" in its first line); in a
+second shell, e.g.:
+
+    export ROS_DOMAIN_ID=46 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    inject_fault --shape paper --onset 10
+
+Unset, ROS_DOMAIN_ID is 0."""
+
+
+def unreachable_hint(node: str) -> str:
+    """What a time-out most likely means, for the error message."""
+    import os
+
+    domain = os.environ.get("ROS_DOMAIN_ID") or "0 (unset)"
+    scope = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") or "SUBNET (unset)"
+    return (
+        f"no injector {node} answered on ROS_DOMAIN_ID={domain}, discovery range {scope}: "
+        "is the run going, and does this shell use its ROS_DOMAIN_ID (the runner prints it) "
+        "and discovery range?"
+    )
+
+
 def parse_args(argv=None):
-    ap = argparse.ArgumentParser(prog="inject_fault", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="inject_fault",
+        description=__doc__.split("\n\n")[0],
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument(
         "--node", default="/fault_injector", help="injector node (default %(default)s)"
     )
@@ -117,7 +150,7 @@ def main(argv=None):
     try:
         return run(args, node)
     except TimeoutError as err:
-        print(f"inject_fault: {err}", file=sys.stderr)
+        print(f"inject_fault: {err}; {unreachable_hint(args.node)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -128,7 +128,10 @@ class FaultInjectorNode(Node):
                 try:
                     check_field(p.name[len("fault.") :], _plain(p.value))
                 except ValueError as err:
-                    return SetParametersResult(successful=False, reason=str(err))
+                    # (a refused value is echoed shortened: it may be a 1 MB string)
+                    return SetParametersResult(
+                        successful=False, reason=validation.shorten(str(err))
+                    )
         return SetParametersResult(successful=True)
 
     def requested_spec(self):
@@ -146,8 +149,8 @@ class FaultInjectorNode(Node):
             response.message = self.core.arm(self.requested_spec(), self.now)
             response.success = True
         except ValueError as err:
-            response.success, response.message = False, str(err)
-            self.get_logger().warning(f"inject refused: {err}")
+            response.success, response.message = False, validation.shorten(str(err))
+            self.get_logger().warning(f"inject refused: {response.message}")
             return response
         self.get_logger().info(f"inject at t = {self.now:g} s: {response.message}")
         self.publish_state()
