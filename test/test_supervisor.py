@@ -95,10 +95,9 @@ def test_missed_ticks_lead_to_the_safe_hold_and_fresh_estimates_out_of_it():
     s.uncertainty()  # (the hold's command used up the estimates before it)
     assert [a.kind for a in s.fault()] == [RESUME]  # fresh: out of the hold (answered already)
     assert s.state == TRACKING and s.missed == 0
-    s.measurement(5 * TICK, 0.0)
-    s.velocity(5 * TICK)
-    s.uncertainty()
-    assert [(a.kind, a.mode) for a in s.fault()] == [(ANSWER, TRACKING)]
+    assert s.measurement(5 * TICK, 0.0) == []
+    # one estimate of each since the last command is here already: the velocity completes
+    assert [(a.kind, a.mode) for a in s.velocity(5 * TICK)] == [(ANSWER, TRACKING)]
 
 
 def test_a_late_measurement_is_answered_with_the_newest_estimates_after_the_timeout():
