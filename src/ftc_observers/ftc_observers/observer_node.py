@@ -16,7 +16,10 @@ Timing (parameter ``timing``, docs/graph_contract.md):
   have arrived (in either order); the first measurement initialises (x̂1 = y_0, x̂2 = 0).
 * ``realtime``: step on every new measurement with the newest torque, never waiting.
 
-Messages whose stamp is not newer than the last one used are ignored.
+Stamps follow the one rule of every receiver (:mod:`ftc_common.lockstep`): not newer than
+the last on that input, or a torque stamped ahead of the newest measurement seen, refused
+and counted (``/diagnostics``, ``ftc_observers: refused input``); lockstep ticks are matched
+by stamp, a tick whose input never comes is given up and counted, never filled in.
 """
 
 from __future__ import annotations

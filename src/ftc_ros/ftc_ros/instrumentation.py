@@ -1,5 +1,7 @@
 """Diagnostics instrumentation of a node: callback time, latency histograms, matched
-subscriptions per publisher (what the runner waits for before it starts the plant)."""
+subscriptions per publisher (what the runner waits for before it starts the plant), refused
+input per topic and reason (:func:`refusal_status`, :func:`parse_refusal_status`), and what a
+waiting node waits for (:class:`WaitReport`)."""
 
 from __future__ import annotations
 
