@@ -223,7 +223,7 @@ def test_executable_resolves_through_ament_index_and_runs_as_a_process(
     proc = NodeProcess(
         "puma_sim",
         "plant",
-        ros_args({"rate": 250.0, "start_nodes": ""}),
+        ros_args({"rate": 250.0, "start_nodes": "none"}),
         env=ros_env,
         log_path=tmp_path / "plant.log",
     ).start()

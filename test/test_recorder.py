@@ -167,7 +167,7 @@ def recorder_and_plant(ros_context, executor, ros_env, tmp_path):
     plant = NodeProcess(
         "puma_sim",
         "plant",
-        ros_args({"timing": "realtime", "rate": 200.0, "autostart": False, "start_nodes": ""}),
+        ros_args({"timing": "realtime", "rate": 200.0, "autostart": False, "start_nodes": "none"}),
         env=ros_env,
         log_path=tmp_path / "plant.log",
     )

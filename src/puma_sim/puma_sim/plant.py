@@ -311,7 +311,7 @@ NODE_PARAMETERS = (
         "ftc_observers,ftc_controller",
         "Nodes (comma-separated names) the tick needs: before step 0 each must subscribe to "
         "the plant and report every subscription of its publishers matched (with "
-        "wait_for_fault, fault_injector too); empty = none.",
+        "wait_for_fault, fault_injector too); empty or 'none' = none.",
     ),
 )
 

@@ -58,7 +58,8 @@ class PlantNode(Node):
         self.max_fault = v["max_fault"]
         autostart = v["autostart"]
         self.start_subscribers = v["start_subscribers"]
-        self.start_nodes = tuple(n.strip() for n in v["start_nodes"].split(",") if n.strip())
+        names = "" if v["start_nodes"].strip() == "none" else v["start_nodes"]
+        self.start_nodes = tuple(n.strip() for n in names.split(",") if n.strip())
         if self.start_nodes and self.wait_for_fault and "fault_injector" not in self.start_nodes:
             self.start_nodes += ("fault_injector",)  # the tick waits for its fault as well
         self.match_reports: dict[str, dict] = {}  # start node -> {topic: matched count}
@@ -261,6 +262,14 @@ class PlantNode(Node):
             missing = self.missing_start_nodes()
             if missing:
                 return (topics.JOINT_STATES, None, f"{'; '.join(missing)} before step 0")
+            have = self.pub_meas.get_subscription_count()
+            if have < self.start_subscribers:
+                return (
+                    topics.JOINT_STATES,
+                    None,
+                    f"{self.start_subscribers} matched subscriptions on {topics.JOINT_STATES} "
+                    f"(start_subscribers; {have} so far) before step 0",
+                )
             return (topics.JOINT_STATES, None, "every subscription matched before step 0")
         if self.timing != "lockstep" or self.stepped:
             return None
