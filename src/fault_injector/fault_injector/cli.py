@@ -19,6 +19,10 @@ fault_injector.cli`` or ``ros2 run fault_injector inject_fault``.
 
 from __future__ import annotations
 
+# First: Ctrl-C during the slow imports below ends the tool quietly (exit 130).
+import ftc_ros.interrupt  # noqa: F401
+
+# isort: split
 import argparse
 import math
 import sys

@@ -1,7 +1,9 @@
 """Ctrl-C without a traceback, in every phase of a node process.
 
 Importing this module (first thing in a node's module, before the slow imports of rclpy,
-numpy and numba) makes SIGINT and SIGTERM end the process at once with exit code 130 or 143
+numpy and numba) in a node's executable (``lib/<pkg>/<exe>``, ``bin/<exe>``, or the module
+run with ``python -m``; not in a test run or a script that imports the nodes) makes SIGINT
+and SIGTERM end the process at once with exit code 130 or 143
 and no output: until a node spins there is nothing to clean up, and an interrupt inside an
 import or a numba compilation would otherwise print a traceback (or worse, inside a ctypes
 callback).  :func:`stop_on_signal`, called when the nodes start spinning, makes both
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -61,4 +64,15 @@ def ignore_signals() -> None:
         signal.signal(sig, signal.SIG_IGN)
 
 
-exit_on_signal()
+def _in_an_executable() -> bool:
+    path = getattr(sys.modules.get("__main__"), "__file__", None) or ""
+    parts = path.replace("\\", "/").split("/")
+    return (
+        (len(parts) >= 3 and parts[-3] == "lib")
+        or (len(parts) >= 2 and parts[-2] == "bin")
+        or path.endswith(("_node.py", "cli.py"))
+    )
+
+
+if _in_an_executable():
+    exit_on_signal()
