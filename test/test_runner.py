@@ -175,7 +175,12 @@ def test_process_options_take_precedence_over_the_environment(ros_context, ros_e
     from ftc_ros import topics
 
     bad = {runtime.EXECUTOR_ENV: "bogus", runtime.RT_PRIORITY_ENV: "urgent"}
-    params = {"timing": "realtime", "autostart": True, "start_subscribers": 1}
+    params = {
+        "timing": "realtime",
+        "autostart": True,
+        "start_subscribers": 1,
+        "start_nodes": "none",
+    }
     plant = NodeProcess(
         "puma_sim",
         "plant",

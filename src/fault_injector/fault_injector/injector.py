@@ -16,6 +16,7 @@ import math
 
 from fault_injector.faults import LOSS_OF_EFFECTIVENESS, MAGNITUDE_UNIT, SHAPES, ZERO, FaultSpec
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
+from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build
 from puma560_model.akb_model import N_JOINTS
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
@@ -59,7 +60,7 @@ class FaultInjector:
         activates it (it shows from the next tick).  Raises ValueError naming the field,
         with the current fault left exactly as it was.
         """
-        spec = spec.validate(self.max_fault)
+        spec = spec.validate(self.max_fault, self.torque_limits)
         if spec.onset < 0.0:
             onset = now
         elif spec.onset < now - ONSET_TOLERANCE:
@@ -163,6 +164,7 @@ NODE_PARAMETERS = (
         "start-up (unattended runs: the paper's fault at 10 s).",
         field=NODE_ONLY,
     ),
+    WAIT_REPORT_AFTER,
 )
 
 _D = FaultSpec()

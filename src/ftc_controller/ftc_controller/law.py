@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build
 from ftc_controller.trajectory import (
     DEFAULT_AMPLITUDE,
@@ -220,6 +221,7 @@ NODE_PARAMETERS = (
         units="s",
         field=NODE_ONLY,
     ),
+    WAIT_REPORT_AFTER,
 )
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build, period
 from ftc_observers.diagnosis import FaultDiagnoser
 from ftc_observers.nn_observer import NNUncertaintyObserver
@@ -229,6 +230,7 @@ NODE_PARAMETERS = (
         100000,
         units="ticks",
     ),
+    WAIT_REPORT_AFTER,
 )
 
 

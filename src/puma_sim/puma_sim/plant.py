@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build, period
 from puma560_model import akb_model
 from puma560_model.akb_model import N_JOINTS, mass_and_bias, solve_inertia
@@ -361,6 +362,15 @@ NODE_PARAMETERS = (
         units="1",
         field=NODE_ONLY,
     ),
+    Param(
+        "start_nodes",
+        "ftc_observers,ftc_controller",
+        "Nodes (comma-separated names) the tick needs: before step 0 each must subscribe to "
+        "the plant and report every subscription of its publishers matched (with "
+        "wait_for_fault, fault_injector too); empty or 'none' = none.",
+        field=NODE_ONLY,
+    ),
+    WAIT_REPORT_AFTER,
 )
 
 
