@@ -23,6 +23,7 @@ setup(
         'console_scripts': [
             'recorder = ftc_recording.recorder_node:main',
             'bag_tools = ftc_recording.bag_tools:main',
+            'play = ftc_recording.player:main',
         ],
     },
 )

@@ -1,0 +1,304 @@
+"""The bag player (``ros2 run ftc_recording play``): lockstep replay into an observer node
+under test, bit for bit against ``analyze --replay``; time-based playback; bad bags.
+
+One short recorded run of the graph (module-scoped: the slow part) is the source bag.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ftc_analysis.bag_series import series_from_bag
+from ftc_analysis.headless import scenario_file
+from ftc_recording import playback
+from ftc_recording.player import main as play_main
+
+DURATION, ONSET = 3.0, 2.6
+#: The observer parameter changed in the replay, and its value (the recorded run used 0.002 s).
+CHANGE = ("filter_time_constant", 0.01)
+ESTIMATES = ("x1_hat", "x2_hat", "delta_hat", "fault_hat", "status")
+
+
+def _install_exe(pkg: str, exe: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return str(Path(get_package_prefix(pkg)) / "lib" / pkg / exe)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A 3 s lockstep run of the graph (NN learning off, fault at 2.6 s), recorded."""
+    from conftest import DOMAIN_ID
+
+    tmp = tmp_path_factory.mktemp("player")
+    sc = yaml.safe_load(scenario_file().read_text())
+    sc["ftc_observers"]["ros__parameters"]["learning_duration"] = 0.0
+    sc["fault_injector"]["ros__parameters"]["fault.onset"] = ONSET
+    scenario = tmp / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(sc))
+    cmd = [
+        sys.executable,
+        "-m",
+        "ftc_bringup.run_scenario",
+        "--duration",
+        str(DURATION),
+        "--scenario",
+        str(scenario),
+        "--name",
+        "source",
+        "--bags",
+        str(tmp / "bags"),
+        "--results",
+        str(tmp / "results"),
+        "--domain-id",
+        str(DOMAIN_ID),
+        "--no-analysis",
+    ]
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)}
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return {"bag": tmp / "bags" / "source", "scenario": scenario, "tmp": tmp}
+
+
+def _stop(proc, name: str) -> str:
+    proc.send_signal(signal.SIGINT)
+    try:
+        out, _ = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        pytest.fail(f"{name} did not stop on SIGINT:\n{out}")
+    return out
+
+
+def test_lockstep_into_a_changed_observer_is_analyze_replay_bit_for_bit(recorded, ros_env):
+    """Recorder + fresh observer node with a changed parameter + ``play --lockstep observer``:
+    the recorded estimates are those of ``analyze <bag> --replay <change>``, bit for bit."""
+    from ftc_analysis.analyze import main as analyze_main
+    from ftc_analysis.analyze import replay
+
+    tmp, src, scenario = recorded["tmp"], recorded["bag"], recorded["scenario"]
+    out_bag = tmp / "bags" / "played"
+    env = {**os.environ, **ros_env}
+    name, value = CHANGE
+    recorder = subprocess.Popen(
+        [_install_exe("ftc_recording", "recorder"), "--ros-args", "-p", f"output:={out_bag}"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    observer = subprocess.Popen(
+        [
+            _install_exe("ftc_observers", "observer"),
+            "--ros-args",
+            "--params-file",
+            str(scenario),
+            "-p",
+            f"{name}:={value}",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        play = subprocess.run(
+            [
+                _install_exe("ftc_recording", "play"),
+                str(src),
+                "--lockstep",
+                "observer",
+                "--wait-for-subscribers",
+                "1",
+                "--wait-timeout",
+                "60",
+            ],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+    finally:
+        obs_out = _stop(observer, "observer")
+        rec_out = _stop(recorder, "recorder")
+    assert play.returncode == 0, play.stdout + play.stderr + obs_out + rec_out
+    assert recorder.returncode == 0, rec_out
+
+    ref = series_from_bag(src)
+    new = series_from_bag(out_bag)
+    expected = replay(ref, scenario, {name: value})
+    assert len(new.t) == len(ref.t) == int(DURATION * 1000) + 1
+    # the played inputs are the recorded ones
+    for field in ("t", "y", "tau", "q", "qd", "fault", "q_ref"):
+        assert np.array_equal(getattr(new, field), getattr(ref, field)), field
+    # the change matters: the replayed estimates are not the recorded ones
+    assert not np.array_equal(expected.fault_hat, ref.fault_hat)
+    for field in ESTIMATES:
+        assert np.array_equal(getattr(new, field), getattr(expected, field)), field
+    # the onset estimates travel as text with 6 decimals on /diagnostics
+    assert np.array_equal(new.detection_time, np.round(expected.detection_time, 6), equal_nan=True)
+
+    # and through the command line, as the README shows it
+    res_ref, res_new = tmp / "res_ref", tmp / "res_new"
+    assert (
+        analyze_main(
+            [
+                str(src),
+                "--scenario",
+                str(scenario),
+                "--replay",
+                f"{name}={value}",
+                "--out",
+                str(res_ref),
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
+    assert (
+        analyze_main(
+            [str(out_bag), "--scenario", str(scenario), "--out", str(res_new), "--no-figures"]
+        )
+        == 0
+    )
+    replayed = json.loads((res_ref / "bag_metrics.json").read_text())["replay"]["metrics"]
+    played = json.loads((res_new / "bag_metrics.json").read_text())["metrics"]
+    from ftc_analysis.analyze import OBSERVER_METRICS
+
+    for key in OBSERVER_METRICS:
+        if key == "detection_delay":  # from the onset estimates, 6 decimals on /diagnostics
+            assert played[key] == pytest.approx(replayed[key], abs=1e-6), key
+        else:
+            assert played[key] == replayed[key], key
+
+
+def test_time_based_playback_at_rate_2_keeps_order_and_bytes(recorded, ros_context, executor):
+    """``--rate 2``: every message of the played topics arrives, in recorded order, with its
+    recorded bytes (so its stamps)."""
+    import threading
+
+    from conftest import DOMAIN_ID
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    topics = {
+        "/joint_states": JointState,
+        "/ftc_controller/torque": JointState,
+        "/fault_injector/fault": Float64MultiArray,
+    }
+    bag = playback.select(playback.load(recorded["bag"]), list(topics))
+    node = Node("rate_2_listener", context=ros_context)
+    executor.add_node(node)
+    got = {t: [] for t in topics}
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE
+    )
+    for t, cls in topics.items():
+        node.create_subscription(cls, t, lambda d, t=t: got[t].append(bytes(d)), qos, raw=True)
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)}
+    proc = subprocess.Popen(
+        [
+            _install_exe("ftc_recording", "play"),
+            str(recorded["bag"]),
+            "--rate",
+            "2",
+            "--topics",
+            *topics,
+            "--wait-for-subscribers",
+            "1",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    done = threading.Event()
+    threading.Thread(target=lambda: (proc.wait(), done.set()), daemon=True).start()
+    expected = {t: [m.data for m in bag.messages if m.topic == t] for t in topics}
+    while not done.is_set():
+        executor.spin_once(timeout_sec=0.05)
+    for _ in range(200):  # what is still in flight after the player's exit
+        executor.spin_once(timeout_sec=0.01)
+        if all(len(got[t]) >= len(expected[t]) for t in topics):
+            break
+    out = proc.stdout.read()
+    assert proc.returncode == 0, out
+    for t in topics:
+        assert got[t] == expected[t], f"{t}: {len(got[t])} of {len(expected[t])}"
+    stamps = [playback.header_stamp_ns(d) for d in got["/joint_states"]]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+
+
+def test_lockstep_plan_of_the_observer(recorded):
+    """Tick k holds the torque stamped t_{k-1} then the measurement t_k, and none of the
+    observer's own recorded outputs is replayed."""
+    bag = playback.load(recorded["bag"])
+    ticks, tail = playback.lockstep_plan(bag, playback.TARGETS["observer"])
+    assert len(ticks) == int(DURATION * 1000) + 2  # steps 0..N and the last torque
+    assert [m.topic for m in ticks[0].inputs] == ["/joint_states"]
+    for k in (1, 2, len(ticks) // 2, len(ticks) - 2):
+        torque, meas = ticks[k].inputs
+        assert meas.topic == "/joint_states" and torque.topic == "/ftc_controller/torque"
+        assert playback.header_stamp_ns(meas.data) == ticks[k].stamp_ns
+        assert playback.header_stamp_ns(torque.data) == ticks[k - 1].stamp_ns
+    assert ticks[-1].stamp_ns is None
+    played = [m for tk in ticks for m in tk.before + tk.inputs] + tail
+    assert not [m for m in played if m.topic.startswith("/ftc_observers/")]
+    total = sum(1 for m in bag.messages if not m.topic.startswith("/ftc_observers/"))
+    assert len(played) < total  # the observer's /diagnostics are left out too
+    assert len(played) > total - 200
+
+
+# --- bags the player refuses -------------------------------------------------------
+
+
+def test_refuses_a_missing_bag(tmp_path, capsys):
+    assert play_main([str(tmp_path / "nothing")]) == 2
+    assert "no such bag directory" in capsys.readouterr().err
+
+
+def test_refuses_a_bag_without_metadata(tmp_path, capsys):
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "b_0.mcap").write_bytes(b"")
+    assert play_main([str(tmp_path / "b")]) == 2
+    assert "no metadata.yaml" in capsys.readouterr().err
+
+
+def _copy_bag(src: Path, dst: Path) -> Path:
+    dst.mkdir()
+    for f in src.iterdir():
+        (dst / f.name).write_bytes(f.read_bytes())
+    return dst
+
+
+def test_refuses_a_corrupt_bag(recorded, tmp_path, capsys):
+    bag = _copy_bag(recorded["bag"], tmp_path / "corrupt")
+    mcap = next(bag.glob("*.mcap"))
+    data = bytearray(mcap.read_bytes())
+    data[len(data) // 3 : len(data) // 3 + 4096] = os.urandom(4096)
+    mcap.write_bytes(bytes(data[: len(data) // 2]))
+    assert play_main([str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert "damaged" in err and "recover" in err
+
+
+def test_refuses_a_file_that_is_not_mcap(recorded, tmp_path, capsys):
+    bag = _copy_bag(recorded["bag"], tmp_path / "notmcap")
+    next(bag.glob("*.mcap")).write_bytes(b"not an mcap file at all")
+    assert play_main([str(bag)]) == 2
+    assert "not an MCAP file" in capsys.readouterr().err
+
+
+def test_refuses_unknown_topics(recorded, capsys):
+    assert play_main([str(recorded["bag"]), "--topics", "/no_such_topic"]) == 2
+    assert "no topic /no_such_topic" in capsys.readouterr().err
