@@ -7,7 +7,8 @@ VENV    := .venv
 VPY     := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 BUILT   := install/.built
-PKG_FILES := $(wildcard src/*/package.xml src/*/setup.py src/*/setup.cfg src/*/config/*.yaml)
+PKG_FILES := $(wildcard src/*/package.xml src/*/setup.py src/*/setup.cfg src/*/config/*.yaml \
+	src/*/CMakeLists.txt src/*/msg/*.msg src/*/urdf/*)
 # Discovery stays on this host unless the user says otherwise (ROS 2 Jazzy setting).
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 # The workspace environment, as `source install/setup.bash` gives it.
@@ -23,9 +24,12 @@ $(STAMP): requirements.txt constraints.txt
 
 venv: $(STAMP)
 
-# --symlink-install: edits to Python sources take effect without a rebuild.
+# --symlink-install: edits to Python sources take effect without a rebuild.  The interface
+# packages (src/tf2_msgs, cmake) find ament_cmake and the rosidl generators in the venv.
 $(BUILT): $(STAMP) $(PKG_FILES)
-	. $(VENV)/bin/activate && colcon --log-base log build --symlink-install \
+	. $(VENV)/bin/activate && AMENT_PREFIX_PATH=$$VIRTUAL_ENV$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH} \
+		CMAKE_PREFIX_PATH=$$VIRTUAL_ENV$${CMAKE_PREFIX_PATH:+:$$CMAKE_PREFIX_PATH} \
+		colcon --log-base log build --symlink-install \
 		--base-paths src --build-base build --install-base install --event-handlers console_cohesion-
 	touch $@
 
