@@ -4,6 +4,7 @@ under test, bit for bit against ``analyze --replay``; time-based playback; bad b
 One short recorded run of the graph (module-scoped: the slow part) is the source bag.
 """
 
+import io
 import json
 import os
 import signal
@@ -302,3 +303,66 @@ def test_refuses_a_file_that_is_not_mcap(recorded, tmp_path, capsys):
 def test_refuses_unknown_topics(recorded, capsys):
     assert play_main([str(recorded["bag"]), "--topics", "/no_such_topic"]) == 2
     assert "no topic /no_such_topic" in capsys.readouterr().err
+
+
+# --- the robot in the bag: /tf, /tf_static, /robot_description -------------------------
+
+
+def test_bag_carries_tf_and_robot_description_that_decode(recorded):
+    """Read with mcap and its ROS 2 decoder, and with rosbags: /tf holds the three arms'
+    link frames at the model's forward kinematics, /robot_description the URDF."""
+    import yourdfpy
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+
+    from puma560_model import kinematics as k
+
+    mcap_file = next(recorded["bag"].glob("*.mcap"))
+    got = {"/tf": [], "/tf_static": [], "/robot_description": []}
+    with open(mcap_file, "rb") as f:
+        for schema, channel, _, msg in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages(topics=list(got)):
+            assert schema.name in ("tf2_msgs/msg/TFMessage", "std_msgs/msg/String")
+            got[channel.topic].append(msg)
+    assert len(got["/robot_description"]) == 1 and len(got["/tf_static"]) == 1
+    robot = yourdfpy.URDF.load(
+        io.BytesIO(got["/robot_description"][0].data.encode()), load_meshes=False
+    )
+    assert list(robot.actuated_joint_names) == ["joint_1", "joint_2", "joint_3"]
+    static = {t.child_frame_id: t.header.frame_id for t in got["/tf_static"][0].transforms}
+    assert static["true/base_link"] == static["measured/base_link"] == "world"
+    assert static["true/wrist_center"] == "true/link_3"
+    # 50 per simulated second per arm, each with the three moving frames
+    per_arm = {}
+    for m in got["/tf"]:
+        assert len(m.transforms) == 3
+        prefix = m.transforms[0].child_frame_id.split("/")[0]
+        per_arm.setdefault(prefix, []).append(m)
+    assert set(per_arm) == {"measured", "true", "reference"}
+    assert all(len(v) == int(DURATION * 50) + 1 for v in per_arm.values())
+    # the true arm's frames are the model's FK of the recorded ground truth at that stamp
+    series = series_from_bag(recorded["bag"])
+    for m in per_arm["true"][:: len(per_arm["true"]) // 5]:
+        stamp = m.transforms[0].header.stamp
+        tick = round((stamp.sec + stamp.nanosec * 1e-9) * 1000)
+        steps = k.link_transforms(series.q[tick])
+        t2 = m.transforms[1].transform  # link_1 -> link_2
+        assert [t2.translation.x, t2.translation.y, t2.translation.z] == pytest.approx(
+            list(steps[1][:3, 3]), abs=1e-12
+        )
+        x, y, z, w = k.quaternion(steps[2][:3, :3])
+        r = m.transforms[2].transform.rotation
+        assert [r.x, r.y, r.z, r.w] == pytest.approx([x, y, z, w], abs=1e-12)
+    # rosbags reads the same channels with its Jazzy type store
+    from ftc_recording.bag import typestore
+
+    with AnyReader([recorded["bag"]], default_typestore=typestore()) as reader:
+        conns = [c for c in reader.connections if c.topic in got]
+        n = sum(
+            1
+            for c, _, raw in reader.messages(connections=conns)
+            if reader.deserialize(raw, c.msgtype)
+        )
+    assert n == sum(len(v) for v in got.values())

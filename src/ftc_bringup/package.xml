@@ -18,6 +18,7 @@
   <exec_depend>ftc_observers</exec_depend>
   <exec_depend>ftc_controller</exec_depend>
   <exec_depend>ftc_recording</exec_depend>
+  <exec_depend>puma560_description</exec_depend>
   <exec_depend>ftc_analysis</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

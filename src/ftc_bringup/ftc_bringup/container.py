@@ -33,13 +33,15 @@ import sys
 
 #: Node names of the container, in start order: the recorder first (it sees every topic
 #: from the first message), the plant last (it is the clock).
-NODES = ("recorder", "injector", "observer", "controller", "plant")
+NODES = ("recorder", "injector", "observer", "controller", "state_publisher", "plant")
 #: What ``--nodes`` hosts by default: the graph's four nodes.
 GRAPH_NODES = NODES[1:]
 
 
 def factories(names):
     """``(make_node, on_exit)`` of each named node, as :func:`puma_sim.runtime.run_nodes` takes."""
+    from puma560_description.state_publisher import make_node as state_publisher
+
     from fault_injector.injector_node import FaultInjectorNode
     from ftc_controller.controller_node import ControllerNode
     from ftc_observers.observer_node import ObserverNode
@@ -51,6 +53,7 @@ def factories(names):
         "injector": (FaultInjectorNode, None),
         "observer": (ObserverNode, ObserverNode.save_if_asked),
         "controller": (ControllerNode, None),
+        "state_publisher": (state_publisher, None),  # /tf and /robot_description
         "plant": (PlantNode, None),
     }
     return [table[n] for n in NODES if n in names]

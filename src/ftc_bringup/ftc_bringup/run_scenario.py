@@ -44,6 +44,7 @@ NODES = (
     ("ftc_observers", "observer"),
     ("ftc_controller", "controller"),
     ("puma_sim", "plant"),
+    ("puma560_description", "state_publisher"),  # /tf and /robot_description for Foxglove
 )
 
 #: Process layouts of the graph (``--layout``).
@@ -243,6 +244,7 @@ NODE_NAMES = {
     "ftc_observers": NODES[2],
     "ftc_controller": NODES[3],
     "puma_sim": NODES[4],
+    "puma560_state_publisher": NODES[5],
 }
 
 

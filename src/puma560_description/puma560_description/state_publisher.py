@@ -1,0 +1,195 @@
+"""state_publisher: the arm's URDF on ``/robot_description`` and its link frames on ``/tf``.
+
+What ``robot_state_publisher`` does for a ROS arm, for the graph's three arms at once, so that
+a bag (or Foxglove, live) shows the robot moving:
+
+* ``/robot_description`` (std_msgs/String, latched): ``urdf/puma560_3dof.urdf``.
+* ``/tf_static`` (tf2_msgs/TFMessage, latched): ``world`` -> ``<arm>/base_link`` for each arm,
+  and each arm's fixed ``wrist`` joint.
+* ``/tf`` (tf2_msgs/TFMessage): ``<arm>/base_link`` -> ``link_1`` -> ``link_2`` -> ``link_3``
+  from the joint positions, stamped with their message's stamp (simulation time), at most
+  ``tf_rate`` times per simulated second.
+
+The arms (frame prefixes): ``measured/`` from ``/joint_states`` (what the observers see),
+``true/`` from ``/puma_sim/ground_truth`` (the plant's state) and ``reference/`` from
+``/ftc_controller/reference`` (q_d): a fault shows as the true arm leaving the reference.
+The frames are the AKB model's (``puma560_model.kinematics``, checked against the URDF in
+``test/test_description.py``).  Only positions are read; messages that do not decode or
+carry no three positions are ignored and counted.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ftc_common.parameters import Param
+
+#: (frame prefix, topic) of each arm drawn.
+ARMS = (
+    ("measured/", "/joint_states"),
+    ("true/", "/puma_sim/ground_truth"),
+    ("reference/", "/ftc_controller/reference"),
+)
+TF, TF_STATIC, ROBOT_DESCRIPTION = "/tf", "/tf_static", "/robot_description"
+
+NODE_PARAMETERS = (
+    Param(
+        "tf_rate",
+        50.0,
+        "Most /tf updates per arm per simulated second (Hz of simulation time); 0 = one per "
+        "joint-state message.",
+        0.0,
+        100000.0,
+    ),
+    Param("world_frame", "world", "Frame every arm's base_link is attached to."),
+    Param(
+        "urdf_file",
+        "",
+        "URDF published on /robot_description; empty = the package's puma560_3dof.urdf.",
+    ),
+)
+
+
+def urdf_path() -> Path:
+    """The installed ``share/puma560_description/urdf/puma560_3dof.urdf``."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("puma560_description")) / "urdf" / "puma560_3dof.urdf"
+
+
+def _transform(parent: str, child: str, matrix, stamp):
+    from geometry_msgs.msg import TransformStamped
+
+    from puma560_model.kinematics import quaternion
+
+    t = TransformStamped()
+    t.header.stamp = stamp
+    t.header.frame_id, t.child_frame_id = parent, child
+    t.transform.translation.x = float(matrix[0, 3])
+    t.transform.translation.y = float(matrix[1, 3])
+    t.transform.translation.z = float(matrix[2, 3])
+    x, y, z, w = quaternion(matrix[:3, :3])
+    t.transform.rotation.x, t.transform.rotation.y = x, y
+    t.transform.rotation.z, t.transform.rotation.w = z, w
+    return t
+
+
+def arm_transforms(prefix: str, q, stamp) -> list:
+    """TransformStamped of the moving joints of one arm (base_link -> link_1 -> ... link_3)."""
+    import numpy as np
+
+    from puma560_model import kinematics as k
+
+    steps = k.link_transforms(q)
+    base = np.eye(4)
+    base[2, 3] = k.SHOULDER_HEIGHT
+    parents = ("base_link", "link_1", "link_2")
+    out = []
+    for i, (parent, child) in enumerate(zip(parents, k.FRAMES[:3], strict=True)):
+        m = base @ steps[0] if i == 0 else steps[i]
+        out.append(_transform(prefix + parent, prefix + child, m, stamp))
+    return out
+
+
+def static_transforms(world: str, stamp) -> list:
+    """world -> <arm>/base_link and each arm's fixed wrist joint."""
+    import numpy as np
+
+    from puma560_model import kinematics as k
+
+    out = []
+    wrist = k.link_transforms((0.0, 0.0, 0.0))[3]
+    for prefix, _ in ARMS:
+        out.append(_transform(world, prefix + "base_link", np.eye(4), stamp))
+        out.append(_transform(prefix + "link_3", prefix + "wrist_center", wrist, stamp))
+    return out
+
+
+def make_node(**kwargs):
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+
+    from ftc_ros import cdr, params, topics
+    from ftc_ros.messages import stamp as make_stamp
+    from ftc_ros.validation import BadMessage
+    from tf2_msgs.msg import TFMessage
+
+    class StatePublisher(Node):
+        def __init__(self):
+            super().__init__("puma560_state_publisher", **kwargs)
+            v = params.declare_table(self, NODE_PARAMETERS)
+            path = Path(v["urdf_file"]) if v["urdf_file"] else urdf_path()
+            urdf = path.read_text()  # OSError: exits with the reason (run_node)
+            self.period_ns = int(1e9 / v["tf_rate"]) if v["tf_rate"] > 0 else 0
+            latched = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=1,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL,
+            )
+            self.pub_desc = self.create_publisher(String, ROBOT_DESCRIPTION, latched)
+            self.pub_static = self.create_publisher(TFMessage, TF_STATIC, latched)
+            self.pub_tf = self.create_publisher(
+                TFMessage,
+                TF,
+                QoSProfile(
+                    history=HistoryPolicy.KEEP_LAST,
+                    depth=100,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE,
+                ),
+            )
+            self.pub_desc.publish(String(data=urdf))
+            self.pub_static.publish(
+                TFMessage(transforms=static_transforms(v["world_frame"], make_stamp(0)))
+            )
+            self.last_ns = {prefix: None for prefix, _ in ARMS}
+            self.ignored = 0
+            for prefix, topic in ARMS:
+                self.create_subscription(
+                    JointState,
+                    topic,
+                    lambda data, p=prefix: self.on_joints(p, data),
+                    topics.DATA_QOS,
+                    raw=True,
+                )
+            self._decode, self._bad, self._stamp = cdr.decode_joint_state, BadMessage, make_stamp
+            self._tf = TFMessage
+            self.get_logger().info(
+                f"publishing {path.name} and the /tf of {len(ARMS)} arms "
+                f"({', '.join(p.rstrip('/') for p, _ in ARMS)}), at most "
+                f"{v['tf_rate']:g} per simulated second"
+            )
+
+        def on_joints(self, prefix: str, data: bytes) -> None:
+            try:
+                msg = self._decode(data)
+            except self._bad:
+                self.ignored += 1
+                return
+            if len(msg.position) != 3:
+                self.ignored += 1
+                return
+            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            last = self.last_ns[prefix]
+            if last is not None and ns < last + self.period_ns:
+                return
+            self.last_ns[prefix] = ns
+            self.pub_tf.publish(
+                self._tf(transforms=arm_transforms(prefix, msg.position, self._stamp(ns)))
+            )
+
+    return StatePublisher()
+
+
+def main(args=None):
+    from ftc_ros import runtime
+
+    return runtime.run_node(make_node, "puma560_description state_publisher", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
