@@ -24,6 +24,7 @@ setup(
             'recorder = ftc_recording.recorder_node:main',
             'bag_tools = ftc_recording.bag_tools:main',
             'play = ftc_recording.player:main',
+            'foxglove_bridge = ftc_recording.foxglove_bridge:main',
         ],
     },
 )

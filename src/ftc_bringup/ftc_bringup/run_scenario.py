@@ -195,6 +195,14 @@ def parse_args(argv=None):
         "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
         "recorder)",
     )
+    ap.add_argument(
+        "--foxglove",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="serve the running graph live to Foxglove on ws://127.0.0.1:PORT "
+        "(ftc_recording foxglove_bridge, a process of its own; default: off)",
+    )
     ap.add_argument("--no-analysis", action="store_true", help="record only")
     ap.add_argument(
         "--timeout",
@@ -590,6 +598,17 @@ def run(args) -> int:
         f"idle spin {args.idle_spin}, ROS_DOMAIN_ID={domain}, scenario {scenario}"
     )
     procs = node_processes(args.layout, scenario, overrides, env, results / "logs")
+    if args.foxglove is not None:  # the live view, at normal priority (docs/playback.md)
+        procs.append(
+            NodeProcess(
+                "ftc_recording",
+                "foxglove_bridge",
+                ros_args({"port": args.foxglove}),
+                env={**env, runtime.RT_PRIORITY_ENV: "0"},
+                log_path=results / "logs" / "foxglove_bridge.log",
+            )
+        )
+        print(f"  live view: Foxglove WebSocket ws://127.0.0.1:{args.foxglove}")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     watcher = Watcher(ctx)
