@@ -81,3 +81,28 @@ def test_quaternion_round_trip():
     for r in Rotation.random(100, random_state=rng):
         x, y, z, w = k.quaternion(r.as_matrix())
         assert np.allclose(Rotation.from_quat([x, y, z, w]).as_matrix(), r.as_matrix(), atol=1e-12)
+
+
+@pytest.mark.node
+def test_tf_message_encoder_gives_rclpy_s_bytes():
+    """The state publisher's hand-written TFMessage CDR is what rclpy serializes (same
+    length, same message; rclpy leaves its padding bytes uninitialised, so not the bytes)."""
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from puma560_description.state_publisher import (
+        arm_matrices,
+        arm_transforms,
+        encode_tf_message,
+    )
+    from tf2_msgs.msg import TFMessage
+
+    rng = np.random.default_rng(5)
+    for ns in (0, 1_000_000, 12_345_678_901):
+        q = rng.uniform(-np.pi, np.pi, 3)
+        stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        msg = TFMessage(transforms=arm_transforms("true/", q, stamp))
+        mats = arm_matrices("true/", q)
+        ours = encode_tf_message([(ns, p, c, m) for p, c, m in mats])
+        assert len(ours) == len(serialize_message(msg))
+        assert deserialize_message(ours, TFMessage) == msg

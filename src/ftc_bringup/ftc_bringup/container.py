@@ -40,12 +40,11 @@ GRAPH_NODES = NODES[1:]
 
 def factories(names):
     """``(make_node, on_exit)`` of each named node, as :func:`puma_sim.runtime.run_nodes` takes."""
-    from puma560_description.state_publisher import make_node as state_publisher
-
     from fault_injector.injector_node import FaultInjectorNode
     from ftc_controller.controller_node import ControllerNode
     from ftc_observers.observer_node import ObserverNode
     from ftc_recording.recorder_node import Recorder
+    from puma560_description.state_publisher import make_node as state_publisher
     from puma_sim.plant_node import PlantNode
 
     table = {

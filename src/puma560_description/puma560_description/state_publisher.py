@@ -20,6 +20,7 @@ carry no three positions are ignored and counted.
 
 from __future__ import annotations
 
+import struct
 import sys
 from pathlib import Path
 
@@ -32,6 +33,8 @@ ARMS = (
     ("reference/", "/ftc_controller/reference"),
 )
 TF, TF_STATIC, ROBOT_DESCRIPTION = "/tf", "/tf_static", "/robot_description"
+#: A header stamp (int32 sec, uint32 nanosec) after the 4-byte CDR encapsulation header.
+_STAMP_LE, _STAMP_BE = struct.Struct("<iI"), struct.Struct(">iI")
 
 NODE_PARAMETERS = (
     Param(
@@ -76,7 +79,41 @@ def _transform(parent: str, child: str, matrix, stamp):
 
 
 def arm_transforms(prefix: str, q, stamp) -> list:
-    """TransformStamped of the moving joints of one arm (base_link -> link_1 -> ... link_3)."""
+    """geometry_msgs/TransformStamped of :func:`arm_matrices` (what :func:`encode_tf_message`
+    serializes)."""
+    return [_transform(parent, child, m, stamp) for parent, child, m in arm_matrices(prefix, q)]
+
+
+def encode_tf_message(transforms) -> bytes:
+    """tf2_msgs/TFMessage of ``(stamp_ns, parent, child, matrix)`` tuples, serialized (plain
+    little-endian CDR, the bytes rclpy's serializer gives; ``test/test_description.py``).
+
+    About 10 times cheaper than building the message and letting rclpy serialize it, which
+    at 150 messages per simulated second would cost the graph's executor 2 % of a tick."""
+    from puma560_model.kinematics import quaternion
+
+    out = bytearray(b"\x00\x01\x00\x00")
+    out += struct.pack("<I", len(transforms))
+
+    def string(text: str) -> None:
+        raw = text.encode() + b"\x00"
+        out.extend(b"\x00" * (-len(out) % 4))
+        out.extend(struct.pack("<I", len(raw)))
+        out.extend(raw)
+
+    for ns, parent, child, m in transforms:
+        out.extend(b"\x00" * (-len(out) % 4))
+        out.extend(struct.pack("<iI", *divmod(int(ns), 1_000_000_000)))
+        string(parent)
+        string(child)
+        out.extend(b"\x00" * (-(len(out) - 4) % 8))  # float64: 8-aligned after the header
+        out.extend(struct.pack("<3d", float(m[0, 3]), float(m[1, 3]), float(m[2, 3])))
+        out.extend(struct.pack("<4d", *quaternion(m[:3, :3])))
+    return bytes(out)
+
+
+def arm_matrices(prefix: str, q) -> list:
+    """(parent, child, T) of the moving joints of one arm (base_link -> link_1 -> link_3)."""
     import numpy as np
 
     from puma560_model import kinematics as k
@@ -85,11 +122,10 @@ def arm_transforms(prefix: str, q, stamp) -> list:
     base = np.eye(4)
     base[2, 3] = k.SHOULDER_HEIGHT
     parents = ("base_link", "link_1", "link_2")
-    out = []
-    for i, (parent, child) in enumerate(zip(parents, k.FRAMES[:3], strict=True)):
-        m = base @ steps[0] if i == 0 else steps[i]
-        out.append(_transform(prefix + parent, prefix + child, m, stamp))
-    return out
+    return [
+        (prefix + parent, prefix + child, base @ steps[0] if i == 0 else steps[i])
+        for i, (parent, child) in enumerate(zip(parents, k.FRAMES[:3], strict=True))
+    ]
 
 
 def static_transforms(world: str, stamp) -> list:
@@ -156,8 +192,7 @@ def make_node(**kwargs):
                     topics.DATA_QOS,
                     raw=True,
                 )
-            self._decode, self._bad, self._stamp = cdr.decode_joint_state, BadMessage, make_stamp
-            self._tf = TFMessage
+            self._decode, self._bad = cdr.decode_joint_state, BadMessage
             self.get_logger().info(
                 f"publishing {path.name} and the /tf of {len(ARMS)} arms "
                 f"({', '.join(p.rstrip('/') for p, _ in ARMS)}), at most "
@@ -165,6 +200,18 @@ def make_node(**kwargs):
             )
 
         def on_joints(self, prefix: str, data: bytes) -> None:
+            # The stamp straight from the CDR bytes: most messages are skipped (tf_rate)
+            # without decoding, which is what this callback costs the graph per tick.
+            if len(data) < 12:
+                self.ignored += 1
+                return
+            sec, nanosec = (
+                _STAMP_LE.unpack_from(data, 4) if data[1] & 1 else _STAMP_BE.unpack_from(data, 4)
+            )
+            ns = sec * 1_000_000_000 + nanosec
+            last = self.last_ns[prefix]
+            if last is not None and ns < last + self.period_ns:
+                return
             try:
                 msg = self._decode(data)
             except self._bad:
@@ -173,13 +220,14 @@ def make_node(**kwargs):
             if len(msg.position) != 3:
                 self.ignored += 1
                 return
-            ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            last = self.last_ns[prefix]
-            if last is not None and ns < last + self.period_ns:
-                return
             self.last_ns[prefix] = ns
             self.pub_tf.publish(
-                self._tf(transforms=arm_transforms(prefix, msg.position, self._stamp(ns)))
+                encode_tf_message(
+                    [
+                        (ns, parent, child, m)
+                        for parent, child, m in arm_matrices(prefix, msg.position)
+                    ]
+                )
             )
 
     return StatePublisher()
