@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -366,3 +367,84 @@ def test_bag_carries_tf_and_robot_description_that_decode(recorded):
             if reader.deserialize(raw, c.msgtype)
         )
     assert n == sum(len(v) for v in got.values())
+
+
+def test_start_paused_play_next_then_resume(recorded, ros_context, executor):
+    """``--start-paused``: nothing until ``~/play_next`` (one message each), then
+    ``~/resume`` plays the rest, in order; the services are std_srvs/Trigger."""
+    import threading
+
+    from conftest import DOMAIN_ID
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    topic = "/ftc_controller/torque"
+    expected = [m.data for m in playback.load(recorded["bag"]).messages if m.topic == topic]
+    node = Node("paused_listener", context=ros_context)
+    executor.add_node(node)
+    got = []
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE
+    )
+    node.create_subscription(JointState, topic, lambda d: got.append(bytes(d)), qos, raw=True)
+    clients = {
+        name: node.create_client(Trigger, f"/ftc_player/{name}")
+        for name in ("play_next", "resume", "is_paused")
+    }
+    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)}
+    proc = subprocess.Popen(
+        [
+            _install_exe("ftc_recording", "play"),
+            str(recorded["bag"]),
+            "--topics",
+            topic,
+            "--start-paused",
+            "--rate",
+            "4",
+            "--wait-for-subscribers",
+            "1",
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+    def call(name):
+        client = clients[name]
+        deadline = time.monotonic() + 30
+        while not client.service_is_ready():
+            assert time.monotonic() < deadline, f"no /ftc_player/{name}"
+            executor.spin_once(timeout_sec=0.05)
+        future = client.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=30)
+        return future.result()
+
+    try:
+        assert call("is_paused").success
+        for n in (1, 2, 3):
+            assert call("play_next").success
+            deadline = time.monotonic() + 30
+            while len(got) < n and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            assert len(got) == n
+        for _ in range(20):  # nothing more while paused
+            executor.spin_once(timeout_sec=0.01)
+        assert len(got) == 3
+        assert call("resume").success
+        done = threading.Event()
+        threading.Thread(target=lambda: (proc.wait(), done.set()), daemon=True).start()
+        while not done.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(200):
+            if len(got) >= len(expected):
+                break
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out = proc.stdout.read()
+    assert proc.returncode == 0, out
+    assert got == expected
