@@ -118,7 +118,9 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
         assert counts.get(topic, 0) > 0, topic
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
-    processes = {"container": "1 process", "processes": "5 processes"}[run["layout"]]
+    from ftc_bringup.run_scenario import NODES
+
+    processes = {"container": "1 process", "processes": f"{len(NODES)} processes"}[run["layout"]]
     assert "bag: " in run["stdout"] and f"graph connected: {processes}, " in run["stdout"]
 
 

@@ -448,3 +448,36 @@ def test_start_paused_play_next_then_resume(recorded, ros_context, executor):
         out = proc.stdout.read()
     assert proc.returncode == 0, out
     assert got == expected
+
+
+def test_qos_from_the_recorded_offers(recorded):
+    """Latched topics stay latched, data topics keep their recorded depth, overrides win."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from ftc_recording.player import playback_qos
+
+    bag = playback.load(recorded["bag"])
+    state = playback_qos(bag.topics["/fault_injector/state"].qos)
+    assert state.durability == DurabilityPolicy.TRANSIENT_LOCAL and state.depth == 1
+    data = playback_qos(bag.topics["/joint_states"].qos)
+    assert data.durability == DurabilityPolicy.VOLATILE and data.depth == 2000
+    assert data.reliability == ReliabilityPolicy.RELIABLE
+    over = playback_qos(bag.topics["/joint_states"].qos, {"reliability": "best_effort"})
+    assert over.reliability == ReliabilityPolicy.BEST_EFFORT
+    with pytest.raises(playback.PlaybackError):
+        playback_qos([], {"deph": 3})
+
+
+def test_topic_filters_as_ros2_bag_play(recorded):
+    bag = playback.load(recorded["bag"])
+    only = playback.select(bag, topics=["/joint_states"], regex="^/ftc_controller/")
+    assert set(only.topics) == {
+        "/joint_states",
+        "/ftc_controller/torque",
+        "/ftc_controller/reference",
+    }
+    less = playback.select(bag, exclude_topics=["/rosout"], exclude_regex="^/ftc_observers/")
+    assert "/rosout" not in less.topics and "/joint_states" in less.topics
+    assert not [t for t in less.topics if t.startswith("/ftc_observers/")]
+    with pytest.raises(playback.PlaybackError):
+        playback.select(bag, regex="^/nothing$")

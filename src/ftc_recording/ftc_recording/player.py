@@ -41,6 +41,9 @@ import time
 from ftc_recording.playback import TARGETS, PlaybackError, header_stamp_ns, load, select
 
 NODE_NAME = "ftc_player"
+#: Keep-last depth of a played topic whose recorded depth is unknown: the graph's data
+#: topics' (ftc_ros.topics.DATA_QOS), what a subscriber that falls behind can catch up.
+UNKNOWN_DEPTH = 2000
 CLOCK = "/clock"
 
 
@@ -54,16 +57,19 @@ def playback_qos(recorded: list, override: dict | None = None):
     """The QoS to play a topic with: adapted to its recorded publishers' offers.
 
     Reliable unless a recorded publisher was best-effort, transient-local only if every one
-    was, keep-last with the deepest recorded depth (10 if none recorded one), as rosbag2's
-    player adapts them; ``override`` (one topic's entry of the overrides file: history,
-    depth, reliability, durability) wins.
+    was, as rosbag2's player adapts them; keep-last with the deepest recorded depth.  The
+    middleware reports no depth for remote endpoints (metadata.yaml has 0), so then: 1 for a
+    latched topic, else :data:`UNKNOWN_DEPTH` (the graph's data topics' depth,
+    docs/graph_contract.md).  ``override`` (one topic's entry of the overrides file:
+    history, depth, reliability, durability) wins.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     recorded = list(recorded or ())
     best_effort = any(q.get("reliability") == "best_effort" for q in recorded)
     latched = bool(recorded) and all(q.get("durability") == "transient_local" for q in recorded)
-    depth = max([int(q.get("depth", 0) or 0) for q in recorded] + [0]) or 10
+    depth = max([int(q.get("depth", 0) or 0) for q in recorded] + [0])
+    depth = depth or (1 if latched else UNKNOWN_DEPTH)
     values = {
         "history": "keep_last",
         "depth": depth,
