@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'state_publisher = puma560_description.state_publisher:main',
+            'ros2_control_adapter = puma560_description.ros2_control_adapter:main',
         ],
     },
 )
