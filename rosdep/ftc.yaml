@@ -15,3 +15,15 @@ python3-rosbags-pip:
   ubuntu:
     pip:
       packages: [rosbags]
+python3-foxglove-sdk-pip:
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]
+python3-yourdfpy-pip:
+  ubuntu:
+    pip:
+      packages: [yourdfpy]
+python3-dask-pip:
+  ubuntu:
+    pip:
+      packages: ["dask[distributed]"]

@@ -49,9 +49,11 @@ def package_imports(pkg: str) -> dict[str, set[str]]:
     return {p.stem: imports_of(p) for p in (SRC / pkg / pkg).glob("*.py")}
 
 
-def declared(pkg: str) -> set[str]:
+def declared(pkg: str, tests: bool = False) -> set[str]:
+    """The dependencies in ``pkg``'s package.xml (with ``tests``, its test_depend too)."""
     xml = (SRC / pkg / "package.xml").read_text()
-    return set(re.findall(r"<(?:exec_|build_)?depend>([^<]+)</", xml))
+    kinds = "(?:exec_|build_|test_)?" if tests else "(?:exec_|build_)?"
+    return set(re.findall(rf"<{kinds}depend>([^<]+)</", xml))
 
 
 def internal_graph() -> dict[str, set[str]]:
@@ -132,5 +134,5 @@ def test_every_pip_rosdep_key_is_defined_in_the_projects_rosdep_file():
     import yaml
 
     defined = set(yaml.safe_load((SRC.parent / "rosdep" / "ftc.yaml").read_text()))
-    used = {key for pkg in PACKAGES for key in declared(pkg) if key.endswith("-pip")}
+    used = {key for pkg in PACKAGES for key in declared(pkg, tests=True) if key.endswith("-pip")}
     assert used <= defined, f"rosdep/ftc.yaml lacks {sorted(used - defined)}"

@@ -156,7 +156,7 @@ def test_process_settings_options_before_environment(monkeypatch):
     # the runner passes the settings as options to every process, never through the env
     argv = runtime.process_argv("single", 7, "off")
     procs = rs.node_processes("processes", Path("s.yaml"), argv, Path("logs"))
-    assert [p.cmd[1:7] for p in procs[1:]] == [argv] * 4
+    assert [p.cmd[1:7] for p in procs[1:]] == [argv] * (len(rs.NODES) - 1)
     assert procs[0].cmd[1:7] == runtime.process_argv("single", 0, "off")  # the recorder
     (container,) = rs.node_processes("container", Path("s.yaml"), argv, Path("logs"))
     assert container.cmd[1 + container.cmd.index("plant") :][:6] == argv

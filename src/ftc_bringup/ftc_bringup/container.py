@@ -41,7 +41,7 @@ import sys
 
 #: Node names of the container, in start order: the recorder first (it sees every topic
 #: from the first message), the plant last (it is the clock).
-NODES = ("recorder", "injector", "observer", "controller", "plant")
+NODES = ("recorder", "injector", "observer", "controller", "state_publisher", "plant")
 #: What ``--nodes`` hosts by default: the graph's four nodes.
 GRAPH_NODES = NODES[1:]
 
@@ -52,6 +52,7 @@ def factories(names):
     from ftc_controller.controller_node import ControllerNode
     from ftc_observers.observer_node import ObserverNode
     from ftc_recording.recorder_node import Recorder
+    from puma560_description.state_publisher import make_node as state_publisher
     from puma_sim.plant_node import PlantNode
 
     table = {
@@ -59,6 +60,7 @@ def factories(names):
         "injector": (FaultInjectorNode, None),
         "observer": (ObserverNode, ObserverNode.save_if_asked),
         "controller": (ControllerNode, None),
+        "state_publisher": (state_publisher, None),  # /tf and /robot_description
         "plant": (PlantNode, None),
     }
     return [table[n] for n in NODES if n in names]

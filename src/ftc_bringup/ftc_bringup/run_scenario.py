@@ -80,6 +80,7 @@ NODES = (
     ("ftc_observers", "observer"),
     ("ftc_controller", "controller"),
     ("puma_sim", "plant"),
+    ("puma560_description", "state_publisher"),  # /tf and /robot_description for Foxglove
 )
 
 #: Process layouts of the graph (``--layout``).
@@ -226,6 +227,14 @@ def parse_args(argv=None):
         "(node names: puma_sim, fault_injector, ftc_observers, ftc_controller, "
         "recorder)",
     )
+    ap.add_argument(
+        "--foxglove",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="serve the running graph live to Foxglove on ws://127.0.0.1:PORT "
+        "(ftc_recording foxglove_bridge, a process of its own; default: off)",
+    )
     ap.add_argument("--no-analysis", action="store_true", help="record only")
     ap.add_argument(
         "--stall-timeout",
@@ -292,6 +301,7 @@ NODE_NAMES = {
     "ftc_observers": NODES[2],
     "ftc_controller": NODES[3],
     "puma_sim": NODES[4],
+    "puma560_state_publisher": NODES[5],
 }
 
 
@@ -841,6 +851,15 @@ class GraphRun:
             ) from None
         argv = runtime.process_argv(a.executor, a.rt_priority, a.cpu_latency)
         self.procs = node_processes(a.layout, self.scenario, argv, self.logs)
+        if a.foxglove is not None:  # the live view, at normal priority (docs/playback.md)
+            self.procs.append(
+                NodeProcess(
+                    "ftc_recording",
+                    "foxglove_bridge",
+                    [*runtime.process_argv(a.executor, 0, "off"), *ros_args({"port": a.foxglove})],
+                    log_path=self.logs / "foxglove_bridge.log",
+                )
+            )
         for p in self.procs:  # the run's own domain, whatever the caller's environment says
             p.env["ROS_DOMAIN_ID"] = str(self.domain)
             p.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -864,6 +883,7 @@ class GraphRun:
             f"cpu latency {a.cpu_latency}{'' if a.cpu_latency == 'off' else ' µs'}, "
             f"idle spin {a.idle_spin}, ROS_DOMAIN_ID={self.domain}, "
             f"scenario {self.scenario_in}"
+            + (f", live view ws://127.0.0.1:{a.foxglove}" if a.foxglove is not None else "")
         )
 
     # -- phase 2
