@@ -13,7 +13,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 # The workspace environment, as `source install/setup.bash` gives it.
 WS_ENV  := . $(VENV)/bin/activate && . install/setup.sh &&
 
-.PHONY: run report test lint format build venv lock clean
+.PHONY: run report campaign test lint format build venv lock clean
 .DEFAULT_GOAL := run
 
 $(STAMP): requirements.txt constraints.txt
@@ -40,6 +40,13 @@ run: $(BUILT)
 ## The paper's scenario headless in each mode (ctc, ctc_nn, ftc): report and figures.
 report: $(BUILT)
 	$(WS_ENV) python -m ftc_analysis.paper $(RUN_ARGS)
+
+## FDI campaign over a scenario set on Dask (local cluster on all cores; SCHEDULER=tcp://...
+## for an existing one): results/campaign/<SET>/.  make campaign SET=standard
+SET ?= smoke
+CAMPAIGN_ARGS ?=
+campaign: $(BUILT)
+	$(WS_ENV) python -m ftc_campaign run $(SET) $(if $(SCHEDULER),--scheduler $(SCHEDULER)) $(CAMPAIGN_ARGS)
 
 ## Tests: unit, node and process tests (pytest, no launch_testing).
 PYTEST_ARGS ?=

@@ -255,6 +255,11 @@ def run(sc: Scenario, duration: float | None = None, save_weights=None) -> Serie
             "diverged": plant.diverged,
             "saturation_counts": list(ctrl.saturation_counts),
             "ticks": n,
+            # The diagnosis' own view (campaign scoring): thresholds (rad/s^2), the time
+            # it was armed and the time each joint's flag was raised (s, nan = none).
+            "thresholds": list(observer.diag.thresholds),
+            "armed_time": float(observer.diag.armed_time),
+            "flag_time": list(observer.diag.flag_time),
         },
     )
 

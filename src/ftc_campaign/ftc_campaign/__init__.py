@@ -1,0 +1,1 @@
+"""Fault-diagnosis campaigns over scenario sets, on Dask (see README.md)."""

@@ -1,0 +1,5 @@
+import sys
+
+from ftc_campaign.cli import main
+
+sys.exit(main())

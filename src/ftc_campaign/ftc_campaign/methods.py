@@ -1,0 +1,212 @@
+"""The diagnosis methods compared, and one run of a campaign scored by each.
+
+:data:`METHODS` maps a method name to how it is obtained:
+
+* ``default``: the project's observer pipeline as the scenario file configures it (the
+  ``ftc_observers`` section of the paper scenario), inside the closed loop: the alarms are
+  the ones its own diagnosis raised in the loop (``FaultDiagnoser``).
+* ``paper``: the paper's diagnosis as printed — the same pipeline with the parameter
+  overrides below (explicit Euler super-twisting, a = 0.002 s), **replayed** over the
+  recorded measurement y and torque τ of the closed-loop run.
+* ``momentum``: the generalized-momentum residual (:mod:`ftc_campaign.momentum`) fed by
+  the closed-loop run's y, x̂2 and τ, with thresholds from held-out fault-free runs of the
+  same sensor.
+
+Same runs, and where that holds: in mode ``ftc`` the controller applies φ̂ of the *loop's*
+observer whatever any diagnosis says, so a diagnoser that only reads the loop's series
+(``default``'s thresholding, ``momentum``) scores exactly the run the graph would make.
+A method that changes the observer itself (``paper``: another STO discretisation) would,
+run in the loop, feed the controller another x̂2 and φ̂ and so change the trajectory; its
+replay is open-loop on the loop's y and τ: the same measurements, but not the run in which
+its own estimates would have been compensated.  The numbers for ``paper`` are therefore
+those of its diagnosis on identical sensor data, not of its closed loop.
+
+A new default diagnosis drops in through the scenario file (or ``overrides`` here).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ftc_analysis import headless
+from ftc_campaign import metrics, momentum
+from ftc_observers import pipeline as obs
+
+#: name -> how the method is obtained (see the module docstring).
+METHODS = {
+    "paper": {
+        "kind": "replay",
+        "overrides": {"scheme": "explicit", "filter_time_constant": 0.002},
+    },
+    "default": {"kind": "loop", "overrides": {}},
+    "momentum": {
+        "kind": "momentum",
+        "gain": momentum.DEFAULT_GAIN,  # K_I (1/s)
+        "factor": 1.5,  # threshold = factor * max calibration persistent peak + floor
+        "floor": 0.5,  # N*m
+        "persistence": 5,  # ticks
+    },
+}
+METHOD_NAMES = tuple(METHODS)
+
+
+def overrides_for(spec) -> dict:
+    """Per-node parameter overrides of the paper scenario file for one run."""
+    fault = {"arm_on_start": spec.faulty}
+    if spec.faulty:
+        mag = [0.0, 0.0, 0.0]
+        for j in spec.joints:
+            mag[j - 1] = spec.magnitude
+        fault.update(
+            {
+                "fault.shape": spec.fault_class,
+                "fault.joints": list(spec.joints),
+                "fault.magnitude": mag,
+                "fault.frequency": [spec.frequency] * 3,
+                "fault.phase": [0.0, 0.0, 0.0],
+                "fault.profile": spec.profile,
+                "fault.evolution_rate": [spec.evolution_rate] * 3,
+                "fault.onset": spec.onset,
+            }
+        )
+    return {
+        "puma_sim": {
+            "duration": spec.duration,
+            "noise_std": spec.noise_std,
+            "quantization": spec.quantization,
+            "noise_seed": spec.noise_seed,
+        },
+        "fault_injector": fault,
+        "ftc_observers": {"nn_seed": spec.nn_seed},
+        "ftc_controller": {
+            "traj_amplitude": list(spec.amplitude),
+            "traj_frequency": list(spec.traj_frequency),
+        },
+    }
+
+
+def replay(sc: headless.Scenario, series, overrides: dict):
+    """The observer pipeline with ``overrides`` stepped over the series' y and τ (open loop).
+
+    Returns (fault_hat N x 3, x2_hat N x 3, flag_time, onset_estimate, thresholds, armed).
+    """
+    values = dict(sc.observer)
+    values.update(overrides)
+    pipe = obs.ObserverPipeline(obs.params_from_values(values))
+    y, tau, t = series.y, series.tau, series.t
+    n = len(t)
+    fh, x2 = np.zeros((n, 3)), np.zeros((n, 3))
+    pipe.reset(tuple(y[0]))
+    for k in range(1, n):
+        est = pipe.update(tuple(y[k]), tuple(tau[k - 1]), float(t[k]))
+        fh[k], x2[k] = est.fault_hat, est.x2_hat
+    d = pipe.diag
+    return fh, x2, list(d.flag_time), list(d.onset), list(d.thresholds), float(d.armed_time)
+
+
+def _true_torque_fault(series):
+    return momentum.acceleration_to_torque(
+        np.ascontiguousarray(series.q), np.ascontiguousarray(series.fault)
+    )
+
+
+def _method_row(prefix, spec, series, fault_est, flag, onset_est, thr, armed, persistence):
+    t = series.t
+    truth = metrics.true_joints(spec)
+    t_end = float(t[-1]) + (t[1] - t[0])
+    row = metrics.score_alarms(flag, onset_est, spec.onset, truth, armed, t_end)
+    pre, post = metrics.peaks(t, fault_est, thr, persistence, armed, spec.onset)
+    for i in range(3):
+        row[f"peak_pre_j{i + 1}"] = pre[i]
+        row[f"peak_post_j{i + 1}"] = post[i]
+        row[f"threshold_j{i + 1}"] = float(thr[i])
+    if spec.faulty:
+        on = t >= spec.onset - 1e-9
+        row["fault_rmse"] = metrics.rms(fault_est[on] - series.fault[on])
+    else:
+        row["fault_rmse"] = metrics.rms(fault_est[t >= armed] - series.fault[t >= armed])
+    return {f"{prefix}_{k}": v for k, v in row.items()}
+
+
+def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD_NAMES) -> dict:
+    """Run ``spec`` closed loop (mode ftc) and score every method on it: one row."""
+    wall0 = time.perf_counter()
+    sc = headless.Scenario.load(None, overrides_for(spec))
+    s = headless.run(sc)
+    wall_loop = time.perf_counter() - wall0
+    t = s.t
+    row = spec.as_dict()
+    row["joints"] = " ".join(str(j) for j in spec.joints)
+    row["amplitude"] = " ".join(f"{a:g}" for a in spec.amplitude)
+    row["traj_frequency"] = " ".join(f"{f:g}" for f in spec.traj_frequency)
+    row["torque_fault"] = spec.fault_class in ("torque_bias", "loss_of_effectiveness")
+    persistence = int(sc.observer["diag_persistence"])
+    settled = t >= sc.observer["diag_startup_time"]
+    after = t >= spec.onset - 1e-9 if spec.faulty else settled
+    row["tracking_rms_ftc_rad"] = metrics.rms((s.q_ref - s.q)[after])
+    row["saturated_ticks"] = int(np.sum(s.saturated.any(axis=1)))
+    row["diverged"] = bool(s.info["diverged"])
+    row["ticks"] = int(s.info["ticks"])
+    armed = float(s.info["armed_time"])
+    row["armed_time_s"] = armed
+    row["velocity_rmse_loop"] = metrics.rms((s.x2_hat - s.qd)[settled])
+    if "default" in methods:
+        row.update(
+            _method_row(
+                "default",
+                spec,
+                s,
+                s.fault_hat,
+                s.info["flag_time"],
+                list(s.detection_time),
+                s.info["thresholds"],
+                armed,
+                persistence,
+            )
+        )
+    if "paper" in methods:
+        fh, x2, flag, onset_est, thr, armed_p = replay(sc, s, METHODS["paper"]["overrides"])
+        row.update(_method_row("paper", spec, s, fh, flag, onset_est, thr, armed_p, persistence))
+        row["velocity_rmse_paper"] = metrics.rms((x2 - s.qd)[settled])
+    m = METHODS["momentum"]
+    r = momentum.residual(s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"], m["gain"])
+    row["momentum_calibration_peak"] = " ".join(
+        f"{v!r}"
+        for v in metrics.peaks(t, r, (1.0, 1.0, 1.0), m["persistence"], armed, math.nan)[0]
+    )
+    if "momentum" in methods and momentum_thresholds is not None:
+        thr = list(momentum_thresholds)
+        flag, onset_est = metrics.first_alarm_fast(t, r, thr, m["persistence"], armed)
+        # Identification in rad/s^2 like the others: M(y)^-1 r against the true fault.
+        r_acc = momentum.torque_to_acceleration(np.ascontiguousarray(s.y), r)
+        row.update(
+            _method_row("momentum", spec, s, r, flag, onset_est, thr, armed, m["persistence"])
+        )
+        on = t >= spec.onset - 1e-9 if spec.faulty else t >= armed
+        row["momentum_fault_rmse"] = metrics.rms(r_acc[on] - s.fault[on])
+        row["momentum_fault_torque_rmse_nm"] = metrics.rms(r[on] - _true_torque_fault(s)[on])
+    row["tracking_rms_ctc_nn_rad"] = math.nan
+    if ctc_nn:
+        ov = overrides_for(spec)
+        ov["ftc_controller"]["mode"] = "ctc_nn"
+        b = headless.run(headless.Scenario.load(None, ov))
+        row["tracking_rms_ctc_nn_rad"] = metrics.rms((b.q_ref - b.q)[after])
+    row["wall_loop_s"] = wall_loop
+    row["wall_s"] = time.perf_counter() - wall0
+    return row
+
+
+def momentum_thresholds(calibration_rows, factor=None, floor=None) -> dict:
+    """Per sensor: factor * max persistent peak of |r| over its calibration runs + floor (N·m)."""
+    m = METHODS["momentum"]
+    factor = m["factor"] if factor is None else factor
+    floor = m["floor"] if floor is None else floor
+    peaks = {}
+    for row in calibration_rows:
+        p = [float(x) for x in str(row["momentum_calibration_peak"]).split()]
+        old = peaks.get(row["sensor"], [0.0, 0.0, 0.0])
+        peaks[row["sensor"]] = [max(a, b) for a, b in zip(old, p, strict=True)]
+    return {k: [factor * v + floor for v in p] for k, p in peaks.items()}

@@ -1,0 +1,322 @@
+"""Per-set results: ``summary.json``, ``report.md`` and its figures, from ``runs.csv``.
+
+``summary.json`` (read by other tools)::
+
+    {"set": ..., "runs": ..., "methods": {
+        "<method>": {"<sensor class>" | "all": {
+            "runs", "faulty_runs", "fault_free_runs", "detection_rate", "missed_detections",
+            "false_alarms", "false_alarms_per_hour", "fault_free_hours",
+            "flag_delay_s": {"p50", "p95", "max", "n"}, "onset_error_s": {...},
+            "isolation_accuracy", "fault_rmse", "per_class": {class: {runs,
+            detection_rate, isolation_accuracy}}, "confusion": {true: {pred: count}}}}},
+      "velocity_rmse", "tracking_rms_rad", "saturated_runs", "diverged_runs", ...}
+
+Units: s, hours, rad/s² (``fault_rmse``: RMS of the fault estimate against the true fault
+acceleration from the onset on; for ``momentum`` its residual mapped through M(y)⁻¹).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from ftc_campaign import metrics
+from ftc_campaign.methods import METHOD_NAMES
+from ftc_campaign.sets import FAULT_CLASSES, SENSOR_CLASSES
+
+NAN = float("nan")
+
+
+def _f(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return NAN
+
+
+def _b(v) -> bool:
+    return str(v) in ("1", "True", "true")
+
+
+def _truth(r) -> tuple:
+    return tuple(int(j) for j in str(r["joints"]).split()) if r["fault_class"] != "none" else ()
+
+
+def has_method(rows, m) -> bool:
+    return bool(rows) and f"{m}_detected" in rows[0] and rows[0][f"{m}_detected"] != ""
+
+
+def method_summary(rows, m) -> dict:
+    faulty = [r for r in rows if r["fault_class"] != "none"]
+    ff = [r for r in rows if r["fault_class"] == "none"]
+    det = [_b(r[f"{m}_detected"]) for r in faulty]
+    fa = sum(int(_f(r[f"{m}_false_alarms"])) for r in rows)
+    hours = sum(_f(r[f"{m}_monitored_fault_free_s"]) for r in rows) / 3600.0
+    conf = {t: dict.fromkeys(metrics.CONFUSION_PRED, 0) for t in metrics.CONFUSION_TRUE}
+    for r in rows:
+        lab = metrics.confusion_labels(_truth(r), r[f"{m}_flagged"])
+        if lab:
+            conf[lab[0]][lab[1]] += 1
+    per_class = {}
+    for c in FAULT_CLASSES:
+        cr = [r for r in rows if r["fault_class"] == c]
+        if not cr:
+            continue
+        d = [_b(r[f"{m}_detected"]) for r in cr]
+        per_class[c] = {
+            "runs": len(cr),
+            "detection_rate": float(np.mean(d)) if c != "none" else NAN,
+            "isolation_accuracy": float(np.mean([_b(r[f"{m}_isolation_correct"]) for r in cr])),
+        }
+    rmse = [_f(r[f"{m}_fault_rmse"]) for r in faulty]
+    rmse = [x for x in rmse if math.isfinite(x)]
+    return {
+        "runs": len(rows),
+        "faulty_runs": len(faulty),
+        "fault_free_runs": len(ff),
+        "detection_rate": float(np.mean(det)) if det else NAN,
+        "missed_detections": int(len(det) - sum(det)),
+        "false_alarms": int(fa),
+        "fault_free_hours": hours,
+        "false_alarms_per_hour": fa / hours if hours > 0 else NAN,
+        "flag_delay_s": metrics.quantiles([_f(r[f"{m}_flag_delay_s"]) for r in faulty]),
+        "onset_error_s": metrics.quantiles([_f(r[f"{m}_onset_error_s"]) for r in faulty]),
+        "isolation_accuracy": float(np.mean([_b(r[f"{m}_isolation_correct"]) for r in rows])),
+        "fault_rmse": float(np.median(rmse)) if rmse else NAN,
+        "fault_rmse_statistic": "median over faulty runs of the per-run RMS (rad/s^2)",
+        "per_class": per_class,
+        "confusion": conf,
+    }
+
+
+def summarize(rows, set_name="", thresholds=None) -> dict:
+    out = {"set": set_name, "runs": len(rows), "momentum_thresholds_nm": thresholds or {}}
+    ms = {}
+    for m in METHOD_NAMES:
+        if not has_method(rows, m):
+            continue
+        ms[m] = {"all": method_summary(rows, m)}
+        for sc in SENSOR_CLASSES:
+            sr = [r for r in rows if r["sensor_class"] == sc]
+            if sr:
+                ms[m][sc] = method_summary(sr, m)
+    out["methods"] = ms
+    vel = {"loop": [_f(r["velocity_rmse_loop"]) for r in rows]}
+    if rows and "velocity_rmse_paper" in rows[0]:
+        vel["paper_replay"] = [_f(r["velocity_rmse_paper"]) for r in rows]
+    out["velocity_rmse_rad_s"] = {k: metrics.quantiles(v) for k, v in vel.items()}
+    ftc = [_f(r["tracking_rms_ftc_rad"]) for r in rows]
+    ctc = [_f(r["tracking_rms_ctc_nn_rad"]) for r in rows]
+    pairs = [(a, b) for a, b in zip(ftc, ctc, strict=True) if math.isfinite(b)]
+    out["tracking_rms_rad"] = {
+        "ftc": metrics.quantiles(ftc),
+        "ctc_nn_paired": metrics.quantiles([b for _, b in pairs]),
+        "ftc_paired": metrics.quantiles([a for a, _ in pairs]),
+        "paired_runs": len(pairs),
+    }
+    out["saturated_runs"] = sum(1 for r in rows if _f(r["saturated_ticks"]) > 0)
+    out["diverged_runs"] = sum(1 for r in rows if _b(r["diverged"]))
+    return out
+
+
+def _magnitude_label(r):
+    return _f(r["magnitude"])
+
+
+def threshold_curve(rows, m, scales):
+    """(false alarms per hour, detection rate) per threshold scale s (thresholds x s), from
+    the persistent peaks: an alarm at scale s iff the peak ratio exceeds s."""
+    hours = sum(_f(r[f"{m}_monitored_fault_free_s"]) for r in rows) / 3600.0
+    fa, dr = [], []
+    faulty = [r for r in rows if r["fault_class"] != "none"]
+    for s in scales:
+        n_fa = sum(
+            1 for r in rows for i in (1, 2, 3) if _f(r[f"{m}_peak_pre_j{i}"]) > s
+        )  # nan compares False
+        fa.append(n_fa / hours if hours > 0 else NAN)
+        det = [any(_f(r[f"{m}_peak_post_j{i}"]) > s for i in (1, 2, 3)) for r in faulty]
+        dr.append(float(np.mean(det)) if det else NAN)
+    return np.array(fa), np.array(dr)
+
+
+def figures(rows, out_dir: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = []
+    meths = [m for m in METHOD_NAMES if has_method(rows, m)]
+    classes = [c for c in FAULT_CLASSES if c not in ("none",) and any(
+        r["fault_class"] == c for r in rows)]  # fmt: skip
+    # 1. detection rate against magnitude, per class.
+    if classes:
+        fig, axes = plt.subplots(1, len(classes), figsize=(3.2 * len(classes), 3), squeeze=False)
+        for ax, c in zip(axes[0], classes, strict=True):
+            cr = [r for r in rows if r["fault_class"] == c]
+            mags = sorted({_magnitude_label(r) for r in cr})
+            if len(mags) > 8:  # random magnitudes: bins
+                edges = np.quantile([_magnitude_label(r) for r in cr], np.linspace(0, 1, 7))
+            else:
+                edges = None
+            for m in meths:
+                xs, ys = [], []
+                if edges is None:
+                    for g in mags:
+                        d = [_b(r[f"{m}_detected"]) for r in cr if _magnitude_label(r) == g]
+                        xs.append(g)
+                        ys.append(np.mean(d))
+                else:
+                    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+                        d = [_b(r[f"{m}_detected"]) for r in cr if lo <= _magnitude_label(r) <= hi]
+                        if d:
+                            xs.append(0.5 * (lo + hi))
+                            ys.append(np.mean(d))
+                ax.plot(xs, ys, "o-", label=m)
+            unit = {"torque_bias": "N·m", "loss_of_effectiveness": "fraction"}.get(c, "rad/s²")
+            ax.set_title(c, fontsize=9)
+            ax.set_xlabel(f"magnitude ({unit})" if c != "paper" else "(the paper's φ)")
+            ax.set_ylim(-0.05, 1.05)
+        axes[0][0].set_ylabel("detection rate")
+        axes[0][0].legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out_dir / "detection_vs_magnitude.png", dpi=110)
+        plt.close(fig)
+        names.append("detection_vs_magnitude.png")
+    # 2. flag-delay CDFs per method.
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    for m in meths:
+        d = np.sort([x for x in (_f(r[f"{m}_flag_delay_s"]) for r in rows) if math.isfinite(x)])
+        nf = sum(1 for r in rows if r["fault_class"] != "none")
+        if d.size and nf:
+            ax.step(d, np.arange(1, d.size + 1) / nf, where="post", label=m)
+    ax.set_xscale("log")
+    ax.set_xlabel("flag delay after the onset (s)")
+    ax.set_ylabel("fraction of faulty runs flagged")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "delay_cdf.png", dpi=110)
+    plt.close(fig)
+    names.append("delay_cdf.png")
+    # 3. confusion matrices.
+    fig, axes = plt.subplots(1, len(meths), figsize=(3.3 * len(meths), 3), squeeze=False)
+    for ax, m in zip(axes[0], meths, strict=True):
+        conf = method_summary(rows, m)["confusion"]
+        a = np.array(
+            [[conf[t][p] for p in metrics.CONFUSION_PRED] for t in metrics.CONFUSION_TRUE]
+        )
+        ax.imshow(a, cmap="Blues")
+        for i in range(a.shape[0]):
+            for j in range(a.shape[1]):
+                ax.text(j, i, str(a[i, j]), ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(metrics.CONFUSION_PRED)), metrics.CONFUSION_PRED, fontsize=7)
+        ax.set_yticks(range(len(metrics.CONFUSION_TRUE)), metrics.CONFUSION_TRUE, fontsize=7)
+        ax.set_title(m, fontsize=9)
+        ax.set_xlabel("flagged")
+    axes[0][0].set_ylabel("faulty joint / actuator")
+    fig.tight_layout()
+    fig.savefig(out_dir / "confusion.png", dpi=110)
+    plt.close(fig)
+    names.append("confusion.png")
+    # 4. false alarms against threshold (ROC-style).
+    scales = np.geomspace(0.25, 8.0, 41)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.2))
+    for m in meths:
+        fa, dr = threshold_curve(rows, m, scales)
+        a1.plot(scales, fa, label=m)
+        a2.plot(fa, dr, ".-", label=m)
+    a1.set_xscale("log")
+    a1.set_xlabel("threshold scale (1 = the method's own)")
+    a1.set_ylabel("false alarms per hour")
+    a2.set_xlabel("false alarms per hour")
+    a2.set_ylabel("detection rate")
+    a2.set_xscale("symlog")
+    a1.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "false_alarms_vs_threshold.png", dpi=110)
+    plt.close(fig)
+    names.append("false_alarms_vs_threshold.png")
+    return names
+
+
+def _fmt(x, spec=".3g"):
+    return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def markdown(summary, figs, set_name, description="") -> str:
+    lines = [f"# Fault-diagnosis campaign `{set_name}`", ""]
+    if description:
+        lines += [description.strip(), ""]
+    lines += [
+        f"{summary['runs']} runs.  Methods: `paper` (explicit super-twisting, a = 0.002 s, "
+        "replayed open-loop on each run's y and τ), `default` (the scenario's pipeline, in the "
+        "loop), `momentum` (generalized-momentum residual on y, x̂2, τ; thresholds from "
+        "held-out fault-free runs of the same sensor).",
+        "",
+        "| method | sensor | runs | faulty | detection rate | missed | false alarms / h "
+        "(h at risk) | flag delay p50 / p95 / max (s) | isolation accuracy | fault RMSE "
+        "(rad/s², median) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for m, per in summary["methods"].items():
+        for sc, s in per.items():
+            d = s["flag_delay_s"]
+            lines.append(
+                f"| {m} | {sc} | {s['runs']} | {s['faulty_runs']} | {_fmt(s['detection_rate'])} "
+                f"| {s['missed_detections']} | {_fmt(s['false_alarms_per_hour'])} "
+                f"({_fmt(s['fault_free_hours'])}) | {_fmt(d['p50'])} / {_fmt(d['p95'])} / "
+                f"{_fmt(d['max'])} | {_fmt(s['isolation_accuracy'])} | {_fmt(s['fault_rmse'])} |"
+            )
+    lines += ["", "Detection rate and isolation accuracy per fault class (all sensors):", ""]
+    lines += ["| class | " + " | ".join(summary["methods"]) + " |"]
+    lines += ["|---|" + "---|" * len(summary["methods"])]
+    classes = defaultdict(dict)
+    for m, per in summary["methods"].items():
+        for c, s in per["all"]["per_class"].items():
+            classes[c][m] = s
+    for c, per in classes.items():
+        cells = [
+            f"{_fmt(s['detection_rate'])} / {_fmt(s['isolation_accuracy'])} ({s['runs']})"
+            for s in per.values()
+        ]
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    t = summary["tracking_rms_rad"]
+    lines += [
+        "",
+        f"Tracking RMS (rad) from the onset, median: ftc {_fmt(t['ftc']['p50'])}; on the "
+        f"{t['paired_runs']} runs also run with ctc_nn: ftc {_fmt(t['ftc_paired']['p50'])}, "
+        f"ctc_nn {_fmt(t['ctc_nn_paired']['p50'])}.  Velocity estimate RMS error (rad/s), "
+        "median: "
+        + ", ".join(f"{k} {_fmt(v['p50'])}" for k, v in summary["velocity_rmse_rad_s"].items())
+        + f".  Runs with saturated torque: {summary['saturated_runs']}; diverged: "
+        f"{summary['diverged_runs']}.",
+        "",
+    ]
+    for f in figs:
+        lines += [f"![{f}](figures/{f})", ""]
+    return "\n".join(lines)
+
+
+def _finite(x):
+    """NaN and inf as null (strict JSON)."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def write(rows, out_dir: Path, set_name, description="", thresholds=None) -> dict:
+    out_dir = Path(out_dir)
+    summary = summarize(rows, set_name, thresholds)
+    (out_dir / "summary.json").write_text(json.dumps(_finite(summary), indent=1) + "\n")
+    figs = figures(rows, out_dir / "figures") if rows else []
+    (out_dir / "report.md").write_text(markdown(summary, figs, set_name, description))
+    return summary

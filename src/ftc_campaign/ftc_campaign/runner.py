@@ -1,0 +1,228 @@
+"""Execution of a campaign: serial, on a local Dask cluster, or on an existing one.
+
+Two stages, each a list of batches of runs submitted to Dask (``dask.distributed``):
+
+1. the set's held-out fault-free **calibration** runs (per sensor), from which the momentum
+   thresholds are taken (:func:`ftc_campaign.methods.momentum_thresholds`);
+2. the set's **runs**, each scored by every method.
+
+Rows are appended to ``calibration.csv`` / ``runs.csv`` in ``results/campaign/<set>/`` as
+batches arrive (one line per run, flushed); a rerun reads what is there and submits only
+the runs that are missing, so a killed campaign resumes where it stopped (a line cut by
+the kill is dropped).  Each run's random stream (sensor noise, sampled values) comes from
+its own ``SeedSequence`` child (:mod:`ftc_campaign.sets`), so rows do not depend on the
+order, the batching or the worker that ran them.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+from ftc_campaign import methods
+
+#: Columns that measure the machine, not the run (left out when rows are compared).
+TIMING_COLUMNS = ("wall_loop_s", "wall_s")
+
+
+def run_batch(specs, thresholds, ctc_nn_ids=()):
+    """Run and score a batch (a Dask task): a list of rows.  ``thresholds``: per sensor."""
+    out = []
+    for s in specs:
+        thr = None if thresholds is None else thresholds.get(s.sensor)
+        out.append(methods.run_one(s, thr, ctc_nn=s.run_id in ctc_nn_ids))
+    return out
+
+
+def _format(v):
+    if isinstance(v, bool):
+        return "1" if v else "0"
+    if isinstance(v, float) or hasattr(v, "dtype"):
+        v = float(v)
+        return "nan" if math.isnan(v) else repr(v)
+    return str(v)
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The complete rows of a results CSV (a last line cut by a kill is dropped and the
+    file truncated to the complete rows)."""
+    if not path.is_file():
+        return []
+    text = path.read_text()
+    if not text:
+        return []
+    lines = text.splitlines(keepends=True)
+    if not lines[-1].endswith("\n"):
+        lines = lines[:-1]
+    header = next(csv.reader([lines[0]])) if lines else []
+    good = [lines[0]] if lines else []
+    for ln in lines[1:]:
+        if len(next(csv.reader([ln]))) == len(header):
+            good.append(ln)
+        else:
+            break
+    if len(good) != len(text.splitlines()):
+        path.write_text("".join(good))
+    return list(csv.DictReader(good))
+
+
+class RowWriter:
+    """Appends rows to a CSV, header first, flushing after every batch."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.columns = None
+        if path.is_file() and path.stat().st_size:
+            with path.open() as f:
+                self.columns = next(csv.reader([f.readline()]))
+        self.f = path.open("a", newline="")
+
+    def write(self, rows):
+        for row in rows:
+            if self.columns is None:
+                self.columns = list(row)
+                self.f.write(",".join(self.columns) + "\n")
+            w = csv.writer(self.f, lineterminator="\n")
+            w.writerow([_format(row.get(c, "")) for c in self.columns])
+        self.f.flush()
+        os.fsync(self.f.fileno())
+
+    def close(self):
+        self.f.close()
+
+
+class Progress:
+    """One line on stderr: runs done, rate, time left."""
+
+    def __init__(self, label, total, stream=sys.stderr):
+        self.label, self.total, self.done, self.stream = label, total, 0, stream
+        self.t0 = time.perf_counter()
+
+    def update(self, n):
+        self.done += n
+        dt = time.perf_counter() - self.t0
+        rate = self.done / dt if dt > 0 else 0.0
+        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        eta = f"{int(left // 60)}:{int(left % 60):02d}" if math.isfinite(left) else "?"
+        bar = "#" * int(30 * self.done / max(1, self.total))
+        self.stream.write(
+            f"\r  {self.label} [{bar:<30}] {self.done}/{self.total} runs, "
+            f"{rate * 60:.0f} runs/min, {eta} left   "
+        )
+        self.stream.flush()
+
+    def close(self):
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def batches(items, size):
+    return [items[i : i + size] for i in range(0, len(items), size)]
+
+
+def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, quiet):
+    """Run ``specs`` (serially if client is None), writing rows as batches finish."""
+    prog = None if quiet else Progress(label, len(specs))
+    rows = []
+    if not specs:
+        return rows
+    if client is None:
+        for b in batches(specs, batch_size):
+            got = run_batch(b, thresholds, ctc_nn_ids)
+            writer.write(got)
+            rows += got
+            if prog:
+                prog.update(len(got))
+    else:
+        from dask.distributed import as_completed
+
+        thr = client.scatter(thresholds, broadcast=True) if thresholds is not None else None
+        futs = [
+            client.submit(run_batch, b, thr, ctc_nn_ids, pure=False)
+            for b in batches(specs, batch_size)
+        ]
+        for fut in as_completed(futs):
+            got = fut.result()
+            writer.write(got)
+            rows += got
+            if prog:
+                prog.update(len(got))
+            fut.release()
+    if prog:
+        prog.close()
+    return rows
+
+
+def make_client(scheduler=None, workers=None):
+    """A Dask client: on ``scheduler`` (address) or on a new local cluster of ``workers``
+    single-threaded worker processes (default: one per core)."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler), None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs="error",
+    )
+    return Client(cluster), cluster
+
+
+def run_campaign(
+    sset,
+    out_dir: Path,
+    scheduler=None,
+    workers=None,
+    serial=False,
+    batch_size=4,
+    limit=None,
+    quiet=False,
+):
+    """Run (or resume) the campaign of ``sset`` into ``out_dir``; return (cal rows, rows)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    client = cluster = None
+    if not serial:
+        client, cluster = make_client(scheduler, workers)
+        if not quiet:
+            info = client.scheduler_info()
+            print(
+                f"dask: {len(info.get('workers', {}))} workers at {info.get('address', '?')}",
+                file=sys.stderr,
+            )
+    try:
+        cal_path, run_path = out_dir / "calibration.csv", out_dir / "runs.csv"
+        cal_rows = read_rows(cal_path)
+        have = {r["run_id"] for r in cal_rows}
+        todo = [s for s in sset.calibration if s.run_id not in have]
+        w = RowWriter(cal_path)
+        try:
+            cal_rows += _execute(client, todo, None, (), w, "calibration", 1, quiet)
+        finally:
+            w.close()
+        thresholds = methods.momentum_thresholds(cal_rows)
+        runs = sset.runs if limit is None else sset.runs[:limit]
+        rows = read_rows(run_path)
+        have = {r["run_id"] for r in rows}
+        todo = [s for s in runs if s.run_id not in have]
+        every = sset.ctc_nn_every
+        faulty = [s.run_id for s in sset.runs if s.faulty]
+        ctc_ids = frozenset(faulty[::every]) if every else frozenset()
+        w = RowWriter(run_path)
+        try:
+            rows += _execute(client, todo, thresholds, ctc_ids, w, "runs", batch_size, quiet)
+        finally:
+            w.close()
+        return cal_rows, read_rows(run_path), thresholds
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,442 @@
+"""Scenario sets: a YAML file of grids and seeded random samples, expanded into runs.
+
+Schema (every field is checked; an error names the file and the field, e.g.
+``smoke.yaml: groups[1].magnitude[0]: must be a number``)::
+
+    name: smoke                    # set name (results/campaign/<name>/)
+    description: "..."             # free text
+    seed: 2013                     # root of numpy.random.SeedSequence (sampling, noise)
+    duration: 12.0                 # s of simulated time per run (default for groups)
+    calibration_runs: 2            # fault-free runs per sensor, held out: momentum thresholds
+    ctc_nn_every: 0                # also run ctc_nn on every n-th faulty run (0 = never)
+    sensors:                       # named sensor models
+      ideal: {class: noise_free}
+      enc12: {class: quantized, counts_per_rev: 4096}     # or resolution_rad: 0.0015
+      noisy: {class: noisy, noise_std: 1.0e-4}            # rad, white Gaussian
+    trajectories:                  # named references q_d = q0 + A (1 - cos(2 pi f t))
+      paper: {amplitude: [0.6, 0.4, 0.3], frequency: [0.1, 0.2, 0.3]}
+    groups:                        # each a grid (default) or a random sample
+      - name: bias                 # a label for the rows
+        mode: grid                 # grid: cartesian product of the lists below
+        repeat: 1                  # grid: copies with fresh seeds
+        fault_class: [torque_bias]             # none, paper, constant, sinusoid,
+                                               # torque_bias, loss_of_effectiveness
+        joints: [[1], [2], [3]]                # faulty joints / actuators (1-based)
+        magnitude: [5.0, 20.0]                 # per faulty joint: rad/s^2 (constant,
+                                               # sinusoid), N*m (torque_bias), fraction
+                                               # (loss_of_effectiveness); ignored by paper
+        frequency: [0.5]                       # Hz, sinusoid only
+        onset: [9.0]                           # s
+        profile: [abrupt, incipient]
+        evolution_rate: [2.0]                  # 1/s, incipient only
+        sensor: [ideal, enc12]                 # names from ``sensors``
+        trajectory: [paper]                    # names from ``trajectories``
+        nn_seed: [0]
+        duration: [12.0]                       # optional, default the set's
+      - name: random_accel
+        mode: random
+        samples: 100               # random: this many runs, each axis drawn independently
+        fault_class: [constant, sinusoid]      # a list: uniform choice
+        magnitude: {uniform: [1.0, 10.0]}      # or {log_uniform: [lo, hi]}
+        onset: {uniform: [9.0, 10.5]}
+        ...
+
+An axis left out takes its default (:data:`DEFAULTS`).  Every run gets its own random
+stream: ``SeedSequence(seed).spawn`` gives one child per group, and each group's child is
+spawned into one per run; a run's noise seed and (random mode) its sampled values come
+from its own child, so a run is the same whatever other groups the file holds.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+FAULT_CLASSES = (
+    "none",
+    "paper",
+    "constant",
+    "sinusoid",
+    "torque_bias",
+    "loss_of_effectiveness",
+)
+#: Faults on an actuator's torque (isolation is judged against the actuator).
+TORQUE_CLASSES = ("torque_bias", "loss_of_effectiveness")
+SENSOR_CLASSES = ("noise_free", "quantized", "noisy")
+PROFILES = ("abrupt", "incipient")
+SETS_DIR = Path(__file__).resolve().parents[1] / "sets"
+
+DEFAULTS = {
+    "fault_class": ["paper"],
+    "joints": [[2, 3]],
+    "magnitude": [0.0],
+    "frequency": [0.5],
+    "onset": [10.0],
+    "profile": ["abrupt"],
+    "evolution_rate": [2.0],
+    "sensor": None,  # the first sensor of the file
+    "trajectory": None,  # the first trajectory of the file
+    "nn_seed": [0],
+    "duration": None,  # the set's duration
+}
+AXES = tuple(DEFAULTS)
+TOP_FIELDS = {
+    "name",
+    "description",
+    "seed",
+    "duration",
+    "calibration_runs",
+    "ctc_nn_every",
+    "sensors",
+    "trajectories",
+    "groups",
+}
+GROUP_FIELDS = set(AXES) | {"name", "mode", "repeat", "samples"}
+
+
+class SetError(ValueError):
+    """A scenario set file that does not follow the schema (the message names the field)."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: everything needed to run and score it."""
+
+    run_id: str
+    group: str
+    fault_class: str
+    joints: tuple
+    magnitude: float
+    frequency: float
+    onset: float
+    profile: str
+    evolution_rate: float
+    sensor: str
+    sensor_class: str
+    noise_std: float  # rad
+    quantization: float  # rad per count
+    trajectory: str
+    amplitude: tuple  # rad
+    traj_frequency: tuple  # Hz
+    nn_seed: int
+    duration: float  # s
+    noise_seed: int
+    calibration: bool = False
+
+    @property
+    def faulty(self) -> bool:
+        return self.fault_class != "none"
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class ScenarioSet:
+    name: str
+    description: str
+    seed: int
+    duration: float
+    calibration_runs: int
+    ctc_nn_every: int
+    sensors: dict
+    trajectories: dict
+    runs: list
+    calibration: list
+    path: str = ""
+
+
+def set_path(name_or_path) -> Path:
+    """A set name shipped in sets/ (``smoke``) or a path to a YAML file."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        return p
+    q = SETS_DIR / f"{name_or_path}.yaml"
+    if q.is_file():
+        return q
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("ftc_campaign")) / "sets" / f"{name_or_path}.yaml"
+
+
+def _number(where, v, lo=None, hi=None, integer=False):
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool)
+    if integer:
+        ok = isinstance(v, int) and not isinstance(v, bool)
+    if not ok:
+        raise SetError(f"{where}: must be {'an integer' if integer else 'a number'}, got {v!r}")
+    if not math.isfinite(v):
+        raise SetError(f"{where}: must be finite, got {v!r}")
+    if lo is not None and v < lo:
+        raise SetError(f"{where}: must be >= {lo:g}, got {v!r}")
+    if hi is not None and v > hi:
+        raise SetError(f"{where}: must be <= {hi:g}, got {v!r}")
+    return int(v) if integer else float(v)
+
+
+def _triple(where, v, lo=None, hi=None):
+    if not isinstance(v, (list, tuple)) or len(v) != 3:
+        raise SetError(f"{where}: must be a list of 3 numbers, got {v!r}")
+    return tuple(_number(f"{where}[{i}]", x, lo, hi) for i, x in enumerate(v))
+
+
+def _sensor(where, d) -> dict:
+    if not isinstance(d, dict):
+        raise SetError(f"{where}: must be a mapping with a 'class', got {d!r}")
+    unknown = set(d) - {"class", "counts_per_rev", "resolution_rad", "noise_std"}
+    if unknown:
+        raise SetError(f"{where}.{sorted(unknown)[0]}: unknown field")
+    cls = d.get("class")
+    if cls not in SENSOR_CLASSES:
+        raise SetError(f"{where}.class: must be one of {', '.join(SENSOR_CLASSES)}, got {cls!r}")
+    noise, quant = 0.0, 0.0
+    if cls == "quantized":
+        if ("counts_per_rev" in d) == ("resolution_rad" in d):
+            raise SetError(f"{where}: a quantized sensor needs counts_per_rev or resolution_rad")
+        if "counts_per_rev" in d:
+            c = _number(f"{where}.counts_per_rev", d["counts_per_rev"], 1, integer=True)
+            quant = 2.0 * math.pi / c
+        else:
+            quant = _number(f"{where}.resolution_rad", d["resolution_rad"], 1e-12, 1.0)
+    elif cls == "noisy":
+        if "noise_std" not in d:
+            raise SetError(f"{where}.noise_std: required for a noisy sensor (rad)")
+        noise = _number(f"{where}.noise_std", d["noise_std"], 1e-12, 1.0)
+    elif len(d) > 1:
+        raise SetError(f"{where}: a noise_free sensor takes no other field")
+    return {"sensor_class": cls, "noise_std": noise, "quantization": quant}
+
+
+def _trajectory(where, d) -> dict:
+    if not isinstance(d, dict) or set(d) - {"amplitude", "frequency"}:
+        raise SetError(f"{where}: must be a mapping with amplitude and frequency, got {d!r}")
+    for k in ("amplitude", "frequency"):
+        if k not in d:
+            raise SetError(f"{where}.{k}: required")
+    return {
+        "amplitude": _triple(f"{where}.amplitude", d["amplitude"], -5.0, 5.0),
+        "traj_frequency": _triple(f"{where}.frequency", d["frequency"], 0.0, 10.0),
+    }
+
+
+def _check_value(where, axis, v, ctx):
+    """One value of an axis, normalised."""
+    if axis == "fault_class":
+        if v not in FAULT_CLASSES:
+            raise SetError(f"{where}: must be one of {', '.join(FAULT_CLASSES)}, got {v!r}")
+        return v
+    if axis == "profile":
+        if v not in PROFILES:
+            raise SetError(f"{where}: must be one of {', '.join(PROFILES)}, got {v!r}")
+        return v
+    if axis == "joints":
+        if not isinstance(v, (list, tuple)) or not v:
+            raise SetError(f"{where}: must be a non-empty list of joint indices, got {v!r}")
+        js = tuple(_number(f"{where}[{i}]", j, 1, 3, integer=True) for i, j in enumerate(v))
+        if len(set(js)) != len(js):
+            raise SetError(f"{where}: lists a joint twice: {list(v)!r}")
+        return tuple(sorted(js))
+    if axis in ("sensor", "trajectory"):
+        table = ctx["sensors" if axis == "sensor" else "trajectories"]
+        if v not in table:
+            raise SetError(f"{where}: unknown {axis} {v!r}; defined: {', '.join(table)}")
+        return v
+    if axis == "nn_seed":
+        return _number(where, v, 0, 2**31 - 1, integer=True)
+    if axis == "duration":
+        return _number(where, v, 0.01, 1e5)
+    if axis == "onset":
+        return _number(where, v, 0.0, 1e5)
+    if axis in ("frequency", "evolution_rate"):
+        return _number(where, v, 0.0, 1e4)
+    return _number(where, v)  # magnitude
+
+
+def _axis(where, axis, spec, mode, ctx):
+    """('list', values) or ('uniform' | 'log_uniform', (lo, hi))."""
+    if isinstance(spec, dict):
+        if mode != "random":
+            raise SetError(f"{where}: a distribution is only allowed in mode: random")
+        if len(spec) != 1 or next(iter(spec)) not in ("uniform", "log_uniform"):
+            raise SetError(
+                f"{where}: a distribution is {{uniform: [lo, hi]}} or {{log_uniform: ...}}"
+            )
+        kind, b = next(iter(spec.items()))
+        if axis not in ("magnitude", "frequency", "onset", "evolution_rate", "duration"):
+            raise SetError(f"{where}: {axis} takes a list of values, not a distribution")
+        if not isinstance(b, (list, tuple)) or len(b) != 2:
+            raise SetError(f"{where}.{kind}: must be [lo, hi], got {b!r}")
+        lo = _check_value(f"{where}.{kind}[0]", axis, b[0], ctx)
+        hi = _check_value(f"{where}.{kind}[1]", axis, b[1], ctx)
+        if not lo <= hi or (kind == "log_uniform" and not lo > 0.0):
+            raise SetError(f"{where}.{kind}: need lo <= hi (and lo > 0 for log_uniform)")
+        return kind, (lo, hi)
+    if not isinstance(spec, list) or not spec:
+        raise SetError(f"{where}: must be a non-empty list of values, got {spec!r}")
+    return "list", [_check_value(f"{where}[{i}]", axis, v, ctx) for i, v in enumerate(spec)]
+
+
+def _draw(kind, vals, rng):
+    if kind == "list":
+        return vals[int(rng.integers(len(vals)))]
+    lo, hi = vals
+    if kind == "uniform":
+        return float(rng.uniform(lo, hi))
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def _noise_seed(ss: np.random.SeedSequence) -> int:
+    return int(ss.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
+
+
+def _spec(run_id, group, v, ctx, ss, calibration=False) -> RunSpec:
+    sensor, traj = ctx["sensors"][v["sensor"]], ctx["trajectories"][v["trajectory"]]
+    cls = v["fault_class"]
+    joints = v["joints"]
+    if cls == "paper":
+        joints = tuple(j for j in joints if j in (2, 3)) or (2, 3)
+    if cls == "none":
+        joints = ()
+    return RunSpec(
+        run_id=run_id,
+        group=group,
+        fault_class=cls,
+        joints=tuple(joints),
+        magnitude=0.0 if cls in ("none", "paper") else float(v["magnitude"]),
+        frequency=float(v["frequency"]),
+        onset=float(v["onset"]) if cls != "none" else float("nan"),
+        profile=v["profile"],
+        evolution_rate=float(v["evolution_rate"]),
+        sensor=v["sensor"],
+        trajectory=v["trajectory"],
+        nn_seed=int(v["nn_seed"]),
+        duration=float(v["duration"]),
+        noise_seed=_noise_seed(ss),
+        calibration=calibration,
+        **sensor,
+        **traj,
+    )
+
+
+def _check_run(where, s: RunSpec):
+    if s.faulty and not s.onset < s.duration:
+        raise SetError(f"{where}.onset: {s.onset:g} s is not before the duration {s.duration:g} s")
+    if s.fault_class == "loss_of_effectiveness" and not 0.0 <= s.magnitude <= 1.0:
+        raise SetError(f"{where}.magnitude: loss_of_effectiveness is a fraction in [0, 1]")
+    if s.faulty and s.profile == "incipient" and not s.evolution_rate > 0.0:
+        raise SetError(f"{where}.evolution_rate: must be > 0 for an incipient fault")
+
+
+def load(name_or_path) -> ScenarioSet:
+    """Read, validate and expand a scenario set (see the module docstring)."""
+    path = set_path(name_or_path)
+    label = path.name
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise SetError(f"{path}: no such scenario set") from None
+    except yaml.YAMLError as err:
+        raise SetError(f"{label}: not valid YAML: {err}") from None
+    return parse(doc, label, str(path))
+
+
+def parse(doc, label="<set>", path="") -> ScenarioSet:
+    """Validate and expand a scenario set given as a mapping."""
+    if not isinstance(doc, dict):
+        raise SetError(f"{label}: must be a mapping")
+    unknown = sorted(set(doc) - TOP_FIELDS)
+    if unknown:
+        raise SetError(
+            f"{label}: {unknown[0]}: unknown field; known: {', '.join(sorted(TOP_FIELDS))}"
+        )
+    for req in ("name", "sensors", "trajectories", "groups"):
+        if req not in doc:
+            raise SetError(f"{label}: {req}: required")
+    name = doc["name"]
+    if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+        raise SetError(f"{label}: name: must be a word (letters, digits, _ and -), got {name!r}")
+    seed = _number(f"{label}: seed", doc.get("seed", 0), 0, integer=True)
+    duration = _number(f"{label}: duration", doc.get("duration", 20.0), 0.01, 1e5)
+    ncal = _number(f"{label}: calibration_runs", doc.get("calibration_runs", 2), 0, integer=True)
+    every = _number(f"{label}: ctc_nn_every", doc.get("ctc_nn_every", 0), 0, integer=True)
+    for k in ("sensors", "trajectories"):
+        if not isinstance(doc[k], dict) or not doc[k]:
+            raise SetError(f"{label}: {k}: must be a non-empty mapping of names")
+    ctx = {
+        "sensors": {n: _sensor(f"{label}: sensors.{n}", d) for n, d in doc["sensors"].items()},
+        "trajectories": {
+            n: _trajectory(f"{label}: trajectories.{n}", d) for n, d in doc["trajectories"].items()
+        },
+    }
+    groups = doc["groups"]
+    if not isinstance(groups, list) or not groups:
+        raise SetError(f"{label}: groups: must be a non-empty list")
+    root = np.random.SeedSequence(seed)
+    g_seeds = root.spawn(len(groups) + 1)
+    runs = []
+    for gi, g in enumerate(groups):
+        gw = f"{label}: groups[{gi}]"
+        if not isinstance(g, dict):
+            raise SetError(f"{gw}: must be a mapping")
+        bad = sorted(set(g) - GROUP_FIELDS)
+        if bad:
+            raise SetError(
+                f"{gw}.{bad[0]}: unknown field; known: {', '.join(sorted(GROUP_FIELDS))}"
+            )
+        gname = g.get("name", f"group{gi}")
+        if not isinstance(gname, str):
+            raise SetError(f"{gw}.name: must be a string")
+        mode = g.get("mode", "grid")
+        if mode not in ("grid", "random"):
+            raise SetError(f"{gw}.mode: must be grid or random, got {mode!r}")
+        defaults = dict(DEFAULTS)
+        defaults["sensor"] = [next(iter(ctx["sensors"]))]
+        defaults["trajectory"] = [next(iter(ctx["trajectories"]))]
+        defaults["duration"] = [duration]
+        axes = {a: _axis(f"{gw}.{a}", a, g.get(a, defaults[a]), mode, ctx) for a in AXES}
+        if mode == "grid":
+            if "samples" in g:
+                raise SetError(f"{gw}.samples: only for mode: random (a grid has repeat)")
+            repeat = _number(f"{gw}.repeat", g.get("repeat", 1), 1, integer=True)
+            combos = list(itertools.product(*(axes[a][1] for a in AXES)))
+            combos = [dict(zip(AXES, c, strict=True)) for c in combos] * repeat
+            seeds = g_seeds[gi].spawn(len(combos))
+            values = combos
+        else:
+            if "repeat" in g:
+                raise SetError(f"{gw}.repeat: only for mode: grid (random has samples)")
+            if "samples" not in g:
+                raise SetError(f"{gw}.samples: required for mode: random")
+            n = _number(f"{gw}.samples", g["samples"], 1, integer=True)
+            seeds = g_seeds[gi].spawn(n)
+            values = []
+            for ss in seeds:
+                rng = np.random.default_rng(ss.spawn(1)[0])
+                values.append({a: _draw(*axes[a], rng) for a in AXES})
+        for ri, (v, ss) in enumerate(zip(values, seeds, strict=True)):
+            s = _spec(f"{gname}-{ri:05d}", gname, v, ctx, ss)
+            _check_run(f"{gw} (run {ri})", s)
+            runs.append(s)
+    ids = [r.run_id for r in runs]
+    if len(set(ids)) != len(ids):
+        raise SetError(f"{label}: groups: two groups share a name")
+    # Held-out fault-free runs per sensor (the momentum thresholds are taken from these).
+    cal, cal_seeds = [], g_seeds[-1].spawn(max(1, ncal * len(ctx["sensors"])))
+    trajs = list(ctx["trajectories"])
+    for si, sname in enumerate(ctx["sensors"]):
+        for c in range(ncal):
+            ss = cal_seeds[si * ncal + c]
+            v = copy.deepcopy({a: defaults[a][0] for a in AXES})
+            tr = trajs[c % len(trajs)]
+            v.update(fault_class="none", sensor=sname, trajectory=tr, nn_seed=1000 + c)
+            cal.append(_spec(f"calibration-{sname}-{c:03d}", "calibration", v, ctx, ss, True))
+    return ScenarioSet(
+        name, str(doc.get("description", "")), seed, duration, ncal, every,
+        ctx["sensors"], ctx["trajectories"], runs, cal, path,
+    )  # fmt: skip
