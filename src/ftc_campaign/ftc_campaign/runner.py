@@ -17,6 +17,7 @@ order, the batching or the worker that ran them.
 from __future__ import annotations
 
 import csv
+import logging
 import math
 import os
 import sys
@@ -170,7 +171,7 @@ def make_client(scheduler=None, workers=None):
         threads_per_worker=1,
         processes=True,
         dashboard_address=None,
-        silence_logs="error",
+        silence_logs=logging.ERROR,
     )
     return Client(cluster), cluster
 

@@ -1,0 +1,208 @@
+"""ftc_campaign cores: scenario-set validation, metric functions on hand-made series with
+known answers, and the momentum residual against a known torque fault."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ftc_campaign import metrics, momentum, sets
+
+BASE = {
+    "name": "t",
+    "seed": 1,
+    "duration": 10.0,
+    "sensors": {"ideal": {"class": "noise_free"}},
+    "trajectories": {"p": {"amplitude": [0.6, 0.4, 0.3], "frequency": [0.1, 0.2, 0.3]}},
+    "groups": [
+        {
+            "name": "g",
+            "fault_class": ["constant"],
+            "joints": [[2]],
+            "magnitude": [5.0],
+            "onset": [8.0],
+        }
+    ],
+}
+
+
+def with_group(**kw):
+    d = {k: (dict(v) if isinstance(v, dict) else v) for k, v in BASE.items()}
+    g = dict(BASE["groups"][0])
+    g.update(kw)
+    d["groups"] = [g]
+    return d
+
+
+# --- scenario sets --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "doc, field",
+    [
+        (with_group(fault_class=["bogus"]), "groups[0].fault_class[0]"),
+        (with_group(joints=[[4]]), "groups[0].joints[0][0]"),
+        (with_group(joints=[[2, 2]]), "groups[0].joints[0]"),
+        (with_group(magnitude=["big"]), "groups[0].magnitude[0]"),
+        (with_group(magnitude={"uniform": [1, 2]}), "groups[0].magnitude"),  # grid mode
+        (with_group(sensor=["nope"]), "groups[0].sensor[0]"),
+        (with_group(onset=[12.0]), "groups[0] (run 0).onset"),
+        (with_group(profile=["incipient"], evolution_rate=[0.0]), "evolution_rate"),
+        (with_group(mode="random"), "groups[0].samples"),
+        (with_group(colour=["red"]), "groups[0].colour"),
+        ({**BASE, "sensors": {"e": {"class": "quantized"}}}, "sensors.e"),
+        ({**BASE, "sensors": {"n": {"class": "noisy"}}}, "sensors.n.noise_std"),
+        ({**BASE, "trajectories": {"p": {"amplitude": [1, 2]}}}, "trajectories.p"),
+        ({**BASE, "seed": -1}, "seed"),
+        ({**BASE, "extra": 1}, "extra"),
+        ({k: v for k, v in BASE.items() if k != "groups"}, "groups"),
+    ],
+)
+def test_bad_scenario_sets_are_refused_with_the_field_named(doc, field):
+    with pytest.raises(sets.SetError) as err:
+        sets.parse(doc, "bad.yaml")
+    assert field in str(err.value)
+    assert str(err.value).startswith("bad.yaml")
+
+
+def test_bad_yaml_file_names_the_file(tmp_path):
+    p = tmp_path / "broken.yaml"
+    p.write_text("name: x\ngroups: [\n")
+    with pytest.raises(sets.SetError, match="broken.yaml: not valid YAML"):
+        sets.load(p)
+
+
+def test_grid_expansion_and_seeds_are_per_run():
+    d = with_group(magnitude=[1.0, 2.0], onset=[8.0, 9.0], repeat=2)
+    s = sets.parse(d)
+    assert len(s.runs) == 8
+    assert sorted({r.magnitude for r in s.runs}) == [1.0, 2.0]
+    assert len({r.noise_seed for r in s.runs}) == 8
+    # The same group gives the same runs whatever follows it in the file.
+    d2 = with_group(magnitude=[1.0, 2.0], onset=[8.0, 9.0], repeat=2)
+    d2["groups"].append({"name": "h", "fault_class": ["none"]})
+    assert sets.parse(d2).runs[:8] == s.runs
+
+
+def test_random_sampling_is_seeded_and_in_range():
+    d = with_group(mode="random", samples=50, magnitude={"log_uniform": [0.5, 8.0]})
+    a, b = sets.parse(d), sets.parse(d)
+    assert a.runs == b.runs
+    assert all(0.5 <= r.magnitude <= 8.0 for r in a.runs)
+    assert len({r.magnitude for r in a.runs}) == 50
+    d["seed"] = 2
+    assert sets.parse(d).runs != a.runs
+
+
+def test_quantized_sensor_counts_per_rev():
+    d = dict(BASE, sensors={"e": {"class": "quantized", "counts_per_rev": 4096}})
+    r = sets.parse(d).runs[0]
+    assert r.sensor_class == "quantized" and r.quantization == pytest.approx(2 * math.pi / 4096)
+
+
+@pytest.mark.parametrize("name", ["paper", "smoke", "standard"])
+def test_shipped_sets_validate(name):
+    s = sets.load(name)
+    classes = {r.fault_class for r in s.runs}
+    if name == "paper":
+        assert len(s.runs) == 1 and classes == {"paper"}
+    if name == "smoke":
+        assert 15 <= len(s.runs) <= 30
+    if name == "standard":
+        assert len(s.runs) >= 2000
+        assert set(sets.FAULT_CLASSES) <= classes
+        for c in sets.FAULT_CLASSES:
+            assert {r.sensor_class for r in s.runs if r.fault_class == c} == set(
+                sets.SENSOR_CLASSES
+            ), c
+
+
+# --- metric functions on hand-made series ----------------------------------------------
+
+T = np.arange(1000) * 1e-3  # 1 s at 1 kHz
+
+
+def series_with(pulses):
+    """|stat| = 0 except pulses {(joint, first tick, ticks): value}."""
+    s = np.zeros((len(T), 3))
+    for (j, k0, n), v in pulses.items():
+        s[k0 : k0 + n, j] = v
+    return s
+
+
+def test_detection_at_a_known_tick():
+    stat = series_with({(1, 600, 400): 3.0})
+    flag, onset = metrics.first_alarm(T, stat, (1.0, 1.0, 1.0), 5, 0.2)
+    assert flag[1] == pytest.approx(T[604]) and onset[1] == pytest.approx(T[600])
+    assert math.isnan(flag[0]) and math.isnan(flag[2])
+    assert metrics.first_alarm_fast(T, stat, (1.0, 1.0, 1.0), 5, 0.2) == (flag, onset)
+    row = metrics.score_alarms(flag, onset, 0.6, (2,), 0.2, 1.0)
+    assert row["detected"] and row["isolation_correct"]
+    assert row["flag_delay_s"] == pytest.approx(0.004)
+    assert row["onset_error_s"] == pytest.approx(0.0)
+    assert row["false_alarms"] == 0 and row["monitored_fault_free_s"] == pytest.approx(0.4)
+
+
+def test_short_excursion_is_not_an_alarm_and_before_start_is_ignored():
+    stat = series_with({(0, 300, 4): 9.0, (2, 50, 100): 9.0})
+    flag, _ = metrics.first_alarm(T, stat, (1.0, 1.0, 1.0), 5, 0.2)
+    assert all(math.isnan(f) for f in flag)
+
+
+def test_false_alarm_before_the_onset():
+    stat = series_with({(0, 300, 10): 2.0, (1, 700, 300): 2.0})
+    flag, onset = metrics.first_alarm_fast(T, stat, (1.0, 1.0, 1.0), 5, 0.2)
+    row = metrics.score_alarms(flag, onset, 0.7, (2,), 0.2, 1.0)
+    assert row["false_alarms"] == 1
+    assert row["detected"] and row["flagged"] == "1 2"
+    assert not row["isolation_correct"]  # joint 1 was flagged too
+    assert row["monitored_fault_free_s"] == pytest.approx(0.5)
+    free = metrics.score_alarms(flag, onset, math.nan, (), 0.2, 1.0)
+    assert free["false_alarms"] == 2 and not free["detected"]
+    assert free["monitored_fault_free_s"] == pytest.approx(0.8)
+
+
+def test_wrong_isolation_and_confusion_labels():
+    stat = series_with({(2, 700, 300): 5.0})
+    flag, onset = metrics.first_alarm(T, stat, (1.0, 1.0, 1.0), 5, 0.2)
+    row = metrics.score_alarms(flag, onset, 0.7, (1,), 0.2, 1.0)
+    assert row["detected"] and not row["isolation_correct"] and row["flagged"] == "3"
+    assert metrics.confusion_labels((1,), row["flagged"]) == ("1", "3")
+    assert metrics.confusion_labels((), "") == ("none", "none")
+    assert metrics.confusion_labels((2,), "1 2") == ("2", "multiple")
+    assert metrics.confusion_labels((2, 3), "2 3") is None
+
+
+def test_persistent_peaks_give_the_largest_alarming_threshold_scale():
+    stat = series_with({(0, 300, 3): 9.0, (0, 320, 5): 2.5, (1, 800, 200): 4.0})
+    pre, post = metrics.peaks(T, stat, (1.0, 2.0, 1.0), 5, 0.2, 0.7)
+    assert pre == [2.5, 0.0, 0.0]  # the 3-tick spike of 9 does not persist
+    assert post == [0.0, 2.0, 0.0]
+    assert metrics.quantiles([1.0, 2.0, math.nan, 3.0])["max"] == 3.0
+
+
+# --- the momentum residual ------------------------------------------------------------
+
+
+def test_momentum_residual_recovers_a_torque_bias_with_the_true_velocity():
+    from ftc_analysis import headless
+
+    ov = {
+        "puma_sim": {"duration": 2.0, "uncertainty_scale": 0.0},
+        "fault_injector": {
+            "arm_on_start": True,
+            "fault.shape": "torque_bias",
+            "fault.joints": [1, 3],
+            "fault.magnitude": [20.0, 0.0, -8.0],
+            "fault.onset": 1.0,
+        },
+    }
+    s = headless.run(headless.Scenario.load(None, ov))
+    r = momentum.residual(s.q, s.qd, s.tau, 1e-3, gain=50.0)
+    before = np.abs(r[(s.t > 0.1) & (s.t < 1.0)]).max()
+    assert before < 0.05  # N*m: nominal model exact, nothing to see
+    end = r[s.t > 1.5].mean(axis=0)  # 25 time constants after the onset
+    assert end == pytest.approx([20.0, 0.0, -8.0], abs=0.05)
+    # First-order response: 63 % of the bias one time constant (1/K_I = 20 ms) after.
+    k = int(np.searchsorted(s.t, 1.0 + 0.02))
+    assert r[k, 0] == pytest.approx(20.0 * (1 - math.exp(-1)), rel=0.1)
