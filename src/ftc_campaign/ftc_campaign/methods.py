@@ -153,6 +153,8 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
     armed = float(s.info["armed_time"])
     row["armed_time_s"] = armed
     row["velocity_rmse_loop"] = metrics.rms((s.x2_hat - s.qd)[settled])
+    # Size of the true fault as a joint acceleration (rad/s^2), whatever its class.
+    row["true_fault_peak_rad_s2"] = float(np.abs(s.fault).max()) if len(t) else math.nan
     if "default" in methods:
         row.update(
             _method_row(
