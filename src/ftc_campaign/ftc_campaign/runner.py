@@ -6,12 +6,14 @@ Two stages, each a list of batches of runs submitted to Dask (``dask.distributed
    thresholds are taken (:func:`ftc_campaign.methods.momentum_thresholds`);
 2. the set's **runs**, each scored by every method.
 
-Rows are appended to ``calibration.csv`` / ``runs.csv`` in ``results/campaign/<set>/`` as
-batches arrive (one line per run, flushed); a rerun reads what is there and submits only
-the runs that are missing, so a killed campaign resumes where it stopped (a line cut by
-the kill is dropped).  Each run's random stream (sensor noise, sampled values) comes from
-its own ``SeedSequence`` child (:mod:`ftc_campaign.sets`), so rows do not depend on the
-order, the batching or the worker that ran them.
+Runs are submitted in a seeded random order, so the rows of a campaign stopped early are a
+uniform random subsample of the set.  Rows are appended to ``calibration.csv`` and
+``runs.csv`` in ``results/campaign/<set>/`` as batches arrive (one line per run,
+flushed); a rerun reads what is there and submits only the runs that are missing, so a
+killed campaign resumes where it stopped (a line cut by the kill is dropped).  Each run's
+random stream (sensor noise, sampled values) comes from its own ``SeedSequence`` child
+(:mod:`ftc_campaign.sets`), so rows do not depend on the order, the batching or the
+worker that ran them.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import os
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from ftc_campaign import methods
 
@@ -212,7 +216,10 @@ def run_campaign(
         runs = sset.runs if limit is None else sset.runs[:limit]
         rows = read_rows(run_path)
         have = {r["run_id"] for r in rows}
-        todo = [s for s in runs if s.run_id not in have]
+        # Submitted in a seeded random order: a campaign stopped early has a uniform random
+        # subsample of the set (rows do not depend on the order).
+        order = np.random.default_rng(sset.seed).permutation(len(runs))
+        todo = [runs[i] for i in order if runs[i].run_id not in have]
         every = sset.ctc_nn_every
         faulty = [s.run_id for s in sset.runs if s.faulty]
         ctc_ids = frozenset(faulty[::every]) if every else frozenset()
