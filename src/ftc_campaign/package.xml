@@ -11,6 +11,7 @@
   <exec_depend>fault_injector</exec_depend>
   <exec_depend>ftc_observers</exec_depend>
   <exec_depend>ftc_analysis</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
