@@ -206,3 +206,27 @@ def test_momentum_residual_recovers_a_torque_bias_with_the_true_velocity():
     # First-order response: 63 % of the bias one time constant (1/K_I = 20 ms) after.
     k = int(np.searchsorted(s.t, 1.0 + 0.02))
     assert r[k, 0] == pytest.approx(20.0 * (1 - math.exp(-1)), rel=0.1)
+
+
+def test_default_rows_agree_with_an_independent_scoring_of_the_series():
+    """The loop's own diagnosis flags (the row) equal a re-scoring of the recorded φ̂ with
+    the recorded thresholds; the momentum row equals a re-scoring of its residual."""
+    from ftc_analysis import headless
+    from ftc_campaign import methods
+
+    spec = sets.parse(
+        with_group(fault_class=["constant"], joints=[[3]], magnitude=[4.0], onset=[8.5])
+    ).runs[0]
+    thr = (3.0, 3.0, 3.0)
+    row = methods.run_one(spec, thr, methods=("default", "momentum"))
+    s = headless.run(headless.Scenario.load(None, methods.overrides_for(spec)))
+    armed = s.info["armed_time"]
+    # The diagnoser judges the ticks after the one it armed on.
+    later = s.t > armed + 1e-9
+    flag, _ = metrics.first_alarm(s.t[later], s.fault_hat[later], s.info["thresholds"], 5, armed)
+    assert row["default_detected"] and row["default_flagged"] == "3"
+    assert row["default_flag_delay_s"] == pytest.approx(min(f for f in flag if f == f) - 8.5)
+    r = momentum.residual(s.y, s.x2_hat, s.tau, 1e-3)
+    mflag, _ = metrics.first_alarm(s.t, r, thr, 5, armed)
+    got = [math.isfinite(f) for f in mflag]
+    assert row["momentum_flagged"] == " ".join(str(i + 1) for i in range(3) if got[i])
