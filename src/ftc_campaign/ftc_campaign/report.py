@@ -188,6 +188,31 @@ def figures(rows, out_dir: Path) -> list[str]:
         fig.savefig(out_dir / "detection_vs_magnitude.png", dpi=110)
         plt.close(fig)
         names.append("detection_vs_magnitude.png")
+    # 1b. detection rate against the true fault's peak acceleration, all classes together.
+    faulty = [r for r in rows if r["fault_class"] != "none"]
+    peak = np.array([_f(r.get("true_fault_peak_rad_s2", "nan")) for r in faulty])
+    ok = np.isfinite(peak) & (peak > 0)
+    if ok.sum() >= 4:
+        edges = np.geomspace(peak[ok].min(), peak[ok].max() * 1.0001, 9)
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        for m in meths:
+            det = np.array([_b(r[f"{m}_detected"]) for r in faulty])
+            xs, ys = [], []
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+                sel = ok & (peak >= lo) & (peak < hi)
+                if sel.any():
+                    xs.append(np.sqrt(lo * hi))
+                    ys.append(det[sel].mean())
+            ax.plot(xs, ys, "o-", label=m)
+        ax.set_xscale("log")
+        ax.set_xlabel("peak true fault acceleration (rad/s², every class)")
+        ax.set_ylabel("detection rate")
+        ax.set_ylim(-0.05, 1.05)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out_dir / "detection_vs_fault_size.png", dpi=110)
+        plt.close(fig)
+        names.append("detection_vs_fault_size.png")
     # 2. flag-delay CDFs per method.
     fig, ax = plt.subplots(figsize=(5, 3.2))
     for m in meths:
@@ -231,6 +256,9 @@ def figures(rows, out_dir: Path) -> list[str]:
         a1.plot(scales, fa, label=m)
         a2.plot(fa, dr, ".-", label=m)
     a1.set_xscale("log")
+    a1.set_xticks([0.25, 0.5, 1, 2, 4, 8], ["0.25", "0.5", "1", "2", "4", "8"])
+    a1.minorticks_off()
+    a1.set_yscale("symlog")
     a1.set_xlabel("threshold scale (1 = the method's own)")
     a1.set_ylabel("false alarms per hour")
     a2.set_xlabel("false alarms per hour")
