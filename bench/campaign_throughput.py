@@ -15,7 +15,11 @@ What is measured, in one invocation (no ROS):
 * the same runs through a local Dask cluster of ``--workers`` worker processes
   (``ftc_campaign.runner``, batches of ``--batch``), and the **Dask overhead per run**:
   ``wall × workers / runs − mean in-worker time per run`` (s of core time per run that is
-  not the run itself: scheduling, transfer, result writing).  Cluster start-up is timed apart.
+  not the run itself: scheduling, transfer, result writing).  Cluster start-up is timed apart;
+* what stands between the observer and a compiled kernel bit-identical to it: on random
+  inputs of the NN's shapes (20 x 10), how often numpy's ``V @ x`` (OpenBLAS dgemv) differs
+  from a sequential sum, and ``np.exp`` on an array (SIMD) from ``math.exp`` — a numba
+  kernel computes the sequential/scalar forms.
 
     python bench/campaign_throughput.py
     python bench/campaign_throughput.py --duration 10 --runs 8 --workers 2
@@ -61,6 +65,21 @@ def stage_costs(duration, repeats):
         k: {"median": statistics.median(v), "min": min(v), "max": max(v), "unit": "us/tick"}
         for k, v in out.items()
     }, n
+
+
+def compiled_vs_numpy(samples=2000, seed=0):
+    """Fractions of samples where numpy's matvec / exp differ from the scalar forms."""
+    import math
+
+    rng = np.random.default_rng(seed)
+    mv = ex = 0
+    for _ in range(samples):
+        v, x = rng.uniform(-3.0, 3.0, (20, 10)), rng.normal(size=10)
+        a = v @ x
+        seq = np.array([sum(v[i, j] * x[j] for j in range(10)) for i in range(20)])
+        mv += bool((a != seq).any())
+        ex += bool((np.exp(-a) != np.array([math.exp(-t) for t in a])).any())
+    return {"samples": samples, "matvec_differs": mv / samples, "exp_differs": ex / samples}
 
 
 def main(argv=None):
@@ -122,7 +141,14 @@ def main(argv=None):
     std_runs = len(sets.load("standard").runs)
     eta = std_runs / dask_rate * sets.load("standard").duration / smoke.duration
     print(f"standard ({std_runs} runs of 10 s) at this rate: about {eta:.0f} min")
+    bits = compiled_vs_numpy()
+    print(
+        f"NN with numpy vs scalar code: V @ x differs from a sequential sum in "
+        f"{bits['matvec_differs']:.0%} of {bits['samples']} samples, np.exp from math.exp in "
+        f"{bits['exp_differs']:.0%}"
+    )
     figures = {
+        "nn_numpy_vs_scalar": bits,
         "duration_s": a.duration,
         "ticks": ticks,
         "per_tick_us": costs,
