@@ -230,3 +230,22 @@ def test_default_rows_agree_with_an_independent_scoring_of_the_series():
     mflag, _ = metrics.first_alarm(s.t, r, thr, 5, armed)
     got = [math.isfinite(f) for f in mflag]
     assert row["momentum_flagged"] == " ".join(str(i + 1) for i in range(3) if got[i])
+
+
+def test_replay_with_no_overrides_reproduces_the_loop_observer_bit_for_bit():
+    """The open-loop replay the ``paper`` method uses, given the loop's own observer
+    parameters, recomputes exactly the estimates the loop's observer produced."""
+    from ftc_analysis import headless
+    from ftc_campaign import methods
+
+    ov = {"puma_sim": {"duration": 1.5, "noise_std": 1e-4, "noise_seed": 3}}
+    sc = headless.Scenario.load(None, ov)
+    s = headless.run(sc)
+    fh, x2, *_ = methods.replay(sc, s, {})
+    assert np.array_equal(fh[1:], s.fault_hat[1:])
+    assert np.array_equal(x2[1:], s.x2_hat[1:])
+
+
+def test_poisson_upper_bound():
+    assert metrics.poisson_upper(0) == pytest.approx(-math.log(0.05), rel=1e-9)
+    assert metrics.poisson_upper(3) == pytest.approx(7.7537, abs=1e-3)  # chi2(0.95, 8) / 2

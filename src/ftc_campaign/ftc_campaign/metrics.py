@@ -153,3 +153,24 @@ def quantiles(x) -> dict:
         "max": float(x.max()),
         "n": int(x.size),
     }
+
+
+def poisson_upper(k: int, confidence: float = 0.95) -> float:
+    """One-sided upper confidence bound on a Poisson mean after observing k events
+    (k = 0: -ln(1 - confidence), the 'rule of three' at 95 %)."""
+
+    def cdf(lam):
+        term = total = math.exp(-lam)
+        for i in range(1, k + 1):
+            term *= lam / i
+            total += term
+        return total
+
+    lo, hi = 0.0, 10.0 + 10.0 * k
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if cdf(mid) > 1.0 - confidence:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)

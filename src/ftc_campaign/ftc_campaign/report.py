@@ -83,6 +83,7 @@ def method_summary(rows, m) -> dict:
         "false_alarms": int(fa),
         "fault_free_hours": hours,
         "false_alarms_per_hour": fa / hours if hours > 0 else NAN,
+        "false_alarms_per_hour_upper95": metrics.poisson_upper(fa) / hours if hours > 0 else NAN,
         "flag_delay_s": metrics.quantiles([_f(r[f"{m}_flag_delay_s"]) for r in faulty]),
         "onset_error_s": metrics.quantiles([_f(r[f"{m}_onset_error_s"]) for r in faulty]),
         "isolation_accuracy": float(np.mean([_b(r[f"{m}_isolation_correct"]) for r in rows])),
@@ -287,8 +288,8 @@ def markdown(summary, figs, set_name, description="") -> str:
         "held-out fault-free runs of the same sensor).",
         "",
         "| method | sensor | runs | faulty | detection rate | missed | false alarms / h "
-        "(h at risk) | flag delay p50 / p95 / max (s) | isolation accuracy | fault RMSE "
-        "(rad/s², median) |",
+        "(95 % upper bound; h at risk) | flag delay p50 / p95 / max (s) | isolation accuracy "
+        "| fault RMSE (rad/s², median) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m, per in summary["methods"].items():
@@ -297,8 +298,9 @@ def markdown(summary, figs, set_name, description="") -> str:
             lines.append(
                 f"| {m} | {sc} | {s['runs']} | {s['faulty_runs']} | {_fmt(s['detection_rate'])} "
                 f"| {s['missed_detections']} | {_fmt(s['false_alarms_per_hour'])} "
-                f"({_fmt(s['fault_free_hours'])}) | {_fmt(d['p50'])} / {_fmt(d['p95'])} / "
-                f"{_fmt(d['max'])} | {_fmt(s['isolation_accuracy'])} | {_fmt(s['fault_rmse'])} |"
+                f"({_fmt(s['false_alarms_per_hour_upper95'])}; {_fmt(s['fault_free_hours'])}) "
+                f"| {_fmt(d['p50'])} / {_fmt(d['p95'])} / {_fmt(d['max'])} "
+                f"| {_fmt(s['isolation_accuracy'])} | {_fmt(s['fault_rmse'])} |"
             )
     lines += ["", "Detection rate and isolation accuracy per fault class (all sensors):", ""]
     lines += ["| class | " + " | ".join(summary["methods"]) + " |"]
