@@ -155,38 +155,49 @@ def figures(rows, out_dir: Path) -> list[str]:
     meths = [m for m in METHOD_NAMES if has_method(rows, m)]
     classes = [c for c in FAULT_CLASSES if c not in ("none",) and any(
         r["fault_class"] == c for r in rows)]  # fmt: skip
-    # 1. detection rate against magnitude, per class.
-    if classes:
-        fig, axes = plt.subplots(1, len(classes), figsize=(3.2 * len(classes), 3), squeeze=False)
-        for ax, c in zip(axes[0], classes, strict=True):
-            cr = [r for r in rows if r["fault_class"] == c]
-            mags = sorted({_magnitude_label(r) for r in cr})
-            if len(mags) > 8:  # random magnitudes: bins
-                edges = np.quantile([_magnitude_label(r) for r in cr], np.linspace(0, 1, 7))
-            else:
-                edges = None
-            for m in meths:
-                xs, ys = [], []
-                if edges is None:
-                    for g in mags:
-                        d = [_b(r[f"{m}_detected"]) for r in cr if _magnitude_label(r) == g]
-                        xs.append(g)
-                        ys.append(np.mean(d))
-                else:
-                    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+    # 1. detection rate against magnitude: a column per fault class, a row per sensor class.
+    sensors = [c for c in SENSOR_CLASSES if any(r["sensor_class"] == c for r in rows)]
+    if classes and sensors:
+        fig, axes = plt.subplots(
+            len(sensors),
+            len(classes),
+            figsize=(3.0 * len(classes), 2.4 * len(sensors)),
+            squeeze=False,
+            sharey=True,
+        )
+        for ci, c in enumerate(classes):
+            allc = [_magnitude_label(r) for r in rows if r["fault_class"] == c]
+            mags = sorted(set(allc))
+            edges = np.quantile(allc, np.linspace(0, 1, 6)) if len(mags) > 6 else None
+            for si, sc in enumerate(sensors):
+                ax = axes[si][ci]
+                cr = [r for r in rows if r["fault_class"] == c and r["sensor_class"] == sc]
+                for m in meths:
+                    xs, ys = [], []
+                    groups = (
+                        [(g, g) for g in mags]
+                        if edges is None
+                        else list(zip(edges[:-1], edges[1:], strict=True))
+                    )
+                    for lo, hi in groups:
                         d = [_b(r[f"{m}_detected"]) for r in cr if lo <= _magnitude_label(r) <= hi]
                         if d:
                             xs.append(0.5 * (lo + hi))
                             ys.append(np.mean(d))
-                ax.plot(xs, ys, "o-", label=m)
-            unit = {"torque_bias": "N·m", "loss_of_effectiveness": "fraction"}.get(c, "rad/s²")
-            ax.set_title(c, fontsize=9)
-            ax.set_xlabel(f"magnitude ({unit})" if c != "paper" else "(the paper's φ)")
-            ax.set_ylim(-0.05, 1.05)
-        axes[0][0].set_ylabel("detection rate")
+                    ax.plot(xs, ys, "o-", label=m)
+                unit = {"torque_bias": "N·m", "loss_of_effectiveness": "fraction"}.get(c, "rad/s²")
+                if si == 0:
+                    ax.set_title(c, fontsize=9)
+                if si == len(sensors) - 1:
+                    ax.set_xlabel(f"magnitude ({unit})" if c != "paper" else "φ = [0, 6, 4 sin t]")
+                if c == "paper":
+                    ax.set_xticks([])
+                if ci == 0:
+                    ax.set_ylabel(f"{sc}\ndetection rate", fontsize=8)
+                ax.set_ylim(-0.05, 1.05)
         axes[0][0].legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(out_dir / "detection_vs_magnitude.png", dpi=110)
+        fig.savefig(out_dir / "detection_vs_magnitude.png", dpi=100)
         plt.close(fig)
         names.append("detection_vs_magnitude.png")
     # 1b. detection rate against the true fault's peak acceleration, all classes together.
