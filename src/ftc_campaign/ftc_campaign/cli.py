@@ -33,6 +33,12 @@ def main(argv=None) -> int:
     p = sub.add_parser("report", help="rewrite summary.json and report.md from runs.csv")
     p.add_argument("set")
     p.add_argument("--out", type=Path)
+    e = sub.add_parser(
+        "series", help="rerun one run of a set and save its time series (.npz) for rescoring"
+    )
+    e.add_argument("set")
+    e.add_argument("run_id", help="the run_id column of runs.csv")
+    e.add_argument("--out", type=Path, help="output .npz (default <run_id>.npz)")
     a = ap.parse_args(argv)
     try:
         sset = sets.load(a.set)
@@ -46,6 +52,8 @@ def main(argv=None) -> int:
             f"fault-free) + {len(sset.calibration)} calibration runs"
         )
         return 0
+    if a.cmd == "series":
+        return _series(sset, a.run_id, a.out)
     out = a.out or Path("results") / "campaign" / sset.name
     if a.cmd == "report":
         rows = runner.read_rows(out / "runs.csv")
@@ -72,6 +80,40 @@ def main(argv=None) -> int:
             f"{s['isolation_accuracy']:.3f}"
         )
     print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
+    return 0
+
+
+def _series(sset, run_id, out) -> int:
+    """Rerun ``run_id`` (closed loop, the paper replay, the momentum residual) and save the
+    series a scorer needs: t, q, qd, y, x2_hat, fault_hat, fault (true), tau, status, the
+    paper replay's fault_hat_paper / x2_hat_paper, the momentum residual r (N·m), and the
+    diagnosis' thresholds, armed time and flag times."""
+    import numpy as np
+
+    from ftc_analysis import headless
+    from ftc_campaign import methods, momentum
+
+    spec = {s.run_id: s for s in sset.runs + sset.calibration}.get(run_id)
+    if spec is None:
+        print(f"error: no run {run_id!r} in {sset.name}", file=sys.stderr)
+        return 2
+    sc = headless.Scenario.load(None, methods.overrides_for(spec))
+    s = headless.run(sc)
+    fh, x2, flag_p, _, thr_p, armed_p = methods.replay(
+        sc, s, methods.METHODS["paper"]["overrides"]
+    )
+    r = momentum.residual(s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"])
+    out = out or Path(f"{run_id}.npz")
+    np.savez(
+        out,
+        t=s.t, q=s.q, qd=s.qd, y=s.y, x2_hat=s.x2_hat, fault_hat=s.fault_hat, fault=s.fault,
+        tau=s.tau, status=s.status, fault_hat_paper=fh, x2_hat_paper=x2, momentum_r=r,
+        thresholds_default=np.array(s.info["thresholds"]), armed_time=s.info["armed_time"],
+        flag_time_default=np.array(s.info["flag_time"]), thresholds_paper=np.array(thr_p),
+        flag_time_paper=np.array(flag_p), armed_time_paper=armed_p,
+        persistence=sc.observer["diag_persistence"], onset=spec.onset,
+    )  # fmt: skip
+    print(f"wrote {out}")
     return 0
 
 
