@@ -7,7 +7,9 @@
   the ones its own diagnosis raised in the loop (``FaultDiagnoser``).
 * ``paper``: the paper's diagnosis as printed — the same pipeline with the parameter
   overrides below (explicit Euler super-twisting, a = 0.002 s), **replayed** over the
-  recorded measurement y and torque τ of the closed-loop run.
+  recorded measurement y and torque τ of the closed-loop run.  The paper gives no threshold
+  rule (it reads detection off its Fig. 4): its φ̂ is judged by the project's
+  ``FaultDiagnoser`` with the scenario's calibration parameters.
 * ``momentum``: the generalized-momentum residual (:mod:`ftc_campaign.momentum`) fed by
   the closed-loop run's y, x̂2 and τ, with thresholds from held-out fault-free runs of the
   same sensor.
