@@ -1,0 +1,121 @@
+"""``python -m ftc_campaign run SET [--scheduler ADDR] [--workers N] [--out DIR]``.
+
+SET is a set shipped in sets/ (paper, smoke, standard) or a path to a YAML file of the
+schema in :mod:`ftc_campaign.sets`.  Results go to ``results/campaign/<set>/``:
+``runs.csv`` (one row per run), ``calibration.csv``, ``summary.json``, ``report.md`` and
+``figures/``.  A rerun with the same output directory resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ftc_campaign import report, runner, sets
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ftc_campaign", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run (or resume) a scenario set and write its report")
+    r.add_argument("set", help="set name (sets/<name>.yaml) or YAML path")
+    r.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://host:port)")
+    r.add_argument("--workers", type=int, help="local cluster: worker processes (default: cores)")
+    r.add_argument("--serial", action="store_true", help="no Dask: run in this process")
+    r.add_argument("--out", type=Path, help="output directory (default results/campaign/<set>)")
+    r.add_argument("--batch", type=int, default=4, help="runs per Dask task (default 4)")
+    r.add_argument("--limit", type=int, help="only the first N runs of the set")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    c = sub.add_parser("check", help="validate a scenario set and print its size")
+    c.add_argument("set")
+    p = sub.add_parser("report", help="rewrite summary.json and report.md from runs.csv")
+    p.add_argument("set")
+    p.add_argument("--out", type=Path)
+    e = sub.add_parser(
+        "series", help="rerun one run of a set and save its time series (.npz) for rescoring"
+    )
+    e.add_argument("set")
+    e.add_argument("run_id", help="the run_id column of runs.csv")
+    e.add_argument("--out", type=Path, help="output .npz (default <run_id>.npz)")
+    a = ap.parse_args(argv)
+    try:
+        sset = sets.load(a.set)
+    except sets.SetError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if a.cmd == "check":
+        faulty = sum(1 for s in sset.runs if s.faulty)
+        print(
+            f"{sset.name}: {len(sset.runs)} runs ({faulty} faulty, {len(sset.runs) - faulty} "
+            f"fault-free) + {len(sset.calibration)} calibration runs"
+        )
+        return 0
+    if a.cmd == "series":
+        return _series(sset, a.run_id, a.out)
+    out = a.out or Path("results") / "campaign" / sset.name
+    if a.cmd == "report":
+        rows = runner.read_rows(out / "runs.csv")
+        cal = runner.read_rows(out / "calibration.csv")
+        from ftc_campaign import methods
+
+        report.write(rows, out, sset.name, sset.description, methods.momentum_thresholds(cal))
+        print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
+        return 0
+    t0 = time.perf_counter()
+    _, rows, thr = runner.run_campaign(
+        sset, out, a.scheduler, a.workers, a.serial, a.batch, a.limit, a.quiet
+    )
+    wall = time.perf_counter() - t0
+    summary = report.write(rows, out, sset.name, sset.description, thr)
+    print(f"{sset.name}: {len(rows)} runs in {out} ({wall:.1f} s wall this invocation)")
+    for m, per in summary["methods"].items():
+        s = per["all"]
+        d = s["flag_delay_s"]
+        print(
+            f"  {m:9s} detection {s['detection_rate']:.3f}  false alarms/h "
+            f"{s['false_alarms_per_hour']:.3g} over {s['fault_free_hours']:.3g} h  "
+            f"flag delay p50 {d['p50']:.3g} s p95 {d['p95']:.3g} s  isolation "
+            f"{s['isolation_accuracy']:.3f}"
+        )
+    print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
+    return 0
+
+
+def _series(sset, run_id, out) -> int:
+    """Rerun ``run_id`` (closed loop, the paper replay, the momentum residual) and save the
+    series a scorer needs: t, q, qd, y, x2_hat, fault_hat, fault (true), tau, status, the
+    paper replay's fault_hat_paper / x2_hat_paper, the momentum residual r (N·m), and the
+    diagnosis' thresholds, armed time and flag times."""
+    import numpy as np
+
+    from ftc_analysis import headless
+    from ftc_campaign import methods, momentum
+
+    spec = {s.run_id: s for s in sset.runs + sset.calibration}.get(run_id)
+    if spec is None:
+        print(f"error: no run {run_id!r} in {sset.name}", file=sys.stderr)
+        return 2
+    sc = headless.Scenario.load(None, methods.overrides_for(spec))
+    s = headless.run(sc)
+    fh, x2, flag_p, _, thr_p, armed_p = methods.replay(
+        sc, s, methods.METHODS["paper"]["overrides"]
+    )
+    r = momentum.residual(s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"])
+    out = out or Path(f"{run_id}.npz")
+    np.savez(
+        out,
+        t=s.t, q=s.q, qd=s.qd, y=s.y, x2_hat=s.x2_hat, fault_hat=s.fault_hat, fault=s.fault,
+        tau=s.tau, status=s.status, fault_hat_paper=fh, x2_hat_paper=x2, momentum_r=r,
+        thresholds_default=np.array(s.info["thresholds"]), armed_time=s.info["armed_time"],
+        flag_time_default=np.array(s.info["flag_time"]), thresholds_paper=np.array(thr_p),
+        flag_time_paper=np.array(flag_p), armed_time_paper=armed_p,
+        persistence=sc.observer["diag_persistence"], onset=spec.onset,
+    )  # fmt: skip
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
