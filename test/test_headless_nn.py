@@ -37,7 +37,11 @@ def test_metrics_split_learning_and_frozen_windows():
 
 def test_learning_flag_follows_learning_start_and_diagnosis_waits_for_the_freeze():
     p = ObserverParams(
-        learning_start=0.3, learning_duration=0.2, diag_startup_time=0.1, diag_calibration_time=0.1
+        method="paper",
+        learning_start=0.3,
+        learning_duration=0.2,
+        diag_startup_time=0.1,
+        diag_calibration_time=0.1,
     )
     pipe = ObserverPipeline(p)
     est = pipe.reset((0.0, 0.0, 0.0))

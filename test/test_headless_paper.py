@@ -10,6 +10,7 @@ SHORT = {
     "puma_sim": {"duration": 3.0},
     "fault_injector": {"fault.onset": 1.5},
     "ftc_observers": {
+        "method": "paper",
         "learning_duration": 0.8,
         "diag_startup_time": 0.3,
         "diag_calibration_time": 0.4,

@@ -105,7 +105,9 @@ def _ctc(t, y, est, kp=100.0, kv=20.0):
 
 
 T_F = 1.0
-SHORT = dict(learning_duration=0.0, diag_startup_time=0.3, diag_calibration_time=0.4)
+SHORT = dict(
+    method="paper", learning_duration=0.0, diag_startup_time=0.3, diag_calibration_time=0.4
+)
 
 
 def constant_fault(t):

@@ -22,9 +22,18 @@ import math
 from dataclasses import dataclass, field
 
 from ftc_common.parameters import Param
-from ftc_observers.diagnosis import FaultDiagnoser
+from ftc_observers.diagnosis import FaultDiagnoser, NoiseModelDiagnoser
+from ftc_observers.eso import ExtendedStateObserver, design_bandwidth, disturbance_noise
 from ftc_observers.nn_observer import NNUncertaintyObserver
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
+from puma560_model.akb_model import mass_and_bias
+from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, resolve_sensor
+
+#: Diagnosis methods: ``robust`` (extended-state observer tuned to the sensor noise,
+#: thresholds from a stated model bound and the noise model, armed from start-up, actuator
+#: space isolation) and ``paper`` (super-twisting observer and EOI of eq. 15-23, thresholds
+#: calibrated on a fault-free window after learning).
+METHODS = ("robust", "paper")
 
 
 @dataclass
@@ -33,6 +42,9 @@ class ObserverParams:
 
     #: Graph step (s).
     tick: float = 1e-3
+    #: Diagnosis method, one of METHODS: 'robust' (default) or 'paper' (eq. 15-23 as in the
+    #: paper, with the calibrated thresholds of ftc_observers.diagnosis.FaultDiagnoser).
+    method: str = "robust"
     #: STO discretization: 'implicit' (set-valued, chattering-free) or 'explicit' (paper's Euler).
     scheme: str = "implicit"
     #: Sliding gains of eq. 15 (paper Sec. 6: α = 12, λ = 8; the paper calls λ "β").
@@ -63,11 +75,38 @@ class ObserverParams:
     diag_factor: float = 2.0
     diag_floor: float = 0.1
     diag_persistence: int = 5
+    #: robust: the position sensor the observer designs against (puma560_model.sensors):
+    #: a preset, or white-noise std (rad) and resolution per joint (rad per count).
+    sensor_preset: str = "none"
+    sensor_noise_std: float = 0.0
+    sensor_resolution: tuple = (0.0, 0.0, 0.0)
+    #: robust: ESO bandwidth = the largest ω0 <= eso_max_bandwidth (rad/s) whose
+    #: measurement-noise std on d̂ is <= eso_noise_target (rad/s²).
+    eso_noise_target: float = 0.05
+    eso_max_bandwidth: float = 200.0
+    #: robust: disturbance states of the ESO: 1 = constant model, 2 = ramp model.
+    eso_order: int = 2
+    #: robust: bound of the normal-operation residual |Δ − Δ̂| per joint (rad/s²) and of its
+    #: torque-space image |M(Δ − Δ̂)| per actuator (N·m); threshold = bound + diag_z σ.
+    diag_model_bound: tuple = (1.2, 1.2, 1.2)
+    diag_torque_bound: tuple = (2.5, 2.5, 1.0)
+    diag_z: float = 6.0
+    #: robust: consecutive ticks above threshold that raise a flag.
+    diag_confirm_ticks: int = 2
+    #: robust: the NN stops learning while a residual is above threshold, and for good once
+    #: a fault is flagged (a fault is not learnt as normal behaviour).
+    learning_stop_on_fault: bool = True
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad parameter."""
         if not (math.isfinite(self.tick) and self.tick > 0.0):
             raise ValueError(f"tick must be > 0, got {self.tick!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.sensor_preset not in SENSOR_PRESET_NAMES:
+            raise ValueError(f"sensor_preset must be one of {', '.join(SENSOR_PRESET_NAMES)}")
+        if not (self.eso_noise_target > 0.0 and 0.0 < self.eso_max_bandwidth * self.tick < 2.0):
+            raise ValueError("eso_noise_target must be > 0 and eso_max_bandwidth in (0, 2/tick)")
         if self.scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {self.scheme!r}")
         for name in ("learning_start", "learning_duration"):
@@ -90,6 +129,14 @@ NODE_PARAMETERS = (
         "lockstep: step on /joint_states t_k and the torque stamped "
         "t_{k-1}; realtime: step on /joint_states with the newest torque.",
         choices=("lockstep", "realtime"),
+    ),
+    Param(
+        "method",
+        "robust",
+        "Diagnosis method: robust (extended-state observer tuned to the sensor noise, "
+        "noise-model thresholds armed from diag_startup_time, actuator-space isolation) or "
+        "paper (super-twisting observer and EOI of eq. 15-23, calibrated thresholds).",
+        choices=METHODS,
     ),
     Param(
         "scheme",
@@ -185,6 +232,89 @@ NODE_PARAMETERS = (
     ),
     Param("diag_floor", 0.1, "Threshold floor (rad/s^2).", 0.0, 1e6),
     Param("diag_persistence", 5, "Consecutive ticks above threshold for a detection.", 1, 100000),
+    Param(
+        "sensor_preset",
+        "none",
+        "robust: position sensor designed against: none (sensor_noise_std, "
+        "sensor_resolution apply) or puma560_encoder (the plant's preset).",
+        choices=SENSOR_PRESET_NAMES,
+    ),
+    Param(
+        "sensor_noise_std",
+        0.0,
+        "robust: white-noise std of the measured positions (rad).",
+        0.0,
+        1.0,
+    ),
+    Param(
+        "sensor_resolution",
+        [0.0, 0.0, 0.0],
+        "robust: encoder resolution per joint (rad per count); 0 = none.",
+        0.0,
+        1.0,
+        length=3,
+    ),
+    Param(
+        "eso_noise_target",
+        0.05,
+        "robust: largest measurement-noise std allowed on the disturbance estimate "
+        "(rad/s^2); sets the ESO bandwidth.",
+        1e-9,
+        1e6,
+    ),
+    Param(
+        "eso_max_bandwidth",
+        200.0,
+        "robust: ESO bandwidth for a noise-free sensor, upper limit (rad/s).",
+        1e-3,
+        1e6,
+    ),
+    Param(
+        "eso_order",
+        2,
+        "robust: ESO disturbance states: 1 models the disturbance as constant, 2 as a ramp "
+        "(no lag on a drifting fault, more noise at the same bandwidth).",
+        1,
+        2,
+    ),
+    Param(
+        "diag_model_bound",
+        [1.2, 1.2, 1.2],
+        "robust: bound of the normal-operation residual |Delta - Delta_hat| per joint "
+        "(rad/s^2); threshold = bound + diag_z * noise std.",
+        0.0,
+        1e6,
+        length=3,
+    ),
+    Param(
+        "diag_torque_bound",
+        [2.5, 2.5, 1.0],
+        "robust: bound of the normal-operation torque residual |M (Delta - Delta_hat)| "
+        "per actuator (N*m), for actuator-space isolation.",
+        0.0,
+        1e6,
+        length=3,
+    ),
+    Param(
+        "diag_z",
+        6.0,
+        "robust: threshold margin over the model bound, in noise standard deviations.",
+        1e-3,
+        100.0,
+    ),
+    Param(
+        "diag_confirm_ticks",
+        2,
+        "robust: consecutive ticks above threshold that raise a flag.",
+        1,
+        100000,
+    ),
+    Param(
+        "learning_stop_on_fault",
+        True,
+        "robust: pause NN learning while a residual is above threshold, stop it once a "
+        "fault is flagged.",
+    ),
 )
 
 
@@ -192,6 +322,7 @@ def params_from_values(values: dict) -> ObserverParams:
     """ObserverParams from resolved node parameter values (see :data:`NODE_PARAMETERS`)."""
     return ObserverParams(
         tick=1.0 / values["rate"],
+        method=values["method"],
         scheme=values["scheme"],
         alpha=values["alpha"],
         lam=values["lambda"],
@@ -210,6 +341,17 @@ def params_from_values(values: dict) -> ObserverParams:
         diag_factor=values["diag_factor"],
         diag_floor=values["diag_floor"],
         diag_persistence=values["diag_persistence"],
+        sensor_preset=values["sensor_preset"],
+        sensor_noise_std=values["sensor_noise_std"],
+        sensor_resolution=tuple(values["sensor_resolution"]),
+        eso_noise_target=values["eso_noise_target"],
+        eso_max_bandwidth=values["eso_max_bandwidth"],
+        eso_order=values["eso_order"],
+        diag_model_bound=tuple(values["diag_model_bound"]),
+        diag_torque_bound=tuple(values["diag_torque_bound"]),
+        diag_z=values["diag_z"],
+        diag_confirm_ticks=values["diag_confirm_ticks"],
+        learning_stop_on_fault=values["learning_stop_on_fault"],
     )
 
 
@@ -226,6 +368,10 @@ class Estimate:
     detection_time: tuple  #: per joint: onset estimate (s), or nan
     learning: bool  #: NN still learning
     thresholds: tuple = field(default=(math.inf,) * 3)  #: detection thresholds (rad/s²)
+    #: robust: torque-space fault estimate M(x̂1) φ̂ (N·m), per-actuator flags and onsets.
+    torque_fault_hat: tuple = (0.0, 0.0, 0.0)
+    actuator_status: tuple = (0, 0, 0)
+    actuator_detection_time: tuple = (math.nan,) * 3
 
 
 ZERO = (0.0, 0.0, 0.0)
@@ -240,7 +386,34 @@ class ObserverPipeline:
             p.tick = float(tick)
         p.validate()
         self.tick = p.tick
+        self.robust = p.method == "robust"
         self.sto = SuperTwistingObserver(p.alpha, p.lam, p.filter_time_constant, p.scheme)
+        if self.robust:
+            res, sd = resolve_sensor(p.sensor_preset, 0.0, 0.0, (1.0, 1.0, 1.0), 0.0)
+            if p.sensor_preset == "none":
+                res, sd = tuple(p.sensor_resolution), p.sensor_noise_std
+            #: measurement error std per joint (rad), the ESO bandwidths (rad/s), and the
+            #: noise std of d̂ and of its increment (rad/s²)
+            self.sensor_error_std = measurement_error_std(res, sd)
+            self.eso_bandwidths = tuple(
+                design_bandwidth(p.tick, s, p.eso_noise_target, p.eso_max_bandwidth, p.eso_order)
+                for s in self.sensor_error_std
+            )
+            noise = [
+                disturbance_noise(w, p.tick, s, p.eso_order)
+                for w, s in zip(self.eso_bandwidths, self.sensor_error_std, strict=True)
+            ]
+            self.eso = ExtendedStateObserver(self.eso_bandwidths, p.tick, p.eso_order)
+            self.rdiag = NoiseModelDiagnoser(
+                [n[0] for n in noise],
+                [n[1] for n in noise],
+                p.tick,
+                p.diag_model_bound,
+                p.diag_torque_bound,
+                p.diag_z,
+                p.diag_confirm_ticks,
+                p.diag_startup_time,
+            )
         self.nn = NNUncertaintyObserver(
             p.hidden, p.nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed
         )
@@ -295,6 +468,10 @@ class ObserverPipeline:
         self.sto.reset(y0)
         self.nn.reset(ZERO)
         self.diag.reset()
+        self._stopped = False  # robust: learning stopped on a flagged fault
+        if self.robust:
+            self.eso.reset(y0)
+            self.rdiag.reset()
         self._v_nn = tuple(nn_velocity) if nn_velocity is not None else ZERO
         self.learning = self._learning(self.t)
         return Estimate(
@@ -311,6 +488,8 @@ class ObserverPipeline:
         if not dt > 0.0:
             raise ValueError(f"time must increase: t = {t!r} after {self.t!r}")
         h = self.tick if abs(dt - self.tick) <= 1e-6 * self.tick else dt
+        if self.robust:
+            return self._update_robust(y, u_prev, t, h, nn_velocity)
         sto, nn = self.sto, self.nn
         y_prev, v_prev = sto.y, self._v_nn
         learning = self.learning
@@ -331,4 +510,43 @@ class ObserverPipeline:
             onset = tuple(o + self.t0 for o in onset)
         return Estimate(
             x1, x2, delta_hat, z_bar, z_eq, status, onset, self.learning, self.diag.thresholds
+        )
+
+    def _update_robust(self, y, u_prev, t: float, h: float, nn_velocity) -> Estimate:
+        """The ``robust`` method: ESO, NN (paused on a suspected fault), noise-model test."""
+        eso, nn, dg = self.eso, self.nn, self.rdiag
+        y_prev, v_prev = eso.y, self._v_nn
+        u = (float(u_prev[0]), float(u_prev[1]), float(u_prev[2]))
+        delta_hat = nn.output(y_prev, v_prev, u)
+        x1, x2, d = eso.step(y, u, delta_hat, h)
+        omega = nn.step_state(y_prev, v_prev, u, delta_hat, h)
+        v_new = x2 if nn_velocity is None else tuple(nn_velocity)
+        stop = self.params.learning_stop_on_fault
+        if self.learning and not (stop and dg.suspect):
+            nn.learn((v_new[0] - omega[0], v_new[1] - omega[1], v_new[2] - omega[2]), h)
+        self._v_nn = v_new
+        self.t = float(t)
+        m, _ = mass_and_bias(x1, x2)
+        rows = ((m[0], m[1], m[2]), (m[1], m[3], m[4]), (m[2], m[4], m[5]))
+        status, onset = dg.update(self.t - self.t0, d, rows)
+        if stop and (any(status) or any(dg.actuator_status)):
+            self._stopped = True
+        self.learning = self._learning(self.t) and not self._stopped
+        a_on = dg.actuator_onset
+        if self.t0:
+            onset = tuple(o + self.t0 for o in onset)
+            a_on = tuple(o + self.t0 for o in a_on)
+        return Estimate(
+            x1,
+            x2,
+            delta_hat,
+            d,
+            d,
+            status,
+            onset,
+            self.learning,
+            dg.thresholds,
+            dg.torque_fault,
+            dg.actuator_status,
+            a_on,
         )

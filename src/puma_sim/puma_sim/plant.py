@@ -31,6 +31,7 @@ from ftc_common.parameters import Param
 from puma560_model import akb_model
 from puma560_model.akb_model import N_JOINTS, mass_and_bias, solve_inertia
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
+from puma560_model.sensors import SENSOR_PRESET_NAMES, resolve_sensor
 
 
 @njit(cache=True)
@@ -115,8 +116,16 @@ class PlantParams:
     qd0: tuple = (0.0, 0.0, 0.0)
     #: Measurement noise, standard deviation of white Gaussian noise on q (rad); 0 = off.
     noise_std: float = 0.0
-    #: Encoder resolution (rad per count); 0 = no quantization.
+    #: Encoder resolution (rad per count, all joints); 0 = no quantization.
     quantization: float = 0.0
+    #: Encoder counts per motor revolution (lines x 4 in quadrature); > 0 quantizes joint i
+    #: to 2 pi / (counts * encoder_gear_ratio[i]) rad instead of ``quantization``.
+    encoder_counts_per_rev: float = 0.0
+    #: Gear ratio motor/joint per joint (for ``encoder_counts_per_rev``).
+    encoder_gear_ratio: tuple = (1.0, 1.0, 1.0)
+    #: Named sensor (puma560_model.sensors.SENSOR_PRESETS); other than 'none' it fixes the
+    #: resolution and noise, and the three settings above are ignored.
+    sensor_preset: str = "none"
     #: Seed of the measurement-noise generator (runs repeat bit for bit).
     noise_seed: int = 0
     #: A joint speed beyond this (rad/s) counts as divergence: the plant stops integrating.
@@ -155,6 +164,26 @@ class PlantParams:
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
         finite_pos("max_speed", self.max_speed)
+        if self.sensor_preset not in SENSOR_PRESET_NAMES:
+            raise ValueError(
+                f"sensor_preset must be one of {', '.join(SENSOR_PRESET_NAMES)}, "
+                f"got {self.sensor_preset!r}"
+            )
+        if not (math.isfinite(self.encoder_counts_per_rev) and self.encoder_counts_per_rev >= 0):
+            raise ValueError("encoder_counts_per_rev must be finite and >= 0")
+        g = self.encoder_gear_ratio
+        if len(g) != N_JOINTS or not all(math.isfinite(x) and x > 0.0 for x in g):
+            raise ValueError(f"encoder_gear_ratio must be {N_JOINTS} numbers > 0, got {list(g)!r}")
+
+    def sensor(self):
+        """(resolution per joint (rad), noise std (rad)) of the position sensor."""
+        return resolve_sensor(
+            self.sensor_preset,
+            self.quantization,
+            self.encoder_counts_per_rev,
+            self.encoder_gear_ratio,
+            self.noise_std,
+        )
 
 
 class PumaPlant:
@@ -181,6 +210,8 @@ class PumaPlant:
         self.saturated = (False, False, False)
         self.diverged = False
         self._rng = np.random.default_rng(p.noise_seed)
+        self.resolution, self.noise_std = p.sensor()
+        self._quantized = any(r > 0.0 for r in self.resolution)
 
     @property
     def time(self) -> float:
@@ -218,15 +249,20 @@ class PumaPlant:
             self.diverged = True
 
     def measure(self):
-        """The measurement y = x1 (rad): positions, with optional noise and quantization."""
-        p = self.params
+        """The measurement y = x1 (rad): positions, with the sensor's noise, then quantization.
+
+        y_i = r_i round((q_i + sigma n_i) / r_i), n_i ~ N(0, 1) seeded, r_i the resolution of
+        joint i (no rounding where r_i = 0).  Only /joint_states carries it; the ground
+        truth is the exact state.
+        """
         y = self.q
-        if p.noise_std > 0.0:
+        sd = self.noise_std
+        if sd > 0.0:
             n = self._rng.standard_normal(3)
-            y = tuple(y[i] + p.noise_std * n[i] for i in range(3))
-        if p.quantization > 0.0:
-            r = p.quantization
-            y = tuple(round(x / r) * r for x in y)
+            y = (y[0] + sd * n[0], y[1] + sd * n[1], y[2] + sd * n[2])
+        if self._quantized:
+            res = self.resolution
+            y = tuple(round(y[i] / res[i]) * res[i] if res[i] > 0.0 else y[i] for i in range(3))
         return y
 
 
@@ -267,7 +303,33 @@ NODE_PARAMETERS = (
         0.0,
         1.0,
     ),
-    Param("quantization", 0.0, "Encoder resolution (rad per count); 0 = off.", 0.0, 1.0),
+    Param(
+        "quantization", 0.0, "Encoder resolution (rad per count, all joints); 0 = off.", 0.0, 1.0
+    ),
+    Param(
+        "encoder_counts_per_rev",
+        0.0,
+        "Encoder counts per motor revolution (lines x 4); > 0 quantizes joint i to "
+        "2 pi / (counts * encoder_gear_ratio[i]) rad instead of quantization; 0 = off.",
+        0.0,
+        1e9,
+    ),
+    Param(
+        "encoder_gear_ratio",
+        [1.0, 1.0, 1.0],
+        "Motor-to-joint gear ratio per joint, for encoder_counts_per_rev.",
+        1e-3,
+        1e6,
+        length=N_JOINTS,
+    ),
+    Param(
+        "sensor_preset",
+        "none",
+        "Named position sensor: none (noise_std, quantization, encoder_* apply) or "
+        "puma560_encoder (4000 counts/motor rev, gears 62.61/107.82/53.71: "
+        "2.51e-5/1.46e-5/2.93e-5 rad per count, no noise; overrides those four).",
+        choices=SENSOR_PRESET_NAMES,
+    ),
     Param(
         "noise_seed", 0, "Seed of the measurement noise (runs repeat bit for bit).", 0, 2**31 - 1
     ),
@@ -320,6 +382,9 @@ def params_from_values(values: dict) -> PlantParams:
         qd0=tuple(values["qd0"]),
         noise_std=values["noise_std"],
         quantization=values["quantization"],
+        encoder_counts_per_rev=values["encoder_counts_per_rev"],
+        encoder_gear_ratio=tuple(values["encoder_gear_ratio"]),
+        sensor_preset=values["sensor_preset"],
         noise_seed=values["noise_seed"],
         max_speed=values["max_speed"],
     )

@@ -1,0 +1,340 @@
+"""Diagnosis under real sensors and faults: the paper's method beside the robust default.
+
+    python bench/diagnosis_eval.py [--cases sensors,blind,actuator,large,sweep,fault_free]
+                                   [--fault-free-hours 1] [--sweep-runs 96] [--json PATH]
+
+Headless runs of the project's cores (the loop of ``ftc_analysis.headless.run``, the paper
+scenario file, ``ftc`` mode unless stated), with the observer's ``method`` set to ``paper``
+or ``robust``.  Each case prints one line per configuration:
+
+* ``flag``: when the diagnosis raised each joint's flag, after the fault onset T_f (s);
+  ``onset``: the diagnosis' onset estimate minus T_f (s): two different things;
+* ``j1``: joint 1 (never faulty here) flagged or not; ``act``: the actuator-space flags
+  (robust only);
+* ``phi err``: RMS of φ̂ − φ from T_f + 1 s (rad/s²), against the true fault (not the
+  lumped disturbance);
+* ``trk pre / post``: RMS tracking error q_d − q over [1 s, T_f) and from T_f + 1 s (rad).
+
+Cases:
+
+``sensors``   noise-free, quantization 2.5e-5 rad, Gaussian noise 1e-5 rad, the
+              ``puma560_encoder`` preset; paper fault at 10 s; plus ``ctc_nn`` for reference.
+``blind``     the paper fault at 1 s, 2 s and 4 s (inside the NN's learning phase).
+``actuator``  loss of effectiveness 30 % on actuator 2, torque bias 10 N·m on actuator 2.
+``large``     constant faults of 12.5, 14, 20, 30 rad/s² on joint 2 (α = 12 for the STO).
+``sweep``     constant faults of random size (0.25-4 rad/s², log-uniform) on one random
+              joint at a random onset in [3, 9] s, random trajectory, quantization
+              2.5e-5 rad: detection rate per size band, isolation, flag delays.
+``fault_free`` fault-free runs of 200 s with random trajectories (amplitudes 0.2-0.8 rad,
+              frequencies 0.05-0.3 Hz) and NN seeds under quantization: false alarms, and
+              the largest |φ̂| as a fraction of its threshold.
+
+The evaluation reads the plant's true state and fault to score; the observer sees only
+the measured positions and the torque.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from ftc_analysis import headless as hl
+from ftc_common.timebase import seconds, tick_ns
+
+QUANT = 2.5e-5  # rad
+NOISE = 1e-5  # rad
+
+
+def sensor(kind: str) -> tuple[dict, dict]:
+    """(puma_sim overrides, ftc_observers overrides) of a sensor setting."""
+    if kind == "none":
+        return {}, {}
+    if kind == "quant":
+        return {"quantization": QUANT}, {"sensor_resolution": [QUANT] * 3}
+    if kind == "noise":
+        return {"noise_std": NOISE}, {"sensor_noise_std": NOISE}
+    if kind == "puma560":
+        return {"sensor_preset": "puma560_encoder"}, {"sensor_preset": "puma560_encoder"}
+    raise ValueError(kind)
+
+
+def run(mode="ftc", method="robust", sens="none", inj=None, ctrl=None, obs=None, dur=20.0):
+    """One headless run; returns a dict of series (the loop of headless.run, plus the
+    robust method's actuator-space flags)."""
+    ps_ov, obs_ov = sensor(sens)
+    obs_ov = dict(obs_ov, method=method, **(obs or {}))
+    ov = {
+        "ftc_observers": obs_ov,
+        "puma_sim": ps_ov,
+        "fault_injector": inj or {},
+        "ftc_controller": dict(ctrl or {}, mode=mode),
+    }
+    sc = hl.Scenario.load(None, ov)
+    plant, injector, observer, ctl = hl.build(sc)
+    dt_ns = tick_ns(sc.plant["rate"])
+    n = int(round(dur * 1e9 / dt_ns))
+    q, fh, f, qr, st, ast, thr = [], [], [], [], [], [], []
+    y = plant.measure()
+    est = observer.reset(y)
+    wall0 = time.perf_counter()
+    for k in range(n):
+        t = seconds(k * dt_ns)
+        tau = ctl.torque(t, y, est)
+        fault = injector.acceleration(t, plant.q, plant.qd, tau)
+        q.append(plant.q)
+        fh.append(est.fault_hat)
+        f.append(fault)
+        qr.append(ctl.reference[0])
+        st.append(est.status)
+        ast.append(est.actuator_status)
+        thr.append(est.thresholds)
+        plant.step(tau, fault)
+        y = plant.measure()
+        est = observer.update(y, tau, seconds((k + 1) * dt_ns))
+    wall = time.perf_counter() - wall0
+    t = np.array([seconds(k * dt_ns) for k in range(n)])
+    onset = injector.onset if injector.onset is not None else math.nan
+    return {
+        "t": t,
+        "q": np.array(q),
+        "fault_hat": np.array(fh),
+        "fault": np.array(f),
+        "q_ref": np.array(qr),
+        "status": np.array(st, dtype=int),
+        "actuator_status": np.array(ast, dtype=int),
+        "thresholds": np.array(thr),
+        "onset_est": np.array(est.detection_time, dtype=float),
+        "T_f": float(onset),
+        "diverged": plant.diverged,
+        "us_per_tick": wall / n * 1e6,
+    }
+
+
+def first(t, flags):
+    """Per column: time of the first nonzero flag (s) or nan."""
+    return np.array([t[np.argmax(c > 0)] if c.any() else math.nan for c in flags.T])
+
+
+def score(r) -> dict:
+    t, tf = r["t"], r["T_f"]
+    e = r["q_ref"] - r["q"]
+    pre = (t >= 1.0) & (t < tf)
+    post = t >= tf + 1.0
+    err = r["fault_hat"] - r["fault"]
+
+    def rms(x, m):
+        return np.sqrt((x[m] ** 2).mean(0)) if m.any() else np.full(3, math.nan)
+
+    flag = first(t, r["status"]) - tf
+    aflag = first(t, r["actuator_status"]) - tf
+    return {
+        "flag": flag,
+        "onset": r["onset_est"] - tf,
+        "act_flag": aflag,
+        "alarm_before_Tf": bool((r["status"][t < tf] > 0).any()),
+        "phi_err": rms(err, post),
+        "trk_pre": rms(e, pre),
+        "trk_post": rms(e, post),
+        "max_trk": float(np.abs(e[t >= 1.0]).max()),
+        "diverged": r["diverged"],
+    }
+
+
+def fmt(v, p=3):
+    return " / ".join("–" if not np.isfinite(x) else f"{x:.{p}g}" for x in v)
+
+
+def line(tag, s):
+    print(
+        f"  {tag:<34} flag T_f+ {fmt(s['flag'])} s | onset T_f+ {fmt(s['onset'])} s | "
+        f"act T_f+ {fmt(s['act_flag'])} s | early alarm {'yes' if s['alarm_before_Tf'] else 'no'}"
+        f" | phi err {fmt(s['phi_err'])} rad/s² | trk pre {fmt(s['trk_pre'])} post "
+        f"{fmt(s['trk_post'])} rad | max {s['max_trk']:.3g} rad"
+        + (" | DIVERGED" if s["diverged"] else "")
+    )
+    sys.stdout.flush()
+
+
+def case_sensors(out):
+    print("sensors: paper fault at T_f = 10 s, ftc (and ctc_nn)")
+    for sens in ("none", "quant", "noise", "puma560"):
+        for method in ("paper", "robust"):
+            s = score(run("ftc", method, sens))
+            out.append(("sensors", sens, method, "ftc", s))
+            line(f"{sens}, {method}, ftc", s)
+        s = score(run("ctc_nn", "robust", sens))
+        out.append(("sensors", sens, "robust", "ctc_nn", s))
+        line(f"{sens}, robust, ctc_nn", s)
+
+
+def case_blind(out):
+    print("blind start: paper fault during start-up / NN learning (learning 0.2-6.2 s)")
+    for onset in (1.0, 2.0, 4.0):
+        for method in ("paper", "robust"):
+            s = score(run("ftc", method, "quant", inj={"fault.onset": onset}))
+            out.append(("blind", onset, method, "ftc", s))
+            line(f"onset {onset} s, {method}, quant", s)
+
+
+def case_actuator(out):
+    print("actuator faults on actuator 2 at 10 s (quantization 2.5e-5 rad)")
+    faults = {
+        "LoE 30 % act. 2": {
+            "fault.shape": "loss_of_effectiveness",
+            "fault.joints": [2],
+            "fault.magnitude": [0.0, 0.3, 0.0],
+        },
+        "bias 10 N·m act. 2": {
+            "fault.shape": "torque_bias",
+            "fault.joints": [2],
+            "fault.magnitude": [0.0, 10.0, 0.0],
+        },
+    }
+    for name, inj in faults.items():
+        for method in ("paper", "robust"):
+            s = score(run("ftc", method, "quant", inj=inj))
+            out.append(("actuator", name, method, "ftc", s))
+            line(f"{name}, {method}", s)
+
+
+def case_large(out):
+    print("large constant faults on joint 2 at 10 s (quantization 2.5e-5 rad)")
+    for mag in (12.5, 14.0, 20.0, 30.0):
+        inj = {"fault.shape": "constant", "fault.joints": [2], "fault.magnitude": [0.0, mag, 0.0]}
+        for method in ("paper", "robust"):
+            s = score(run("ftc", method, "quant", inj=inj))
+            out.append(("large", mag, method, "ftc", s))
+            line(f"{mag} rad/s² j2, {method}", s)
+
+
+def random_traj(rng):
+    return {
+        "traj_amplitude": [float(x) for x in rng.uniform(0.2, 0.8, 3)],
+        "traj_frequency": [float(x) for x in rng.uniform(0.05, 0.3, 3)],
+    }
+
+
+def case_sweep(out, runs: int, method: str = "robust", seed: int = 1):
+    print(f"sweep: {runs} runs, constant fault on one joint, quantization, {method}")
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(runs):
+        mag = float(np.exp(rng.uniform(np.log(0.25), np.log(4.0)))) * rng.choice((-1, 1))
+        j = int(rng.integers(1, 4))
+        onset = float(rng.uniform(3.0, 9.0))
+        m = [0.0, 0.0, 0.0]
+        m[j - 1] = mag
+        inj = {
+            "fault.shape": "constant",
+            "fault.joints": [j],
+            "fault.magnitude": m,
+            "fault.onset": onset,
+        }
+        obs = {"nn_seed": int(rng.integers(0, 1000))}
+        r = run("ftc", method, "quant", inj=inj, ctrl=random_traj(rng), obs=obs, dur=onset + 1.0)
+        s = score(r)
+        flagged = np.isfinite(s["flag"])
+        rows.append(
+            {
+                "mag": abs(mag),
+                "joint": j,
+                "detected": bool(flagged[j - 1]),
+                "isolated": bool(flagged[j - 1] and flagged.sum() == 1),
+                "early": s["alarm_before_Tf"],
+                "delay": float(s["flag"][j - 1]),
+            }
+        )
+    bands = [(0.25, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 4.01)]
+    for lo, hi in bands:
+        b = [r for r in rows if lo <= r["mag"] < hi]
+        if not b:
+            continue
+        det = sum(r["detected"] for r in b)
+        iso = sum(r["isolated"] for r in b)
+        d = np.array([r["delay"] for r in b if r["detected"]])
+        med = f"{np.median(d) * 1e3:.0f}" if d.size else "–"
+        p95 = f"{np.percentile(d, 95) * 1e3:.0f}" if d.size else "–"
+        early = sum(r["early"] for r in b)
+        print(
+            f"  |φ| {lo:g}-{hi:g} rad/s²: {len(b)} runs, "
+            f"detected {det} ({100 * det / len(b):.0f} %),"
+            f" isolated {iso}, alarms before onset {early}, flag delay median {med} ms,"
+            f" p95 {p95} ms"
+        )
+    out.append(("sweep", method, rows))
+    sys.stdout.flush()
+
+
+def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2):
+    runs = max(1, int(round(hours * 3600.0 / duration)))
+    print(
+        f"fault-free: {runs} runs of {duration:g} s ({runs * duration / 3600:.2f} h), quantization"
+    )
+    rng = np.random.default_rng(seed)
+    alarms, worst = 0, np.zeros(3)
+    for _ in range(runs):
+        obs = {"nn_seed": int(rng.integers(0, 1000))}
+        inj = {"arm_on_start": False}
+        r = run("ftc", "robust", "quant", inj=inj, ctrl=random_traj(rng), obs=obs, dur=duration)
+        t = r["t"]
+        m = t >= 0.5
+        ratio = (np.abs(r["fault_hat"][m]) / r["thresholds"][m]).max(0)
+        worst = np.maximum(worst, ratio)
+        a = int((r["status"][-1] > 0).sum())
+        alarms += a
+        if a:
+            print(f"    false alarm: flags {r['status'][-1]}, ratio {fmt(ratio)}")
+    print(
+        f"  {runs * duration / 3600:.2f} h simulated: {alarms} false alarms; largest |φ̂| / "
+        f"threshold per joint {fmt(worst)}"
+    )
+    out.append(("fault_free", runs * duration, alarms, worst))
+    sys.stdout.flush()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cases", default="sensors,blind,actuator,large,sweep,fault_free")
+    ap.add_argument("--fault-free-hours", type=float, default=1.0)
+    ap.add_argument("--sweep-runs", type=int, default=96)
+    ap.add_argument("--json", help="write the figures to this JSON file")
+    a = ap.parse_args(argv)
+    out: list = []
+    t0 = time.perf_counter()
+    for c in a.cases.split(","):
+        if c == "sensors":
+            case_sensors(out)
+        elif c == "blind":
+            case_blind(out)
+        elif c == "actuator":
+            case_actuator(out)
+        elif c == "large":
+            case_large(out)
+        elif c == "sweep":
+            case_sweep(out, a.sweep_runs)
+        elif c == "fault_free":
+            case_fault_free(out, a.fault_free_hours)
+        else:
+            ap.error(f"unknown case {c!r}")
+    print(f"({time.perf_counter() - t0:.0f} s wall)")
+    if a.json:
+
+        def conv(o):
+            if isinstance(o, np.ndarray):
+                return o.tolist()
+            if isinstance(o, (np.floating, np.integer, np.bool_)):
+                return o.item()
+            raise TypeError(type(o))
+
+        with open(a.json, "w") as fh:
+            json.dump(out, fh, default=conv, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,182 @@
+"""Extended-state observer of velocity and lumped disturbance, tuned to the sensor's noise.
+
+Per joint i, the plant seen by the observer is (paper eq. 3, 5)::
+
+    x1' = x2,   x2' = F + d,   d' = (slow)          F = f(x1, x2, u) + Δ̂   (rad/s²)
+
+where d = Δ − Δ̂ + βφ is everything the model and the NN do not explain: the fault plus the
+NN's residual.  The extended-state observer (Han, IEEE TIE 2009; bandwidth tuning after
+Gao, ACC 2003) estimates (x1, x2, d) from the measured position only.  One step h from
+t_{k-1} to t_k (F held over the step, zero-order hold)::
+
+    a    = F + d̂
+    x̂1⁻  = x̂1 + h x̂2 + h²/2 a,      x̂2⁻ = x̂2 + h a,      d̂⁻ = d̂
+    ν    = y_k − x̂1⁻                                      (innovation, rad)
+    (x̂1, x̂2, d̂) = (x̂1⁻, x̂2⁻, d̂⁻) + (l1, l2, l3) ν
+
+The estimation error obeys e⁺ = (I − L C) A e − L v with A the step of the triple integrator,
+C = [1 0 0] and v the measurement error.  The gains L place the three eigenvalues of
+(I − L C) A at exp(−ω0 h) (Ackermann's formula for the pair (A, C A)), so the error decays
+like a critically damped third-order system of bandwidth ω0 (rad/s).
+
+**Matched to the noise.**  The measurement error v (noise σ and quantization r, of std
+σ_v = sqrt(σ² + r²/12), puma560_model.sensors) reaches d̂ through −L v; its steady-state
+covariance P solves the discrete Lyapunov equation P = Φ P Φᵀ + σ_v² L Lᵀ, Φ = (I − L C) A.
+The d̂-noise std σ_d = sqrt(P_33) grows like σ_v ω0^{5/2} h^{1/2}.  The design takes the
+largest ω0 ≤ ``max_bandwidth`` with σ_d ≤ ``noise_target`` (bisection on ω0): a noise-free
+sensor gets the full bandwidth, a coarse one a slower but quiet estimate.  Nothing is
+differentiated twice: the quantization step enters d̂ through l3 ≈ (ω0 h)³/h² instead of the
+1/h² of a second difference, so at 1 kHz and ω0 = 100 rad/s it is attenuated 1000-fold.
+
+Unlike the super-twisting observer, the ESO is linear: it has no gain α that a fault must
+stay below for the sliding mode to hold, so any fault the torque limits allow keeps x̂2
+bounded and is reconstructed (with the lag of bandwidth ω0).
+
+Pure Python on 3-tuples per tick; numpy only at construction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from puma560_model.akb_model import nominal_acceleration
+
+
+def _step_matrix(order: int, h: float) -> np.ndarray:
+    """Exact step of the chain x1' = x2, x2' = d1, d1' = d2, ... (order disturbance states)."""
+    n = order + 2
+    a = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            a[i, j] = h ** (j - i) / math.factorial(j - i)
+    return a
+
+
+def eso_gains(bandwidth: float, h: float, order: int = 1) -> tuple:
+    """Gains L placing every eigenvalue of (I − L C) A at exp(−bandwidth h) (order + 2)."""
+    a = _step_matrix(order, h)
+    n = a.shape[0]
+    c = np.eye(1, n) @ a  # the innovation is on the predicted position
+    obs = np.vstack([c @ np.linalg.matrix_power(a, k) for k in range(n)])
+    p = math.exp(-bandwidth * h)
+    phi_a = np.linalg.matrix_power(a - p * np.eye(n), n)
+    gain = phi_a @ np.linalg.solve(obs, np.eye(n)[:, -1])
+    return tuple(float(x) for x in gain)
+
+
+def _closed_loop(gains, h: float) -> np.ndarray:
+    n = len(gains)
+    a = _step_matrix(n - 2, h)
+    lv = np.array(gains).reshape(n, 1)
+    return (np.eye(n) - lv @ np.eye(1, n)) @ a
+
+
+def error_covariance(gains, h: float, noise_std: float) -> np.ndarray:
+    """Steady-state covariance of the ESO error under white measurement error (rad, rad/s,
+    rad/s², ...): P = Φ P Φᵀ + σ_v² L Lᵀ, solved by doubling."""
+    n = len(gains)
+    lv = np.array(gains).reshape(n, 1)
+    p = (noise_std * noise_std) * (lv @ lv.T)
+    f = _closed_loop(gains, h)
+    for _ in range(60):  # P_{2n} = P_n + F P_n Fᵀ, F = Φ^n: converges quadratically
+        p = p + f @ p @ f.T
+        f = f @ f
+        if not np.any(np.abs(f) > 1e-30):
+            break
+    return p
+
+
+def disturbance_noise(bandwidth: float, h: float, noise_std: float, order: int = 1) -> tuple:
+    """(σ_d, σ_Δd): std of d̂ and of its one-step increment due to the measurement error."""
+    g = eso_gains(bandwidth, h, order)
+    p = error_covariance(g, h, noise_std)
+    phi = _closed_loop(g, h)
+    # e⁺ = Φ e − L v: var(e⁺_3 − e_3) = 2 P33 − 2 (Φ P)_33 (v independent of e).
+    inc = 2.0 * p[2, 2] - 2.0 * (phi @ p)[2, 2]
+    return math.sqrt(max(p[2, 2], 0.0)), math.sqrt(max(inc, 0.0))
+
+
+def design_bandwidth(
+    h: float, noise_std: float, noise_target: float, max_bandwidth: float, order: int = 1
+):
+    """Largest ω0 ≤ max_bandwidth (rad/s) with σ_d(ω0) ≤ noise_target (rad/s²)."""
+    if noise_std <= 0.0:
+        return float(max_bandwidth)
+    if disturbance_noise(max_bandwidth, h, noise_std, order)[0] <= noise_target:
+        return float(max_bandwidth)
+    lo, hi = 1e-3, float(max_bandwidth)
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        if disturbance_noise(mid, h, noise_std, order)[0] <= noise_target:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+class ExtendedStateObserver:
+    """The observer of the module docstring for the 3 joints.
+
+    Parameters
+    ----------
+    bandwidths : 3 floats
+        ω0 per joint (rad/s).
+    h : float
+        Design step (s); a step of another length recomputes the gains.
+    order : {1, 2}
+        Disturbance states: 1 models d as constant over the observer's horizon (d' = 0),
+        2 as a ramp (d'' = 0; a second state d1 = d'), which removes the steady lag
+        3 d'/ω0 of order 1 on a drifting fault at the price of more noise in d̂.
+    """
+
+    def __init__(self, bandwidths, h: float, order: int = 1):
+        self.bandwidths = tuple(float(b) for b in bandwidths)
+        if order not in (1, 2):
+            raise ValueError(f"ESO order must be 1 or 2, got {order!r}")
+        if not all(b > 0.0 and b * h < 2.0 for b in self.bandwidths):
+            raise ValueError(f"ESO bandwidths must be in (0, 2/h), got {self.bandwidths}")
+        self.order = order
+        self._gain_h = None
+        self._gains(h)
+        self.reset((0.0, 0.0, 0.0))
+
+    def _gains(self, h: float):
+        if self._gain_h != h:
+            self._gain_h = h
+            g = [eso_gains(b, h, self.order) for b in self.bandwidths]
+            self.gains = tuple(tuple(x) + (0.0,) * (4 - len(x)) for x in g)
+        return self.gains
+
+    def reset(self, y0) -> None:
+        """x̂1 = y0 (rad), x̂2 = 0, d̂ = 0 (and d̂' = 0)."""
+        self.y = tuple(float(v) for v in y0)
+        self.x1 = self.y
+        self.x2 = (0.0, 0.0, 0.0)
+        self.d = (0.0, 0.0, 0.0)
+        self.d1 = (0.0, 0.0, 0.0)
+
+    def step(self, y_new, u, delta_hat, h: float):
+        """Advance t_{k-1} -> t_k with y_k (rad), torque u (N·m) and Δ̂ (rad/s²) held over
+        the step.  Returns (x̂1, x̂2, d̂) at t_k as 3-tuples."""
+        gains = self._gains(h)
+        x1, x2, d, d1 = self.x1, self.x2, self.d, self.d1
+        f = nominal_acceleration(x1, x2, u)
+        hh = 0.5 * h * h
+        h3 = hh * h / 3.0
+        n1, n2, nd, nd1 = [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3
+        for i in range(3):
+            a = f[i] + delta_hat[i] + d[i]
+            p1 = x1[i] + h * x2[i] + hh * a + h3 * d1[i]
+            p2 = x2[i] + h * a + hh * d1[i]
+            pd = d[i] + h * d1[i]
+            nu = y_new[i] - p1
+            l1, l2, l3, l4 = gains[i]
+            n1[i] = p1 + l1 * nu
+            n2[i] = p2 + l2 * nu
+            nd[i] = pd + l3 * nu
+            nd1[i] = d1[i] + l4 * nu
+        self.y = (float(y_new[0]), float(y_new[1]), float(y_new[2]))
+        self.x1, self.x2, self.d, self.d1 = tuple(n1), tuple(n2), tuple(nd), tuple(nd1)
+        return self.x1, self.x2, self.d
