@@ -19,7 +19,9 @@ Cases:
 
 ``sensors``   noise-free, quantization 2.5e-5 rad, Gaussian noise 1e-5 rad, the
               ``puma560_encoder`` preset; paper fault at 10 s; plus ``ctc_nn`` for reference.
-``blind``     the paper fault at 1 s, 2 s and 4 s (inside the NN's learning phase).
+``blind``     the paper fault at 1 s, 2 s and 4 s (inside the NN's learning phase), robust
+              with its default pre-trained NN and with in-run learning (``nn_pretrained``
+              false: learning 0.2-6.2 s, stopped on the flag).
 ``actuator``  loss of effectiveness 30 % on actuator 2, torque bias 10 N·m on actuator 2.
 ``large``     constant faults of 12.5, 14, 20, 30 rad/s² on joint 2 (α = 12 for the STO).
 ``sweep``     constant faults of random size (0.25-4 rad/s², log-uniform) on one random
@@ -174,11 +176,16 @@ def case_sensors(out):
 
 def case_blind(out):
     print("blind start: paper fault during start-up / NN learning (learning 0.2-6.2 s)")
+    variants = (
+        ("paper", "paper", {}),
+        ("robust", "robust", {}),
+        ("robust in-run", "robust", {"nn_pretrained": False}),
+    )
     for onset in (1.0, 2.0, 4.0):
-        for method in ("paper", "robust"):
-            s = score(run("ftc", method, "quant", inj={"fault.onset": onset}))
-            out.append(("blind", onset, method, "ftc", s))
-            line(f"onset {onset} s, {method}, quant", s)
+        for name, method, obs in variants:
+            s = score(run("ftc", method, "quant", inj={"fault.onset": onset}, obs=obs))
+            out.append(("blind", onset, name, "ftc", s))
+            line(f"onset {onset} s, {name}, quant", s)
 
 
 def case_actuator(out):
@@ -277,7 +284,7 @@ def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2):
     )
     rng = np.random.default_rng(seed)
     alarms, worst = 0, np.zeros(3)
-    for _ in range(runs):
+    for i in range(runs):
         obs = {"nn_seed": int(rng.integers(0, 1000))}
         inj = {"arm_on_start": False}
         r = run("ftc", "robust", "quant", inj=inj, ctrl=random_traj(rng), obs=obs, dur=duration)
@@ -289,6 +296,12 @@ def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2):
         alarms += a
         if a:
             print(f"    false alarm: flags {r['status'][-1]}, ratio {fmt(ratio)}")
+        if (i + 1) % 10 == 0:
+            print(
+                f"    {(i + 1) * duration / 3600:.2f} h: {alarms} false alarms, largest ratio "
+                f"{fmt(worst)}"
+            )
+            sys.stdout.flush()
     print(
         f"  {runs * duration / 3600:.2f} h simulated: {alarms} false alarms; largest |φ̂| / "
         f"threshold per joint {fmt(worst)}"

@@ -14,7 +14,7 @@ from ftc_observers.eso import (
     disturbance_noise,
     eso_gains,
 )
-from ftc_observers.pipeline import ObserverParams
+from ftc_observers.pipeline import ObserverParams, ObserverPipeline
 from puma560_model import akb_model as akb
 from puma560_model.sensors import SENSOR_PRESETS, encoder_resolution, measurement_error_std
 from puma_sim.plant import PlantParams, PumaPlant
@@ -91,7 +91,7 @@ def _hold(t, y, est, kp=100.0, kv=20.0):
 
 def test_disturbance_estimate_noise_matches_the_lyapunov_design():
     """White position noise: the spread of d̂ is the σ_d the thresholds are built on."""
-    p = ObserverParams(learning_duration=0.0, sensor_noise_std=1e-5)
+    p = ObserverParams(learning_duration=0.0, nn_pretrained=False, sensor_noise_std=1e-5)
     pp = PlantParams(uncertainty_scale=0.0, noise_std=1e-5, q0=(0.0, 0.3, 0.2), noise_seed=3)
     rec = simulate(p, 4.0, pp, fault=lambda t: (0.0, 0.0, 0.0), controller=_hold)
     pipe = rec["pipeline"]
@@ -134,7 +134,12 @@ def test_robust_detects_and_reconstructs_under_real_sensors_where_the_paper_fail
     else:
         pp = dict(noise_std=1e-5)
         op = dict(sensor_noise_std=1e-5)
-    common = dict(learning_duration=0.0, diag_startup_time=0.3, diag_calibration_time=0.4)
+    common = dict(
+        learning_duration=0.0,
+        nn_pretrained=False,
+        diag_startup_time=0.3,
+        diag_calibration_time=0.4,
+    )
     robust = metrics(
         simulate(
             ObserverParams(**common, **op), T_F + 1.5, PlantParams(**pp), constant_fault, _ctc
@@ -164,7 +169,12 @@ def test_large_fault_keeps_the_velocity_estimate_where_the_sto_loses_it():
     def big(t):
         return (0.0, 20.0, 0.0) if t >= T_F else (0.0, 0.0, 0.0)
 
-    common = dict(learning_duration=0.0, diag_startup_time=0.3, diag_calibration_time=0.4)
+    common = dict(
+        learning_duration=0.0,
+        nn_pretrained=False,
+        diag_startup_time=0.3,
+        diag_calibration_time=0.4,
+    )
     r = metrics(simulate(ObserverParams(**common), T_F + 1.0, None, big, _ctc), fault_time=T_F)
     assert np.all(r["velocity_rms"] < 0.01) and np.all(r["fault_rms"] < 0.2)
     assert 0.0 <= r["flag_delay"][1] <= 0.02 and math.isnan(r["flag_delay"][0])
@@ -177,7 +187,7 @@ def test_large_fault_keeps_the_velocity_estimate_where_the_sto_loses_it():
 
 def test_fault_during_learning_is_flagged_and_not_learnt():
     """Paper fault at 1 s while the NN learns over [0.2, 6.2) s: flagged, learning stops."""
-    rec = simulate(ObserverParams(), 2.0, None, constant_fault, _ctc)
+    rec = simulate(ObserverParams(nn_pretrained=False), 2.0, None, constant_fault, _ctc)
     t, st, lrn = rec["t"], rec["status"], rec["learning"]
     flag = [t[np.argmax(st[:, i] > 0)] if st[:, i].any() else math.nan for i in range(3)]
     assert math.isnan(flag[0]) and T_F <= flag[1] <= T_F + 0.05 and T_F <= flag[2] <= T_F + 0.05
@@ -221,3 +231,13 @@ def test_noise_model_thresholds_rate_and_actuator_isolation():
     assert d.actuator_onset[1] == on and d.actuator_flag_time[1] == t
     assert sum(d.status) >= 2  # the acceleration view flags more than one joint
     assert d.suspect
+
+
+def test_robust_default_loads_the_pretrained_weights_and_paper_does_not():
+    robust = ObserverPipeline(ObserverParams())
+    assert robust.trained and not robust.reset((0.0, 0.0, 0.0)).learning
+    assert robust.diag is robust.rdiag and robust.diag.phase == "startup"
+    paper = ObserverPipeline(ObserverParams(method="paper"))
+    assert not paper.trained and not np.any(paper.nn.W)
+    with pytest.raises(ValueError, match="method"):
+        ObserverPipeline(ObserverParams(method="magic"))

@@ -85,6 +85,8 @@ def test_pretrain_workflow_saves_weights_and_runs_frozen(tmp_path):
             "--no-figures",
             "--set",
             "ftc_observers.learning_duration=0.5",
+            "--set",
+            "ftc_observers.method=paper",
         ]
     )
     doc = json.loads((out / "metrics.json").read_text())
@@ -99,7 +101,7 @@ def test_pretrain_workflow_saves_weights_and_runs_frozen(tmp_path):
     assert pre["modes"]["ftc"]["nn_window_learning_s"] is None
     assert pre["modes"]["ftc"]["nn_window_frozen_s"] == [1.0, 1.2]
     loaded = ObserverPipeline(ObserverParams(weights_file=str(weights)))
-    trained = ObserverPipeline(ObserverParams())
+    trained = ObserverPipeline(ObserverParams(method="paper"))
     assert loaded.trained and not np.array_equal(loaded.nn.W, trained.nn.W)
     report = (out / "report.md").read_text()
     assert "pre-trained 1 s, frozen from the start" in report

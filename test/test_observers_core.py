@@ -155,7 +155,7 @@ def test_nn_error_falls_during_training_and_weights_round_trip(tmp_path, monkeyp
         learn(self, err, h)
 
     monkeypatch.setattr(NNUncertaintyObserver, "learn", learn_and_snapshot)
-    p = ObserverParams(learning_duration=19.8)
+    p = ObserverParams(method="paper", learning_duration=19.8)
     rec = simulate(p, 20.0, fault=lambda t: (0.0, 0.0, 0.0), controller=_ctc)
     # learning runs over [learning_start, learning_start + learning_duration) = [0.2, 20.0) s
     lrn, t = rec["learning"], rec["t"]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from ftc_common.parameters import Param
 from ftc_observers.diagnosis import FaultDiagnoser, NoiseModelDiagnoser
@@ -34,6 +35,9 @@ from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, re
 #: space isolation) and ``paper`` (super-twisting observer and EOI of eq. 15-23, thresholds
 #: calibrated on a fault-free window after learning).
 METHODS = ("robust", "paper")
+#: NN weights trained once on fault-free operation of the simulated PUMA 560 over varied
+#: trajectories (bench/diagnosis_pretrain.py); the robust method loads them by default.
+PRETRAINED_WEIGHTS = Path(__file__).resolve().parent / "data" / "nn_weights_puma560.npz"
 
 
 @dataclass
@@ -96,6 +100,9 @@ class ObserverParams:
     #: robust: the NN stops learning while a residual is above threshold, and for good once
     #: a fault is flagged (a fault is not learnt as normal behaviour).
     learning_stop_on_fault: bool = True
+    #: robust: with no weights_file, load PRETRAINED_WEIGHTS (frozen from the start, no
+    #: learning phase); False = learn in the run from the initial weights.
+    nn_pretrained: bool = True
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad parameter."""
@@ -310,6 +317,12 @@ NODE_PARAMETERS = (
         100000,
     ),
     Param(
+        "nn_pretrained",
+        True,
+        "robust: with weights_file empty, load the packaged weights trained on fault-free "
+        "operation over varied trajectories (frozen from the start); false = learn in-run.",
+    ),
+    Param(
         "learning_stop_on_fault",
         True,
         "robust: pause NN learning while a residual is above threshold, stop it once a "
@@ -352,6 +365,7 @@ def params_from_values(values: dict) -> ObserverParams:
         diag_z=values["diag_z"],
         diag_confirm_ticks=values["diag_confirm_ticks"],
         learning_stop_on_fault=values["learning_stop_on_fault"],
+        nn_pretrained=values["nn_pretrained"],
     )
 
 
@@ -424,9 +438,13 @@ class ObserverPipeline:
             p.diag_floor,
             p.diag_persistence,
         )
+        if self.robust:  # the active diagnoser (the node reads phase, thresholds, flag_time)
+            self.diag = self.rdiag
         self.trained = False  # weights loaded: frozen from the start
         if p.weights_file:
             self.load_weights(p.weights_file)
+        elif self.robust and p.nn_pretrained:
+            self.load_weights(PRETRAINED_WEIGHTS)
         self.reset(ZERO)
 
     # --- weights ----------------------------------------------------------------------
@@ -471,7 +489,6 @@ class ObserverPipeline:
         self._stopped = False  # robust: learning stopped on a flagged fault
         if self.robust:
             self.eso.reset(y0)
-            self.rdiag.reset()
         self._v_nn = tuple(nn_velocity) if nn_velocity is not None else ZERO
         self.learning = self._learning(self.t)
         return Estimate(
