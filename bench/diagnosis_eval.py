@@ -27,6 +27,9 @@ Cases:
 ``sweep``     constant faults of random size (0.25-4 rad/s², log-uniform) on one random
               joint at a random onset in [3, 9] s, random trajectory, quantization
               2.5e-5 rad: detection rate per size band, isolation, flag delays.
+``inrun``     fault-free 30 s runs on 8 random references: largest |φ̂| after 6.2 s with
+              in-run learning (``nn_pretrained`` false) and with the pretrained NN.
+``order``     ESO order 1 against 2 (noise 1e-5 rad), noise-free bandwidth cap 200 / 500.
 ``fault_free`` fault-free runs of 200 s with random trajectories (amplitudes 0.2-0.8 rad,
               frequencies 0.05-0.3 Hz) and NN seeds under quantization: false alarms, and
               the largest |φ̂| as a fraction of its threshold.
@@ -310,9 +313,41 @@ def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2):
     sys.stdout.flush()
 
 
+def case_inrun(out, runs: int = 8, seed: int = 7):
+    """Fault-free 30 s runs: largest |φ̂| after 6.2 s, in-run learning against pretrained."""
+    print(f"in-run learning (0.2-6.2 s) against the pretrained NN: {runs} random references")
+    rng = np.random.default_rng(seed)
+    for name, obs in (("in-run", {"nn_pretrained": False}), ("pretrained", {})):
+        worst, alarms = np.zeros(3), 0
+        for _ in range(runs):
+            o = dict(obs, nn_seed=int(rng.integers(0, 1000)))
+            r = run("ftc", "robust", "quant", {"arm_on_start": False}, random_traj(rng), o, 30.0)
+            worst = np.maximum(worst, np.abs(r["fault_hat"][r["t"] >= 6.2]).max(0))
+            alarms += int(r["status"][-1].any())
+        print(
+            f"  {name:<10} largest |φ̂| after 6.2 s {fmt(worst)} rad/s², runs with an alarm "
+            f"{alarms} / {runs}"
+        )
+        out.append(("inrun", name, worst, alarms))
+
+
+def case_order(out):
+    """ESO order 1 against 2, and the noise-free bandwidth cap, on the paper fault."""
+    print("ESO order and bandwidth (paper fault at 10 s)")
+    for tag, sens, obs in (
+        ("noise 1e-5 rad, eso_order 1", "noise", {"eso_order": 1}),
+        ("noise 1e-5 rad, eso_order 2", "noise", {"eso_order": 2}),
+        ("noise-free, eso_max_bandwidth 200", "none", {"eso_max_bandwidth": 200.0}),
+        ("noise-free, eso_max_bandwidth 500", "none", {"eso_max_bandwidth": 500.0}),
+    ):
+        s = score(run("ftc", "robust", sens, obs=obs))
+        out.append(("order", tag, s))
+        line(tag, s)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--cases", default="sensors,blind,actuator,large,sweep,fault_free")
+    ap.add_argument("--cases", default="sensors,blind,actuator,large,sweep,inrun,order,fault_free")
     ap.add_argument("--fault-free-hours", type=float, default=1.0)
     ap.add_argument("--sweep-runs", type=int, default=96)
     ap.add_argument("--json", help="write the figures to this JSON file")
@@ -330,6 +365,10 @@ def main(argv=None) -> int:
             case_large(out)
         elif c == "sweep":
             case_sweep(out, a.sweep_runs)
+        elif c == "inrun":
+            case_inrun(out)
+        elif c == "order":
+            case_order(out)
         elif c == "fault_free":
             case_fault_free(out, a.fault_free_hours)
         else:

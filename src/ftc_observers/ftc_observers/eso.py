@@ -22,11 +22,12 @@ like a critically damped third-order system of bandwidth ω0 (rad/s).
 **Matched to the noise.**  The measurement error v (noise σ and quantization r, of std
 σ_v = sqrt(σ² + r²/12), puma560_model.sensors) reaches d̂ through −L v; its steady-state
 covariance P solves the discrete Lyapunov equation P = Φ P Φᵀ + σ_v² L Lᵀ, Φ = (I − L C) A.
-The d̂-noise std σ_d = sqrt(P_33) grows like σ_v ω0^{5/2} h^{1/2}.  The design takes the
-largest ω0 ≤ ``max_bandwidth`` with σ_d ≤ ``noise_target`` (bisection on ω0): a noise-free
-sensor gets the full bandwidth, a coarse one a slower but quiet estimate.  Nothing is
-differentiated twice: the quantization step enters d̂ through l3 ≈ (ω0 h)³/h² instead of the
-1/h² of a second difference, so at 1 kHz and ω0 = 100 rad/s it is attenuated 1000-fold.
+The d̂-noise std σ_d = sqrt(P_33) grows about like σ_v ω0^{5/2} (orders 1 and 2).
+The design takes the largest ω0 ≤ ``max_bandwidth`` with σ_d ≤ ``noise_target``
+(bisection on ω0): a noise-free sensor gets the full bandwidth, a coarse one a slower but
+quiet estimate.  Nothing is differentiated twice: a quantization step enters d̂ through
+the gain l3 (8.6e2 1/s² at ω0 = 100 rad/s, order 1; 4.8e3 1/s² at 114 rad/s, order 2)
+instead of the 1/h² = 1e6 1/s² of a second difference at 1 kHz.
 
 Unlike the super-twisting observer, the ESO is linear: it has no gain α that a fault must
 stay below for the sliding mode to hold, so any fault the torque limits allow keeps x̂2

@@ -31,7 +31,12 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from ftc_common.timebase import seconds, tick_ns
-from ftc_observers.pipeline import NODE_PARAMETERS, ObserverPipeline, params_from_values
+from ftc_observers.pipeline import (
+    NODE_PARAMETERS,
+    PRETRAINED_WEIGHTS,
+    ObserverPipeline,
+    params_from_values,
+)
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
 from puma560_model import akb_model
 from puma560_model.akb_model import JOINT_NAMES
@@ -95,11 +100,18 @@ class ObserverNode(Node):
         )
         self.create_service(Trigger, "~/save_weights", self.on_save_weights)
         p = self.params
+        method = (
+            f"robust (ESO bandwidths {', '.join(f'{w:.0f}' for w in self.pipe.eso_bandwidths)}"
+            f" rad/s, thresholds {', '.join(f'{x:.3g}' for x in self.pipe.diag.thresholds)}"
+            " rad/s^2)"
+            if self.pipe.robust
+            else f"paper, {p.scheme} super-twisting (alpha {p.alpha:g}, lambda {p.lam:g}, "
+            f"a {p.filter_time_constant:g} s)"
+        )
         self.get_logger().info(
-            f"observers: {1.0 / p.tick:g} Hz {self.timing}, {p.scheme} super-twisting "
-            f"(alpha {p.alpha:g}, lambda {p.lam:g}, a {p.filter_time_constant:g} s), NN "
+            f"observers: {1.0 / p.tick:g} Hz {self.timing}, {method}, NN "
             + (
-                f"loaded from {p.weights_file} (frozen)"
+                f"loaded from {p.weights_file or PRETRAINED_WEIGHTS.name} (frozen)"
                 if self.pipe.trained
                 else f"learning {p.learning_start:g}..{p.learning_start + p.learning_duration:g} s"
             )

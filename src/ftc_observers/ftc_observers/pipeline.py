@@ -87,14 +87,14 @@ class ObserverParams:
     #: robust: ESO bandwidth = the largest ω0 <= eso_max_bandwidth (rad/s) whose
     #: measurement-noise std on d̂ is <= eso_noise_target (rad/s²).
     eso_noise_target: float = 0.05
-    eso_max_bandwidth: float = 200.0
+    eso_max_bandwidth: float = 500.0
     #: robust: disturbance states of the ESO: 1 = constant model, 2 = ramp model.
     eso_order: int = 2
     #: robust: bound of the normal-operation residual |Δ − Δ̂| per joint (rad/s²) and of its
     #: torque-space image |M(Δ − Δ̂)| per actuator (N·m); threshold = bound + diag_z σ.
     diag_model_bound: tuple = (1.2, 1.2, 1.2)
     diag_torque_bound: tuple = (2.5, 2.5, 1.0)
-    diag_z: float = 6.0
+    diag_z: float = 7.0
     #: robust: consecutive ticks above threshold that raise a flag.
     diag_confirm_ticks: int = 2
     #: robust: the NN stops learning while a residual is above threshold, and for good once
@@ -271,7 +271,7 @@ NODE_PARAMETERS = (
     ),
     Param(
         "eso_max_bandwidth",
-        200.0,
+        500.0,
         "robust: ESO bandwidth for a noise-free sensor, upper limit (rad/s).",
         1e-3,
         1e6,
@@ -304,7 +304,7 @@ NODE_PARAMETERS = (
     ),
     Param(
         "diag_z",
-        6.0,
+        7.0,
         "robust: threshold margin over the model bound, in noise standard deviations.",
         1e-3,
         100.0,
