@@ -243,7 +243,7 @@ def no_fault(t: float):
 
 def train(path, duration: float, nn_true_velocity: bool = False, name: str = "training"):
     """Normal-operation run learning for ``duration`` s (implicit STO); weights saved to path."""
-    p = ObserverParams(learning_duration=duration - ObserverParams.learning_start)
+    p = ObserverParams(method="paper", learning_duration=duration - ObserverParams.learning_start)
     rec = simulate(p, duration + 5.0, fault=no_fault, nn_true_velocity=nn_true_velocity)
     rec["pipeline"].save_weights(path)
     mt = metrics(rec, fault_time=duration + 5.0)
@@ -328,7 +328,8 @@ def main(argv=None):
             ),
         ]
     for name, op, meas in configs:
-        rec = simulate(ObserverParams(**op), args.duration, PlantParams(**meas))
+        # the paper method's observers (the robust method: bench/diagnosis_eval.py)
+        rec = simulate(ObserverParams(method="paper", **op), args.duration, PlantParams(**meas))
         report(name, metrics(rec))
 
 
