@@ -350,6 +350,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", default="sensors,blind,actuator,large,sweep,inrun,order,fault_free")
     ap.add_argument("--fault-free-hours", type=float, default=1.0)
     ap.add_argument("--sweep-runs", type=int, default=96)
+    ap.add_argument("--fault-free-seed", type=int, default=2, help="seed of the references")
     ap.add_argument("--json", help="write the figures to this JSON file")
     a = ap.parse_args(argv)
     out: list = []
@@ -370,7 +371,7 @@ def main(argv=None) -> int:
         elif c == "order":
             case_order(out)
         elif c == "fault_free":
-            case_fault_free(out, a.fault_free_hours)
+            case_fault_free(out, a.fault_free_hours, seed=a.fault_free_seed)
         else:
             ap.error(f"unknown case {c!r}")
     print(f"({time.perf_counter() - t0:.0f} s wall)")
