@@ -621,26 +621,14 @@ def node_processes(
     ]
 
 
-#: Name suffix of the DiagnosticStatus in which every graph node counts the input it refused
-#: (docs/graph_contract.md): "<node name>: refused input", KeyValues "<topic>: <reason>" with
-#: the count (decimal) as value.
-REFUSED_STATUS = ": refused input"
-
-
 def parse_refusals(status):
-    """``(node name, {(topic, reason): count})`` of a refusal status, None for any other
-    status; entries whose key is not ``<topic>: <reason>`` or whose value is not a whole
-    number are skipped."""
-    if not status.name.endswith(REFUSED_STATUS):
+    """``(node name, {(topic, reason): count})`` of a node's refusal status
+    (:func:`ftc_ros.instrumentation.parse_refusal_status`, docs/graph_contract.md), None for
+    any other status and for one that breaks the contract (the runner reads on)."""
+    try:
+        return instrumentation.parse_refusal_status(status)
+    except ValueError:
         return None
-    node = status.name[: -len(REFUSED_STATUS)]
-    counts = {}
-    for kv in status.values:
-        topic, sep, reason = kv.key.partition(": ")
-        value = kv.value.strip()
-        if sep and topic and reason and value.isdigit():
-            counts[(topic, reason)] = int(value)
-    return node, counts
 
 
 def refusal_summary(refusals: dict) -> list:
