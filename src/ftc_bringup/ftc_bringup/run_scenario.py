@@ -380,7 +380,7 @@ class Watcher:
             values = {kv.key: kv.value for kv in s.values}
             if s.name.endswith(instrumentation.MATCHED_STATUS):
                 self.matched.update({k: int(v) for k, v in values.items()})
-            elif (refused := parse_refusals(s)) is not None:
+            elif (refused := instrumentation.parse_refusal_status(s, strict=False)) is not None:
                 node, counts = refused
                 mine = self.refusals.setdefault(node, {})
                 for key, n in counts.items():  # counts only grow: keep the largest seen
@@ -619,16 +619,6 @@ def node_processes(
             ["--nodes", *HOSTED, *process_argv, *ros_args(None, [scenario])],
         )
     ]
-
-
-def parse_refusals(status):
-    """``(node name, {(topic, reason): count})`` of a node's refusal status
-    (:func:`ftc_ros.instrumentation.parse_refusal_status`, docs/graph_contract.md), None for
-    any other status and for one that breaks the contract (the runner reads on)."""
-    try:
-        return instrumentation.parse_refusal_status(status)
-    except ValueError:
-        return None
 
 
 def refusal_summary(refusals: dict) -> list:

@@ -162,9 +162,11 @@ def refusal_status(node_name: str, counts: dict):
     )
 
 
-def parse_refusal_status(status):
+def parse_refusal_status(status, strict: bool = True):
     """``(node name, {(topic, reason): count})`` of a refusal status, or None if ``status``
-    is not one.  ValueError if it is named as one but breaks the contract."""
+    is not one.  An entry that breaks the contract (a key not ``<topic>: <reason>``, a value
+    not a whole number) raises ValueError, or with ``strict=False`` is skipped (a reader that
+    must go on, e.g. the runner)."""
     suffix = f": {REFUSED_STATUS}"
     if not status.name.endswith(suffix):
         return None
@@ -172,9 +174,12 @@ def parse_refusal_status(status):
     counts = {}
     for kv in status.values:
         topic, sep, reason = kv.key.rpartition(": ")
-        if not sep or not topic or not reason or not kv.value.isdigit():
-            raise ValueError(f"{status.name}: bad entry {kv.key!r} = {kv.value!r}")
-        counts[(topic, reason)] = int(kv.value)
+        value = kv.value.strip()
+        if not sep or not topic or not reason or not value.isdigit():
+            if strict:
+                raise ValueError(f"{status.name}: bad entry {kv.key!r} = {kv.value!r}")
+            continue
+        counts[(topic, reason)] = int(value)
     return node, counts
 
 
