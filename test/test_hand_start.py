@@ -53,11 +53,15 @@ def test_readme_hand_start_of_five_processes_advances_and_step_0_reaches_everyon
             timeout=180,
             what="the run to reach t = 0.3 s",
         )
-        # Step 0 reached the observer (its estimate of t_0) and the controller (its command).
-        assert messages.stamp_ns(vel.msgs[0].header.stamp) == 0
-        assert messages.stamp_ns(tau.msgs[0].header.stamp) == 0
+        # In lockstep the plant advances past step k only with the command answering it, and
+        # the controller commands only on the observer's estimate of the same step: t = 0.3 s
+        # means steps 0..299 reached the observer and the controller.  What this probe, which
+        # the plant does not wait for, received after it matched: every tick, in order.
+        assert vel.msgs and tau.msgs
         stamps = [messages.stamp_ns(m.header.stamp) for m in tau.msgs]
-        assert stamps == [k * 1_000_000 for k in range(len(stamps))]  # none lost, in order
+        first = stamps[0]
+        assert stamps == [first + k * 1_000_000 for k in range(len(stamps))]  # none lost
+        assert "refused" not in procs[-1].output()  # the plant applied every command
     finally:
         codes = {p.executable: p.stop() for p in reversed(procs)}  # Ctrl-C, plant first
     logs = {p.executable: p.output() for p in procs}

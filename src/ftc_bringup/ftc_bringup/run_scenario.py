@@ -1152,6 +1152,12 @@ def run(args) -> int:
             code = EXIT_INTERRUPTED if _interrupted else graph.failure(err)
         except KeyboardInterrupt:
             code = EXIT_INTERRUPTED
+        except RuntimeError:
+            # A KeyboardInterrupt raised inside an rclpy (pybind11) call surfaces as
+            # "Unable to convert call argument ...": after a signal it is the interrupt.
+            if not _interrupted:
+                raise
+            code = EXIT_INTERRUPTED
     finally:
         if code == EXIT_INTERRUPTED:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C: no traceback
@@ -1174,6 +1180,10 @@ def main(argv=None):
     try:
         return run(parse_args(argv))
     except RuntimeError as err:  # a node or service that stopped answering
+        if _interrupted:  # the interrupt, surfacing from inside an rclpy call
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            print("\nrun_scenario: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         print(f"run_scenario: {err}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
