@@ -1,7 +1,7 @@
 """soak: the full graph for a long real-time run; recorder losses, memory, diagnosis drift.
 
     python scripts/soak.py                       # 10 min wall, real time, 1 kHz
-    python scripts/soak.py --minutes 2 --rate 500 --out /tmp/soak
+    python scripts/soak.py --minutes 2 --rate 500 --out results/soak
 
 Not part of the default test run (it takes --minutes).  Starts the graph as ``run_scenario``
 does (same executables and layout, by default one graph_container hosting the recorder, same

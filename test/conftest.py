@@ -1,4 +1,4 @@
-"""Shared fixtures: an isolated ROS domain per test session, own rclpy Contexts, polling.
+"""Shared fixtures: an isolated ROS domain per pytest process, own rclpy Contexts, polling.
 
 Every pytest process gets its own ROS_DOMAIN_ID (set before any Context exists, and
 inherited by the node processes it starts), and discovery stays on this host, so two
@@ -16,7 +16,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 @pytest.fixture
 def ros_context():
-    """A fresh rclpy Context on the session's domain, shut down after the test."""
+    """A fresh rclpy Context on the process's domain, shut down after the test."""
     import rclpy
 
     ctx = rclpy.Context()
@@ -40,7 +40,7 @@ def executor(ros_context):
 
 @pytest.fixture
 def ros_env():
-    """Environment for node processes: this session's domain, discovery on this host."""
+    """Environment for node processes: this pytest process's domain, discovery on this host."""
     return {"ROS_DOMAIN_ID": str(DOMAIN_ID), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
