@@ -27,3 +27,34 @@ class Collector:
     @property
     def last(self):
         return self.msgs[-1]
+
+
+def record_run(
+    tmp, name: str, duration: float, onset: float, args=(), timeout: float = 240, **plant
+):
+    """Run the graph with ``run_scenario`` on the paper scenario with the NN's in-run learning
+    off (the diagnosis then calibrates on [0.5 s, 2.5 s)), the fault at ``onset`` s and the
+    plant parameters ``plant`` changed; bag ``tmp/bags/<name>``, results ``tmp/results/<name>``.
+    Returns ``(scenario file, the runner's CompletedProcess)``; asserts that it succeeded."""
+    import os
+    import subprocess
+    import sys
+
+    import yaml
+    from conftest import DOMAIN_ID
+
+    from ftc_analysis.headless import scenario_file
+
+    sc = yaml.safe_load(scenario_file().read_text())
+    sc["ftc_observers"]["ros__parameters"]["learning_duration"] = 0.0
+    sc["fault_injector"]["ros__parameters"]["fault.onset"] = onset
+    sc["puma_sim"]["ros__parameters"].update(plant)
+    scenario = tmp / "scenario.yaml"
+    scenario.write_text(yaml.safe_dump(sc))
+    cmd = [sys.executable, "-m", "ftc_bringup.run_scenario", "--duration", str(duration),
+           "--scenario", str(scenario), "--name", name, "--bags", str(tmp / "bags"),
+           "--results", str(tmp / "results"), "--domain-id", str(DOMAIN_ID), *args]  # fmt: skip
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                         env={**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)})  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+    return scenario, out

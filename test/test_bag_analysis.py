@@ -11,8 +11,6 @@ line, with nothing left behind.
 import errno
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +24,8 @@ from ftc_analysis.headless import scenario_file
 from ftc_recording import bag as bagmod
 from ftc_recording import bag_pipe, bag_tools
 from ftc_recording.bag import BagWriter
+
+from rosutil import record_run
 
 DURATION, ONSET = 3.0, 2.6
 #: Series fields compared tick by tick between a bag and its copy with a gap.
@@ -49,45 +49,9 @@ FIELDS = (
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     """A 3 s lockstep run, NN learning off, uncertainty_scale 0 (not the paper's 1)."""
-    from conftest import DOMAIN_ID
-
     tmp = tmp_path_factory.mktemp("analysis")
-    sc = yaml.safe_load(scenario_file().read_text())
-    sc["ftc_observers"]["ros__parameters"]["learning_duration"] = 0.0
-    sc["fault_injector"]["ros__parameters"]["fault.onset"] = ONSET
-    sc["puma_sim"]["ros__parameters"]["uncertainty_scale"] = 0.0
-    scenario = tmp / "scenario.yaml"
-    scenario.write_text(yaml.safe_dump(sc))
-    cmd = [
-        sys.executable,
-        "-m",
-        "ftc_bringup.run_scenario",
-        "--mode",
-        "ftc",
-        "--duration",
-        str(DURATION),
-        "--scenario",
-        str(scenario),
-        "--name",
-        "run",
-        "--bags",
-        str(tmp / "bags"),
-        "--results",
-        str(tmp / "results"),
-        "--domain-id",
-        str(DOMAIN_ID),
-        "--timeout",
-        "120",
-        "--no-analysis",
-    ]
-    out = subprocess.run(
-        cmd,
-        capture_output=True,
-        text=True,
-        timeout=280,
-        env={**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)},
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
+    args = ("--mode", "ftc", "--timeout", "120", "--no-analysis")
+    record_run(tmp, "run", DURATION, ONSET, args, timeout=280, uncertainty_scale=0.0)
     # The runner gives every node, and the recorder as its scenario_file, the resolved file.
     resolved = tmp / "results" / "run" / "scenario.yaml"
     return {"bag": tmp / "bags" / "run", "scenario": resolved, "tmp": tmp}

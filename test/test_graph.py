@@ -6,9 +6,6 @@ headless run of the same scenario.
 """
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -17,7 +14,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from ftc_analysis.bag_series import series_from_bag
-from ftc_analysis.headless import scenario_file
+
+from rosutil import record_run
 
 pytestmark = pytest.mark.graph
 
@@ -50,45 +48,9 @@ def run(tmp_path_factory, request):
     The diagnosis calibrates its thresholds on [0.5 s, 2.5 s) once the NN is frozen; with
     the NN's in-run learning (the paper scenario) it would be armed only after 8.2 s.
     """
-    from conftest import DOMAIN_ID
-
     tmp = tmp_path_factory.mktemp("graph")
-    sc = yaml.safe_load(scenario_file().read_text())
-    sc["ftc_observers"]["ros__parameters"]["learning_duration"] = 0.0
-    sc["fault_injector"]["ros__parameters"]["fault.onset"] = ONSET
-    scenario = tmp / "scenario.yaml"
-    scenario.write_text(yaml.safe_dump(sc))
-    cmd = [
-        sys.executable,
-        "-m",
-        "ftc_bringup.run_scenario",
-        "--mode",
-        "ftc",
-        "--duration",
-        str(DURATION),
-        "--scenario",
-        str(scenario),
-        "--name",
-        "graph",
-        "--bags",
-        str(tmp / "bags"),
-        "--results",
-        str(tmp / "results"),
-        "--domain-id",
-        str(DOMAIN_ID),
-        "--layout",
-        request.param[0],
-        "--executor",
-        request.param[1],
-    ]
-    out = subprocess.run(
-        cmd,
-        capture_output=True,
-        text=True,
-        timeout=240,
-        env={**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)},
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
+    args = ("--mode", "ftc", "--layout", request.param[0], "--executor", request.param[1])
+    scenario, out = record_run(tmp, "graph", DURATION, ONSET, args)
     return {
         "bag": tmp / "bags" / "graph",
         "results": tmp / "results" / "graph",

@@ -9,18 +9,17 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from ftc_analysis.bag_series import series_from_bag
-from ftc_analysis.headless import scenario_file
 from ftc_recording import playback
 from ftc_recording.player import main as play_main
+
+from rosutil import record_run
 
 DURATION, ONSET = 3.0, 2.6
 #: The observer parameter changed in the replay, and its value (the recorded run used 0.002 s).
@@ -37,35 +36,8 @@ def _install_exe(pkg: str, exe: str) -> str:
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     """A 3 s lockstep run of the graph (NN learning off, fault at 2.6 s), recorded."""
-    from conftest import DOMAIN_ID
-
     tmp = tmp_path_factory.mktemp("player")
-    sc = yaml.safe_load(scenario_file().read_text())
-    sc["ftc_observers"]["ros__parameters"]["learning_duration"] = 0.0
-    sc["fault_injector"]["ros__parameters"]["fault.onset"] = ONSET
-    scenario = tmp / "scenario.yaml"
-    scenario.write_text(yaml.safe_dump(sc))
-    cmd = [
-        sys.executable,
-        "-m",
-        "ftc_bringup.run_scenario",
-        "--duration",
-        str(DURATION),
-        "--scenario",
-        str(scenario),
-        "--name",
-        "source",
-        "--bags",
-        str(tmp / "bags"),
-        "--results",
-        str(tmp / "results"),
-        "--domain-id",
-        str(DOMAIN_ID),
-        "--no-analysis",
-    ]
-    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID)}
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
-    assert out.returncode == 0, out.stdout + out.stderr
+    scenario, _ = record_run(tmp, "source", DURATION, ONSET, ("--no-analysis",))
     return {"bag": tmp / "bags" / "source", "scenario": scenario, "tmp": tmp}
 
 
