@@ -146,15 +146,16 @@ def test_explicit_scheme_reconstructs_far_worse_at_graph_rate():
 def test_nn_error_falls_during_training_and_weights_round_trip(tmp_path, monkeypatch):
     from ftc_observers.nn_observer import NNUncertaintyObserver
 
-    snapshots, learn = {}, NNUncertaintyObserver.learn
+    snapshots, update = {}, ObserverPipeline.update
 
-    def learn_and_snapshot(self, err, h):
-        self.calls = getattr(self, "calls", 0) + 1
-        if self.calls in (1, 3000, 19800):
-            snapshots[self.calls] = (self.W.copy(), self.V.copy())
-        learn(self, err, h)
+    def update_and_snapshot(self, *args, **kwargs):
+        if self.learning:  # this update takes a learning step (eq. 10-11)
+            self.calls = getattr(self, "calls", 0) + 1
+            if self.calls in (1, 3000, 19800):
+                snapshots[self.calls] = (self.nn.W.copy(), self.nn.V.copy())
+        return update(self, *args, **kwargs)
 
-    monkeypatch.setattr(NNUncertaintyObserver, "learn", learn_and_snapshot)
+    monkeypatch.setattr(ObserverPipeline, "update", update_and_snapshot)
     p = ObserverParams(method="paper", learning_duration=19.8)
     rec = simulate(p, 20.0, fault=lambda t: (0.0, 0.0, 0.0), controller=_ctc)
     # learning runs over [learning_start, learning_start + learning_duration) = [0.2, 20.0) s

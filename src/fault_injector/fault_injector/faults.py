@@ -24,6 +24,10 @@ For the two actuator faults the profile beta_i acts on actuator i's torque, wher
 physical fault is; M(q)^-1 then spreads it over the coupled joints.  For the others it acts
 on joint i's acceleration, as eq. 1 writes it.  ``joints`` (1-based) selects the faulty
 joints (or actuators); the others get beta_i = 0.
+
+The per-tick evaluation, :func:`fault_acceleration`, is compiled (numba) and takes the spec
+as numbers (:meth:`FaultSpec.kernel_args`): the injector node and the headless loop of
+``ftc_analysis`` call this one function.
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fault_injector.profiles import INCIPIENT, PROFILES, beta_vector
+from numba import njit
+
+from fault_injector.profiles import INCIPIENT, PROFILES, profile_value
 from puma560_model.akb_model import N_JOINTS, inertia_terms, solve_inertia
 from puma560_model.limits import MIN_INERTIA_EIGENVALUE, torque_acceleration_bound
 
@@ -48,6 +54,45 @@ MAGNITUDE_UNIT = {
     LOSS_OF_EFFECTIVENESS: "fraction of torque",
 }
 ZERO = (0.0, 0.0, 0.0)
+#: Shape codes of the compiled :func:`fault_acceleration` (index in SHAPES).
+SHAPE_CODE = {name: i for i, name in enumerate(SHAPES)}
+
+
+@njit(cache=True)
+def fault_acceleration(
+    shape, incipient, on, magnitude, frequency, phase, rates, t, onset, q, tau, torque_limits
+):
+    """beta(t - T_f) phi(q, qd, tau) (rad/s^2) of the module docstring at time ``t`` (s).
+
+    ``shape``: SHAPE_CODE; ``incipient``: the eq. 2 profile (else abrupt); ``on``: 1.0 on the
+    faulty joints (actuators), 0.0 elsewhere; ``magnitude``, ``frequency`` (Hz), ``phase``
+    (rad), ``rates`` (1/s): per joint; ``onset``: resolved T_f (s); ``q``: true positions
+    (rad); ``tau``: commanded torque (N*m), clipped to ``torque_limits`` here as the plant does.
+    """
+    b0 = profile_value(t, onset, incipient, rates[0]) if on[0] else 0.0
+    b1 = profile_value(t, onset, incipient, rates[1]) if on[1] else 0.0
+    b2 = profile_value(t, onset, incipient, rates[2]) if on[2] else 0.0
+    a = magnitude
+    if (b0 == 0.0 and b1 == 0.0 and b2 == 0.0) or shape == 0:
+        return 0.0, 0.0, 0.0
+    if shape == 1:  # constant
+        return b0 * a[0], b1 * a[1], b2 * a[2]
+    if shape == 2:  # sinusoid
+        w = 2.0 * math.pi
+        return (
+            b0 * a[0] * math.sin(w * frequency[0] * t + phase[0]),
+            b1 * a[1] * math.sin(w * frequency[1] * t + phase[1]),
+            b2 * a[2] * math.sin(w * frequency[2] * t + phase[2]),
+        )
+    if shape == 3:  # paper
+        return b0 * 0.0, b1 * 6.0, b2 * (4.0 * math.sin(t))
+    m = inertia_terms(q)
+    if shape == 4:  # torque bias
+        return solve_inertia(m, (b0 * a[0], b1 * a[1], b2 * a[2]))
+    s0 = min(max(tau[0], -torque_limits[0]), torque_limits[0])
+    s1 = min(max(tau[1], -torque_limits[1]), torque_limits[1])
+    s2 = min(max(tau[2], -torque_limits[2]), torque_limits[2])
+    return solve_inertia(m, (-b0 * a[0] * s0, -b1 * a[1] * s1, -b2 * a[2] * s2))
 
 
 def paper_fault(t: float) -> tuple:
@@ -209,30 +254,31 @@ class FaultSpec:
                 )
         return s
 
+    def kernel_args(self) -> tuple:
+        """The spec as the numbers :func:`fault_acceleration` takes (shape code, incipient,
+        per-joint on flags, magnitude, frequency, phase, rates)."""
+        on = tuple(1.0 if (i + 1) in self.joints else 0.0 for i in range(N_JOINTS))
+        return (
+            SHAPE_CODE[self.shape],
+            self.profile == INCIPIENT,
+            on,
+            tuple(map(float, self.magnitude)),
+            tuple(map(float, self.frequency)),
+            tuple(map(float, self.phase)),
+            tuple(map(float, self.evolution_rate)),
+        )
+
     def acceleration(self, t: float, onset: float, q, tau, torque_limits) -> tuple:
         """beta(t - T_f) phi(q, qd, tau) in rad/s^2 at simulation time ``t`` (s).
 
         ``onset`` is the resolved T_f (s); ``q`` the true joint positions (rad), ``tau`` the
         commanded torque (N*m), clipped to ``torque_limits`` (N*m) as the plant does.
         """
-        b = beta_vector(t, onset, self.profile, self.evolution_rate, self.joints)
-        if b == ZERO:
-            return ZERO
-        a = self.magnitude
-        if self.shape == CONSTANT:
-            return b[0] * a[0], b[1] * a[1], b[2] * a[2]
-        if self.shape == SINUSOID:
-            return tuple(
-                b[i] * a[i] * math.sin(2.0 * math.pi * self.frequency[i] * t + self.phase[i])
-                for i in range(3)
-            )
-        if self.shape == PAPER:
-            phi = paper_fault(t)
-            return b[0] * phi[0], b[1] * phi[1], b[2] * phi[2]
-        m = inertia_terms(q)
-        if self.shape == TORQUE_BIAS:
-            return solve_inertia(m, (b[0] * a[0], b[1] * a[1], b[2] * a[2]))
-        if self.shape == LOSS_OF_EFFECTIVENESS:
-            sat = [min(max(x, -lim), lim) for x, lim in zip(tau, torque_limits, strict=False)]
-            return solve_inertia(m, tuple(-b[i] * a[i] * sat[i] for i in range(3)))
-        return ZERO
+        return fault_acceleration(
+            *self.kernel_args(),
+            float(t),
+            float(onset),
+            tuple(map(float, q)),
+            tuple(map(float, tau)),
+            tuple(map(float, torque_limits)),
+        )

@@ -14,7 +14,14 @@ from __future__ import annotations
 
 import math
 
-from fault_injector.faults import LOSS_OF_EFFECTIVENESS, MAGNITUDE_UNIT, SHAPES, ZERO, FaultSpec
+from fault_injector.faults import (
+    LOSS_OF_EFFECTIVENESS,
+    MAGNITUDE_UNIT,
+    SHAPES,
+    ZERO,
+    FaultSpec,
+    fault_acceleration,
+)
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
 from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build
@@ -72,6 +79,7 @@ class FaultInjector:
             onset = spec.onset
         replaced = self.state in (ARMED, ACTIVE)
         self.spec, self.onset, self.cleared_at = spec, onset, None
+        self._kernel_args = spec.kernel_args()
         self.state = ACTIVE if has_started(now, onset) else ARMED
         return ("replaced the previous fault; " if replaced else "") + self.summary()
 
@@ -98,7 +106,14 @@ class FaultInjector:
             self.state = ACTIVE
         if self.state != ACTIVE:
             return ZERO
-        return tuple(self.spec.acceleration(t, self.onset, q, tau, self.torque_limits))
+        return fault_acceleration(
+            *self._kernel_args,
+            float(t),
+            self.onset,
+            (float(q[0]), float(q[1]), float(q[2])),
+            (float(tau[0]), float(tau[1]), float(tau[2])),
+            self.torque_limits,
+        )
 
     def summary(self) -> str:
         if self.spec is None:

@@ -7,12 +7,15 @@ Per joint i, with onset time T_f (s) and evolution rate phi_i (1/s)::
 
 A small phi_i is a slowly developing (incipient) fault; as phi_i -> inf the profile
 becomes the unit step of an abrupt fault, offered here as its own profile ("abrupt")
-rather than as a huge rate.  No rclpy, no numpy: evaluated once per graph tick.
+rather than as a huge rate.  :func:`profile_value` is compiled (numba) so that the
+headless loop of ``ftc_analysis`` calls the same code as the injector node.
 """
 
 from __future__ import annotations
 
 import math
+
+from numba import njit
 
 ABRUPT = "abrupt"
 INCIPIENT = "incipient"
@@ -24,9 +27,21 @@ PROFILES = (ABRUPT, INCIPIENT)
 ONSET_TOLERANCE = 0.5e-9
 
 
+@njit(cache=True)
 def has_started(t: float, onset: float) -> bool:
     """True once simulation time ``t`` (s) has reached the onset ``onset`` (s)."""
     return t - onset >= -ONSET_TOLERANCE
+
+
+@njit(cache=True)
+def profile_value(t: float, onset: float, incipient: bool, rate: float) -> float:
+    """beta_i(t - T_f) of eq. 2: 0 before the onset, then 1 (abrupt) or 1 - exp(-rate (t - T_f))
+    (incipient; -expm1(-x) = 1 - exp(-x) without cancellation just after onset)."""
+    if not has_started(t, onset):
+        return 0.0
+    if not incipient:
+        return 1.0
+    return -math.expm1(-rate * max(t - onset, 0.0))
 
 
 def beta(t: float, onset: float, profile: str, rate: float = 0.0) -> float:
@@ -37,17 +52,4 @@ def beta(t: float, onset: float, profile: str, rate: float = 0.0) -> float:
     """
     if profile not in PROFILES:
         raise ValueError(f"fault.profile = {profile!r}: must be one of {', '.join(PROFILES)}")
-    if not has_started(t, onset):
-        return 0.0
-    if profile == ABRUPT:
-        return 1.0
-    # -expm1(-x) = 1 - exp(-x) without cancellation just after onset.
-    return -math.expm1(-rate * max(t - onset, 0.0))
-
-
-def beta_vector(t: float, onset: float, profile: str, rates, joints) -> tuple:
-    """beta(t - T_f) = diag{beta_1, beta_2, beta_3} as a 3-tuple; 0 on joints not in ``joints``.
-
-    ``joints`` are 1-based joint indices; ``rates`` holds phi_i (1/s) per joint.
-    """
-    return tuple(beta(t, onset, profile, rates[i]) if (i + 1) in joints else 0.0 for i in range(3))
+    return profile_value(float(t), float(onset), profile == INCIPIENT, float(rate))

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from fault_injector import injector as fi
+from ftc_analysis import closed_loop
 from ftc_common.parameters import load_scenario
 from ftc_common.timebase import seconds, tick_ns
 from ftc_controller import law
@@ -148,95 +149,92 @@ def build(sc: Scenario):
     return plant, inj, observer, ctrl
 
 
-def run(sc: Scenario, duration: float | None = None, save_weights=None) -> Series:
+def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
+    """The loop of the module docstring over the cores' Python interface, one call per core
+    and tick as the nodes make them; the record of :mod:`ftc_analysis.closed_loop`."""
+    cl = closed_loop
+    rec = np.empty((n, cl.COLUMNS))
+    est = observer.estimate()
+    scale = plant.params.uncertainty_scale
+    for k in range(n):
+        t = seconds(k * dt_ns)
+        tau = ctrl.torque(t, y, est)
+        fault = inj.acceleration(t, plant.q, plant.qd, tau)
+        row = rec[k]
+        for off, v in (
+            (cl.Q, plant.q),
+            (cl.QD, plant.qd),
+            (cl.Y, y),
+            (cl.X1, est.x1_hat),
+            (cl.X2, est.x2_hat),
+            (cl.DELTA_HAT, est.delta_hat),
+            (cl.FAULT_HAT, est.fault_hat),
+            (cl.Z_EQ, est.z_eq),
+            (cl.STATUS, est.status),
+            (cl.FAULT, fault),
+            (cl.TAU, tau),
+            (cl.SATURATED, ctrl.saturated),
+            (cl.Q_REF, ctrl.reference[0]),
+            (cl.QD_REF, ctrl.reference[1]),
+            (cl.QDD_REF, ctrl.reference[2]),
+            (cl.DELTA, cl.true_uncertainty(plant.q, plant.qd, scale)),
+        ):
+            row[off : off + 3] = v
+        row[cl.LEARNING] = est.learning
+        plant.step(tau, fault)
+        y = plant.measure()
+        est = observer.update(y, tau, seconds((k + 1) * dt_ns))
+    return rec
+
+
+def run(
+    sc: Scenario, duration: float | None = None, save_weights=None, compiled: bool = True
+) -> Series:
     """Run the loop of the module docstring for ``duration`` s (default puma_sim.duration).
 
+    ``compiled``: the numba-compiled loop (:mod:`ftc_analysis.closed_loop`, the default), or
+    :func:`tick_loop` over the cores' Python interface (the same floats, 10-20 times slower).
     ``save_weights``: a path to write the NN weights to after the loop
     (``ObserverPipeline.save_weights``, .npz), e.g. for a pre-training run.
     """
     plant, inj, observer, ctrl = build(sc)
     dt_ns = tick_ns(sc.plant["rate"])
     n = int(round((duration or sc.plant["duration"]) * 1e9 / dt_ns))
-    scale = plant.params.uncertainty_scale
-    rec = {
-        k: []
-        for k in (
-            "q",
-            "qd",
-            "y",
-            "x1",
-            "x2",
-            "dh",
-            "d",
-            "fh",
-            "zeq",
-            "f",
-            "tau",
-            "sat",
-            "qr",
-            "vr",
-            "ar",
-            "st",
-            "lrn",
-        )
-    }
-    r = rec
-    uncertainty = ps.uncertainty_acceleration
     wall0 = time.perf_counter()
     y = plant.measure()
-    est = observer.reset(y)
-    for k in range(n):
-        t = seconds(k * dt_ns)
-        tau = ctrl.torque(t, y, est)
-        fault = inj.acceleration(t, plant.q, plant.qd, tau)
-        r["q"].append(plant.q)
-        r["qd"].append(plant.qd)
-        r["y"].append(y)
-        r["x1"].append(est.x1_hat)
-        r["x2"].append(est.x2_hat)
-        r["dh"].append(est.delta_hat)
-        r["fh"].append(est.fault_hat)
-        r["zeq"].append(est.z_eq)
-        r["st"].append(est.status)
-        r["lrn"].append(est.learning)
-        r["f"].append(fault)
-        r["tau"].append(tau)
-        r["sat"].append(ctrl.saturated)
-        qr, vr, ar = ctrl.reference
-        r["qr"].append(qr)
-        r["vr"].append(vr)
-        r["ar"].append(ar)
-        plant.step(tau, fault)
-        y = plant.measure()
-        est = observer.update(y, tau, seconds((k + 1) * dt_ns))
+    observer.reset(y)
+    loop = closed_loop.run if compiled else tick_loop
+    rec = loop(plant, inj, observer, ctrl, y, n, dt_ns)
     wall = time.perf_counter() - wall0
     if save_weights:
         observer.save_weights(save_weights)
-    # Evaluation only, after the loop (it does not cost loop time): the true Delta of eq. 3.
-    r["d"] = [tuple(uncertainty(q, qd, scale)) for q, qd in zip(r["q"], r["qd"], strict=False)]
-    a = {k: np.array(v, dtype=float) for k, v in rec.items() if k not in ("sat", "st", "lrn")}
+    cl = closed_loop
+
+    def col(off):
+        return np.ascontiguousarray(rec[:, off : off + 3])
+
     onset = inj.onset if inj.onset is not None else float("nan")
     return Series(
         mode=ctrl.params.mode,
         t=np.array([seconds(k * dt_ns) for k in range(n)]),
-        q=a["q"],
-        qd=a["qd"],
-        y=a["y"],
-        x1_hat=a["x1"],
-        x2_hat=a["x2"],
-        delta_hat=a["dh"],
-        delta=a["d"],
-        fault_hat=a["fh"],
-        z_eq=a["zeq"],
-        fault=a["f"],
-        tau=a["tau"],
-        saturated=np.array(rec["sat"], dtype=bool),
-        q_ref=a["qr"],
-        qd_ref=a["vr"],
-        qdd_ref=a["ar"],
-        status=np.array(rec["st"], dtype=int),
-        detection_time=np.array(est.detection_time, dtype=float),
-        learning=np.array(rec["lrn"], dtype=bool),
+        q=col(cl.Q),
+        qd=col(cl.QD),
+        y=col(cl.Y),
+        x1_hat=col(cl.X1),
+        x2_hat=col(cl.X2),
+        delta_hat=col(cl.DELTA_HAT),
+        delta=col(cl.DELTA),
+        fault_hat=col(cl.FAULT_HAT),
+        z_eq=col(cl.Z_EQ),
+        fault=col(cl.FAULT),
+        tau=col(cl.TAU),
+        saturated=col(cl.SATURATED) != 0.0,
+        q_ref=col(cl.Q_REF),
+        qd_ref=col(cl.QD_REF),
+        qdd_ref=col(cl.QDD_REF),
+        status=col(cl.STATUS).astype(int),
+        detection_time=np.array(observer.estimate().detection_time, dtype=float),
+        learning=rec[:, cl.LEARNING] != 0.0,
         fault_onset=float(onset),
         wall_time=wall,
         info={
@@ -244,6 +242,7 @@ def run(sc: Scenario, duration: float | None = None, save_weights=None) -> Serie
             "diverged": plant.diverged,
             "saturation_counts": list(ctrl.saturation_counts),
             "ticks": n,
+            "compiled": compiled,
             # The diagnosis' own view (campaign scoring): thresholds (rad/s^2), the time
             # it was armed and the time each joint's flag was raised (s, nan = none).
             "thresholds": list(observer.diag.thresholds),

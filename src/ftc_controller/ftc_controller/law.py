@@ -20,13 +20,16 @@ attributes ``x2_hat``, ``delta_hat``, ``fault_hat`` (e.g. ``ftc_observers``'
 ``Estimate``), or a plain tuple ``(x2_hat, delta_hat, fault_hat)``.
 
 :class:`SafeHold` is what the node does when estimates stop (see its docstring).
-Pure-Python floats throughout: this runs at 1 kHz and numpy calls cost ~1 us each.
+The arithmetic of a tick, :func:`computed_torque`, is compiled (numba) on 3-tuples: the
+controller node and the headless loop of ``ftc_analysis`` call this one function.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from numba import njit
 
 from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build
@@ -231,6 +234,10 @@ def params_from_values(values: dict | None = None) -> ControllerParams:
     return build(ControllerParams, NODE_PARAMETERS, values)
 
 
+def _floats(v):
+    return float(v[0]), float(v[1]), float(v[2])
+
+
 def unpack_estimate(est):
     """(x2_hat, delta_hat, fault_hat) of an ``Estimate``-like object or a 3-tuple of 3-tuples."""
     try:
@@ -238,6 +245,37 @@ def unpack_estimate(est):
     except AttributeError:
         x2, d, f = est
         return x2, d, f
+
+
+@njit(cache=True)
+def _clip(x: float, lim: float):
+    c = min(max(x, -lim), lim)
+    return c, c != x
+
+
+@njit(cache=True)
+def computed_torque(use_nn, use_fault, kp, kv, limits, ref, y, x2, dh, fh):
+    """Eq. 24-26 at one tick: (tau saturated, raw tau, per-joint clipped flags), N*m.
+
+    ``ref`` = (q_d, qd_d, qdd_d); ``y`` (rad), ``x2`` (rad/s), ``dh`` = Delta_hat and
+    ``fh`` = phi_hat (rad/s^2) as 3-tuples; ``use_nn``/``use_fault`` select eq. 25/26.
+    """
+    qd_, vd, ad = ref
+    # Commanded acceleration of eq. 24 minus the compensated disturbance (eq. 25, 26).
+    v0 = ad[0] + kv[0] * (vd[0] - x2[0]) + kp[0] * (qd_[0] - y[0])
+    v1 = ad[1] + kv[1] * (vd[1] - x2[1]) + kp[1] * (qd_[1] - y[1])
+    v2 = ad[2] + kv[2] * (vd[2] - x2[2]) + kp[2] * (qd_[2] - y[2])
+    if use_nn:
+        v0, v1, v2 = v0 - dh[0], v1 - dh[1], v2 - dh[2]
+    if use_fault:
+        v0, v1, v2 = v0 - fh[0], v1 - fh[1], v2 - fh[2]
+    m, h = mass_and_bias(y, x2)
+    mv = mass_times(m, (v0, v1, v2))
+    raw = (mv[0] + h[0], mv[1] + h[1], mv[2] + h[2])
+    c0, s0 = _clip(raw[0], limits[0])
+    c1, s1 = _clip(raw[1], limits[1])
+    c2, s2 = _clip(raw[2], limits[2])
+    return (c0, c1, c2), raw, (s0, s1, s2)
 
 
 def saturate(tau, limits):
@@ -292,20 +330,20 @@ class FTCController:
     def torque(self, t: float, y, estimate):
         """Torque command tau (N*m, 3-tuple, saturated) at time t (s) for measurement y (rad)."""
         x2, dh, fh = unpack_estimate(estimate)
-        qd_, vd, ad = ref = self.reference_at(t)
+        ref = self.reference_at(t)
         self.reference = ref
-        kp, kv = self._kp, self._kv
-        # Commanded acceleration of eq. 24 minus the compensated disturbance (eq. 25, 26).
-        v = [ad[i] + kv[i] * (vd[i] - x2[i]) + kp[i] * (qd_[i] - y[i]) for i in range(3)]
-        if self._use_nn:
-            v = [v[i] - dh[i] for i in range(3)]
-        if self._use_fault:
-            v = [v[i] - fh[i] for i in range(3)]
-        m, h = mass_and_bias(y, x2)
-        mv = mass_times(m, tuple(v))
-        raw = (mv[0] + h[0], mv[1] + h[1], mv[2] + h[2])
-        self.raw_torque = raw
-        tau, self.saturated = saturate(raw, self._limits)
+        tau, self.raw_torque, self.saturated = computed_torque(
+            self._use_nn,
+            self._use_fault,
+            self._kp,
+            self._kv,
+            self._limits,
+            ref,
+            _floats(y),
+            _floats(x2),
+            _floats(dh),
+            _floats(fh),
+        )
         for i in range(3):
             self.saturation_counts[i] += self.saturated[i]
         return tau

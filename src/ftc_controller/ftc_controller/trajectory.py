@@ -18,13 +18,16 @@ Why this one:
   normal operation, meets the same states after the fault at 10 s, and errors
   before and after the fault compare like with like.
 
-Units: rad, rad/s, rad/s^2, Hz.  Pure-Python floats (this runs at 1 kHz).
+Units: rad, rad/s, rad/s^2, Hz.  :func:`reference` and :func:`blend` are compiled (numba):
+the controller node and the headless loop of ``ftc_analysis`` call the same code.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from numba import njit
 
 #: Defaults of the trajectory (also the node parameters' defaults).
 DEFAULT_AMPLITUDE = (0.6, 0.4, 0.3)  # rad
@@ -58,13 +61,43 @@ class Trajectory:
 
     def sample(self, t: float):
         """(q_d, qd_d, qdd_d) at time t (s), each a 3-tuple (rad, rad/s, rad/s^2)."""
-        q, qd, qdd = [], [], []
-        for q0, a, w in zip(self._q0, self._a, self._w, strict=False):
-            s, c = math.sin(w * t), math.cos(w * t)
-            q.append(q0 + a * (1.0 - c))
-            qd.append(a * w * s)
-            qdd.append(a * w * w * c)
-        return tuple(q), tuple(qd), tuple(qdd)
+        return reference(self._q0, self._a, self._w, float(t))
+
+
+@njit(cache=True)
+def _joint(q0: float, a: float, w: float, t: float):
+    s, c = math.sin(w * t), math.cos(w * t)
+    return q0 + a * (1.0 - c), a * w * s, a * w * w * c
+
+
+@njit(cache=True)
+def reference(q0, amplitude, omega, t: float):
+    """(q_d, qd_d, qdd_d) of the module docstring at t (s); ``omega`` = 2 pi f (rad/s)."""
+    j0 = _joint(q0[0], amplitude[0], omega[0], t)
+    j1 = _joint(q0[1], amplitude[1], omega[1], t)
+    j2 = _joint(q0[2], amplitude[2], omega[2], t)
+    return (j0[0], j1[0], j2[0]), (j0[1], j1[1], j2[1]), (j0[2], j1[2], j2[2])
+
+
+@njit(cache=True)
+def blend(t: float, t0: float, q_hold, duration: float, q, qd, qdd):
+    """:meth:`ResumeBlend.apply`: the reference (q, qd, qdd) blended from ``q_hold`` (rad)."""
+    T = duration
+    u = min(max((t - t0) / T, 0.0), 1.0)
+    u2 = u * u
+    s = u * u2 * (10.0 - 15.0 * u + 6.0 * u2)
+    ds = u2 * (30.0 - 60.0 * u + 30.0 * u2) / T
+    dds = u * (60.0 - 180.0 * u + 120.0 * u2) / (T * T)
+    d0, d1, d2 = q[0] - q_hold[0], q[1] - q_hold[1], q[2] - q_hold[2]
+    return (
+        (q_hold[0] + s * d0, q_hold[1] + s * d1, q_hold[2] + s * d2),
+        (s * qd[0] + ds * d0, s * qd[1] + ds * d1, s * qd[2] + ds * d2),
+        (
+            s * qdd[0] + 2.0 * ds * qd[0] + dds * d0,
+            s * qdd[1] + 2.0 * ds * qd[1] + dds * d1,
+            s * qdd[2] + 2.0 * ds * qd[2] + dds * d2,
+        ),
+    )
 
 
 class ResumeBlend:
@@ -79,7 +112,8 @@ class ResumeBlend:
     """
 
     def __init__(self, t0: float, q_hold, duration: float):
-        self.t0, self.q_hold, self.duration = t0, tuple(q_hold), duration
+        self.t0, self.duration = float(t0), float(duration)
+        self.q_hold = tuple(float(x) for x in q_hold)
 
     def done(self, t: float) -> bool:
         return self.duration <= 0.0 or t >= self.t0 + self.duration
@@ -87,15 +121,4 @@ class ResumeBlend:
     def apply(self, t: float, ref):
         """The blended (q, qd, qdd) at t for the reference sample ``ref``."""
         q, qd, qdd = ref
-        T = self.duration
-        u = min(max((t - self.t0) / T, 0.0), 1.0)
-        u2 = u * u
-        s = u * u2 * (10.0 - 15.0 * u + 6.0 * u2)
-        ds = u2 * (30.0 - 60.0 * u + 30.0 * u2) / T
-        dds = u * (60.0 - 180.0 * u + 120.0 * u2) / (T * T)
-        d = [q[i] - self.q_hold[i] for i in range(3)]
-        return (
-            tuple(self.q_hold[i] + s * d[i] for i in range(3)),
-            tuple(s * qd[i] + ds * d[i] for i in range(3)),
-            tuple(s * qdd[i] + 2.0 * ds * qd[i] + dds * d[i] for i in range(3)),
-        )
+        return blend(float(t), self.t0, self.q_hold, self.duration, q, qd, qdd)

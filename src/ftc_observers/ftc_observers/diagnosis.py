@@ -24,9 +24,79 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 NAN = float("nan")
 
 PHASE_STARTUP, PHASE_CALIBRATING, PHASE_ARMED = "startup", "calibrating", "armed"
+PHASES = (PHASE_STARTUP, PHASE_CALIBRATING, PHASE_ARMED)
+
+# Both diagnosers keep their state in one float array (compiled updates, numba), at these
+# offsets (3 values per joint/actuator from each offset unless noted).
+PHASE, ARMED_TIME, AUX = 0, 1, 2  # phase code (index in PHASES), s, one scalar (see below)
+THR, STATUS, ONSET, FLAG, RUN, MARK = 3, 6, 9, 12, 15, 18
+# FaultDiagnoser: AUX = calibration start (s), MARK = start of the current run (s), then
+# PEAK = the calibration window's largest |φ̂| (rad/s²).
+PEAK = 21
+CALIBRATED_SIZE = 24
+# NoiseModelDiagnoser: AUX = suspect (0/1), MARK = last quiet tick (s); the actuator-space
+# test: A_THR .. A_MARK, and TORQUE = τ̂_f (N·m).
+A_THR, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, TORQUE = 21, 24, 27, 30, 33, 36, 39
+NOISE_MODEL_SIZE = 42
+
+
+def _new_state(size: int) -> np.ndarray:
+    """A cleared state: phase startup, thresholds inf, times nan, counters and flags 0."""
+    s = np.zeros(size)
+    s[ARMED_TIME] = NAN
+    s[THR : THR + 3] = math.inf
+    s[ONSET : MARK + 3] = NAN
+    s[RUN : RUN + 3] = 0.0
+    if size == CALIBRATED_SIZE:
+        s[AUX] = NAN  # calibration start
+    else:
+        s[A_THR : A_THR + 3] = math.inf
+        s[A_ONSET : A_MARK + 3] = NAN
+        s[A_RUN : A_RUN + 3] = 0.0
+    return s
+
+
+def _triple(s, off: int, cast=float) -> tuple:
+    return cast(s[off]), cast(s[off + 1]), cast(s[off + 2])
+
+
+@njit(cache=True)
+def calibrated_update(s, t, phi_hat, learning, startup, calibration, factor, floor, persistence):
+    """One tick of :class:`FaultDiagnoser` on its state array ``s`` (module docstring)."""
+    if s[PHASE] == 0.0:
+        if t >= startup and not learning:
+            s[PHASE] = 1.0
+            s[AUX] = t
+        else:
+            return
+    if s[PHASE] == 1.0:
+        for i in range(3):
+            a = abs(phi_hat[i])
+            if a > s[PEAK + i]:
+                s[PEAK + i] = a
+        if t - s[AUX] >= calibration - 1e-9:
+            for i in range(3):
+                s[THR + i] = factor * s[PEAK + i] + floor
+            s[PHASE] = 2.0
+            s[ARMED_TIME] = t
+        return
+    for i in range(3):
+        if s[STATUS + i] != 0.0:
+            continue
+        if abs(phi_hat[i]) > s[THR + i]:
+            if s[RUN + i] == 0.0:
+                s[MARK + i] = t
+            s[RUN + i] += 1.0
+            if s[RUN + i] >= persistence:
+                s[STATUS + i], s[ONSET + i], s[FLAG + i] = 1.0, s[MARK + i], t
+        else:
+            s[RUN + i] = 0.0
 
 
 class FaultDiagnoser:
@@ -65,53 +135,90 @@ class FaultDiagnoser:
         self.reset()
 
     def reset(self) -> None:
-        self.phase = PHASE_STARTUP
-        self.calibration_start = NAN
-        self.armed_time = NAN
-        self._peak = [0.0, 0.0, 0.0]
-        self.thresholds = (math.inf, math.inf, math.inf)
-        self._run = [0, 0, 0]
-        self._run_start = [NAN, NAN, NAN]
-        self.status = (0, 0, 0)
-        self.onset = (NAN, NAN, NAN)  # identified onset (s)
-        self.flag_time = (NAN, NAN, NAN)  # time the detection was declared (s)
+        self.state = _new_state(CALIBRATED_SIZE)
+
+    phase = property(lambda self: PHASES[int(self.state[PHASE])])
+    calibration_start = property(lambda self: float(self.state[AUX]))
+    armed_time = property(lambda self: float(self.state[ARMED_TIME]))
+    #: Detection thresholds (rad/s²), inf until armed.
+    thresholds = property(lambda self: _triple(self.state, THR))
+    status = property(lambda self: _triple(self.state, STATUS, int))
+    #: Identified onset (s), nan = none.
+    onset = property(lambda self: _triple(self.state, ONSET))
+    #: Time the detection was declared (s), nan = none.
+    flag_time = property(lambda self: _triple(self.state, FLAG))
 
     def update(self, t: float, phi_hat, learning: bool):
         """Feed φ̂ at time t (s); return (status, onset) per joint (0/1, s or nan)."""
-        if self.phase == PHASE_STARTUP:
-            if t >= self.startup_time and not learning:
-                self.phase = PHASE_CALIBRATING
-                self.calibration_start = t
-            else:
-                return self.status, self.onset
-        if self.phase == PHASE_CALIBRATING:
-            pk = self._peak
-            for i in range(3):
-                a = abs(phi_hat[i])
-                if a > pk[i]:
-                    pk[i] = a
-            if t - self.calibration_start >= self.calibration_time - 1e-9:
-                self.thresholds = tuple(self.factor * p + self.floor for p in pk)
-                self.phase = PHASE_ARMED
-                self.armed_time = t
-            return self.status, self.onset
-        status, onset, flag = list(self.status), list(self.onset), list(self.flag_time)
-        changed = False
-        for i in range(3):
-            if status[i]:
-                continue
-            if abs(phi_hat[i]) > self.thresholds[i]:
-                if self._run[i] == 0:
-                    self._run_start[i] = t
-                self._run[i] += 1
-                if self._run[i] >= self.persistence:
-                    status[i], onset[i], flag[i] = 1, self._run_start[i], t
-                    changed = True
-            else:
-                self._run[i] = 0
-        if changed:
-            self.status, self.onset, self.flag_time = tuple(status), tuple(onset), tuple(flag)
+        calibrated_update(
+            self.state,
+            float(t),
+            (float(phi_hat[0]), float(phi_hat[1]), float(phi_hat[2])),
+            bool(learning),
+            *self.config(),
+        )
         return self.status, self.onset
+
+    def config(self) -> tuple:
+        """The parameters as :func:`calibrated_update` takes them."""
+        return (
+            self.startup_time,
+            self.calibration_time,
+            self.factor,
+            self.floor,
+            float(self.persistence),
+        )
+
+
+@njit(cache=True)
+def _threshold_test(s, t, r, thr, st, on, fl, run, quiet, persistence):
+    """Latched test |r_i| > thr_i on ``persistence`` ticks at state offsets st..quiet; returns
+    whether any unflagged residual is above its threshold."""
+    above = False
+    for i in range(3):
+        if s[st + i] != 0.0:
+            continue
+        a = abs(r[i])
+        if a > thr[i]:
+            above = True
+            s[run + i] += 1.0
+            if s[run + i] >= persistence:
+                s[st + i], s[on + i], s[fl + i] = 1.0, s[quiet + i], t
+        else:
+            s[run + i] = 0.0
+            if a <= 0.5 * thr[i]:
+                s[quiet + i] = t
+    return above
+
+
+@njit(cache=True)
+def noise_model_update(s, t, d_hat, m, use_mass, sigma, torque_bound, z, persistence, startup):
+    """One tick of :class:`NoiseModelDiagnoser` on its state array ``s``; ``m`` is the upper
+    triangle of M(q̂) (kg·m², used when ``use_mass``)."""
+    if s[PHASE] == 0.0:
+        if t < startup:
+            return
+        s[PHASE] = 2.0
+        s[ARMED_TIME] = t
+    thr = (s[THR], s[THR + 1], s[THR + 2])
+    above = _threshold_test(s, t, d_hat, thr, STATUS, ONSET, FLAG, RUN, MARK, persistence)
+    if use_mass:
+        m11, m12, m13, m22, m23, m33 = m
+        rows = ((m11, m12, m13), (m12, m22, m23), (m13, m23, m33))
+        for i in range(3):
+            r = rows[i]
+            s[TORQUE + i] = r[0] * d_hat[0] + r[1] * d_hat[1] + r[2] * d_hat[2]
+            a0, a1, a2 = r[0] * sigma[0], r[1] * sigma[1], r[2] * sigma[2]
+            s[A_THR + i] = torque_bound[i] + z * math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        tq = (s[TORQUE], s[TORQUE + 1], s[TORQUE + 2])
+        athr = (s[A_THR], s[A_THR + 1], s[A_THR + 2])
+        if _threshold_test(s, t, tq, athr, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, persistence):
+            above = True
+    flagged = False
+    for i in range(3):
+        if s[STATUS + i] != 0.0 or s[A_STATUS + i] != 0.0:
+            flagged = True
+    s[AUX] = 1.0 if (above or flagged) else 0.0
 
 
 class NoiseModelDiagnoser:
@@ -167,7 +274,7 @@ class NoiseModelDiagnoser:
         self.startup_time = float(startup_time)
         self.model_bound = tuple(float(b) for b in model_bound)
         self.torque_bound = tuple(float(b) for b in torque_bound)
-        self.thresholds = tuple(
+        self._thresholds = tuple(
             b + self.z * s for b, s in zip(self.model_bound, self.sigma, strict=True)
         )
         rates = []
@@ -179,70 +286,41 @@ class NoiseModelDiagnoser:
         self.reset()
 
     def reset(self) -> None:
-        self.phase = PHASE_STARTUP
-        self.armed_time = NAN
-        self.suspect = False
-        self.status = (0, 0, 0)
-        self.onset = (NAN, NAN, NAN)
-        self.flag_time = (NAN, NAN, NAN)
-        self.actuator_status = (0, 0, 0)
-        self.actuator_onset = (NAN, NAN, NAN)
-        self.actuator_flag_time = (NAN, NAN, NAN)
-        self.torque_thresholds = (math.inf,) * 3
-        self.torque_fault = (0.0, 0.0, 0.0)
-        self._run = [0, 0, 0]
-        self._quiet = [NAN, NAN, NAN]  # last tick with |residual| <= threshold / 2 (s)
-        self._trun = [0, 0, 0]
-        self._tquiet = [NAN, NAN, NAN]
+        self.state = _new_state(NOISE_MODEL_SIZE)
+        self.state[THR : THR + 3] = self._thresholds
 
-    def _test(self, t, r, thr, status, onset, flag, run, quiet):
-        changed, above = False, False
-        for i in range(3):
-            if status[i]:
-                continue
-            a = abs(r[i])
-            if a > thr[i]:
-                above = True
-                run[i] += 1
-                if run[i] >= self.persistence:
-                    status[i], onset[i], flag[i] = 1, quiet[i], t
-                    changed = True
-            else:
-                run[i] = 0
-                if a <= 0.5 * thr[i]:
-                    quiet[i] = t
-        return changed, above
+    phase = property(lambda self: PHASES[int(self.state[PHASE])])
+    armed_time = property(lambda self: float(self.state[ARMED_TIME]))
+    #: True while a residual is above its threshold, and once a joint is flagged.
+    suspect = property(lambda self: bool(self.state[AUX]))
+    #: Acceleration-view thresholds (rad/s²), flags, onset estimates and flag times (s).
+    thresholds = property(lambda self: _triple(self.state, THR))
+    status = property(lambda self: _triple(self.state, STATUS, int))
+    onset = property(lambda self: _triple(self.state, ONSET))
+    flag_time = property(lambda self: _triple(self.state, FLAG))
+    #: Actuator view: thresholds (N·m, inf until the first update with M), flags, onset
+    #: estimates, flag times (s), and the torque-space estimate τ̂_f = M(q̂) d̂ (N·m).
+    torque_thresholds = property(lambda self: _triple(self.state, A_THR))
+    actuator_status = property(lambda self: _triple(self.state, A_STATUS, int))
+    actuator_onset = property(lambda self: _triple(self.state, A_ONSET))
+    actuator_flag_time = property(lambda self: _triple(self.state, A_FLAG))
+    torque_fault = property(lambda self: _triple(self.state, TORQUE))
+
+    def config(self) -> tuple:
+        """The parameters as :func:`noise_model_update` takes them (after ``m, use_mass``)."""
+        return self.sigma, self.torque_bound, self.z, float(self.persistence), self.startup_time
 
     def update(self, t: float, d_hat, mass=None):
-        """Feed d̂ (rad/s²) at t (s) and the inertia M(q̂) (3x3 nested tuples, or None for no
-        actuator-space test); return (status, onset) of the acceleration view."""
-        if self.phase == PHASE_STARTUP:
-            if t < self.startup_time:
-                return self.status, self.onset
-            self.phase, self.armed_time = PHASE_ARMED, t
-        st, on, fl = list(self.status), list(self.onset), list(self.flag_time)
-        ch, above = self._test(t, d_hat, self.thresholds, st, on, fl, self._run, self._quiet)
-        if ch:
-            self.status, self.onset, self.flag_time = tuple(st), tuple(on), tuple(fl)
-        if mass is not None:
-            s = self.sigma
-            tq, thr = [0.0] * 3, [0.0] * 3
-            for i in range(3):
-                m = mass[i]
-                tq[i] = m[0] * d_hat[0] + m[1] * d_hat[1] + m[2] * d_hat[2]
-                sd = math.sqrt((m[0] * s[0]) ** 2 + (m[1] * s[1]) ** 2 + (m[2] * s[2]) ** 2)
-                thr[i] = self.torque_bound[i] + self.z * sd
-            self.torque_fault = tuple(tq)
-            self.torque_thresholds = tuple(thr)
-            st, on, fl = (
-                list(self.actuator_status),
-                list(self.actuator_onset),
-                list(self.actuator_flag_time),
-            )
-            ch, tabove = self._test(t, tq, thr, st, on, fl, self._trun, self._tquiet)
-            above = above or tabove
-            if ch:
-                self.actuator_status = tuple(st)
-                self.actuator_onset, self.actuator_flag_time = tuple(on), tuple(fl)
-        self.suspect = above or any(self.status) or any(self.actuator_status)
+        """Feed d̂ (rad/s²) at t (s) and the inertia M(q̂) (kg·m²: its 3 rows, or its upper
+        triangle m11, m12, m13, m22, m23, m33; None for no actuator-space test); return
+        (status, onset) of the acceleration view."""
+        if mass is None:
+            m = (0.0,) * 6
+        elif len(mass) == 3:  # rows of M
+            m = (mass[0][0], mass[0][1], mass[0][2], mass[1][1], mass[1][2], mass[2][2])
+        else:
+            m = mass
+        m = tuple(float(x) for x in m)
+        d = (float(d_hat[0]), float(d_hat[1]), float(d_hat[2]))
+        noise_model_update(self.state, float(t), d, m, mass is not None, *self.config())
         return self.status, self.onset

@@ -33,7 +33,9 @@ Unlike the super-twisting observer, the ESO is linear: it has no gain α that a 
 stay below for the sliding mode to hold, so any fault the torque limits allow keeps x̂2
 bounded and is reconstructed (with the lag of bandwidth ω0).
 
-Pure Python on 3-tuples per tick; numpy only at construction.
+The step, :func:`eso_step`, is compiled (numba) on one state array (offsets ``Y``, ``X1``,
+``X2``, ``D``, ``D1``, 3 values each) and a 3 x 4 gain array; numpy designs the gains at
+construction.
 """
 
 from __future__ import annotations
@@ -41,8 +43,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from puma560_model.akb_model import nominal_acceleration
+
+#: Offsets in the state array of :func:`eso_step`: last measurement y (rad), x̂1 (rad),
+#: x̂2 (rad/s), d̂ (rad/s²) and d̂' (rad/s³, order 2).
+Y, X1, X2, D, D1 = 0, 3, 6, 9, 12
+STATE_SIZE = 15
 
 
 def _step_matrix(order: int, h: float) -> np.ndarray:
@@ -117,6 +125,37 @@ def design_bandwidth(
     return lo
 
 
+@njit(cache=True)
+def eso_step(s, gains, y_new, u, delta_hat, h):
+    """Advance the state ``s`` t_{k-1} -> t_k with y_k (rad), torque u (N·m) and Δ̂ (rad/s²)
+    held over the step of h (s); ``gains``: (l1, l2, l3, l4) per joint (l4 = 0 for order 1).
+    Returns (x̂1, x̂2, d̂) at t_k as 3-tuples."""
+    f = nominal_acceleration((s[X1], s[X1 + 1], s[X1 + 2]), (s[X2], s[X2 + 1], s[X2 + 2]), u)
+    hh = 0.5 * h * h
+    h3 = hh * h / 3.0
+    for i in range(3):
+        x1, x2, d, d1 = s[X1 + i], s[X2 + i], s[D + i], s[D1 + i]
+        a = f[i] + delta_hat[i] + d
+        p1 = x1 + h * x2 + hh * a + h3 * d1
+        p2 = x2 + h * a + hh * d1
+        pd = d + h * d1
+        nu = y_new[i] - p1
+        s[X1 + i] = p1 + gains[i, 0] * nu
+        s[X2 + i] = p2 + gains[i, 1] * nu
+        s[D + i] = pd + gains[i, 2] * nu
+        s[D1 + i] = d1 + gains[i, 3] * nu
+        s[Y + i] = y_new[i]
+    return (
+        (s[X1], s[X1 + 1], s[X1 + 2]),
+        (s[X2], s[X2 + 1], s[X2 + 2]),
+        (s[D], s[D + 1], s[D + 2]),
+    )
+
+
+def _triple(s, off: int) -> tuple:
+    return float(s[off]), float(s[off + 1]), float(s[off + 2])
+
+
 class ExtendedStateObserver:
     """The observer of the module docstring for the 3 joints.
 
@@ -139,45 +178,41 @@ class ExtendedStateObserver:
         if not all(b > 0.0 and b * h < 2.0 for b in self.bandwidths):
             raise ValueError(f"ESO bandwidths must be in (0, 2/h), got {self.bandwidths}")
         self.order = order
+        self.gains = np.zeros((3, 4))
         self._gain_h = None
-        self._gains(h)
+        self.state = np.zeros(STATE_SIZE)
+        self.set_step(h)
         self.reset((0.0, 0.0, 0.0))
 
-    def _gains(self, h: float):
+    def set_step(self, h: float) -> np.ndarray:
+        """The gains (3 x 4) for a step of h (s), recomputed only when h changes."""
         if self._gain_h != h:
             self._gain_h = h
-            g = [eso_gains(b, h, self.order) for b in self.bandwidths]
-            self.gains = tuple(tuple(x) + (0.0,) * (4 - len(x)) for x in g)
+            for i, b in enumerate(self.bandwidths):
+                g = eso_gains(b, h, self.order)
+                self.gains[i, :] = tuple(g) + (0.0,) * (4 - len(g))
         return self.gains
 
     def reset(self, y0) -> None:
         """x̂1 = y0 (rad), x̂2 = 0, d̂ = 0 (and d̂' = 0)."""
-        self.y = tuple(float(v) for v in y0)
-        self.x1 = self.y
-        self.x2 = (0.0, 0.0, 0.0)
-        self.d = (0.0, 0.0, 0.0)
-        self.d1 = (0.0, 0.0, 0.0)
+        s = self.state
+        s[:] = 0.0
+        s[Y : Y + 3] = s[X1 : X1 + 3] = [float(v) for v in y0]
+
+    y = property(lambda self: _triple(self.state, Y), doc="last measurement (rad)")
+    x1 = property(lambda self: _triple(self.state, X1), doc="x̂1 (rad)")
+    x2 = property(lambda self: _triple(self.state, X2), doc="x̂2 (rad/s)")
+    d = property(lambda self: _triple(self.state, D), doc="d̂ (rad/s²)")
+    d1 = property(lambda self: _triple(self.state, D1), doc="d̂' (rad/s³)")
 
     def step(self, y_new, u, delta_hat, h: float):
         """Advance t_{k-1} -> t_k with y_k (rad), torque u (N·m) and Δ̂ (rad/s²) held over
         the step.  Returns (x̂1, x̂2, d̂) at t_k as 3-tuples."""
-        gains = self._gains(h)
-        x1, x2, d, d1 = self.x1, self.x2, self.d, self.d1
-        f = nominal_acceleration(x1, x2, u)
-        hh = 0.5 * h * h
-        h3 = hh * h / 3.0
-        n1, n2, nd, nd1 = [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3
-        for i in range(3):
-            a = f[i] + delta_hat[i] + d[i]
-            p1 = x1[i] + h * x2[i] + hh * a + h3 * d1[i]
-            p2 = x2[i] + h * a + hh * d1[i]
-            pd = d[i] + h * d1[i]
-            nu = y_new[i] - p1
-            l1, l2, l3, l4 = gains[i]
-            n1[i] = p1 + l1 * nu
-            n2[i] = p2 + l2 * nu
-            nd[i] = pd + l3 * nu
-            nd1[i] = d1[i] + l4 * nu
-        self.y = (float(y_new[0]), float(y_new[1]), float(y_new[2]))
-        self.x1, self.x2, self.d, self.d1 = tuple(n1), tuple(n2), tuple(nd), tuple(nd1)
-        return self.x1, self.x2, self.d
+        f3 = _f3
+        return eso_step(
+            self.state, self.set_step(float(h)), f3(y_new), f3(u), f3(delta_hat), float(h)
+        )
+
+
+def _f3(v) -> tuple:
+    return float(v[0]), float(v[1]), float(v[2])

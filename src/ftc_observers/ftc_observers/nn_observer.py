@@ -28,7 +28,10 @@ learning reduces ω̃.  After the learning phase the weights are frozen as W0, V
 Δ̂ = W0 σ(V0 x̄) (eq. 13-14).  The paper feeds the measured velocity x2; this system
 measures positions only, so the pipeline passes the super-twisting estimate x̂2.
 
-All updates are forward Euler over the graph step h.
+All updates are forward Euler over the graph step h.  :func:`nn_output`,
+:func:`nn_state_step` and :func:`nn_learn` are compiled (numba) loops over the weight arrays,
+summed in index order: the observer node and the headless loop of ``ftc_analysis`` call the
+same functions.
 """
 
 from __future__ import annotations
@@ -36,11 +39,71 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from puma560_model.akb_model import nominal_acceleration
 
 N_INPUTS = 10  # 3 positions, 3 velocities, 3 torques, bias
 WEIGHTS_FORMAT = 1  # version of the .npz layout
+
+
+@njit(cache=True)
+def nn_output(V, W, inv_s, xbar, sig, x1, x2, u):
+    """Δ̂ = Ŵ σ̄(V̂ x̄) (eq. 9/14, rad/s²) as a 3-tuple; fills ``xbar`` (N_INPUTS) and ``sig``
+    (hidden) for :func:`nn_learn`.  ``inv_s``: the 9 reciprocal input scales."""
+    for i in range(3):
+        xbar[i] = x1[i] * inv_s[i]
+        xbar[3 + i] = x2[i] * inv_s[3 + i]
+        xbar[6 + i] = u[i] * inv_s[6 + i]
+    xbar[9] = 1.0
+    nh, ni = V.shape
+    u0 = u1 = u2 = 0.0
+    for j in range(nh):
+        a = 0.0
+        for k in range(ni):
+            a += V[j, k] * xbar[k]
+        sj = 1.0 / (1.0 + math.exp(-a))
+        sig[j] = sj
+        c = sj - 0.5
+        u0 += W[0, j] * c
+        u1 += W[1, j] * c
+        u2 += W[2, j] * c
+    return u0 + W[0, nh], u1 + W[1, nh], u2 + W[2, nh]
+
+
+@njit(cache=True)
+def nn_state_step(omega, k, x1, x2, u, U, h):
+    """Euler step of eq. 8 over h (s) of ``omega`` (rad/s, in place) with U (rad/s²) held;
+    ``k`` the observer gains (1/s).  Returns ω⁺ as a 3-tuple."""
+    f = nominal_acceleration(x1, (omega[0], omega[1], omega[2]), u)
+    for i in range(3):
+        w = omega[i]
+        omega[i] = w + h * (-k[i] * (w - x2[i]) + f[i] + U[i])
+    return omega[0], omega[1], omega[2]
+
+
+@njit(cache=True)
+def nn_learn(V, W, xbar, sig, inv_k, rho, err, h):
+    """Euler step of eq. 10-11 over h (s), ω̃ = ``err`` (rad/s), at the x̄ and σ of the last
+    :func:`nn_output`; ``inv_k`` = 1/k, ``rho`` = ρ1..ρ4."""
+    g0, g1, g2 = err[0] * inv_k[0], err[1] * inv_k[1], err[2] * inv_k[2]  # -∂J/∂U
+    norm = math.sqrt(err[0] * err[0] + err[1] * err[1] + err[2] * err[2])
+    cw = 1.0 - h * rho[1] * norm
+    cv = 1.0 - h * rho[3] * norm
+    a1, a3 = h * rho[0], h * rho[2]
+    nh, ni = V.shape
+    for j in range(nh):
+        sj = sig[j]
+        back = sj * (1.0 - sj) * (W[0, j] * g0 + W[1, j] * g1 + W[2, j] * g2)  # -∂J/∂(V̂x̄)_j
+        for k in range(ni):
+            V[j, k] = V[j, k] * cv + a3 * (back * xbar[k])
+        c = sj - 0.5
+        W[0, j] = W[0, j] * cw + a1 * (g0 * c)
+        W[1, j] = W[1, j] * cw + a1 * (g1 * c)
+        W[2, j] = W[2, j] * cw + a1 * (g2 * c)
+    W[0, nh] = W[0, nh] * cw + a1 * g0
+    W[1, nh] = W[1, nh] * cw + a1 * g1
+    W[2, nh] = W[2, nh] * cw + a1 * g2
 
 
 class NNUncertaintyObserver:
@@ -85,8 +148,13 @@ class NNUncertaintyObserver:
         self.input_scale = tuple(float(v) for v in input_scale)
         self.init_scale = float(init_scale)
         self.seed = int(seed)
-        self._inv_k = np.array([1.0 / v for v in self.k])
-        self._inv_s = np.repeat(1.0 / np.array(self.input_scale), 3)
+        self.inv_k = np.array([1.0 / v for v in self.k])
+        self.inv_s = np.repeat(1.0 / np.array(self.input_scale), 3)
+        self.rho_array = np.array(self.rho)
+        self.k_array = np.array(self.k)
+        self.xbar = np.zeros(N_INPUTS)
+        self.sig = np.full(self.hidden, 0.5)
+        self.omega_state = np.zeros(3)
         self.init_weights()
         self.reset((0.0, 0.0, 0.0))
 
@@ -97,45 +165,35 @@ class NNUncertaintyObserver:
 
     def reset(self, omega0) -> None:
         """ω(0) (rad/s); the weights are kept."""
-        self.omega = tuple(float(v) for v in omega0)
-        self._xbar = np.empty(N_INPUTS)
-        self._xbar[9] = 1.0
-        self._sbar = np.ones(self.hidden + 1)
-        self._sig = np.full(self.hidden, 0.5)
+        self.omega_state[:] = [float(v) for v in omega0]
+
+    @property
+    def omega(self) -> tuple:
+        """ω (rad/s)."""
+        return tuple(float(v) for v in self.omega_state)
 
     def output(self, x1, x2, u):
         """Δ̂ = Ŵ σ̄(V̂ x̄) (eq. 9/14, rad/s²) as a 3-tuple; keeps x̄ and σ for :meth:`learn`."""
-        xb = self._xbar
-        xb[0:3], xb[3:6], xb[6:9] = x1, x2, u
-        xb[0:9] *= self._inv_s
-        sig = self._sig
-        np.negative(self.V @ xb, out=sig)
-        np.exp(sig, out=sig)
-        sig += 1.0
-        np.reciprocal(sig, out=sig)
-        s = self._sbar
-        np.subtract(sig, 0.5, out=s[:-1])
-        return tuple((self.W @ s).tolist())
+        return nn_output(self.V, self.W, self.inv_s, self.xbar, self.sig, _f3(x1), _f3(x2), _f3(u))
 
     def step_state(self, x1, x2, u, U, h: float):
         """Euler step of eq. 8 over h (s) with the output U used over the step; returns ω⁺."""
-        w = self.omega
-        f = nominal_acceleration(x1, w, u)
-        k = self.k
-        self.omega = tuple(w[i] + h * (-k[i] * (w[i] - x2[i]) + f[i] + U[i]) for i in range(3))
-        return self.omega
+        return nn_state_step(
+            self.omega_state, self.k_array, _f3(x1), _f3(x2), _f3(u), _f3(U), float(h)
+        )
 
     def learn(self, omega_err, h: float) -> None:
         """Euler step of eq. 10-11 over h (s), ω̃ = x2 - ω (rad/s), at the x̄ of :meth:`output`."""
-        g = np.array(omega_err) * self._inv_k  # -∂J/∂U
-        norm = math.sqrt(sum(e * e for e in omega_err))
-        r1, r2, r3, r4 = self.rho
-        s, sig = self._sbar, self._sig
-        back = sig * (1.0 - sig) * (self.W[:, :-1].T @ g)  # -∂J/∂(V̂ x̄)
-        self.W *= 1.0 - h * r2 * norm
-        self.W += (h * r1) * np.outer(g, s)
-        self.V *= 1.0 - h * r4 * norm
-        self.V += (h * r3) * np.outer(back, self._xbar)
+        nn_learn(
+            self.V,
+            self.W,
+            self.xbar,
+            self.sig,
+            self.inv_k,
+            self.rho_array,
+            _f3(omega_err),
+            float(h),
+        )
 
     # --- persistence ------------------------------------------------------------------
     def save(self, path) -> None:
@@ -170,4 +228,8 @@ class NNUncertaintyObserver:
             )
         if not (np.all(np.isfinite(W)) and np.all(np.isfinite(V))):
             raise ValueError(f"{path}: weights are not finite")
-        self.W, self.V = W, V
+        self.W[...], self.V[...] = W, V
+
+
+def _f3(v) -> tuple:
+    return float(v[0]), float(v[1]), float(v[2])

@@ -14,6 +14,10 @@ Within ``update`` (t_{k-1} -> t_k, step h):
 3. NN observer state ω (eq. 8) and, during the learning phase, eq. 10-11 with
    ω̃ = x̂2_k - ω_k: the STO's velocity estimate stands in for the unmeasured x2.
 4. diagnosis of φ̂ (:mod:`ftc_observers.diagnosis`).
+
+The tick is one compiled function, :func:`observer_step` (numba), on the state arrays of
+the parts; :class:`ObserverPipeline` holds them and :meth:`ObserverPipeline.kernel_args`
+hands them to a compiled loop (``ftc_analysis.closed_loop``), which so runs the node's code.
 """
 
 from __future__ import annotations
@@ -22,13 +26,19 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+from numba import njit
+
 from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build, period
+from ftc_observers import diagnosis as dg
+from ftc_observers import eso as es
+from ftc_observers import super_twisting as st
 from ftc_observers.diagnosis import FaultDiagnoser, NoiseModelDiagnoser
 from ftc_observers.eso import ExtendedStateObserver, design_bandwidth, disturbance_noise
-from ftc_observers.nn_observer import NNUncertaintyObserver
+from ftc_observers.nn_observer import NNUncertaintyObserver, nn_learn, nn_output, nn_state_step
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
-from puma560_model.akb_model import mass_and_bias
+from puma560_model.akb_model import inertia_terms
 from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, resolve_sensor
 
 #: Diagnosis methods: ``robust`` (extended-state observer tuned to the sensor noise,
@@ -414,6 +424,149 @@ class Estimate:
 
 ZERO = (0.0, 0.0, 0.0)
 
+# Configuration array of observer_step (floats; flags 0/1).
+C_TICK, C_ROBUST, C_IMPLICIT, C_ALPHA, C_LAMBDA, C_FILTER = 0, 1, 2, 3, 4, 5
+C_LEARN_START, C_LEARN_DURATION, C_STOP_ON_FAULT = 6, 7, 8
+C_DIAG = 9  # FaultDiagnoser.config(): 5 values
+C_RDIAG = 14  # NoiseModelDiagnoser: sigma (3), torque bound (3), z, persistence, startup
+CONFIG_SIZE = 23
+# Pipeline state array: t0, t (s), learning, stopped (learning stopped on a flagged fault),
+# trained (weights loaded), and the velocity fed to the NN (3, rad/s).
+P_T0, P_T, P_LEARNING, P_STOPPED, P_TRAINED, P_VNN = 0, 1, 2, 3, 4, 5
+PSTATE_SIZE = 8
+# Output array: the Estimate's fields, 3 values from each offset (LEARNING: 1).
+O_X1, O_X2, O_DELTA, O_FAULT, O_ZEQ, O_STATUS, O_ONSET = 0, 3, 6, 9, 12, 15, 18
+O_LEARNING, O_THR, O_TORQUE, O_ASTATUS, O_AONSET = 21, 22, 25, 28, 31
+OUT_SIZE = 34
+
+
+@njit(cache=True)
+def step_length(dt: float, tick: float) -> float:
+    """The step the observer integrates over: the tick when dt is the tick within 1e-6."""
+    return tick if abs(dt - tick) <= 1e-6 * tick else dt
+
+
+@njit(cache=True)
+def _learning(cfg, ps, t):
+    """True while eq. 10-11 run over the step from t: learning_start <= t - t0 < end."""
+    rel = t - ps[P_T0]
+    start, dur = cfg[C_LEARN_START], cfg[C_LEARN_DURATION]
+    return ps[P_TRAINED] == 0.0 and dur > 0.0 and start - 1e-9 <= rel < start + dur
+
+
+@njit(cache=True)
+def _frozen(cfg, ps, t):
+    """The weights are final (W0, V0 of eq. 13-14): loaded, no learning, or learning over."""
+    dur = cfg[C_LEARN_DURATION]
+    return ps[P_TRAINED] != 0.0 or dur <= 0.0 or t - ps[P_T0] >= cfg[C_LEARN_START] + dur
+
+
+@njit(cache=True)
+def _put(out, off, v):
+    out[off], out[off + 1], out[off + 2] = v[0], v[1], v[2]
+
+
+@njit(cache=True)
+def _times(s, off, t0):
+    """Three times (s) from a diagnoser state, shifted by t0 (the diagnoser counts from 0)."""
+    return s[off] + t0, s[off + 1] + t0, s[off + 2] + t0
+
+
+@njit(cache=True)
+def observer_step(
+    cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k, xbar, sig, omega, dgs, rds,
+    y, u, t, use_nn_velocity, nn_velocity, out,
+):  # fmt: skip
+    """One tick t_{k-1} -> t_k of the module docstring on the parts' state arrays.
+
+    ``y``: y_k (rad); ``u``: the torque over the step (N·m); ``t``: t_k (s, > the state's t);
+    ``nn_velocity`` (used when ``use_nn_velocity``): the velocity to train the NN on instead
+    of x̂2.  Writes the Estimate's fields to ``out`` (offsets O_*).
+    """
+    h = step_length(t - ps[P_T], cfg[C_TICK])
+    robust = cfg[C_ROBUST] != 0.0
+    src = eso if robust else sto  # both keep the last measurement at offset 0
+    y_prev = (src[0], src[1], src[2])
+    v_prev = (ps[P_VNN], ps[P_VNN + 1], ps[P_VNN + 2])
+    learning = ps[P_LEARNING] != 0.0
+    delta_hat = nn_output(V, W, inv_s, xbar, sig, y_prev, v_prev, u)
+    if robust:
+        x1, x2, d = es.eso_step(eso, gains, y, u, delta_hat, h)
+        fault_hat = z_eq = d
+    else:
+        x1, x2, z_eq, fault_hat = st.sto_step(
+            sto, y, u, delta_hat, h, cfg[C_ALPHA], cfg[C_LAMBDA], cfg[C_FILTER],
+            cfg[C_IMPLICIT] != 0.0,
+        )  # fmt: skip
+    w = nn_state_step(omega, k, y_prev, v_prev, u, delta_hat, h)
+    v = nn_velocity if use_nn_velocity else x2
+    stop = cfg[C_STOP_ON_FAULT] != 0.0
+    if learning and not (robust and stop and rds[dg.AUX] != 0.0):
+        nn_learn(V, W, xbar, sig, inv_k, rho, (v[0] - w[0], v[1] - w[1], v[2] - w[2]), h)
+    _put(ps, P_VNN, v)
+    ps[P_T] = t
+    t0 = ps[P_T0]
+    _put(out, O_X1, x1)
+    _put(out, O_X2, x2)
+    _put(out, O_DELTA, delta_hat)
+    _put(out, O_FAULT, fault_hat)
+    _put(out, O_ZEQ, z_eq)
+    if robust:
+        r = C_RDIAG
+        sigma = (cfg[r], cfg[r + 1], cfg[r + 2])
+        bound = (cfg[r + 3], cfg[r + 4], cfg[r + 5])
+        dg.noise_model_update(
+            rds, t - t0, d, inertia_terms(x1), True, sigma, bound, cfg[r + 6], cfg[r + 7],
+            cfg[r + 8],
+        )  # fmt: skip
+        for i in range(3):
+            if stop and (rds[dg.STATUS + i] != 0.0 or rds[dg.A_STATUS + i] != 0.0):
+                ps[P_STOPPED] = 1.0
+        ps[P_LEARNING] = 1.0 if _learning(cfg, ps, t) and ps[P_STOPPED] == 0.0 else 0.0
+        diag = rds
+        _put(out, O_TORQUE, (rds[dg.TORQUE], rds[dg.TORQUE + 1], rds[dg.TORQUE + 2]))
+        _put(out, O_ASTATUS, (rds[dg.A_STATUS], rds[dg.A_STATUS + 1], rds[dg.A_STATUS + 2]))
+        _put(out, O_AONSET, _times(rds, dg.A_ONSET, t0))
+    else:
+        ps[P_LEARNING] = 1.0 if _learning(cfg, ps, t) else 0.0
+        # The diagnosis waits for the final weights (not only for the end of the learning
+        # steps: before learning_start the NN is not learning yet, but not trained either).
+        c = C_DIAG
+        dg.calibrated_update(
+            dgs, t - t0, fault_hat, not _frozen(cfg, ps, t), cfg[c], cfg[c + 1], cfg[c + 2],
+            cfg[c + 3], cfg[c + 4],
+        )  # fmt: skip
+        diag = dgs
+        _put(out, O_TORQUE, ZERO)
+        _put(out, O_ASTATUS, ZERO)
+        _put(out, O_AONSET, (math.nan, math.nan, math.nan))
+    _put(out, O_STATUS, (diag[dg.STATUS], diag[dg.STATUS + 1], diag[dg.STATUS + 2]))
+    _put(out, O_ONSET, _times(diag, dg.ONSET, t0))
+    out[O_LEARNING] = ps[P_LEARNING]
+    _put(out, O_THR, (diag[dg.THR], diag[dg.THR + 1], diag[dg.THR + 2]))
+
+
+def _triple(a, off: int, cast=float) -> tuple:
+    return cast(a[off]), cast(a[off + 1]), cast(a[off + 2])
+
+
+def estimate_from(out) -> Estimate:
+    """The :class:`Estimate` written by :func:`observer_step` to ``out``."""
+    return Estimate(
+        _triple(out, O_X1),
+        _triple(out, O_X2),
+        _triple(out, O_DELTA),
+        _triple(out, O_FAULT),
+        _triple(out, O_ZEQ),
+        _triple(out, O_STATUS, int),
+        _triple(out, O_ONSET),
+        bool(out[O_LEARNING]),
+        _triple(out, O_THR),
+        _triple(out, O_TORQUE),
+        _triple(out, O_ASTATUS, int),
+        _triple(out, O_AONSET),
+    )
+
 
 class ObserverPipeline:
     """NN observer + super-twisting observer + diagnosis, advanced once per graph tick."""
@@ -455,16 +608,29 @@ class ObserverPipeline:
         self.nn = NNUncertaintyObserver(
             p.hidden, p.nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed
         )
-        self.diag = FaultDiagnoser(
+        #: the paper method's diagnoser (observer_step takes its array for either method)
+        self.cdiag = FaultDiagnoser(
             p.diag_startup_time,
             p.diag_calibration_time,
             p.diag_factor,
             p.diag_floor,
             p.diag_persistence,
         )
-        if self.robust:  # the active diagnoser (the node reads phase, thresholds, flag_time)
-            self.diag = self.rdiag
-        self.trained = False  # weights loaded: frozen from the start
+        if not self.robust:  # observer_step takes the robust parts' arrays for either method
+            self.eso = ExtendedStateObserver((1.0, 1.0, 1.0), p.tick, 1)
+            self.rdiag = NoiseModelDiagnoser(ZERO, ZERO, p.tick, ZERO, ZERO, 1.0, 1, 0.0)
+        #: the active diagnoser (the node reads phase, thresholds, flag_time)
+        self.diag = self.rdiag if self.robust else self.cdiag
+        self.config = cfg = np.zeros(CONFIG_SIZE)
+        cfg[C_TICK], cfg[C_ROBUST], cfg[C_IMPLICIT] = p.tick, self.robust, p.scheme == "implicit"
+        cfg[C_ALPHA], cfg[C_LAMBDA], cfg[C_FILTER] = p.alpha, p.lam, p.filter_time_constant
+        cfg[C_LEARN_START], cfg[C_LEARN_DURATION] = p.learning_start, p.learning_duration
+        cfg[C_STOP_ON_FAULT] = p.learning_stop_on_fault
+        cfg[C_DIAG : C_DIAG + 5] = self.cdiag.config()
+        sigma, bound, z, persistence, startup = self.rdiag.config()
+        cfg[C_RDIAG : C_RDIAG + 9] = (*sigma, *bound, z, persistence, startup)
+        self.pstate = np.zeros(PSTATE_SIZE)
+        self.out = np.zeros(OUT_SIZE)
         if p.weights_file:
             self.load_weights(p.weights_file)
         elif self.robust and p.nn_pretrained:
@@ -479,45 +645,49 @@ class ObserverPipeline:
     def load_weights(self, path) -> None:
         """Load trained weights; they are frozen (W0, V0 of eq. 13-14) from now on."""
         self.nn.load(path)
-        self.trained = True
+        self.pstate[P_TRAINED] = 1.0
+
+    trained = property(lambda self: bool(self.pstate[P_TRAINED]), doc="weights loaded")
+    t0 = property(lambda self: float(self.pstate[P_T0]), doc="start time (s)")
+    t = property(lambda self: float(self.pstate[P_T]), doc="time of the last update (s)")
+    learning = property(lambda self: bool(self.pstate[P_LEARNING]), doc="NN learning")
 
     # --- stepping ---------------------------------------------------------------------
-    def _learning(self, t: float) -> bool:
-        """True while eq. 10-11 run over the step from t: learning_start <= t - t0 < end."""
-        p = self.params
-        rel = t - self.t0
+    def kernel_args(self) -> tuple:
+        """The arrays :func:`observer_step` works on (before its y, u, t arguments)."""
+        nn = self.nn
         return (
-            not self.trained
-            and p.learning_duration > 0.0
-            and p.learning_start - 1e-9 <= rel < p.learning_start + p.learning_duration
-        )
-
-    def _frozen(self, t: float) -> bool:
-        """The weights are final (W0, V0 of eq. 13-14): loaded, no learning, or learning over."""
-        p = self.params
-        return (
-            self.trained
-            or p.learning_duration <= 0.0
-            or t - self.t0 >= p.learning_start + p.learning_duration
-        )
+            self.config, self.pstate, self.sto.state, self.eso.state, self.eso.gains, nn.V,
+            nn.W, nn.inv_s, nn.inv_k, nn.rho_array, nn.k_array, nn.xbar, nn.sig,
+            nn.omega_state, self.cdiag.state, self.rdiag.state,
+        )  # fmt: skip
 
     def reset(self, y0, t0: float = 0.0, nn_velocity=None) -> Estimate:
         """k = 0: x̂1 = y0 (rad), x̂2 = 0, ω = 0, filters and diagnosis cleared.
 
         ``nn_velocity`` (core-only analysis): feed the NN this velocity instead of x̂2.
         """
-        self.t0 = self.t = float(t0)
+        ps = self.pstate
+        ps[P_T0] = ps[P_T] = float(t0)
         self.sto.reset(y0)
         self.nn.reset(ZERO)
         self.diag.reset()
-        self._stopped = False  # robust: learning stopped on a flagged fault
-        if self.robust:
-            self.eso.reset(y0)
-        self._v_nn = tuple(nn_velocity) if nn_velocity is not None else ZERO
-        self.learning = self._learning(self.t)
-        return Estimate(
-            self.sto.x1, ZERO, ZERO, ZERO, ZERO, (0, 0, 0), (math.nan,) * 3, self.learning
-        )
+        ps[P_STOPPED] = 0.0  # robust: learning stopped on a flagged fault
+        self.eso.reset(y0)
+        self.eso.set_step(self.tick)
+        ps[P_VNN : P_VNN + 3] = tuple(nn_velocity) if nn_velocity is not None else ZERO
+        ps[P_LEARNING] = _learning(self.config, ps, float(t0))
+        out = self.out
+        out[:] = 0.0
+        out[O_X1 : O_X1 + 3] = self.sto.x1
+        out[O_ONSET : O_ONSET + 3] = out[O_AONSET : O_AONSET + 3] = math.nan
+        out[O_THR : O_THR + 3] = math.inf
+        out[O_LEARNING] = ps[P_LEARNING]
+        return estimate_from(out)
+
+    def estimate(self) -> Estimate:
+        """The estimate of the last :meth:`reset` or :meth:`update`."""
+        return estimate_from(self.out)
 
     def update(self, y, u_prev, t: float, nn_velocity=None) -> Estimate:
         """Advance t_{k-1} -> t_k with y_k (rad) and the torque applied over the step (N·m).
@@ -525,69 +695,18 @@ class ObserverPipeline:
         ``nn_velocity`` (core-only analysis): the true velocity at t_k to train the NN on,
         to measure what using x̂2 instead costs.  The node never passes it.
         """
+        t = float(t)
         dt = t - self.t
         if not dt > 0.0:
             raise ValueError(f"time must increase: t = {t!r} after {self.t!r}")
-        h = self.tick if abs(dt - self.tick) <= 1e-6 * self.tick else dt
         if self.robust:
-            return self._update_robust(y, u_prev, t, h, nn_velocity)
-        sto, nn = self.sto, self.nn
-        y_prev, v_prev = sto.y, self._v_nn
-        learning = self.learning
-        u = (float(u_prev[0]), float(u_prev[1]), float(u_prev[2]))
-        delta_hat = nn.output(y_prev, v_prev, u)
-        x1, x2, z_eq, z_bar = sto.step(y, u, delta_hat, h)
-        omega = nn.step_state(y_prev, v_prev, u, delta_hat, h)
-        v_new = x2 if nn_velocity is None else tuple(nn_velocity)
-        if learning:
-            nn.learn((v_new[0] - omega[0], v_new[1] - omega[1], v_new[2] - omega[2]), h)
-        self._v_nn = v_new
-        self.t = float(t)
-        self.learning = self._learning(self.t)
-        # The diagnosis waits for the final weights (not only for the end of the learning
-        # steps: before learning_start the NN is not learning yet, but not trained either).
-        status, onset = self.diag.update(self.t - self.t0, z_bar, not self._frozen(self.t))
-        if self.t0:
-            onset = tuple(o + self.t0 for o in onset)
-        return Estimate(
-            x1, x2, delta_hat, z_bar, z_eq, status, onset, self.learning, self.diag.thresholds
+            self.eso.set_step(step_length(dt, self.tick))
+        v = ZERO if nn_velocity is None else _f3(nn_velocity)
+        observer_step(
+            *self.kernel_args(), _f3(y), _f3(u_prev), t, nn_velocity is not None, v, self.out
         )
+        return estimate_from(self.out)
 
-    def _update_robust(self, y, u_prev, t: float, h: float, nn_velocity) -> Estimate:
-        """The ``robust`` method: ESO, NN (paused on a suspected fault), noise-model test."""
-        eso, nn, dg = self.eso, self.nn, self.rdiag
-        y_prev, v_prev = eso.y, self._v_nn
-        u = (float(u_prev[0]), float(u_prev[1]), float(u_prev[2]))
-        delta_hat = nn.output(y_prev, v_prev, u)
-        x1, x2, d = eso.step(y, u, delta_hat, h)
-        omega = nn.step_state(y_prev, v_prev, u, delta_hat, h)
-        v_new = x2 if nn_velocity is None else tuple(nn_velocity)
-        stop = self.params.learning_stop_on_fault
-        if self.learning and not (stop and dg.suspect):
-            nn.learn((v_new[0] - omega[0], v_new[1] - omega[1], v_new[2] - omega[2]), h)
-        self._v_nn = v_new
-        self.t = float(t)
-        m, _ = mass_and_bias(x1, x2)
-        rows = ((m[0], m[1], m[2]), (m[1], m[3], m[4]), (m[2], m[4], m[5]))
-        status, onset = dg.update(self.t - self.t0, d, rows)
-        if stop and (any(status) or any(dg.actuator_status)):
-            self._stopped = True
-        self.learning = self._learning(self.t) and not self._stopped
-        a_on = dg.actuator_onset
-        if self.t0:
-            onset = tuple(o + self.t0 for o in onset)
-            a_on = tuple(o + self.t0 for o in a_on)
-        return Estimate(
-            x1,
-            x2,
-            delta_hat,
-            d,
-            d,
-            status,
-            onset,
-            self.learning,
-            dg.thresholds,
-            dg.torque_fault,
-            dg.actuator_status,
-            a_on,
-        )
+
+def _f3(v) -> tuple:
+    return float(v[0]), float(v[1]), float(v[2])

@@ -30,19 +30,28 @@ Two discretizations over one step h (s) from t_{k-1} to t_k:
 The low-pass filter of eq. 21 is discretized exactly for a piecewise-constant input:
 z̄⁺ = z̄ + (1 - exp(-h/a)) (z_eq - z̄).
 
-The observer is pure Python on 3-tuples (a numpy call costs about as much as the whole
-per-joint update).
+The step, :func:`sto_step`, is compiled (numba) and keeps the observer's state in one
+array (layout: ``Y``, ``X1``, ``X2``, ``Z_EQ``, ``Z_BAR`` offsets, 3 values each); the
+observer node and the headless loop of ``ftc_analysis`` call this one function.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+from numba import njit
+
 from puma560_model.akb_model import nominal_acceleration
 
 SCHEMES = ("implicit", "explicit")
+#: Offsets in the state array of :func:`sto_step`: the last measurement y (rad), x̂1 (rad),
+#: x̂2 (rad/s), z_eq and z̄ (rad/s²).
+Y, X1, X2, Z_EQ, Z_BAR = 0, 3, 6, 9, 12
+STATE_SIZE = 15
 
 
+@njit(cache=True)
 def implicit_step(r: float, h: float, alpha: float, lam: float):
     """Solve e + hλ|e|^½ s + h²α s = r, s ∈ Sign(e) for (e, s) (one joint, rad and 1).
 
@@ -59,8 +68,55 @@ def implicit_step(r: float, h: float, alpha: float, lam: float):
     return s * z * z, s
 
 
+@njit(cache=True)
 def _sign(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(cache=True)
+def filter_gain(h: float, a: float) -> float:
+    """Gain of the exact discretization of eq. 21 over h (s): 1 - exp(-h/a); 1 for a = 0."""
+    return 1.0 if a == 0.0 else -math.expm1(-h / a)
+
+
+@njit(cache=True)
+def sto_step(s, y_new, u, delta_hat, h, alpha, lam, a, implicit):
+    """Advance the state ``s`` (offsets Y..Z_BAR) from t_{k-1} to t_k = t_{k-1} + h (s).
+
+    ``y_new``: measurement at t_k (rad); ``u``: torque over the step (N·m); ``delta_hat``:
+    Δ̂ over the step (rad/s²); ``alpha``, ``lam``: gains of eq. 15; ``a``: eq. 21's time
+    constant (s); ``implicit``: the set-valued scheme (else explicit Euler).
+    Returns (x̂1, x̂2, z_eq, z̄) at t_k as 3-tuples.
+    """
+    f = nominal_acceleration((s[Y], s[Y + 1], s[Y + 2]), (s[X2], s[X2 + 1], s[X2 + 2]), u)
+    g = filter_gain(h, a)
+    for i in range(3):
+        fi = f[i] + delta_hat[i]
+        x1, x2 = s[X1 + i], s[X2 + i]
+        if implicit:
+            r = y_new[i] - x1 - h * x2 - h * h * fi
+            e, sg = implicit_step(r, h, alpha, lam)
+            s[X2 + i] = x2 + h * (fi + alpha * sg)
+            s[X1 + i] = y_new[i] - e
+        else:
+            e = s[Y + i] - x1
+            sg = _sign(e)
+            s[X1 + i] = x1 + h * (x2 + lam * math.sqrt(abs(e)) * sg)
+            s[X2 + i] = x2 + h * (fi + alpha * sg)
+        s[Z_EQ + i] = alpha * sg
+        zb = s[Z_BAR + i]
+        s[Z_BAR + i] = zb + g * (s[Z_EQ + i] - zb)
+        s[Y + i] = y_new[i]
+    return (
+        (s[X1], s[X1 + 1], s[X1 + 2]),
+        (s[X2], s[X2 + 1], s[X2 + 2]),
+        (s[Z_EQ], s[Z_EQ + 1], s[Z_EQ + 2]),
+        (s[Z_BAR], s[Z_BAR + 1], s[Z_BAR + 2]),
+    )
+
+
+def _triple(s, off: int) -> tuple:
+    return float(s[off]), float(s[off + 1]), float(s[off + 2])
 
 
 class SuperTwistingObserver:
@@ -92,22 +148,20 @@ class SuperTwistingObserver:
         self.alpha, self.lam, self.a = float(alpha), float(lam), float(filter_time_constant)
         self.scheme = scheme
         self._implicit = scheme == "implicit"
-        self._gain_h = None
+        self.state = np.zeros(STATE_SIZE)
         self.reset((0.0, 0.0, 0.0))
 
     def reset(self, y0) -> None:
         """Initial condition of eq. 15: x̂1 = y0 (rad), x̂2 = 0, EOI and its filter at zero."""
-        self.y = tuple(float(v) for v in y0)
-        self.x1 = self.y
-        self.x2 = (0.0, 0.0, 0.0)
-        self.z_eq = (0.0, 0.0, 0.0)
-        self.z_bar = (0.0, 0.0, 0.0)
+        s = self.state
+        s[:] = 0.0
+        s[Y : Y + 3] = s[X1 : X1 + 3] = [float(v) for v in y0]
 
-    def _filter_gain(self, h: float) -> float:
-        if self._gain_h != h:
-            self._gain_h = h
-            self._gain = 1.0 if self.a == 0.0 else -math.expm1(-h / self.a)
-        return self._gain
+    y = property(lambda self: _triple(self.state, Y), doc="last measurement (rad)")
+    x1 = property(lambda self: _triple(self.state, X1), doc="x̂1 (rad)")
+    x2 = property(lambda self: _triple(self.state, X2), doc="x̂2 (rad/s)")
+    z_eq = property(lambda self: _triple(self.state, Z_EQ), doc="z_eq (rad/s²)")
+    z_bar = property(lambda self: _triple(self.state, Z_BAR), doc="z̄ (rad/s²)")
 
     def step(self, y_new, u, delta_hat, h: float):
         """Advance from t_{k-1} to t_k = t_{k-1} + h (s).
@@ -116,30 +170,18 @@ class SuperTwistingObserver:
         (N·m), ``delta_hat`` the uncertainty estimate Δ̂ used over the step (rad/s²).
         Returns (x̂1, x̂2, z_eq, z̄) at t_k as 3-tuples.
         """
-        y, x1, x2 = self.y, self.x1, self.x2
-        f = nominal_acceleration(y, x2, u)
-        alpha, lam = self.alpha, self.lam
-        n1, n2, zq = [0.0] * 3, [0.0] * 3, [0.0] * 3
-        for i in range(3):
-            fi = f[i] + delta_hat[i]
-            if self._implicit:
-                r = y_new[i] - x1[i] - h * x2[i] - h * h * fi
-                e, s = implicit_step(r, h, alpha, lam)
-                n2[i] = x2[i] + h * (fi + alpha * s)
-                n1[i] = y_new[i] - e
-            else:
-                e = y[i] - x1[i]
-                s = _sign(e)
-                n1[i] = x1[i] + h * (x2[i] + lam * math.sqrt(abs(e)) * s)
-                n2[i] = x2[i] + h * (fi + alpha * s)
-            zq[i] = alpha * s
-        g = self._filter_gain(h)
-        zb = self.z_bar
-        self.z_bar = (
-            zb[0] + g * (zq[0] - zb[0]),
-            zb[1] + g * (zq[1] - zb[1]),
-            zb[2] + g * (zq[2] - zb[2]),
+        return sto_step(
+            self.state,
+            _f3(y_new),
+            _f3(u),
+            _f3(delta_hat),
+            float(h),
+            self.alpha,
+            self.lam,
+            self.a,
+            self._implicit,
         )
-        self.y = (float(y_new[0]), float(y_new[1]), float(y_new[2]))
-        self.x1, self.x2, self.z_eq = tuple(n1), tuple(n2), tuple(zq)
-        return self.x1, self.x2, self.z_eq, self.z_bar
+
+
+def _f3(v) -> tuple:
+    return float(v[0]), float(v[1]), float(v[2])

@@ -92,6 +92,44 @@ def rk4_tick(q, qd, tau, fault, h, n, scale):
     return (q1, q2, q3), (v1, v2, v3)
 
 
+@njit(cache=True)
+def plant_tick(q, qd, tau, fault, h, n, scale, torque_limits, max_speed):
+    """One graph tick of :class:`PumaPlant`: the command clipped to ``torque_limits`` (N*m),
+    :func:`rk4_tick`, and the divergence check (a non-finite state or a speed above
+    ``max_speed`` rad/s).  Returns (q, qd, tau applied, clipped flags, diverged); a diverged
+    step returns the state it started from."""
+    t0 = min(max(tau[0], -torque_limits[0]), torque_limits[0])
+    t1 = min(max(tau[1], -torque_limits[1]), torque_limits[1])
+    t2 = min(max(tau[2], -torque_limits[2]), torque_limits[2])
+    applied = (t0, t1, t2)
+    sat = (t0 != tau[0], t1 != tau[1], t2 != tau[2])
+    q1, qd1 = rk4_tick(q, qd, applied, fault, h, n, scale)
+    ok = True
+    for x in (q1[0], q1[1], q1[2], qd1[0], qd1[1], qd1[2]):
+        if not math.isfinite(x):
+            ok = False
+    if ok and max(abs(qd1[0]), abs(qd1[1]), abs(qd1[2])) <= max_speed:
+        return q1, qd1, applied, sat, False
+    return q, qd, applied, sat, True
+
+
+@njit(cache=True)
+def measurement(q, noise_std, n, resolution):
+    """y = r round((q + sigma n) / r) per joint (rad): noise ``noise_std`` times the standard
+    normal draws ``n``, then the encoder ``resolution`` r (none where r = 0; ties to even)."""
+    y0, y1, y2 = q
+    if noise_std > 0.0:
+        y0, y1, y2 = y0 + noise_std * n[0], y1 + noise_std * n[1], y2 + noise_std * n[2]
+    r = resolution
+    if r[0] > 0.0:
+        y0 = np.rint(y0 / r[0]) * r[0]
+    if r[1] > 0.0:
+        y1 = np.rint(y1 / r[1]) * r[1]
+    if r[2] > 0.0:
+        y2 = np.rint(y2 / r[2]) * r[2]
+    return y0, y1, y2
+
+
 def warm_up() -> None:
     """:func:`puma560_model.akb_model.warm_up` and the plant's compiled step, before tick 0."""
     akb_model.warm_up()
@@ -187,6 +225,9 @@ class PlantParams:
         )
 
 
+_NO_NOISE = np.zeros(3)
+
+
 class PumaPlant:
     """Fixed-step simulation of the paper's plant, advanced one graph tick at a time.
 
@@ -211,8 +252,8 @@ class PumaPlant:
         self.saturated = (False, False, False)
         self.diverged = False
         self._rng = np.random.default_rng(p.noise_seed)
-        self.resolution, self.noise_std = p.sensor()
-        self._quantized = any(r > 0.0 for r in self.resolution)
+        res, sd = p.sensor()
+        self.resolution, self.noise_std = tuple(float(r) for r in res), float(sd)
 
     @property
     def time(self) -> float:
@@ -235,19 +276,26 @@ class PumaPlant:
 
     def step(self, tau, fault=(0.0, 0.0, 0.0)) -> None:
         """Advance one graph tick with torque ``tau`` (N*m) and fault acceleration (rad/s^2)."""
-        tau, self.saturated = self.saturate(tau)
-        self.applied_torque = tau
-        fault = tuple(float(x) for x in fault)
+        tau = (float(tau[0]), float(tau[1]), float(tau[2]))
+        fault = (float(fault[0]), float(fault[1]), float(fault[2]))
         if self.diverged:
+            self.applied_torque, self.saturated = self.saturate(tau)
             self.k += 1
             return
-        q, qd = rk4_tick(self.q, self.qd, tau, fault, self._h, self._n, self._scale)
+        # A diverged step keeps the last finite state rather than integrate garbage; the
+        # node reports it.
+        self.q, self.qd, self.applied_torque, self.saturated, self.diverged = plant_tick(
+            self.q,
+            self.qd,
+            tau,
+            fault,
+            self._h,
+            self._n,
+            self._scale,
+            self._limits,
+            float(self.params.max_speed),
+        )
         self.k += 1
-        if all(math.isfinite(x) for x in q + qd) and max(map(abs, qd)) <= self.params.max_speed:
-            self.q, self.qd = q, qd
-        else:
-            # Keep the last finite state rather than integrate garbage; the node reports it.
-            self.diverged = True
 
     def measure(self):
         """The measurement y = x1 (rad): positions, with the sensor's noise, then quantization.
@@ -256,15 +304,16 @@ class PumaPlant:
         joint i (no rounding where r_i = 0).  Only /joint_states carries it; the ground
         truth is the exact state.
         """
-        y = self.q
-        sd = self.noise_std
-        if sd > 0.0:
-            n = self._rng.standard_normal(3)
-            y = (y[0] + sd * n[0], y[1] + sd * n[1], y[2] + sd * n[2])
-        if self._quantized:
-            res = self.resolution
-            y = tuple(round(y[i] / res[i]) * res[i] if res[i] > 0.0 else y[i] for i in range(3))
-        return y
+        n = self._rng.standard_normal(3) if self.noise_std > 0.0 else _NO_NOISE
+        return measurement(self.q, self.noise_std, n, self.resolution)
+
+    def noise_draws(self, count: int) -> np.ndarray:
+        """The standard normal draws of the next ``count`` :meth:`measure` calls (count x 3;
+        zeros for a noise-free sensor), taken from the plant's generator as those calls
+        would take them: for a loop that measures without calling :meth:`measure`."""
+        if self.noise_std > 0.0:
+            return self._rng.standard_normal((count, 3))
+        return np.zeros((count, 3))
 
 
 #: Parameters of the ``plant`` node (``ros2 param describe /puma_sim <name>``): the one
