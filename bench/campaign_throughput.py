@@ -4,22 +4,21 @@
 What is measured, in one invocation (no ROS):
 
 * **µs per tick per core** of each stage of one campaign run (the paper scenario's 20 s,
-  ``--duration`` to change), in one process: the headless closed loop
-  (``ftc_analysis.headless.run``, ``Series.wall_time`` / ticks: the interpreted cores, the
-  plant's model compiled by numba), the ``paper`` method's open-loop replay of the observer
-  pipeline (explicit scheme), the momentum residual (numba) and the scoring;
-  ``--repeats`` times, median (min-max);
+  ``--duration`` to change), in one process: the headless closed loop compiled
+  (``ftc_analysis.closed_loop``, what a campaign runs), the same loop over the cores' Python
+  interface one call per core and tick (``headless.tick_loop``, what the nodes do), and the
+  interpreted baseline: that loop with ``NUMBA_DISABLE_JIT=1`` (every core as plain Python,
+  in a subprocess, over ``--interpreted-duration`` s); the ``paper`` method's open-loop
+  replay of the observer (compiled), the momentum residual (numba) and a whole
+  ``run_one`` (two closed loops: ``default`` and ``robust``, the replay, the momentum
+  residual and the scoring); ``--repeats`` times, median (min-max);
 * **runs per minute** of ``ftc_campaign.methods.run_one`` (a full campaign run: loop, replay,
   momentum, scoring) serially in this process, on the first ``--runs`` runs of the
   ``smoke`` set;
 * the same runs through a local Dask cluster of ``--workers`` worker processes
   (``ftc_campaign.runner``, batches of ``--batch``), and the **Dask overhead per run**:
   ``wall × workers / runs − mean in-worker time per run`` (s of core time per run that is
-  not the run itself: scheduling, transfer, result writing).  Cluster start-up is timed apart;
-* what stands between the observer and a compiled kernel bit-identical to it: on random
-  inputs of the NN's shapes (20 x 10), how often numpy's ``V @ x`` (OpenBLAS dgemv) differs
-  from a sequential sum, and ``np.exp`` on an array (SIMD) from ``math.exp`` — a numba
-  kernel computes the sequential/scalar forms.
+  not the run itself: scheduling, transfer, result writing).  Cluster start-up is timed apart.
 
     python bench/campaign_throughput.py
     python bench/campaign_throughput.py --duration 10 --runs 8 --workers 2
@@ -41,17 +40,52 @@ from ftc_campaign import methods, momentum, runner, sets  # noqa: E402
 
 from benchinfo import machine_info, write_results  # noqa: E402
 
+INTERPRETED = r"""
+import json, sys
+from ftc_analysis import headless
+from ftc_campaign import methods, sets
+spec = sets.load("paper").runs[0]
+ov = methods.overrides_for(spec)
+ov["puma_sim"]["duration"] = float(sys.argv[1])
+s = headless.run(headless.Scenario.load(None, ov), compiled=False)
+print(json.dumps(s.wall_time / len(s.t) * 1e6))
+"""
 
-def stage_costs(duration, repeats):
+
+def interpreted_cost(duration: float) -> float:
+    """µs per tick of headless.tick_loop with NUMBA_DISABLE_JIT=1 (a subprocess)."""
+    import json
+    import os
+    import subprocess
+
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run(
+        [sys.executable, "-c", INTERPRETED, str(duration)],
+        env=env, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    return float(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def stage_costs(duration, repeats, interpreted_duration):
     spec = sets.load("paper").runs[0]
     ov = methods.overrides_for(spec)
     ov["puma_sim"]["duration"] = duration
-    out = {"loop": [], "paper_replay": [], "momentum": [], "run_one_total": []}
+    out = {
+        "loop_compiled": [],
+        "loop_per_tick_calls": [],
+        "loop_interpreted": [],
+        "paper_replay": [],
+        "momentum": [],
+        "run_one_total": [],
+    }
     for _ in range(repeats):
         sc = headless.Scenario.load(None, ov)
         s = headless.run(sc)
         n = len(s.t)
-        out["loop"].append(s.wall_time / n * 1e6)
+        out["loop_compiled"].append(s.wall_time / n * 1e6)
+        b = headless.run(headless.Scenario.load(None, ov), compiled=False)
+        out["loop_per_tick_calls"].append(b.wall_time / n * 1e6)
+        out["loop_interpreted"].append(interpreted_cost(interpreted_duration))
         t0 = time.perf_counter()
         methods.replay(sc, s, methods.METHODS["paper"]["overrides"])
         out["paper_replay"].append((time.perf_counter() - t0) / n * 1e6)
@@ -67,25 +101,13 @@ def stage_costs(duration, repeats):
     }, n
 
 
-def compiled_vs_numpy(samples=2000, seed=0):
-    """Fractions of samples where numpy's matvec / exp differ from the scalar forms."""
-    import math
-
-    rng = np.random.default_rng(seed)
-    mv = ex = 0
-    for _ in range(samples):
-        v, x = rng.uniform(-3.0, 3.0, (20, 10)), rng.normal(size=10)
-        a = v @ x
-        seq = np.array([sum(v[i, j] * x[j] for j in range(10)) for i in range(20)])
-        mv += bool((a != seq).any())
-        ex += bool((np.exp(-a) != np.array([math.exp(-t) for t in a])).any())
-    return {"samples": samples, "matvec_differs": mv / samples, "exp_differs": ex / samples}
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--duration", type=float, default=20.0, help="s simulated per stage run")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--interpreted-duration", type=float, default=1.0, help="s simulated, interpreted loop"
+    )
     ap.add_argument("--runs", type=int, default=8, help="smoke runs for runs/min and Dask")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--batch", type=int, default=2)
@@ -94,11 +116,11 @@ def main(argv=None):
     machine = machine_info()
     # numba caches loaded, nothing compiled inside the timings.
     methods.run_one(sets.RunSpec(**{**sets.load("paper").runs[0].as_dict(), "duration": 0.1}))
-    costs, ticks = stage_costs(a.duration, a.repeats)
+    costs, ticks = stage_costs(a.duration, a.repeats, a.interpreted_duration)
     print(f"per tick per core ({ticks} ticks, {a.repeats} repeats, median (min-max)):")
     for k, v in costs.items():
-        print(f"  {k:14s} {v['median']:7.1f} us  ({v['min']:.1f}-{v['max']:.1f})")
-    loop20 = costs["loop"]["median"] * 20000 / 1e6
+        print(f"  {k:20s} {v['median']:8.1f} us  ({v['min']:.1f}-{v['max']:.1f})")
+    loop20 = costs["loop_compiled"]["median"] * 20000 / 1e6
     print(f"  the 20 s paper run's closed loop: {loop20:.2f} s (target 0.1 s)")
 
     smoke = sets.load("smoke")
@@ -141,15 +163,9 @@ def main(argv=None):
     std_runs = len(sets.load("standard").runs)
     eta = std_runs / dask_rate * sets.load("standard").duration / smoke.duration
     print(f"standard ({std_runs} runs of 10 s) at this rate: about {eta:.0f} min")
-    bits = compiled_vs_numpy()
-    print(
-        f"NN with numpy vs scalar code: V @ x differs from a sequential sum in "
-        f"{bits['matvec_differs']:.0%} of {bits['samples']} samples, np.exp from math.exp in "
-        f"{bits['exp_differs']:.0%}"
-    )
     figures = {
-        "nn_numpy_vs_scalar": bits,
         "duration_s": a.duration,
+        "interpreted_duration_s": a.interpreted_duration,
         "ticks": ticks,
         "per_tick_us": costs,
         "paper_run_loop_s": loop20,

@@ -1,8 +1,9 @@
-"""numba-compiled model and plant give the same floats, bit for bit, as the source interpreted.
+"""numba-compiled cores give the same floats, bit for bit, as their source interpreted.
 
 The interpreted run is a subprocess with ``NUMBA_DISABLE_JIT=1`` (numba then returns the plain
 Python functions), so what is compared is exactly the source in puma560_model.akb_model and
-puma_sim.plant, compiled and not.
+puma_sim.plant, and every core of the headless loop (ftc_analysis.closed_loop), compiled
+and not.
 """
 
 import json
@@ -35,6 +36,13 @@ for _ in range(200):
     out["tick"].append(list(q1) + list(qd1))
 s = headless.run_mode("ftc", duration=0.6, overrides={"fault_injector": {"fault.onset": 0.3}})
 out["loop"] = np.hstack([s.q, s.qd, s.tau, s.x2_hat, s.fault_hat, s.delta_hat]).tolist()
+# the robust method on a noisy, quantized sensor with a loss of effectiveness
+s = headless.run_mode("ftc", duration=0.6, overrides={
+    "puma_sim": {"noise_std": 2e-5, "quantization": 2.5e-5},
+    "ftc_observers": {"method": "robust", "sensor_noise_std": 2e-5},
+    "fault_injector": {"fault.shape": "loss_of_effectiveness", "fault.joints": [2],
+                       "fault.magnitude": [0, 0.4, 0], "fault.onset": 0.3}})
+out["robust"] = np.hstack([s.y, s.tau, s.x2_hat, s.fault_hat, s.fault, s.status]).tolist()
 print(json.dumps(out))
 """
 
@@ -50,7 +58,7 @@ def probe(disable_jit: bool) -> dict:
 
 def test_compiled_equals_interpreted_bit_for_bit():
     compiled, interpreted = probe(False), probe(True)
-    for key in ("model", "tick", "loop"):
+    for key in ("model", "tick", "loop", "robust"):
         a, b = np.array(compiled[key]), np.array(interpreted[key])
         assert a.shape == b.shape and a.size > 0
         assert np.all(np.isfinite(a))

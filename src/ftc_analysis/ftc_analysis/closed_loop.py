@@ -158,3 +158,34 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
         if armed and has_started(((n - 1) * tick_ns) * 1e-9, onset):
             injector.state = ACTIVE
     return rec
+
+
+@njit(cache=True)
+def observe_loop(
+    cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds, out,
+    y, tau, t, fault_hat, x2_hat,
+):  # fmt: skip
+    """The observer alone over recorded series (open loop): from tick 1 on, y_k (rad), the
+    torque tau_{k-1} (N*m) and t_k (s) as the observer node gets them; fills fault_hat and
+    x2_hat (N x 3, row 0 left as it is)."""
+    zero = (0.0, 0.0, 0.0)
+    for k in range(1, t.shape[0]):
+        observer_step(
+            cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
+            (y[k, 0], y[k, 1], y[k, 2]), (tau[k - 1, 0], tau[k - 1, 1], tau[k - 1, 2]), t[k],
+            False, zero, out,
+        )  # fmt: skip
+        _put(fault_hat, k, 0, _get(out, obs.O_FAULT))
+        _put(x2_hat, k, 0, _get(out, obs.O_X2))
+
+
+def observe(observer, y, tau, t):
+    """:func:`observe_loop` for an ``ObserverPipeline`` reset at (y[0], t[0]): the fault and
+    velocity estimates (N x 3, rad/s^2 and rad/s; row 0 zero)."""
+    n = len(t)
+    fh, x2 = np.zeros((n, 3)), np.zeros((n, 3))
+    observe_loop(
+        *observer.kernel_args(), observer.out, np.ascontiguousarray(y, dtype=float),
+        np.ascontiguousarray(tau, dtype=float), np.ascontiguousarray(t, dtype=float), fh, x2,
+    )  # fmt: skip
+    return fh, x2

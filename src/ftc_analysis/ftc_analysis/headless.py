@@ -38,6 +38,7 @@ from puma_sim import plant as ps
 
 #: The scenario file of the paper (installed as share/ftc_analysis/scenarios/paper_scenario.yaml).
 PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_scenario.yaml"
+NAN = float("nan")
 NODES = ("puma_sim", "fault_injector", "ftc_observers", "ftc_controller")
 
 
@@ -216,7 +217,7 @@ def run(
     onset = inj.onset if inj.onset is not None else float("nan")
     return Series(
         mode=ctrl.params.mode,
-        t=np.array([seconds(k * dt_ns) for k in range(n)]),
+        t=(np.arange(n, dtype=np.int64) * dt_ns) * 1e-9,  # seconds(k * dt_ns), vectorised
         q=col(cl.Q),
         qd=col(cl.QD),
         y=col(cl.Y),
@@ -248,6 +249,9 @@ def run(
             "thresholds": list(observer.diag.thresholds),
             "armed_time": float(observer.diag.armed_time),
             "flag_time": list(observer.diag.flag_time),
+            # The actuator-space view of the robust method (nan for the paper method).
+            "actuator_flag_time": list(getattr(observer.diag, "actuator_flag_time", (NAN,) * 3)),
+            "actuator_onset": list(getattr(observer.diag, "actuator_onset", (NAN,) * 3)),
         },
     )
 

@@ -10,6 +10,13 @@
   recorded measurement y and torque τ of the closed-loop run.  The paper gives no threshold
   rule (it reads detection off its Fig. 4): its φ̂ is judged by the project's
   ``FaultDiagnoser`` with the scenario's calibration parameters.
+* ``robust``: the project's ``robust`` observer method (``ftc_observers`` README: an
+  extended-state observer tuned to the sensor's noise, noise-model thresholds armed from
+  start-up, actuator-space isolation), designed for the run's sensor (its noise std and
+  resolution, as a datasheet gives them), **in its own closed loop**: the controller applies
+  its estimates, so its runs are the same scenarios (same y noise draws, fault, trajectory)
+  but not the same trajectories as ``default``'s.  It alarms on either view; a torque fault
+  is isolated on its actuator-space flags, an acceleration fault on its joint flags.
 * ``momentum``: the generalized-momentum residual (:mod:`ftc_campaign.momentum`) fed by
   the closed-loop run's y, x̂2 and τ, with thresholds from held-out fault-free runs of the
   same sensor.
@@ -33,7 +40,7 @@ import time
 
 import numpy as np
 
-from ftc_analysis import headless
+from ftc_analysis import closed_loop, headless
 from ftc_campaign import metrics, momentum
 from ftc_observers import pipeline as obs
 
@@ -44,6 +51,7 @@ METHODS = {
         "overrides": {"scheme": "explicit", "filter_time_constant": 0.002},
     },
     "default": {"kind": "loop", "overrides": {}},
+    "robust": {"kind": "loop", "overrides": {"method": "robust"}},
     "momentum": {
         "kind": "momentum",
         "gain": momentum.DEFAULT_GAIN,  # K_I (1/s)
@@ -99,12 +107,8 @@ def replay(sc: headless.Scenario, series, overrides: dict):
     values.update(overrides)
     pipe = obs.ObserverPipeline(obs.params_from_values(values))
     y, tau, t = series.y, series.tau, series.t
-    n = len(t)
-    fh, x2 = np.zeros((n, 3)), np.zeros((n, 3))
-    pipe.reset(tuple(y[0]))
-    for k in range(1, n):
-        est = pipe.update(tuple(y[k]), tuple(tau[k - 1]), float(t[k]))
-        fh[k], x2[k] = est.fault_hat, est.x2_hat
+    pipe.reset(tuple(y[0]), float(t[0]))
+    fh, x2 = closed_loop.observe(pipe, y, tau, t)
     d = pipe.diag
     return fh, x2, list(d.flag_time), list(d.onset), list(d.thresholds), float(d.armed_time)
 
@@ -115,11 +119,29 @@ def _true_torque_fault(series):
     )
 
 
-def _method_row(prefix, spec, series, fault_est, flag, onset_est, thr, armed, persistence):
+TORQUE_FAULTS = ("torque_bias", "loss_of_effectiveness")
+
+
+def robust_overrides(spec) -> dict:
+    """``ftc_observers`` overrides of the ``robust`` method, designed for the run's sensor."""
+    return {
+        **METHODS["robust"]["overrides"],
+        "sensor_noise_std": spec.noise_std,
+        "sensor_resolution": [spec.quantization] * 3,
+    }
+
+
+def _earliest(a, b) -> list:
+    return [float(np.fmin(x, y)) for x, y in zip(a, b, strict=True)]
+
+
+def _method_row(
+    prefix, spec, series, fault_est, flag, onset_est, thr, armed, persistence, isolated=None
+):
     t = series.t
     truth = metrics.true_joints(spec)
     t_end = float(t[-1]) + (t[1] - t[0])
-    row = metrics.score_alarms(flag, onset_est, spec.onset, truth, armed, t_end)
+    row = metrics.score_alarms(flag, onset_est, spec.onset, truth, armed, t_end, isolated)
     pre, post = metrics.peaks(t, fault_est, thr, persistence, armed, spec.onset)
     for i in range(3):
         row[f"peak_pre_j{i + 1}"] = pre[i]
@@ -192,6 +214,34 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
         on = t >= spec.onset - 1e-9 if spec.faulty else t >= armed
         row["momentum_fault_rmse"] = metrics.rms(r_acc[on] - s.fault[on])
         row["momentum_fault_torque_rmse_nm"] = metrics.rms(r[on] - _true_torque_fault(s)[on])
+    if "robust" in methods:
+        ov = overrides_for(spec)
+        ov["ftc_observers"].update(robust_overrides(spec))
+        sc_r = headless.Scenario.load(None, ov)
+        rs = headless.run(sc_r)
+        i = rs.info
+        flag = _earliest(i["flag_time"], i["actuator_flag_time"])
+        onset_est = _earliest(list(rs.detection_time), i["actuator_onset"])
+        torque = spec.fault_class in TORQUE_FAULTS
+        row.update(
+            _method_row(
+                "robust",
+                spec,
+                rs,
+                rs.fault_hat,
+                flag,
+                onset_est,
+                i["thresholds"],
+                float(i["armed_time"]),
+                int(sc_r.observer["diag_confirm_ticks"]),
+                i["actuator_flag_time"] if torque else i["flag_time"],
+            )  # fmt: skip
+        )
+        row["robust_flagged_actuators"] = " ".join(
+            str(j + 1) for j in range(3) if math.isfinite(i["actuator_flag_time"][j])
+        )
+        row["tracking_rms_robust_rad"] = metrics.rms((rs.q_ref - rs.q)[after])
+        row["velocity_rmse_robust"] = metrics.rms((rs.x2_hat - rs.qd)[settled])
     row["tracking_rms_ctc_nn_rad"] = math.nan
     if ctc_nn:
         ov = overrides_for(spec)

@@ -106,10 +106,18 @@ def true_joints(spec) -> tuple:
     return tuple(spec.joints) if spec.fault_class != "none" else ()
 
 
-def score_alarms(flag_time, onset_estimate, onset: float, truth: tuple, armed_time, t_end):
-    """Detection, delays, false alarms and isolation from per-joint alarm times."""
+def score_alarms(
+    flag_time, onset_estimate, onset: float, truth: tuple, armed_time, t_end, isolated=None
+):
+    """Detection, delays, false alarms and isolation from per-joint alarm times.
+
+    ``isolated``: the alarm times of the view judged for isolation when it is not the one
+    detection uses (a method with a joint and an actuator view detects on either, and
+    isolates a torque fault in actuator space); default ``flag_time``.
+    """
     on = onset if math.isfinite(onset) else math.inf
-    flagged = [i + 1 for i in range(3) if math.isfinite(flag_time[i])]
+    iso = flag_time if isolated is None else isolated
+    flagged = [i + 1 for i in range(3) if math.isfinite(iso[i])]
     early = [i + 1 for i in range(3) if math.isfinite(flag_time[i]) and flag_time[i] < on - 1e-9]
     late = [i for i in range(3) if math.isfinite(flag_time[i]) and flag_time[i] >= on - 1e-9]
     detected = bool(truth) and bool(late)

@@ -21,8 +21,10 @@ passed in (the docs command imports the module a marker names).
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import difflib
+import functools
 import importlib
 import math
 import re
@@ -289,10 +291,17 @@ def period(rate: float) -> float:
 
 def read_yaml(path) -> dict:
     """A ROS 2 parameter YAML file as a mapping (ValueError if it is not one)."""
+    text = Path(path).read_text()
+    return copy.deepcopy(_parse_yaml(str(path), text))
+
+
+@functools.lru_cache(maxsize=64)
+def _parse_yaml(path: str, text: str):
+    """The parsed document of ``text`` (cached: a campaign loads one scenario file per run)."""
     import yaml
 
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.safe_load(text)
     except yaml.YAMLError as err:
         raise ValueError(f"{path}: not valid YAML ({err})") from None
     if data is None:

@@ -40,6 +40,7 @@ construction.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -97,6 +98,7 @@ def error_covariance(gains, h: float, noise_std: float) -> np.ndarray:
     return p
 
 
+@functools.lru_cache(maxsize=1024)
 def disturbance_noise(bandwidth: float, h: float, noise_std: float, order: int = 1) -> tuple:
     """(σ_d, σ_Δd): std of d̂ and of its one-step increment due to the measurement error."""
     g = eso_gains(bandwidth, h, order)
@@ -107,10 +109,12 @@ def disturbance_noise(bandwidth: float, h: float, noise_std: float, order: int =
     return math.sqrt(max(p[2, 2], 0.0)), math.sqrt(max(inc, 0.0))
 
 
+@functools.lru_cache(maxsize=256)
 def design_bandwidth(
     h: float, noise_std: float, noise_target: float, max_bandwidth: float, order: int = 1
 ):
-    """Largest ω0 ≤ max_bandwidth (rad/s) with σ_d(ω0) ≤ noise_target (rad/s²)."""
+    """Largest ω0 ≤ max_bandwidth (rad/s) with σ_d(ω0) ≤ noise_target (rad/s²) (cached: a
+    bisection of 60 Lyapunov solutions, the same for every run with this sensor)."""
     if noise_std <= 0.0:
         return float(max_bandwidth)
     if disturbance_noise(max_bandwidth, h, noise_std, order)[0] <= noise_target:
