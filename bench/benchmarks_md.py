@@ -358,8 +358,9 @@ def cores(d: dict) -> list[str]:
         "Cost per 1 ms tick of each numerical core on the paper scenario's own inputs (a",
         f"headless run is recorded first and replayed): a {s['ticks']:,}-tick window, "
         f"{s['repeats']} repeats from the same saved state, µs per tick = window time / ticks;",
-        f"median, min and max over the repeats ({date(d)}).  The plant's model and RK4 tick",
-        "are compiled by numba (bit-identical to the interpreted source, `test/test_jit.py`).",
+        f"median, min and max over the repeats ({date(d)}).  Each core's tick is compiled by",
+        "numba (bit-identical to the interpreted source, `test/test_jit.py`) and called here",
+        "through its Python interface, as the nodes call it.",
         "",
     ]
     out += table(["core", "median µs/tick", "min", "max"], rows)
@@ -367,7 +368,8 @@ def cores(d: dict) -> list[str]:
     if hs:
         out += [
             "",
-            "The headless 20 s paper scenario (`ftc_analysis.headless.run_mode`), "
+            "The headless 20 s paper scenario (`ftc_analysis.headless.run_mode`: the loop",
+            "compiled as one function, `ftc_analysis.closed_loop`), "
             f"{len(next(iter(hs.values()))['loop_s'])} runs per mode, interleaved; loop = the",
             "simulation loop, total = with building the result series:",
             "",
@@ -386,11 +388,11 @@ def cores(d: dict) -> list[str]:
                 [
                     f"`{mode}`",
                     num(v["ticks"]),
-                    f"{v['loop_median_s']:.2f}",
-                    f"{v['total_median_s']:.2f}",
+                    f"{v['loop_median_s']:.3f}",
+                    f"{v['total_median_s']:.3f}",
                     f"{v['per_tick_us']:.1f}",
                     f"{v['real_time_factor']:.1f}",
-                    ", ".join(f"{x:.2f}" for x in v["loop_s"]),
+                    ", ".join(f"{x:.3f}" for x in v["loop_s"]),
                 ]
                 for mode, v in hs.items()
             ],
@@ -719,6 +721,8 @@ FILES = [
     "`--out`).",
     "* `bench/graph_realtime.py` — section 4 (the same options; `--duration` default 60).",
     "* `bench/message_costs.py` — section 6 (`--messages`, `--out`).",
+    "* `bench/campaign_throughput.py` — section 7 (`--duration`, `--repeats`,",
+    "  `--interpreted-duration`, `--runs`, `--workers`, `--batch`, `--out`).",
     "* `bench/recorder_stall.py` — section 5 (`--stalls`, `--duration`, `--rss-stalls`, `--out`).",
     "* `scripts/soak.py` — section 5 (`--minutes`, `--rate`, `--timing`, `--out`, and the "
     "runner's",
@@ -735,7 +739,56 @@ FILES = [
 
 
 #: Result files that a section above renders (graph_lockstep*, graph_realtime* by prefix).
-KNOWN = ("transport_floor", "core_costs", "message_costs", "recorder_stall", "soak_10min")
+KNOWN = (
+    "transport_floor",
+    "core_costs",
+    "message_costs",
+    "recorder_stall",
+    "soak_10min",
+    "campaign_throughput",
+)
+
+
+CAMPAIGN_STAGES = {
+    "loop_compiled": "closed loop, compiled (`ftc_analysis.closed_loop`, what a campaign runs)",
+    "loop_per_tick_calls": "closed loop, one Python call per core and tick (as the nodes)",
+    "loop_interpreted": "closed loop interpreted (`NUMBA_DISABLE_JIT=1`, every core Python)",
+    "paper_replay": "`paper` method: observer replayed open loop (compiled)",
+    "momentum": "`momentum` residual (numba)",
+    "run_one_total": "a whole campaign run: `default` and `robust` loops, replay, scoring",
+}
+
+
+def campaign(d: dict) -> list[str]:
+    """Section 7: campaign throughput (bench/campaign_throughput.py)."""
+    stem = "campaign_throughput"
+    c = d["per_tick_us"]
+    rows = [
+        [CAMPAIGN_STAGES.get(k, k), f"{v['median']:.3g}", f"{v['min']:.3g}", f"{v['max']:.3g}"]
+        for k, v in c.items()
+    ]
+    ser, dk = d["serial"], d["dask"]
+    out = [
+        f"## 7. Campaign throughput — `{command(d, stem)}`",
+        "",
+        f"µs per 1 ms tick per core of each stage of a campaign run on the paper scenario "
+        f"({d['ticks']:,} ticks; the interpreted loop over {d['interpreted_duration_s']:g} s), "
+        f"median, min and max over the repeats ({date(d)}):",
+        "",
+    ]
+    out += table(["stage", "median µs/tick", "min", "max"], rows)
+    out += [
+        "",
+        f"The 20 s paper run's compiled loop: {d['paper_run_loop_s']:.3f} s.  Serially "
+        f"{ser['runs']} `smoke` runs in {ser['wall_s']:.1f} s = "
+        f"{ser['runs_per_min']:.0f} runs/min; "
+        f"on a local Dask cluster of {dk['workers']} workers {dk['runs_per_min']:.0f} runs/min, "
+        f"Dask overhead {dk['overhead_core_s_per_run']:.3f} s of core time per run, start-up "
+        f"{dk['startup_s']:.1f} s; the `standard` set at this rate: about "
+        f"{d['standard_estimate_min']:.0f} min.",
+        "",
+    ]
+    return out
 
 
 def scalars(obj, prefix: str = "") -> list[tuple[str, object]]:
@@ -798,6 +851,9 @@ def render() -> str:
         lines += stall_section(stall)
     if msg:
         lines += message_costs(msg)
+    camp = load("campaign_throughput")
+    if camp and "per_tick_us" in camp and "loop_compiled" in camp["per_tick_us"]:
+        lines += campaign(camp)
     lines += others()
     lines += FILES
     return "\n".join(lines).rstrip("\n") + "\n"

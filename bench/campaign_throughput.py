@@ -164,6 +164,7 @@ def main(argv=None):
     eta = std_runs / dask_rate * sets.load("standard").duration / smoke.duration
     print(f"standard ({std_runs} runs of 10 s) at this rate: about {eta:.0f} min")
     figures = {
+        "command": "python bench/campaign_throughput.py " + " ".join(argv or sys.argv[1:]),
         "duration_s": a.duration,
         "interpreted_duration_s": a.interpreted_duration,
         "ticks": ticks,

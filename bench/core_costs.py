@@ -28,9 +28,10 @@ What is measured (all in one process, no ROS):
   against the default 1e-4 s, one tick from every recorded state and over the whole 20 s
   closed loop, for 1e-4, 2e-4, 5e-4 and 1e-3 s (the plant is the dearest core);
 
-* the wall time of the whole headless 20 s scenario (``headless.run_mode``) per mode,
-  ``--scenario-repeats`` times, interleaved; the loop time (``Series.wall_time``) and the
-  total with building the Series; the real-time factor is 20 s / loop time.
+* the wall time of the whole headless 20 s scenario (``headless.run_mode``: the compiled
+  loop of ``ftc_analysis.closed_loop``) per mode, ``--scenario-repeats`` times, interleaved;
+  the loop time (``Series.wall_time``) and the total with building the Series; the
+  real-time factor is 20 s / loop time.
 
 Why: a 1 kHz lockstep graph gives each node well under a millisecond per tick, most of it
 taken by the transport (bench/transport_floor.py); the cores must fit in what is left.
@@ -391,9 +392,9 @@ def main(argv=None) -> int:
         )
         for mode, r in scenario.items():
             print(
-                f"{mode:<8} {r['ticks']:>6} {r['loop_median_s']:>8.2f} "
-                f"{r['total_median_s']:>8.2f} {r['per_tick_us']:>8.1f} "
-                f"{r['real_time_factor']:>11.2f}  " + ", ".join(f"{x:.2f}" for x in r["loop_s"])
+                f"{mode:<8} {r['ticks']:>6} {r['loop_median_s']:>8.3f} "
+                f"{r['total_median_s']:>8.3f} {r['per_tick_us']:>8.1f} "
+                f"{r['real_time_factor']:>11.1f}  " + ", ".join(f"{x:.3f}" for x in r["loop_s"])
             )
     path = write_results(
         "core_costs",

@@ -50,5 +50,7 @@ echo "== bench/recorder_stall.py"
 python bench/recorder_stall.py
 echo "== bench/message_costs.py"
 python bench/message_costs.py
+echo "== bench/campaign_throughput.py"
+python bench/campaign_throughput.py
 echo "== bench/benchmarks_md.py"
 python bench/benchmarks_md.py
