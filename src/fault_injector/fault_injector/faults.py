@@ -282,3 +282,9 @@ class FaultSpec:
             tuple(map(float, tau)),
             tuple(map(float, torque_limits)),
         )
+
+
+def warm_up() -> None:
+    """Load the compiled fault evaluation (numba cache) before the first tick."""
+    spec = FaultSpec(shape=CONSTANT, joints=(1,), magnitude=(1.0, 0.0, 0.0), onset=0.0)
+    spec.acceleration(1.0, 0.0, ZERO, ZERO, (1.0, 1.0, 1.0))

@@ -31,6 +31,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from fault_injector.faults import ZERO, check_field
+from fault_injector.faults import warm_up as faults_warm_up
 from fault_injector.injector import (
     ACTIVE,
     ARMED,
@@ -60,6 +61,7 @@ class FaultInjectorNode(Node):
         v = params.declare_table(self, NODE_PARAMETERS)
         self.core = FaultInjector(v["torque_limits"], v["max_fault"])
         akb_model.warm_up()  # the compiled model (loss of effectiveness), before the first tick
+        faults_warm_up()  # the compiled fault evaluation
         # The fault description must be settable at run time, so it is declared here and not
         # with declare_table (read-only).  Dynamic typing: `ros2 param set ... fault.onset 10`
         # (an integer) is accepted and converted; check_field refuses what is not a number.

@@ -109,12 +109,17 @@ def summarize(rows, set_name="", thresholds=None) -> dict:
     vel = {"loop": [_f(r["velocity_rmse_loop"]) for r in rows]}
     if rows and "velocity_rmse_paper" in rows[0]:
         vel["paper_replay"] = [_f(r["velocity_rmse_paper"]) for r in rows]
+    if rows and "velocity_rmse_robust" in rows[0]:
+        vel["robust_loop"] = [_f(r["velocity_rmse_robust"]) for r in rows]
     out["velocity_rmse_rad_s"] = {k: metrics.quantiles(v) for k, v in vel.items()}
     ftc = [_f(r["tracking_rms_ftc_rad"]) for r in rows]
     ctc = [_f(r["tracking_rms_ctc_nn_rad"]) for r in rows]
     pairs = [(a, b) for a, b in zip(ftc, ctc, strict=True) if math.isfinite(b)]
     out["tracking_rms_rad"] = {
         "ftc": metrics.quantiles(ftc),
+        "ftc_robust": metrics.quantiles(
+            [_f(r.get("tracking_rms_robust_rad", "nan")) for r in rows]
+        ),
         "ctc_nn_paired": metrics.quantiles([b for _, b in pairs]),
         "ftc_paired": metrics.quantiles([a for a, _ in pairs]),
         "paired_runs": len(pairs),
@@ -295,8 +300,10 @@ def markdown(summary, figs, set_name, description="") -> str:
     lines += [
         f"{summary['runs']} runs.  Methods: `paper` (explicit super-twisting, a = 0.002 s, "
         "replayed open-loop on each run's y and τ), `default` (the scenario's pipeline, in the "
-        "loop), `momentum` (generalized-momentum residual on y, x̂2, τ; thresholds from "
-        "held-out fault-free runs of the same sensor).",
+        "loop), `robust` (the robust observer method designed for the run's sensor, in a "
+        "closed loop of its own; torque faults isolated in actuator space), `momentum` "
+        "(generalized-momentum residual on y, x̂2, τ; thresholds from held-out fault-free "
+        "runs of the same sensor).",
         "",
         "| method | sensor | runs | faulty | detection rate | missed | false alarms / h "
         "(95 % upper bound; h at risk) | flag delay p50 / p95 / max (s) | isolation accuracy "
@@ -329,7 +336,8 @@ def markdown(summary, figs, set_name, description="") -> str:
     t = summary["tracking_rms_rad"]
     lines += [
         "",
-        f"Tracking RMS (rad) from the onset, median: ftc {_fmt(t['ftc']['p50'])}; on the "
+        f"Tracking RMS (rad) from the onset, median: ftc {_fmt(t['ftc']['p50'])} (robust "
+        f"observer: {_fmt(t['ftc_robust']['p50'])}); on the "
         f"{t['paired_runs']} runs also run with ctc_nn: ftc {_fmt(t['ftc_paired']['p50'])}, "
         f"ctc_nn {_fmt(t['ctc_nn_paired']['p50'])}.  Velocity estimate RMS error (rad/s), "
         "median: "

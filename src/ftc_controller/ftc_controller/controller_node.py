@@ -47,6 +47,7 @@ from std_msgs.msg import Float64MultiArray
 from ftc_common.lockstep import Horizon, StampGate
 from ftc_common.timebase import seconds
 from ftc_controller.law import NODE_PARAMETERS, FTCController, SafeHold, params_from_values
+from ftc_controller.law import warm_up as law_warm_up
 from ftc_controller.supervisor import ANSWER, HOLDING, SAFE, TRACKING, Supervisor
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
 from puma560_model import akb_model
@@ -63,6 +64,7 @@ class ControllerNode(Node):
         self.law = FTCController(self.params)  # raises ValueError naming a bad parameter
         self.hold = SafeHold(self.params)
         akb_model.warm_up()  # the compiled model, before the first tick
+        law_warm_up(self.params)  # the compiled law and reference
         self.stale_ticks = v["stale_ticks"]
         self.stale_timeout = v["stale_timeout"]
         self.max_estimate = v["max_estimate"]

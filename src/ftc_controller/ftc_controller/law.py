@@ -410,3 +410,10 @@ class SafeHold:
         ]
         tau, self.saturated = saturate(raw, self._limits)
         return tau
+
+
+def warm_up(params: ControllerParams | None = None) -> None:
+    """Load the compiled law and reference (numba cache) with one throwaway tick, so that a
+    node's first tick does not pay it."""
+    FTCController(params).torque(0.0, ZERO, (ZERO, ZERO, ZERO))
+    ResumeBlend(0.0, ZERO, 1.0).apply(0.5, Trajectory().sample(0.0))

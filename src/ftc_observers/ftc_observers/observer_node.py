@@ -45,6 +45,9 @@ from ftc_observers.pipeline import (
     ObserverPipeline,
     params_from_values,
 )
+from ftc_observers.pipeline import (
+    warm_up as pipeline_warm_up,
+)
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
 from puma560_model import akb_model
 from puma560_model.akb_model import JOINT_NAMES
@@ -64,6 +67,7 @@ class ObserverNode(Node):
         self.params = params_from_values(v)
         self.pipe = ObserverPipeline(self.params)  # ValueError/OSError on bad values or file
         akb_model.warm_up()  # the compiled model, before the first tick
+        pipeline_warm_up(self.params)  # the compiled observer tick
         self.tick_ns = tick_ns(v["rate"])
 
         self.last_ns = None  # stamp of the measurement of the last step

@@ -710,3 +710,13 @@ class ObserverPipeline:
 
 def _f3(v) -> tuple:
     return float(v[0]), float(v[1]), float(v[2])
+
+
+def warm_up(params: ObserverParams) -> None:
+    """Load the compiled tick (numba: from its cache, or compiled, 10 ms to seconds) on a
+    throwaway pipeline of these parameters, so that a node's first tick does not pay it."""
+    import copy
+
+    pipe = ObserverPipeline(copy.deepcopy(params))
+    pipe.reset(ZERO)
+    pipe.update(ZERO, ZERO, pipe.tick)

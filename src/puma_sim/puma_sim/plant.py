@@ -136,6 +136,8 @@ def warm_up() -> None:
     z = (0.0, 0.0, 0.0)
     rk4_tick(z, z, z, z, 1e-4, 1, 1.0)
     true_acceleration(z, z, z, z, 1.0)
+    plant_tick(z, z, z, z, 1e-4, 1, 1.0, (1.0, 1.0, 1.0), 1.0)
+    measurement(z, 1.0, _NO_NOISE, (1.0, 1.0, 1.0))
 
 
 @dataclass
