@@ -33,7 +33,18 @@ FIXED_RATE = (
     "/ftc_observers/velocity",
     "/ftc_observers/uncertainty",
     "/ftc_observers/fault",
+    "/ftc_observers/torque_fault",
 )
+#: The observer's latched diagnosis topics: one message at the first measurement, one more
+#: on each change (the paper fault flags joints 2 and 3; the paper method has no actuator
+#: view, so its actuator topics say NaN once).
+LATCHED = {
+    "/ftc_observers/fault_status": 2,
+    "/ftc_observers/fault_onset": 2,
+    "/ftc_observers/fault_flag_time": 2,
+    "/ftc_observers/actuator_status": 1,
+    "/ftc_observers/actuator_onset": 1,
+}
 
 
 #: (layout, executor) of the runs: the runner's default, and one process per node on the
@@ -71,13 +82,11 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
     }
     for topic in FIXED_RATE:
         assert counts.get(topic) == TICKS, f"{topic}: {counts.get(topic)} != {TICKS}"
-    for topic in (
-        "/diagnostics",
-        "/fault_injector/state",
-        "/ftc_observers/fault_status",
-        "/rosout",
-    ):
+    for topic in ("/diagnostics", "/fault_injector/state", "/rosout"):
         assert counts.get(topic, 0) > 0, topic
+    # at most as many as the changes: joints 2 and 3 may be flagged on one tick or two
+    for topic, least in LATCHED.items():
+        assert least <= counts.get(topic, 0) <= least + 1, (topic, counts.get(topic))
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
     from ftc_bringup.run_scenario import NODES

@@ -96,6 +96,7 @@ EDGES = (
     (topics.VELOCITY_ESTIMATE, 1, 2),
     (topics.UNCERTAINTY_ESTIMATE, 1, 2),
     (topics.FAULT_ESTIMATE, 1, 2),
+    (topics.TORQUE_FAULT_ESTIMATE, 1, 1),  # the recorder's alone
     (topics.REFERENCE, 1, 1),
 )
 
@@ -639,6 +640,7 @@ TICK_ORDER = (
     (topics.VELOCITY_ESTIMATE, "ftc_observers"),
     (topics.UNCERTAINTY_ESTIMATE, "ftc_observers"),
     (topics.FAULT_ESTIMATE, "ftc_observers"),
+    (topics.TORQUE_FAULT_ESTIMATE, "ftc_observers"),
     (topics.TORQUE, "ftc_controller"),
     (topics.REFERENCE, "ftc_controller"),
     (topics.FAULT, "fault_injector"),

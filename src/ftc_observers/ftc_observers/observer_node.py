@@ -3,12 +3,26 @@
 Subscribes to ``/joint_states`` (measured positions, rad) and ``/ftc_controller/torque``
 (JointState effort, N·m, stamped with the measurement it answers).  Per tick publishes
 ``/ftc_observers/uncertainty`` (Δ̂), ``/ftc_observers/fault`` (φ̂ = z̄_eq), both
-Float64MultiArray in rad/s², then ``/ftc_observers/velocity`` (JointState: position = x̂1,
-velocity = x̂2, stamped t_k) last.  Diagnosis: ``/ftc_observers/fault_status`` (0/1 per
-joint) and ``/ftc_observers/fault_onset`` (onset estimate in s, NaN if none), both latched,
-and ``/diagnostics`` (one status per joint plus one for the node), at most every 0.1 s of
-simulation time and on every change.  Service ``~/save_weights`` (std_srvs/Trigger) writes
-the NN weights to ``save_weights_file``.
+Float64MultiArray in rad/s², ``/ftc_observers/torque_fault`` (the torque-space fault
+estimate M(x̂1)φ̂, N·m), then ``/ftc_observers/velocity`` (JointState: position = x̂1,
+velocity = x̂2, stamped t_k) last.
+
+Diagnosis, latched (transient local), each published when its content changes:
+
+* joint view: ``/ftc_observers/fault_status`` (0/1 per joint), ``/ftc_observers/fault_onset``
+  (onset estimate, s, NaN if none) and ``/ftc_observers/fault_flag_time`` (the time the
+  alarm was raised, s, NaN if none), for both methods;
+* actuator view: ``/ftc_observers/actuator_status`` (0/1 per actuator) and
+  ``/ftc_observers/actuator_onset`` (onset estimate, s, NaN if none) of the robust method's
+  actuator-space test; the paper method has no such test and publishes NaN in both.
+
+``/diagnostics``: one status per joint, with the robust method one per actuator too, plus
+one for the node, at most every 0.1 s of simulation time and on every change.  Service
+``~/save_weights`` (std_srvs/Trigger) writes the NN weights to ``save_weights_file``.
+
+The torque-space estimate is, with ``method: robust``, the statistic of its actuator-space
+test (``Estimate.torque_fault_hat``: 0 until the test is armed at ``diag_startup_time``);
+with ``method: paper`` the node computes it from the same φ̂ and M(x̂1) every tick.
 
 Timing (parameter ``timing``, docs/graph_contract.md):
 
@@ -52,6 +66,12 @@ from puma560_model.akb_model import JOINT_NAMES
 DIAG_PERIOD = 0.1  # s of simulation time between /diagnostics messages
 MAX_TORQUE = 1e6  # N*m: finite but absurd commands are refused
 MAX_POSITION = 1e3  # rad
+NAN3 = (math.nan,) * 3  # the paper method's actuator view: no actuator-space test
+
+
+def _same(a, b) -> bool:
+    """Equal value by value, NaN equal to NaN (what a latched topic last said)."""
+    return b is not None and all(x == y or (x != x and y != y) for x, y in zip(a, b, strict=True))
 
 
 class ObserverNode(Node):
@@ -86,6 +106,9 @@ class ObserverNode(Node):
         qos = topics.DATA_QOS
         self.pub_unc = self.create_publisher(Float64MultiArray, topics.UNCERTAINTY_ESTIMATE, qos)
         self.pub_fault = self.create_publisher(Float64MultiArray, topics.FAULT_ESTIMATE, qos)
+        self.pub_torque_fault = self.create_publisher(
+            Float64MultiArray, topics.TORQUE_FAULT_ESTIMATE, qos
+        )
         self.pub_vel = self.create_publisher(JointState, topics.VELOCITY_ESTIMATE, qos)
         self.pub_status = self.create_publisher(
             Float64MultiArray, topics.FAULT_STATUS, topics.LATCHED_QOS
@@ -93,11 +116,37 @@ class ObserverNode(Node):
         self.pub_onset = self.create_publisher(
             Float64MultiArray, topics.FAULT_ONSET, topics.LATCHED_QOS
         )
+        self.pub_flag_time = self.create_publisher(
+            Float64MultiArray, topics.FAULT_FLAG_TIME, topics.LATCHED_QOS
+        )
+        self.pub_actuator_status = self.create_publisher(
+            Float64MultiArray, topics.ACTUATOR_STATUS, topics.LATCHED_QOS
+        )
+        self.pub_actuator_onset = self.create_publisher(
+            Float64MultiArray, topics.ACTUATOR_ONSET, topics.LATCHED_QOS
+        )
+        # What each latched topic last published (it publishes again on a change only).
+        self.latched = {
+            pub: None
+            for pub in (
+                self.pub_status,
+                self.pub_onset,
+                self.pub_flag_time,
+                self.pub_actuator_status,
+                self.pub_actuator_onset,
+            )
+        }
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos)
         self.match_report = instrumentation.MatchReport(
             self,
             self.pub_diag,
-            (self.pub_unc, self.pub_fault, self.pub_vel, self.pub_status, self.pub_onset),
+            (
+                self.pub_unc,
+                self.pub_fault,
+                self.pub_torque_fault,
+                self.pub_vel,
+                *self.latched,
+            ),
         )
         messages.subscribe(
             self,
@@ -227,22 +276,57 @@ class ObserverNode(Node):
         return (topics.JOINT_STATES, key, f"{topics.JOINT_STATES} stamped {key} ns")
 
     # --- outputs -------------------------------------------------------------------
+    def torque_fault(self, est) -> tuple:
+        """The torque-space fault estimate M(x̂1)φ̂ (N·m): the robust method's own
+        (``Estimate.torque_fault_hat``), for the paper method computed here."""
+        if self.pipe.robust:
+            return est.torque_fault_hat
+        return akb_model.mass_times(akb_model.inertia_terms(est.x1_hat), est.fault_hat)
+
+    def flag_time(self) -> tuple:
+        """Per joint the time the alarm was raised (s, NaN if none): the diagnoser's flag
+        time on the node's clock (``flag_time`` is relative to the first measurement)."""
+        t0 = self.pipe.t0
+        return tuple(f + t0 for f in self.pipe.diag.flag_time)
+
+    def actuator_view(self, est) -> tuple:
+        """(status, onset estimate, flag time) per actuator; NaN for the paper method."""
+        if not self.pipe.robust:
+            return NAN3, NAN3, NAN3
+        t0 = self.pipe.t0
+        return (
+            tuple(float(s) for s in est.actuator_status),
+            tuple(est.actuator_detection_time),
+            tuple(f + t0 for f in self.pipe.diag.actuator_flag_time),
+        )
+
     def publish(self, est, ns: int) -> None:
         messages.publish_array(self.pub_unc, est.delta_hat)
         messages.publish_array(self.pub_fault, est.fault_hat)
+        messages.publish_array(self.pub_torque_fault, self.torque_fault(est))
         t = seconds(ns)
-        key = (est.status, self.pipe.diag.phase, est.learning)
+        key = (est.status, est.actuator_status, self.pipe.diag.phase, est.learning)
         if key != self.last_diag_key or t - self.last_diag_t >= DIAG_PERIOD - 1e-9:
-            self.publish_diagnosis(est, ns, key != self.last_diag_key)
+            self.publish_diagnosis(est, ns)
             self.last_diag_key, self.last_diag_t = key, t
         # The velocity goes last: the controller steps on it.
         messages.publish_joint_state(self.pub_vel, ns, est.x1_hat, est.x2_hat)
 
-    def publish_diagnosis(self, est, ns: int, changed: bool) -> None:
+    def publish_latched(self, pub, values) -> None:
+        """Publish ``values`` on a latched topic if they differ from what it last said."""
+        values = tuple(float(v) for v in values)
+        if not _same(values, self.latched[pub]):
+            pub.publish(Float64MultiArray(data=list(values)))
+            self.latched[pub] = values
+
+    def publish_diagnosis(self, est, ns: int) -> None:
         diag = self.pipe.diag
-        if changed:
-            self.pub_status.publish(Float64MultiArray(data=[float(s) for s in est.status]))
-            self.pub_onset.publish(Float64MultiArray(data=list(est.detection_time)))
+        a_status, a_onset, a_flag = self.actuator_view(est)
+        self.publish_latched(self.pub_status, est.status)
+        self.publish_latched(self.pub_onset, est.detection_time)
+        self.publish_latched(self.pub_flag_time, self.flag_time())
+        self.publish_latched(self.pub_actuator_status, a_status)
+        self.publish_latched(self.pub_actuator_onset, a_onset)
         statuses = []
         for i, joint in enumerate(JOINT_NAMES):
             if est.status[i]:
@@ -276,6 +360,8 @@ class ObserverNode(Node):
                     values=kv,
                 )
             )
+        if self.pipe.robust:
+            statuses += self.actuator_statuses(est, a_onset, a_flag)
         refused = self.refused_meas.total + self.refused_torque.total
         node_kv = [
             KeyValue(key="time_s", value=f"{seconds(ns):.6f}"),
@@ -300,6 +386,37 @@ class ObserverNode(Node):
         msg = DiagnosticArray(status=statuses)
         msg.header.stamp = messages.stamp(ns)
         self.pub_diag.publish(msg)
+
+    def actuator_statuses(self, est, onset, flag) -> list:
+        """One status per actuator of the robust method's actuator-space test (N·m)."""
+        diag, out = self.pipe.diag, []
+        for i in range(3):
+            if est.actuator_status[i]:
+                level = DiagnosticStatus.ERROR
+                text = (
+                    f"fault detected: onset {onset[i]:.3f} s, torque estimate "
+                    f"{est.torque_fault_hat[i]:.3f} N*m"
+                )
+            else:
+                level = DiagnosticStatus.OK
+                text = "starting up" if diag.phase == "startup" else "normal"
+            kv = [
+                KeyValue(key="torque_fault_estimate", value=f"{est.torque_fault_hat[i]:.6g}"),
+                KeyValue(key="threshold", value=f"{diag.torque_thresholds[i]:.6g}"),
+                KeyValue(key="onset_s", value=f"{onset[i]:.6f}"),
+                KeyValue(key="detected_at_s", value=f"{flag[i]:.6f}"),
+                KeyValue(key="phase", value=diag.phase),
+            ]
+            out.append(
+                DiagnosticStatus(
+                    level=level,
+                    name=f"ftc_observers: actuator_{i + 1} fault",
+                    message=text,
+                    hardware_id="puma560_sim",
+                    values=kv,
+                )
+            )
+        return out
 
     # --- weights -------------------------------------------------------------------
     def save_if_asked(self) -> None:

@@ -20,6 +20,17 @@ FAULT_STATUS = "/ftc_observers/fault_status"  # std_msgs/Float64MultiArray, 0/1 
 FAULT_ONSET = (
     "/ftc_observers/fault_onset"  # std_msgs/Float64MultiArray, onset (s) or NaN (latched)
 )
+#: std_msgs/Float64MultiArray, per joint the time the alarm was raised (s) or NaN (latched):
+#: the flag time, on the ``diag_persistence``-th (paper) or ``diag_confirm_ticks``-th
+#: (robust) consecutive tick above threshold; FAULT_ONSET dates the fault earlier.
+FAULT_FLAG_TIME = "/ftc_observers/fault_flag_time"
+#: std_msgs/Float64MultiArray, every tick: torque-space fault estimate M(x̂1) φ̂ (N*m).
+TORQUE_FAULT_ESTIMATE = "/ftc_observers/torque_fault"
+#: std_msgs/Float64MultiArray, per actuator 0/1, NaN where the method has no actuator-space
+#: test (``method: paper``) (latched).
+ACTUATOR_STATUS = "/ftc_observers/actuator_status"
+#: std_msgs/Float64MultiArray, per actuator onset estimate (s) or NaN (latched).
+ACTUATOR_ONSET = "/ftc_observers/actuator_onset"
 
 #: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost.
 #: The depth is what a publisher keeps for a subscriber that falls behind: 2000 samples, 2 s
