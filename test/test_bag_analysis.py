@@ -99,7 +99,15 @@ def without_tick(s, t_missing: float):
 
 def assert_same_metrics_except_that_tick(full, gapped):
     """Onset, diagnosis and isolation identical; RMS figures within 1 % (one sample fewer)."""
-    for key in ("onset_s", "detection_time", "detection_delay", "flagged_joints"):
+    for key in (
+        "onset_s",
+        "onset_estimate",
+        "onset_error",
+        "flag_time",
+        "flag_delay",
+        "flagged_joints",
+        "isolation_view",
+    ):
         assert gapped[key] == full[key], key
     assert gapped["false_alarm_joints"] == full["false_alarm_joints"]
     assert gapped["isolation_correct"] == full["isolation_correct"]
@@ -202,6 +210,33 @@ def test_a_missing_tick_is_reported_and_shifts_nothing(recorded, capsys, tmp_pat
     js = json.loads((tmp_path / "out" / "bag_metrics.json").read_text())
     assert js["gaps"][topic]["missing"] == 1
     assert js["gaps"][topic]["first_missing_s"] == [pytest.approx(at)]
+
+
+# --- a bag from before the flag-time topic --------------------------------------------------
+@pytest.mark.graph
+def test_a_bag_without_flag_times_says_they_are_not_recorded(recorded, capsys, tmp_path):
+    """The onset estimate is reported, the flag delay is not invented."""
+    bag = recorded["bag"]
+    full = json.loads(json.dumps(analyze_metrics(bag)))
+    assert full["flag_time_recorded"] is True
+    assert [d is not None for d in full["flag_delay"]] == [False, True, True]
+    old = tmp_path / "old"
+    copy_bag(bag, old, lambda t, i, d: None if t == "/ftc_observers/fault_flag_time" else d)
+    code = analyze.main([str(old), "--out", str(tmp_path / "out"), "--no-figures"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "| flag delay after T_f (s) | not recorded |" in out
+    assert "| onset estimate after T_f (s) | – / " in out
+    m = json.loads((tmp_path / "out" / "bag_metrics.json").read_text())["metrics"]
+    assert m["flag_time_recorded"] is False and m["flag_delay"] is None
+    assert m["onset_error"] == full["onset_error"]
+    assert m["isolation_correct"] is True  # the paper fault on joints 2, 3: joint flags
+
+
+def analyze_metrics(bag):
+    from ftc_analysis import metrics
+
+    return metrics.of_series(series_from_bag(bag))
 
 
 # --- a garbage message ----------------------------------------------------------------------

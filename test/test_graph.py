@@ -117,8 +117,16 @@ def test_analysis_finds_the_fault_on_joints_2_and_3(run):
     m = json.loads((run["results"] / "bag_metrics.json").read_text())["metrics"]
     assert m["faulty_joints"] == [2, 3]
     assert m["flagged_joints"] == [2, 3] and m["false_alarm_joints"] == []
-    assert all(0.0 <= d < 0.02 for d in m["detection_delay"][1:])  # within 20 ms of onset
-    assert m["isolation_correct"] is True
+    # onset estimate and flag time (from /ftc_observers/fault_flag_time), named apart: the
+    # paper method raises the flag diag_persistence - 1 = 4 ticks after the onset estimate
+    assert m["flag_time_recorded"] is True
+    for onset_error, flag_delay in zip(m["onset_error"][1:], m["flag_delay"][1:], strict=True):
+        assert 0.0 <= onset_error < flag_delay < 0.02  # within 20 ms of onset
+        assert flag_delay - onset_error == pytest.approx(0.004, abs=1e-9)
+    assert m["onset_error"][0] is None and m["flag_delay"][0] is None
+    assert m["isolation_view"] == "joint" and m["isolation_correct"] is True
+    assert "| flag delay after T_f (s) | – / 0.0" in run["stdout"]
+    assert "| onset estimate after T_f (s) | – / " in run["stdout"]
     assert len(list((run["results"] / "figures").glob("*.png"))) >= 4
 
 

@@ -41,7 +41,7 @@ def test_observer_detects_and_isolates_the_fault(runs):
     m = metrics.of_series(s, settle=0.5)
     assert m["faulty_joints"] == [2, 3]
     assert m["flagged_joints"] == [2, 3] and m["false_alarm_joints"] == []
-    assert all(0.0 <= m["detection_delay"][j] < 0.1 for j in (1, 2))
+    assert all(0.0 <= m["onset_error"][j] < m["flag_delay"][j] < 0.1 for j in (1, 2))
     # the velocity estimate the law runs on is close to the true velocity
     assert max(m["rms_velocity_error"]) < 0.01
 

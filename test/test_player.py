@@ -148,7 +148,7 @@ def test_lockstep_into_a_changed_observer_is_analyze_replay_bit_for_bit(recorded
     from ftc_analysis.analyze import OBSERVER_METRICS
 
     for key in OBSERVER_METRICS:
-        if key == "detection_delay":  # from the onset estimates, 6 decimals on /diagnostics
+        if key == "onset_error":  # from the onset estimates, 6 decimals on /diagnostics
             assert played[key] == pytest.approx(replayed[key], abs=1e-6), key
         else:
             assert played[key] == replayed[key], key

@@ -46,7 +46,8 @@ OBSERVER_METRICS = (
     "rms_fault_estimate_pre",
     "flagged_joints",
     "false_alarm_joints",
-    "detection_delay",
+    "onset_error",
+    "flag_delay",
 )
 
 
@@ -119,6 +120,11 @@ def replay(series, scenario=None, overrides: dict | None = None):
     for k in range(1, len(t)):
         ests.append(pipe.update(tuple(y[k]), tuple(tau[k - 1]), float(t[k])))
     field = lambda name: np.array([getattr(e, name) for e in ests], dtype=float)  # noqa: E731
+    t0, d = pipe.t0, pipe.diag
+    info = {**(series.info or {}), "flag_time": [f + t0 for f in d.flag_time]}
+    info["flag_time_source"] = "replay"
+    info["actuator_flag_time"] = [f + t0 for f in d.actuator_flag_time] if pipe.robust else None
+    info["actuator_onset"] = list(ests[-1].actuator_detection_time) if pipe.robust else None
     return dataclasses.replace(
         series,
         mode=f"replay({', '.join(f'{k}={v}' for k, v in (overrides or {}).items())})",
@@ -130,6 +136,7 @@ def replay(series, scenario=None, overrides: dict | None = None):
         status=np.array([e.status for e in ests], dtype=int),
         detection_time=np.array(ests[-1].detection_time, dtype=float),
         learning=np.array([e.learning for e in ests], dtype=bool),
+        info=info,
     )
 
 
@@ -183,7 +190,13 @@ def comparison_table(rows: dict) -> str:
         "|---|" + "---|" * len(labels),
     ]
     for name in OBSERVER_METRICS:
-        out.append(f"| {name} | " + " | ".join(_fmt(rows[lab].get(name)) for lab in labels) + " |")
+        cells = [
+            "not recorded"
+            if name == "flag_delay" and not rows[lab].get("flag_time_recorded")
+            else _fmt(rows[lab].get(name))
+            for lab in labels
+        ]
+        out.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 

@@ -11,7 +11,13 @@ never by position:
   same tick, so each belongs to the first velocity estimate sent at or after it;
 * the injector's fault (no stamp either) by send time: it answers the ground truth of its
   tick, so it belongs to the last ground truth sent at or before it;
-* the per-joint fault status from the observer's stamped ``/diagnostics`` entries.
+* the per-joint fault status from the observer's stamped ``/diagnostics`` entries;
+* the diagnosis' final times from its latched topics: the flag time per joint
+  (``/ftc_observers/fault_flag_time``; a bag recorded before the observer published it has
+  none, and the flag time is then reported as not recorded, never estimated), and with
+  ``method: robust`` the actuator view (flag times from the actuator statuses on
+  ``/diagnostics``, onset estimates from ``/ftc_observers/actuator_onset``);
+* the true fault's shape and faulty joints/actuators from ``/fault_injector/state``.
 
 The send time is the publisher's (the middleware's source timestamp, MCAP publish time) where
 the recorder got it, else the recorder's receive time (MCAP log time), which keeps the
@@ -347,6 +353,54 @@ def _step_function(ticks, steps, initial):
     return out
 
 
+def last_array(received: list) -> list | None:
+    """The three values of the last message sent on a latched Float64MultiArray topic, or
+    None if the bag has none."""
+    ok = [r for r in received if len(getattr(r.msg, "data", ())) == 3]
+    if not ok:
+        return None
+    return [float(x) for x in max(ok, key=lambda r: (r.sent_ns, r.log_ns)).msg.data]
+
+
+def actuator_view(diag_msgs):
+    """(flag times, onset estimates) per actuator (s, nan = none) from the observer's last
+    actuator statuses on /diagnostics (``method: robust``), or (None, None) without them."""
+    last = None
+    for _, m in diag_msgs:
+        acts = {s.name: s for s in m.status if s.name.startswith("ftc_observers: actuator_")}
+        if len(acts) == 3 and (last is None or _stamp(m) >= last[0]):
+            last = (_stamp(m), acts)
+    if last is None:
+        return None, None
+    flag, onset = [], []
+    try:
+        for i in (1, 2, 3):
+            values = {
+                kv.key: kv.value for kv in last[1][f"ftc_observers: actuator_{i} fault"].values
+            }
+            flag.append(float(values["detected_at_s"]))
+            onset.append(float(values["onset_s"]))
+    except (KeyError, ValueError):
+        return None, None
+    return flag, onset
+
+
+def injected_fault(received: list) -> dict:
+    """{"shape", "joints", "magnitude"} of the last fault the injector reported on
+    ``/fault_injector/state`` (its KeyValues), {} if it reported none."""
+    for r in sorted(received, key=lambda r: (r.sent_ns, r.log_ns), reverse=True):
+        values = {kv.key: kv.value for kv in getattr(r.msg, "values", ())}
+        if "shape" not in values:
+            continue
+        try:
+            joints = [int(j) for j in yaml.safe_load(values.get("joints", "[]"))]
+            magnitude = [float(x) for x in yaml.safe_load(values.get("magnitude", "[]"))]
+        except (yaml.YAMLError, TypeError, ValueError):
+            continue
+        return {"shape": values["shape"], "joints": joints, "magnitude": magnitude or None}
+    return {}
+
+
 def controller_mode(diag_msgs) -> str | None:
     """The controller's mode as its /diagnostics report it (None if it never did)."""
     for _, m in diag_msgs:
@@ -463,6 +517,12 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
     status = _step_function(ticks, [(ns, levels) for ns, levels, _ in steps], (0, 0, 0))
     learning = _step_function(ticks, _learning_steps(diag), False)
     detection = steps[-1][2] if steps else (math.nan,) * 3
+    flag_time = last_array(by_topic.get(topics.FAULT_FLAG_TIME, []))
+    a_flag, a_onset = actuator_view(diag)
+    if a_flag is not None:
+        recorded_onset = last_array(by_topic.get(topics.ACTUATOR_ONSET, []))
+        a_onset = recorded_onset if recorded_onset is not None else a_onset
+    injected = injected_fault(by_topic.get(topics.FAULT_STATE, []))
     qa, qda = arr(topics.GROUND_TRUTH, "position"), arr(topics.GROUND_TRUTH, "velocity")
     delta = np.array(
         [uncertainty_acceleration(a, b, uncertainty_scale) for a, b in zip(qa, qda, strict=False)]
@@ -511,6 +571,16 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
             "parameter_mismatches": parameter_mismatches(declared, scenario),
             "declared_parameter_nodes": sorted(declared),
             "torque_limits": [float(x) for x in limits],
+            # The diagnosis' flag times (s, nan = none; None: not recorded in this bag).
+            "flag_time": flag_time,
+            "flag_time_source": topics.FAULT_FLAG_TIME if flag_time is not None else None,
+            # The actuator view (method robust), None without one.
+            "actuator_flag_time": a_flag,
+            "actuator_onset": a_onset,
+            # The injected fault, for isolation (None: the bag has no injector state).
+            "fault_shape": injected.get("shape"),
+            "fault_joints": injected.get("joints"),
+            "fault_magnitude": injected.get("magnitude"),
         },
     )
 

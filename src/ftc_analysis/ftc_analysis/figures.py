@@ -8,7 +8,8 @@ fields: plain arrays) and writes one PNG; :func:`write_all` writes them all.
 * ``fig3_joints_ctc_nn.png``: joint angles and tracking error under the fault without
   fault compensation, tau = tau0 + tau_u (Fig. 3);
 * ``fig4_fault_estimate.png``: fault estimate phi_hat = filtered EOI against the true
-  fault, with the detection instants (Fig. 4);
+  fault, with the diagnosis' onset estimate and, where the run has it, its flag time
+  (Fig. 4);
 * ``fig5_joints_ftc.png``: the same with fault compensation, tau0 + tau_u + tau_f (Fig. 5);
 * ``fig_velocity.png``: velocity estimate x2_hat of the super-twisting observer;
 * ``fig_tracking_error.png``: |q_d - q| of the three modes on a log scale;
@@ -114,13 +115,18 @@ def joints(s, path, title) -> Path:
 
 
 def fault_estimate(s, path) -> Path:
+    """φ̂ against φ per joint, with the onset estimate and the flag time (when recorded)."""
+    flags = (getattr(s, "info", None) or {}).get("flag_time")
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(s.t, s.fault[:, i], "k", lw=1.2, label="fault φ (true)")
         ax.plot(s.t, s.fault_hat[:, i], "r--", lw=1.0, label="estimate z̄_eq")
         det = s.detection_time[i]
         if np.isfinite(det):
-            ax.axvline(det, color="tab:green", lw=1, label=f"detected {det:.3f} s")
+            ax.axvline(det, color="tab:green", lw=1, label=f"onset estimate {det:.3f} s")
+        flag = flags[i] if flags is not None else None
+        if flag is not None and np.isfinite(flag):
+            ax.axvline(flag, color="tab:purple", lw=1, ls="--", label=f"flag {flag:.3f} s")
         ax.set_ylabel(f"{JOINTS[i]} (rad/s²)")
         ax.legend(loc="upper left", fontsize=8)
     axes[0].set_title(f"Fig. 4: fault reconstruction from the EOI ({s.mode})")

@@ -20,9 +20,25 @@ Per joint, for one run with fault onset T_f (s):
   Each comes with the RMS of Delta over the same window and the ratio error / RMS;
 * fault estimate RMS error phi_hat - phi over [T_f + settle, end], and the RMS of
   phi_hat over [settle, T_f) (the residual a fault-free joint shows) (rad/s^2);
-* detection delay: the observer's detection (onset estimate) minus T_f (s), and
-  isolation: the joints flagged compared with the joints the fault acts on, with false
-  alarms (a flag raised before T_f).
+* the diagnosis, two times named apart (as in ``ftc_campaign.metrics``): the **onset
+  estimate** T̂_f, the diagnosis' estimate of when the fault began (identification), given
+  as ``onset_error`` = T̂_f - T_f; and the **flag time**, when the alarm was raised
+  (``diag_persistence`` or ``diag_confirm_ticks`` ticks later), given as ``flag_delay`` =
+  flag time - T_f.  A run whose flag times were not recorded (a bag from before the
+  observer published them) has ``flag_time`` None and ``flag_time_recorded`` False: the
+  flag delay is not reported, never estimated;
+* isolation, in the conventions of ``ftc_campaign.metrics``: the set flagged by the end of
+  the run against the true set, correct iff equal and no flag was raised before T_f (a
+  false alarm).  The true set is
+
+  - for a **torque fault** (``torque_bias``, ``loss_of_effectiveness``) the faulty
+    *actuators* (``fault.joints``), judged on the method's actuator-space flags when it
+    has them (``method: robust``), else on its joint flags: ``isolation_view`` says which
+    (a torque fault on actuator j accelerates every joint coupled through M(q)⁻¹, so the
+    joints it acts on are not the truth);
+  - for an **acceleration fault** (``constant``, ``sinusoid``, ``paper``) the faulty
+    *joints* (those whose true fault acceleration is non-zero), judged on the joint flags;
+  - with the fault class not known, isolation is not judged (``isolation_correct`` None).
 
 ``settle`` (default 1 s) skips the start-up of the observers and the onset transient,
 as the issue's targets ask ("from 1 s after onset").  Units: rad, rad/s, rad/s^2, s.
@@ -33,6 +49,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from fault_injector.faults import LOSS_OF_EFFECTIVENESS, NONE, TORQUE_BIAS
+
+#: Fault shapes acting on an actuator's torque: isolation is judged against the actuators.
+TORQUE_SHAPES = (TORQUE_BIAS, LOSS_OF_EFFECTIVENESS)
 
 
 def _rms(x, mask):
@@ -69,6 +90,88 @@ def learning_windows(t, learning, onset: float, settle: float = 1.0):
     return (learn if learn[1] > learn[0] else None), frozen
 
 
+def fault_class(shape) -> str | None:
+    """The class of a ``fault.shape``: "torque", "acceleration", or None (no fault, or the
+    shape not known)."""
+    if shape is None or shape == NONE:
+        return None
+    return "torque" if shape in TORQUE_SHAPES else "acceleration"
+
+
+def _times(x):
+    """Per joint a time (s) or None (none, nan); None for the whole if ``x`` is None."""
+    if x is None:
+        return None
+    return [float(v) if v is not None and math.isfinite(v) else None for v in x]
+
+
+def _after(times, onset):
+    """Per joint ``time - onset`` (s) or None."""
+    return [x - onset if (x is not None and math.isfinite(onset)) else None for x in (times or ())]
+
+
+def _joined(values) -> str:
+    return ", ".join(str(v) for v in values)
+
+
+def faulty_actuators(joints, magnitude=None) -> list:
+    """The actuators a torque fault acts on: ``fault.joints`` (1-based) whose
+    ``fault.magnitude`` is non-zero (all of them if the magnitudes are not given)."""
+    out = sorted({int(j) for j in joints or ()})
+    if magnitude is not None:
+        out = [j for j in out if j <= len(magnitude) and float(magnitude[j - 1]) != 0.0]
+    return out
+
+
+def isolation(out: dict, shape, faulty_run: bool) -> None:
+    """Add the isolation verdict of the module docstring to ``out`` (see :func:`compute`)."""
+    cls = fault_class(shape)
+    actuator_view = "flagged_actuators" in out
+    if not faulty_run:
+        # No fault in the run: the truth is the empty set, on the joint view (and on the
+        # actuator view too, when there is one: any flag is a false alarm).
+        truth, kind = [], "joints"
+        view = "joint and actuator" if actuator_view else "joint"
+        flagged = sorted(set(out["flagged_joints"]) | set(out.get("flagged_actuators", [])))
+        false = sorted(set(out["false_alarm_joints"]) | set(out.get("false_alarm_actuators", [])))
+        note = "no fault active in the run: every flag is wrong"
+    elif cls == "torque":
+        truth, kind = out["faulty_actuators"], "actuators"
+        if actuator_view:
+            view = "actuator"
+            flagged, false = out["flagged_actuators"], out["false_alarm_actuators"]
+            note = f"torque fault ({shape}) on actuator(s) {_joined(truth)}: actuator flags judged"
+        else:
+            view = "joint"
+            flagged, false = out["flagged_joints"], out["false_alarm_joints"]
+            note = (
+                f"torque fault ({shape}) on actuator(s) {_joined(truth)}: joint flags judged "
+                "(the method gives no actuator flags)"
+            )
+    elif cls == "acceleration":
+        truth, view, kind = out["faulty_joints"], "joint", "joints"
+        flagged, false = out["flagged_joints"], out["false_alarm_joints"]
+        note = f"acceleration fault ({shape}) on joint(s) {_joined(truth)}: joint flags judged"
+    else:
+        out.update(
+            isolation_view=None,
+            isolation_truth=None,
+            isolation_flagged=None,
+            isolation_false_alarms=None,
+            isolation_correct=None,
+            isolation_note="not judged: the fault class is not known",
+        )
+        return
+    out.update(
+        isolation_view=view,
+        isolation_truth={"kind": kind, "set": list(truth)},
+        isolation_flagged=list(flagged),
+        isolation_false_alarms=list(false),
+        isolation_correct=list(flagged) == list(truth) and not false,
+        isolation_note=note,
+    )
+
+
 def _ratio(a, b):
     return [
         x / y if (y and math.isfinite(x) and math.isfinite(y)) else None
@@ -91,12 +194,24 @@ def compute(
     onset=None,
     settle: float = 1.0,
     learning=None,
+    flag_time=None,
+    fault_shape=None,
+    fault_joints=None,
+    actuator_flag_time=None,
+    actuator_onset=None,
+    fault_magnitude=None,
 ) -> dict:
     """The metrics of the module docstring as a dict of per-joint lists (JSON-ready).
 
-    Arrays are (N, 3) except ``t`` (N,) and ``detection_time`` (3,), s or nan.  Missing
-    inputs (None) leave their metrics out.  ``onset`` defaults to the first non-zero
-    ``fault`` sample; without a fault, the whole run after ``settle`` is "pre".
+    Arrays are (N, 3) except ``t`` (N,) and the per-joint times (3,): ``detection_time``
+    the onset estimate, ``flag_time`` the flag time (None: not recorded), both s or nan.
+    ``fault_shape`` (``fault.shape``), ``fault_joints`` (``fault.joints``, 1-based) and
+    ``fault_magnitude`` (``fault.magnitude``, optional) say what the true fault is, for
+    isolation.  ``actuator_flag_time`` and ``actuator_onset``
+    (3,) are the method's actuator-space flag times and onset estimates, None if it has no
+    actuator view.  Missing inputs (None) leave their metrics out.  ``onset`` defaults to
+    the first non-zero ``fault`` sample; without a fault, the whole run after ``settle`` is
+    "pre".
     """
     t = np.asarray(t, dtype=float)
     e = np.asarray(q_ref, dtype=float) - np.asarray(q, dtype=float)
@@ -144,27 +259,50 @@ def compute(
         faulty = [
             bool(np.abs(fault[during, i]).max() > 0.0) if during.any() else False for i in range(3)
         ]
+        out["fault_class"] = fault_class(fault_shape)
+        # The joints the true fault accelerates: the truth of an acceleration fault only.
         out["faulty_joints"] = [i + 1 for i in range(3) if faulty[i]]
+        if out["fault_class"] == "torque":
+            out["faulty_actuators"] = faulty_actuators(fault_joints, fault_magnitude)
     if status is not None:
         status = np.asarray(status)
         flagged = [bool(status[:, i].max() > 0) for i in range(3)]
         out["flagged_joints"] = [i + 1 for i in range(3) if flagged[i]]
         out["false_alarm_joints"] = [i + 1 for i in range(3) if (status[~during, i] > 0).any()]
         if detection_time is not None:
-            det = [float(x) for x in np.asarray(detection_time, dtype=float)]
-            out["detection_time"] = [x if math.isfinite(x) else None for x in det]
-            out["detection_delay"] = [
-                x - onset if (math.isfinite(x) and math.isfinite(onset)) else None for x in det
+            out["onset_estimate"] = _times(np.asarray(detection_time, dtype=float))
+            out["onset_error"] = _after(out["onset_estimate"], onset)
+        out["flag_time_recorded"] = flag_time is not None
+        out["flag_time"] = _times(flag_time)
+        out["flag_delay"] = _after(out["flag_time"], onset) if flag_time is not None else None
+        if actuator_flag_time is not None:
+            a_flag = _times(actuator_flag_time)
+            out["flagged_actuators"] = [i + 1 for i in range(3) if a_flag[i] is not None]
+            out["false_alarm_actuators"] = [
+                i + 1 for i in range(3) if a_flag[i] is not None and a_flag[i] < tf - 1e-9
             ]
+            out["actuator_flag_time"] = a_flag
+            out["actuator_flag_delay"] = _after(a_flag, onset)
+            if actuator_onset is not None:
+                out["actuator_onset_estimate"] = _times(actuator_onset)
+                out["actuator_onset_error"] = _after(out["actuator_onset_estimate"], onset)
         if "faulty_joints" in out:
-            out["isolation_correct"] = (
-                out["flagged_joints"] == out["faulty_joints"] and not out["false_alarm_joints"]
-            )
+            isolation(out, fault_shape, bool(out["faulty_joints"]))
     return out
 
 
-def of_series(s, settle: float = 1.0) -> dict:
-    """:func:`compute` on a :class:`ftc_analysis.headless.Series` (or anything with its fields)."""
+def of_series(
+    s, settle: float = 1.0, fault_shape=None, fault_joints=None, fault_magnitude=None
+) -> dict:
+    """:func:`compute` on a :class:`ftc_analysis.headless.Series` (or anything with its fields).
+
+    From ``s.info`` (when there): ``flag_time`` (a headless run's diagnoser, a bag's
+    ``/ftc_observers/fault_flag_time``; absent = not recorded), ``actuator_flag_time`` and
+    ``actuator_onset`` (the actuator view, absent = none), and ``fault_shape``,
+    ``fault_joints`` and ``fault_magnitude`` (a bag's ``/fault_injector/state``), which the
+    arguments override.
+    """
+    info = getattr(s, "info", None) or {}
     return compute(
         s.t,
         s.q,
@@ -180,6 +318,14 @@ def of_series(s, settle: float = 1.0) -> dict:
         s.fault_onset,
         settle,
         learning=getattr(s, "learning", None),
+        flag_time=info.get("flag_time"),
+        fault_shape=fault_shape if fault_shape is not None else info.get("fault_shape"),
+        fault_joints=fault_joints if fault_joints is not None else info.get("fault_joints"),
+        actuator_flag_time=info.get("actuator_flag_time"),
+        actuator_onset=info.get("actuator_onset"),
+        fault_magnitude=(
+            fault_magnitude if fault_magnitude is not None else info.get("fault_magnitude")
+        ),
     )
 
 

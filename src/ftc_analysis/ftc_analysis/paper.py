@@ -97,13 +97,27 @@ def _merge(base: dict, extra: dict) -> dict:
     return out
 
 
+def injected_fault(scenario, overrides: dict) -> dict:
+    """The scenario's fault as :func:`ftc_analysis.metrics.of_series` takes it (what the
+    isolation is judged against), {} if the injector is not armed."""
+    inj = headless.Scenario.load(scenario, overrides).injector
+    if not inj["arm_on_start"]:
+        return {}
+    return {
+        "fault_shape": inj["fault.shape"],
+        "fault_joints": list(inj["fault.joints"]),
+        "fault_magnitude": list(inj["fault.magnitude"]),
+    }
+
+
 def run_modes(args, overrides: dict, label: str):
     runs, by_mode, wall = {}, {}, {}
+    fault = injected_fault(args.scenario, overrides)
     for mode in args.modes:
         t0 = time.perf_counter()
         s = headless.run_mode(mode, args.scenario, args.duration, overrides)
         total = time.perf_counter() - t0
-        m = metrics.of_series(s)
+        m = metrics.of_series(s, **fault)
         none3 = [None] * 3
         m["saturation_counts"] = s.info["saturation_counts"]
         m["diverged"] = s.info["diverged"]

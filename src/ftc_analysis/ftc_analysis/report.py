@@ -24,6 +24,29 @@ def _joints(v, fmt="{:.3g}"):
     return " / ".join(_f(x, fmt) for x in v)
 
 
+def _cell(m: dict, key: str) -> str:
+    """One mode's per-joint figures of ``key``; a flag delay whose flag times the run did
+    not record says so."""
+    if key == "flag_delay" and "flag_time_recorded" in m and not m["flag_time_recorded"]:
+        return "not recorded"
+    return _joints(m.get(key) or [None] * 3)
+
+
+def isolation_text(m: dict) -> str:
+    """The isolation verdict of one mode's metrics, naming the view (joint or actuator
+    flags) that was judged and the true set (faulty joints or actuators)."""
+    if "isolation_view" not in m:
+        return "–"
+    if m["isolation_correct"] is None:
+        return f"flagged joints {m.get('flagged_joints')}: {m['isolation_note']}"
+    truth = m["isolation_truth"]
+    return (
+        f"{m['isolation_view']} flags {m['isolation_flagged']}, faulty {truth['kind']} "
+        f"{truth['set']}, false alarms {m['isolation_false_alarms']}: "
+        f"{'correct' if m['isolation_correct'] else 'WRONG'}"
+    )
+
+
 def results_table(metrics: dict, wall: dict | None) -> str:
     """The per-mode, per-joint table (markdown); joints as 1 / 2 / 3.  ``wall`` = {mode: s}
     of the headless loop, None for no wall-time row."""
@@ -46,19 +69,21 @@ def results_table(metrics: dict, wall: dict | None) -> str:
         ("NN error / RMS Δ frozen, until the fault", "rel_uncertainty_error_frozen"),
         ("fault estimate RMS error, fault active (rad/s²)", "rms_fault_error_post"),
         ("fault estimate RMS, before the fault (rad/s²)", "rms_fault_estimate_pre"),
-        ("detection delay after T_f (s)", "detection_delay"),
+        # The diagnosis' two times, named apart: when it dates the fault, when it raised
+        # the alarm (diag_persistence / diag_confirm_ticks ticks later).
+        ("onset estimate after T_f (s)", "onset_error"),
+        ("flag delay after T_f (s)", "flag_delay"),
     ]
     modes = [m for m in MODES if m in metrics]
+    if any("actuator_flag_delay" in metrics[m] for m in modes):
+        items += [
+            ("actuator onset estimate after T_f (s)", "actuator_onset_error"),
+            ("actuator flag delay after T_f (s)", "actuator_flag_delay"),
+        ]
     for label, key in items:
-        cells = [_joints(metrics[m].get(key, [None] * 3)) for m in modes]
+        cells = [_cell(metrics[m], key) for m in modes]
         rows.append(f"| {label} | " + " | ".join(cells) + " |")
-    iso = [
-        f"flagged {metrics[m].get('flagged_joints')}, faulty {metrics[m].get('faulty_joints')}, "
-        f"false alarms {metrics[m].get('false_alarm_joints')}: "
-        f"{'correct' if metrics[m].get('isolation_correct') else 'WRONG'}"
-        for m in modes
-    ]
-    rows.append("| isolation | " + " | ".join(iso) + " |")
+    rows.append("| isolation | " + " | ".join(isolation_text(metrics[m]) for m in modes) + " |")
     rows.append(
         "| saturated ticks per joint | "
         + " | ".join(
@@ -147,7 +172,9 @@ def claims(m: dict, train: dict | None = None) -> list:
         _ratio(ftc["rms_error_post"][j], nn["rms_error_post"][j]) if ftc and nn else math.nan
         for j in range(3)
     ]
-    delays = _num(ref.get("detection_delay", none3))
+    # "Detected" is the alarm: judged on the flag delay (the onset estimate beside it).
+    flagged = bool(ref.get("flag_time_recorded"))
+    delays = _num(ref.get("flag_delay" if flagged else "onset_error") or none3)
     vel = _num(ref.get("rms_velocity_error", [None]))
     return [
         (
@@ -171,14 +198,19 @@ def claims(m: dict, train: dict | None = None) -> list:
             "Fig. 4",
             "the fault is \"correctly detected, isolated and identified\"; mismatch from "
             "filtering and NN error",
-            f"detection {_joints(ref.get('detection_delay', none3), '{:.4f}')} s after T_f; "
-            "flagged "
-            f"joints {ref.get('flagged_joints')} (faulty {ref.get('faulty_joints')}, false alarms "
-            f"{ref.get('false_alarm_joints')}); fault estimate RMS error "
+            (
+                f"flag delay {_joints(ref.get('flag_delay') or none3, '{:.4f}')} s after T_f"
+                if flagged
+                else "flag time not recorded"
+            )
+            + f", onset estimate {_joints(ref.get('onset_error') or none3, '{:.4f}')} s after "
+            f"T_f; isolation: {isolation_text(ref)}; fault estimate RMS error "
             f"{_joints(ref.get('rms_fault_error_post', none3))} rad/s²",
             _verdict(
                 bool(ref.get("isolation_correct")) and bool(delays) and max(delays) < 0.1,
-                "wrong isolation, false alarm or detection later than 0.1 s",
+                "wrong isolation, false alarm or "
+                + ("flag" if flagged else "onset estimate")
+                + " later than 0.1 s after T_f",
             ),
         ),
         (
