@@ -239,6 +239,40 @@ def analyze_metrics(bag):
     return metrics.of_series(series_from_bag(bag))
 
 
+# --- a torque fault, the robust method: isolation on the recorded actuator view -------------
+@pytest.mark.graph
+def test_a_torque_fault_is_judged_on_the_recorded_actuator_view(tmp_path, capsys):
+    """``method: robust``, 20 N·m on actuator 2: the bag holds the actuator view, and the
+    analysis judges isolation on it (actuator 2 alone: correct) rather than on the joint
+    flags (joints 2 and 3)."""
+    sets = (
+        "ftc_observers.method=robust",
+        "fault_injector.fault.shape=torque_bias",
+        "fault_injector.fault.joints=[2]",
+        "fault_injector.fault.magnitude=[0.0,20.0,0.0]",
+    )
+    args = ("--mode", "ftc", "--timeout", "120", "--no-analysis", "--set", *sets)
+    record_run(tmp_path, "robust", 1.0, 0.7, args, timeout=280)
+    bag = tmp_path / "bags" / "robust"
+    s = series_from_bag(bag)
+    assert s.info["fault_shape"] == "torque_bias" and s.info["fault_joints"] == [2]
+    flag, onset = s.info["actuator_flag_time"], s.info["actuator_onset"]
+    assert np.isnan(flag[0]) and np.isnan(flag[2]) and 0.7 <= onset[1] < flag[1] < 0.72
+    counts = s.info["counts"]
+    assert counts["/ftc_observers/torque_fault"] == 1001
+    code = analyze.main([str(bag), "--out", str(tmp_path / "out"), "--no-figures"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    m = json.loads((tmp_path / "out" / "bag_metrics.json").read_text())["metrics"]
+    assert m["flagged_joints"] == [2, 3] and m["flagged_actuators"] == [2]
+    assert m["isolation_view"] == "actuator" and m["isolation_correct"] is True
+    assert m["isolation_truth"] == {"kind": "actuators", "set": [2]}
+    assert (
+        "| isolation | actuator flags [2], faulty actuators [2], false alarms []: correct |" in out
+    )
+    assert "| actuator flag delay after T_f (s) | – / 0.0" in out
+
+
 # --- a garbage message ----------------------------------------------------------------------
 @pytest.mark.graph
 def test_a_garbage_message_is_skipped_and_counted(recorded, capsys, tmp_path):
