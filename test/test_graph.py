@@ -33,7 +33,18 @@ FIXED_RATE = (
     "/ftc_observers/velocity",
     "/ftc_observers/uncertainty",
     "/ftc_observers/fault",
+    "/ftc_observers/torque_fault",
 )
+#: The observer's latched diagnosis topics: one message at the first measurement, one more
+#: on each change (the paper fault flags joints 2 and 3; the paper method has no actuator
+#: view, so its actuator topics say NaN once).
+LATCHED = {
+    "/ftc_observers/fault_status": 2,
+    "/ftc_observers/fault_onset": 2,
+    "/ftc_observers/fault_flag_time": 2,
+    "/ftc_observers/actuator_status": 1,
+    "/ftc_observers/actuator_onset": 1,
+}
 
 
 #: (layout, executor) of the runs: the runner's default, and one process per node on the
@@ -71,13 +82,11 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
     }
     for topic in FIXED_RATE:
         assert counts.get(topic) == TICKS, f"{topic}: {counts.get(topic)} != {TICKS}"
-    for topic in (
-        "/diagnostics",
-        "/fault_injector/state",
-        "/ftc_observers/fault_status",
-        "/rosout",
-    ):
+    for topic in ("/diagnostics", "/fault_injector/state", "/rosout"):
         assert counts.get(topic, 0) > 0, topic
+    # at most as many as the changes: joints 2 and 3 may be flagged on one tick or two
+    for topic, least in LATCHED.items():
+        assert least <= counts.get(topic, 0) <= least + 1, (topic, counts.get(topic))
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
     from ftc_bringup.run_scenario import NODES
@@ -108,8 +117,16 @@ def test_analysis_finds_the_fault_on_joints_2_and_3(run):
     m = json.loads((run["results"] / "bag_metrics.json").read_text())["metrics"]
     assert m["faulty_joints"] == [2, 3]
     assert m["flagged_joints"] == [2, 3] and m["false_alarm_joints"] == []
-    assert all(0.0 <= d < 0.02 for d in m["detection_delay"][1:])  # within 20 ms of onset
-    assert m["isolation_correct"] is True
+    # onset estimate and flag time (from /ftc_observers/fault_flag_time), named apart: the
+    # paper method raises the flag diag_persistence - 1 = 4 ticks after the onset estimate
+    assert m["flag_time_recorded"] is True
+    for onset_error, flag_delay in zip(m["onset_error"][1:], m["flag_delay"][1:], strict=True):
+        assert 0.0 <= onset_error < flag_delay < 0.02  # within 20 ms of onset
+        assert flag_delay - onset_error == pytest.approx(0.004, abs=1e-9)
+    assert m["onset_error"][0] is None and m["flag_delay"][0] is None
+    assert m["isolation_view"] == "joint" and m["isolation_correct"] is True
+    assert "| flag delay after T_f (s) | – / 0.0" in run["stdout"]
+    assert "| onset estimate after T_f (s) | – / " in run["stdout"]
     assert len(list((run["results"] / "figures").glob("*.png"))) >= 4
 
 
