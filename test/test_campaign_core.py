@@ -249,3 +249,32 @@ def test_replay_with_no_overrides_reproduces_the_loop_observer_bit_for_bit():
 def test_poisson_upper_bound():
     assert metrics.poisson_upper(0) == pytest.approx(-math.log(0.05), rel=1e-9)
     assert metrics.poisson_upper(3) == pytest.approx(7.7537, abs=1e-3)  # chi2(0.95, 8) / 2
+
+
+def test_detection_by_fault_size_bins_each_method_by_its_own_loop():
+    from ftc_campaign import report
+
+    def row(size, own, det_default, det_robust):
+        return {
+            "true_fault_peak_rad_s2": repr(size),
+            "robust_true_fault_peak_rad_s2": repr(own),
+            "default_detected": "1" if det_default else "0",
+            "robust_detected": "1" if det_robust else "0",
+            "default_isolation_correct": "1" if det_default else "0",
+            "robust_isolation_correct": "0",
+            "profile": "abrupt",
+            "default_flag_delay_s": "0.01" if det_default else "nan",
+            "robust_flag_delay_s": "0.02" if det_robust else "nan",
+        }
+
+    rows = [row(3.0, 0.3, True, False), row(0.3, 3.0, False, True), row(6.0, 6.0, True, True)]
+    d = {tuple(b["peak_rad_s2"]): b for b in report.by_fault_size(rows, "default")}
+    r = {tuple(b["peak_rad_s2"]): b for b in report.by_fault_size(rows, "robust")}
+    assert d[(2.0, 5.0)]["runs"] == 1 and d[(2.0, 5.0)]["detection_rate"] == 1.0
+    assert d[(0.25, 0.5)]["detection_rate"] == 0.0
+    # robust's own loop applied 3.0 to the second run and 0.3 to the first
+    assert r[(2.0, 5.0)]["detection_rate"] == 1.0 and r[(0.25, 0.5)]["detection_rate"] == 0.0
+    assert r[(5.0, None)]["runs"] == 1 and r[(5.0, None)]["isolation_accuracy"] == 0.0
+    big = report._big_abrupt(rows, "robust")
+    assert big["runs"] == 2 and big["detection_rate"] == 1.0
+    assert big["abrupt_flag_delay_s"]["p50"] == 0.02

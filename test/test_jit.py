@@ -8,6 +8,7 @@ and not.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -70,3 +71,48 @@ def test_compiled_equals_interpreted_bit_for_bit():
     # The loop did run into the fault (the estimate moved), so the comparison covers it.
     loop = np.array(compiled["loop"])
     assert np.max(np.abs(loop[-1, 12:15])) > 0.1
+
+
+# A cached compiled function `top.g` calling `dep.f` of another module; `dep.f` is then edited.
+DEP = "from numba import njit\n\n\n@njit(cache=True)\ndef f():\n    return {}\n"
+TOP = """from numba import njit
+
+import dep
+from puma560_model.jit import refresh
+
+
+@njit(cache=True)
+def g():
+    return dep.f() + 100
+{}
+"""
+
+
+def _call_g(tmp_path) -> int:
+    env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    env.pop("NUMBA_DISABLE_JIT", None)
+    done = subprocess.run(
+        [sys.executable, "-c", "import top; print(top.g())"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return int(done.stdout.strip())
+
+
+def _edit_dep(tmp_path, value: int) -> None:
+    path = tmp_path / "dep.py"
+    path.write_text(DEP.format(value))
+    t = os.path.getmtime(path) + 10.0  # a later mtime than every cache file written so far
+    os.utime(path, (t, t))
+
+
+def test_numba_cache_is_stale_without_refresh_and_fresh_with_it(tmp_path):
+    for refresh_line, edited in (("", 101), ("\nrefresh(globals())", 102)):
+        for f in tmp_path.glob("*"):
+            shutil.rmtree(f) if f.is_dir() else f.unlink()
+        (tmp_path / "top.py").write_text(TOP.format(refresh_line))
+        _edit_dep(tmp_path, 1)
+        assert _call_g(tmp_path) == 101  # compiled and cached
+        _edit_dep(tmp_path, 2)
+        # numba alone keeps the cached caller's old callee (101); refresh() compiles anew
+        assert _call_g(tmp_path) == edited

@@ -385,3 +385,13 @@ def test_the_runner_refuses_a_bad_set_before_it_starts_anything(tmp_path, capsys
     assert "ftc_controller.kpp: unknown parameter of ftc_controller; did you mean kp?" in err
     assert "puma_sim.rate must be a number, got 'fast'" in err
     assert not any(tmp_path.iterdir())  # no run directory, no process log
+
+
+def test_exponent_without_a_dot_is_a_number_on_the_command_line_and_in_files(tmp_path):
+    from ftc_common.parameters import parse_value, read_yaml
+
+    assert parse_value("1e-5") == 1e-5 and parse_value("-3E2") == -300.0
+    assert parse_value("[1e-5, 2]") == [1e-5, 2] and parse_value("e5") == "e5"
+    f = tmp_path / "s.yaml"
+    f.write_text("puma_sim:\n  ros__parameters:\n    noise_std: 1e-5\n")
+    assert read_yaml(f)["puma_sim"]["ros__parameters"]["noise_std"] == 1e-5

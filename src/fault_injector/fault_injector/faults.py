@@ -39,6 +39,7 @@ from numba import njit
 
 from fault_injector.profiles import INCIPIENT, PROFILES, profile_value
 from puma560_model.akb_model import N_JOINTS, inertia_terms, solve_inertia
+from puma560_model.jit import refresh
 from puma560_model.limits import MIN_INERTIA_EIGENVALUE, torque_acceleration_bound
 
 NONE, CONSTANT, SINUSOID, PAPER = "none", "constant", "sinusoid", "paper"
@@ -288,3 +289,7 @@ def warm_up() -> None:
     """Load the compiled fault evaluation (numba cache) before the first tick."""
     spec = FaultSpec(shape=CONSTANT, joints=(1,), magnitude=(1.0, 0.0, 0.0), onset=0.0)
     spec.acceleration(1.0, 0.0, ZERO, ZERO, (1.0, 1.0, 1.0))
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

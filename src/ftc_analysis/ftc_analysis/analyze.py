@@ -33,10 +33,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ftc_analysis import figures, metrics, report
 from ftc_analysis.bag_series import BagError, scenario_of_bag, series_from_bag
+from ftc_common.parameters import parse_value
 
 #: Metrics of the observers, compared between the recorded run and a replay.
 OBSERVER_METRICS = (
@@ -84,7 +84,7 @@ def parse_overrides(items) -> dict:
         name, sep, value = item.partition("=")
         if not sep or not name:
             raise ValueError(f"--replay takes NAME=VALUE, got {item!r}")
-        out[name] = yaml.safe_load(value)
+        out[name] = parse_value(value)
     return out
 
 

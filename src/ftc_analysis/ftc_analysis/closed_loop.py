@@ -33,6 +33,7 @@ from ftc_controller.trajectory import reference
 from ftc_observers import pipeline as obs
 from ftc_observers.pipeline import observer_step
 from puma560_model.akb_model import inertia_terms, solve_inertia
+from puma560_model.jit import refresh
 from puma_sim.plant import measurement, plant_tick, uncertainty_torque
 
 #: Columns of the record, 3 each (joint 1..3) unless noted.
@@ -189,3 +190,7 @@ def observe(observer, y, tau, t):
         np.ascontiguousarray(tau, dtype=float), np.ascontiguousarray(t, dtype=float), fh, x2,
     )  # fmt: skip
     return fh, x2
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

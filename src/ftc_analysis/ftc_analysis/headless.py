@@ -12,6 +12,10 @@ Same cores, same parameter file and the same loop as the graph
         y = plant.measure()
         est = observer.update(y, tau, seconds((k + 1) * tick_ns))
 
+:func:`run` runs this loop compiled (:mod:`ftc_analysis.closed_loop`: one numba function
+calling the cores' compiled ticks, the functions the nodes call); :func:`tick_loop` runs it
+as written, through the cores' classes; both give the same floats.
+
 Parameters come from ONE ROS 2 parameter YAML file with a section per node (``puma_sim``,
 ``fault_injector``, ``ftc_observers``, ``ftc_controller``), resolved against each
 package's ``NODE_PARAMETERS`` exactly as the nodes declare them; the graph runner passes

@@ -31,9 +31,8 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
 from ftc_analysis import figures, headless, metrics, report
+from ftc_common.parameters import parse_value
 
 
 def parse_args(argv=None):
@@ -86,7 +85,10 @@ def parse_sets(items) -> dict:
         node, dot, name = key.partition(".")
         if not (sep and dot and name):
             raise SystemExit(f"--set {item!r}: expected NODE.NAME=VALUE")
-        out.setdefault(node, {})[name] = yaml.safe_load(value)
+        try:
+            out.setdefault(node, {})[name] = parse_value(value)
+        except ValueError as err:
+            raise SystemExit(f"--set {item!r}: {err}") from None
     return out
 
 

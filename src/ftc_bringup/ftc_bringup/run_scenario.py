@@ -308,9 +308,7 @@ NODE_NAMES = {
 
 def parse_sets(items) -> dict:
     """{node name: {param: value}} from ``NODE.NAME=VALUE`` items (YAML values)."""
-    import yaml
-
-    from ftc_common.parameters import suggest
+    from ftc_common.parameters import parse_value, suggest
 
     out: dict = {}
     for item in items:
@@ -324,9 +322,9 @@ def parse_sets(items) -> dict:
                 f"one of {', '.join(NODE_NAMES)}"
             )
         try:
-            out.setdefault(node, {})[name] = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise ValueError(f"--set {item!r}: {value!r} is not a YAML value") from None
+            out.setdefault(node, {})[name] = parse_value(value)
+        except ValueError as err:
+            raise ValueError(f"--set {item!r}: {err}") from None
     return out
 
 

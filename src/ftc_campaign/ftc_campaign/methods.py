@@ -241,6 +241,8 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
             str(j + 1) for j in range(3) if math.isfinite(i["actuator_flag_time"][j])
         )
         row["tracking_rms_robust_rad"] = metrics.rms((rs.q_ref - rs.q)[after])
+        # the fault as the robust loop applied it (a loss of effectiveness scales its τ)
+        row["robust_true_fault_peak_rad_s2"] = float(np.abs(rs.fault).max())
         row["velocity_rmse_robust"] = metrics.rms((rs.x2_hat - rs.qd)[settled])
     row["tracking_rms_ctc_nn_rad"] = math.nan
     if ctc_nn:

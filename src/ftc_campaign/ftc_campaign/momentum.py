@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from puma560_model.akb_model import inertia_terms, mass_and_bias, mass_times, solve_inertia
+from puma560_model.jit import refresh
 
 #: Default observer gain K_I (1/s): residual bandwidth about 8 Hz.
 DEFAULT_GAIN = 50.0
@@ -116,3 +117,7 @@ def residual(y, x2_hat, tau, tick: float, gain: float = DEFAULT_GAIN) -> np.ndar
     return residual_series(
         f(y, dtype=float), f(x2_hat, dtype=float), f(tau, dtype=float), float(tick), float(gain)
     )
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

@@ -50,6 +50,40 @@ def has_method(rows, m) -> bool:
     return bool(rows) and f"{m}_detected" in rows[0] and rows[0][f"{m}_detected"] != ""
 
 
+#: Bins of the true fault's peak acceleration (rad/s²) for the detection-rate curve.
+FAULT_SIZE_BINS = (0.0, 0.25, 0.5, 1.0, 2.0, 5.0, math.inf)
+
+
+def fault_size(r, m) -> float:
+    """Peak |true fault acceleration| (rad/s²) of run r as method m's loop applied it: a loss
+    of effectiveness scales the commanded torque, so a method with its own closed loop
+    (``robust``) has its own figure."""
+    own = r.get(f"{m}_true_fault_peak_rad_s2")
+    return _f(own if own not in (None, "") else r.get("true_fault_peak_rad_s2", "nan"))
+
+
+def by_fault_size(faulty, m) -> list[dict]:
+    """Detection rate, isolation accuracy and flag delay per bin of :func:`fault_size`."""
+    out = []
+    for lo, hi in zip(FAULT_SIZE_BINS[:-1], FAULT_SIZE_BINS[1:], strict=True):
+        sel = [r for r in faulty if lo <= fault_size(r, m) < hi]
+        out.append(
+            {
+                "peak_rad_s2": [lo, hi if math.isfinite(hi) else None],
+                "runs": len(sel),
+                "detection_rate": float(np.mean([_b(r[f"{m}_detected"]) for r in sel]))
+                if sel
+                else NAN,
+                "isolation_accuracy": float(
+                    np.mean([_b(r[f"{m}_isolation_correct"]) for r in sel])
+                )
+                if sel
+                else NAN,
+            }
+        )
+    return out
+
+
 def method_summary(rows, m) -> dict:
     faulty = [r for r in rows if r["fault_class"] != "none"]
     ff = [r for r in rows if r["fault_class"] == "none"]
@@ -90,7 +124,25 @@ def method_summary(rows, m) -> dict:
         "fault_rmse": float(np.median(rmse)) if rmse else NAN,
         "fault_rmse_statistic": "median over faulty runs of the per-run RMS (rad/s^2)",
         "per_class": per_class,
+        "by_fault_size": by_fault_size(faulty, m),
+        "abrupt_faults_of_2_rad_s2_or_more": _big_abrupt(faulty, m),
         "confusion": conf,
+    }
+
+
+def _big_abrupt(faulty, m) -> dict:
+    """Detection, isolation and flag delay over faults of peak >= 2 rad/s² (all profiles), and
+    the flag delay of the abrupt ones among them."""
+    big = [r for r in faulty if fault_size(r, m) >= 2.0]
+    ab = [r for r in big if r.get("profile") == "abrupt"]
+    return {
+        "runs": len(big),
+        "detection_rate": float(np.mean([_b(r[f"{m}_detected"]) for r in big])) if big else NAN,
+        "isolation_accuracy": float(np.mean([_b(r[f"{m}_isolation_correct"]) for r in big]))
+        if big
+        else NAN,
+        "abrupt_runs": len(ab),
+        "abrupt_flag_delay_s": metrics.quantiles([_f(r[f"{m}_flag_delay_s"]) for r in ab]),
     }
 
 
@@ -207,13 +259,15 @@ def figures(rows, out_dir: Path) -> list[str]:
         names.append("detection_vs_magnitude.png")
     # 1b. detection rate against the true fault's peak acceleration, all classes together.
     faulty = [r for r in rows if r["fault_class"] != "none"]
-    peak = np.array([_f(r.get("true_fault_peak_rad_s2", "nan")) for r in faulty])
+    peak = np.array([fault_size(r, "default") for r in faulty])
     ok = np.isfinite(peak) & (peak > 0)
     if ok.sum() >= 4:
         edges = np.geomspace(peak[ok].min(), peak[ok].max() * 1.0001, 9)
         fig, ax = plt.subplots(figsize=(5, 3.2))
         for m in meths:
             det = np.array([_b(r[f"{m}_detected"]) for r in faulty])
+            peak = np.array([fault_size(r, m) for r in faulty])
+            ok = np.isfinite(peak) & (peak > 0)
             xs, ys = [], []
             for lo, hi in zip(edges[:-1], edges[1:], strict=True):
                 sel = ok & (peak >= lo) & (peak < hi)
@@ -333,6 +387,35 @@ def markdown(summary, figs, set_name, description="") -> str:
             for s in per.values()
         ]
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    meths = list(summary["methods"])
+    lines += [
+        "",
+        "Detection rate / isolation accuracy (runs) by the true fault's peak acceleration "
+        "(rad/s², as each method's loop applied it; all sensors), and over faults of 2 rad/s² "
+        "or more the flag delay of the abrupt ones (p50 / p95 s):",
+        "",
+        "| peak (rad/s²) | " + " | ".join(meths) + " |",
+        "|---|" + "---|" * len(meths),
+    ]
+    for i, b in enumerate(next(iter(summary["methods"].values()))["all"]["by_fault_size"]):
+        lo, hi = b["peak_rad_s2"]
+        label = f"[{lo:g}, {hi:g})" if hi is not None else f"≥ {lo:g}"
+        cells = []
+        for m in meths:
+            x = summary["methods"][m]["all"]["by_fault_size"][i]
+            cells.append(
+                f"{_fmt(x['detection_rate'])} / {_fmt(x['isolation_accuracy'])} ({x['runs']})"
+            )
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    cells = []
+    for m in meths:
+        x = summary["methods"][m]["all"]["abrupt_faults_of_2_rad_s2_or_more"]
+        d = x["abrupt_flag_delay_s"]
+        cells.append(
+            f"{_fmt(x['detection_rate'])} / {_fmt(x['isolation_accuracy'])} ({x['runs']}); "
+            f"{_fmt(d['p50'])} / {_fmt(d['p95'])}"
+        )
+    lines.append("| ≥ 2, delay of abrupt | " + " | ".join(cells) + " |")
     t = summary["tracking_rms_rad"]
     lines += [
         "",

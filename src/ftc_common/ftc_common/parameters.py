@@ -295,13 +295,38 @@ def read_yaml(path) -> dict:
     return copy.deepcopy(_parse_yaml(str(path), text))
 
 
+@functools.lru_cache(maxsize=1)
+def yaml_loader():
+    """PyYAML's SafeLoader reading ``1e-5`` as the number ROS 2's parameter files mean
+    (YAML 1.1, PyYAML's default, needs a dot: ``1.0e-5``; without it the text was a string)."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    pattern = re.compile(r"^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float", pattern, list("-+0123456789."))
+    return Loader
+
+
+def parse_value(text: str):
+    """A command-line value (``--set NODE.NAME=VALUE``) read as YAML, as a parameter file
+    would hold it; ValueError if it is not YAML."""
+    import yaml
+
+    try:
+        return yaml.load(text, Loader=yaml_loader())
+    except yaml.YAMLError:
+        raise ValueError(f"{text!r} is not a YAML value") from None
+
+
 @functools.lru_cache(maxsize=64)
 def _parse_yaml(path: str, text: str):
     """The parsed document of ``text`` (cached: a campaign loads one scenario file per run)."""
     import yaml
 
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=yaml_loader())
     except yaml.YAMLError as err:
         raise ValueError(f"{path}: not valid YAML ({err})") from None
     if data is None:

@@ -41,6 +41,7 @@ from ftc_controller.trajectory import (
     TrajectoryParams,
 )
 from puma560_model.akb_model import N_JOINTS, bias_torque, mass_and_bias, mass_times
+from puma560_model.jit import refresh
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 MODES = ("ctc", "ctc_nn", "ftc")
@@ -417,3 +418,7 @@ def warm_up(params: ControllerParams | None = None) -> None:
     node's first tick does not pay it."""
     FTCController(params).torque(0.0, ZERO, (ZERO, ZERO, ZERO))
     ResumeBlend(0.0, ZERO, 1.0).apply(0.5, Trajectory().sample(0.0))
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit
 
 from puma560_model.akb_model import nominal_acceleration
+from puma560_model.jit import refresh
 
 #: Offsets in the state array of :func:`eso_step`: last measurement y (rad), x̂1 (rad),
 #: x̂2 (rad/s), d̂ (rad/s²) and d̂' (rad/s³, order 2).
@@ -220,3 +221,7 @@ class ExtendedStateObserver:
 
 def _f3(v) -> tuple:
     return float(v[0]), float(v[1]), float(v[2])
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

@@ -42,6 +42,7 @@ import numpy as np
 from numba import njit
 
 from puma560_model.akb_model import nominal_acceleration
+from puma560_model.jit import refresh
 
 N_INPUTS = 10  # 3 positions, 3 velocities, 3 torques, bias
 WEIGHTS_FORMAT = 1  # version of the .npz layout
@@ -123,6 +124,11 @@ class NNUncertaintyObserver:
         V̂(0) entries are uniform in [-init_scale, init_scale]; Ŵ(0) = 0 (Δ̂ = 0 at start).
     seed : int
         Seed of the V̂(0) generator.
+    torque_input : bool
+        The torque is an input (the paper's x̄ = [x1, x2, u]); False feeds 0 in its place
+        (x̄ = [x1, x2, 0]): Δ of eq. 3 depends on the state only, and a network that reads
+        τ changes its Δ̂ when the fault compensation changes τ.  A weights file says which
+        it was trained with, and loading it sets this.
     """
 
     def __init__(
@@ -133,6 +139,7 @@ class NNUncertaintyObserver:
         input_scale=(0.5, 0.5, 50.0),
         init_scale: float = 3.0,
         seed: int = 0,
+        torque_input: bool = True,
     ):
         if hidden < 1:
             raise ValueError("hidden must be >= 1")
@@ -150,6 +157,7 @@ class NNUncertaintyObserver:
         self.seed = int(seed)
         self.inv_k = np.array([1.0 / v for v in self.k])
         self.inv_s = np.repeat(1.0 / np.array(self.input_scale), 3)
+        self.set_torque_input(torque_input)
         self.rho_array = np.array(self.rho)
         self.k_array = np.array(self.k)
         self.xbar = np.zeros(N_INPUTS)
@@ -195,6 +203,11 @@ class NNUncertaintyObserver:
             float(h),
         )
 
+    def set_torque_input(self, on: bool) -> None:
+        """Read the torque (the paper's input) or feed 0 in its place (scale factor 0)."""
+        self.torque_input = bool(on)
+        self.inv_s[6:9] = 1.0 / self.input_scale[2] if on else 0.0
+
     # --- persistence ------------------------------------------------------------------
     def save(self, path) -> None:
         """Write W, V and the layout they belong to as a numpy .npz file."""
@@ -205,6 +218,7 @@ class NNUncertaintyObserver:
             V=self.V,
             input_scale=np.array(self.input_scale),
             hidden=self.hidden,
+            torque_input=self.torque_input,
         )
 
     def load(self, path) -> None:
@@ -216,6 +230,8 @@ class NNUncertaintyObserver:
                 )
             W, V = np.array(d["W"], dtype=float), np.array(d["V"], dtype=float)
             scale = tuple(float(v) for v in d["input_scale"])
+            # files written before the flag existed were trained with the torque input
+            torque_input = bool(d["torque_input"]) if "torque_input" in d else True
         if W.shape != self.W.shape or V.shape != self.V.shape:
             raise ValueError(
                 f"{path}: weights of shape W{W.shape} V{V.shape}, this network "
@@ -229,7 +245,12 @@ class NNUncertaintyObserver:
         if not (np.all(np.isfinite(W)) and np.all(np.isfinite(V))):
             raise ValueError(f"{path}: weights are not finite")
         self.W[...], self.V[...] = W, V
+        self.set_torque_input(torque_input)
 
 
 def _f3(v) -> tuple:
     return float(v[0]), float(v[1]), float(v[2])
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

@@ -39,6 +39,7 @@ from ftc_observers.eso import ExtendedStateObserver, design_bandwidth, disturban
 from ftc_observers.nn_observer import NNUncertaintyObserver, nn_learn, nn_output, nn_state_step
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
 from puma560_model.akb_model import inertia_terms
+from puma560_model.jit import refresh
 from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, resolve_sensor
 
 #: Diagnosis methods: ``robust`` (extended-state observer tuned to the sensor noise,
@@ -57,8 +58,8 @@ class ObserverParams:
 
     #: Graph step (s).
     tick: float = 1e-3
-    #: Diagnosis method, one of METHODS: 'robust' (default) or 'paper' (eq. 15-23 as in the
-    #: paper, with the calibrated thresholds of ftc_observers.diagnosis.FaultDiagnoser).
+    #: Diagnosis method, one of METHODS: 'paper' (default: eq. 15-23 as in the paper, with
+    #: the calibrated thresholds of ftc_observers.diagnosis.FaultDiagnoser) or 'robust'.
     method: str = "paper"
     #: STO discretization: 'implicit' (set-valued, chattering-free) or 'explicit' (paper's Euler).
     scheme: str = "implicit"
@@ -77,6 +78,9 @@ class ObserverParams:
     #: V̂(0) ~ U[-init, init] (seeded); Ŵ(0) = 0.
     nn_init_scale: float = 3.0
     nn_seed: int = 0
+    #: The NN reads the torque (the paper's x̄ = [x1, x2, u]); False feeds 0 in its place.
+    #: Loaded weights set it to what they were trained with.
+    nn_torque_input: bool = True
     #: Learning phase: starts at learning_start (s, after the STO has converged) and lasts
     #: learning_duration (s); then the weights freeze (eq. 13-14).  0 = no learning.
     learning_start: float = 0.2
@@ -97,13 +101,16 @@ class ObserverParams:
     sensor_resolution: tuple = (0.0, 0.0, 0.0)
     #: robust: ESO bandwidth = the largest ω0 <= eso_max_bandwidth (rad/s) whose
     #: measurement-noise std on d̂ is <= eso_noise_target (rad/s²).
-    eso_noise_target: float = 0.05
+    eso_noise_target: float = 0.1
     eso_max_bandwidth: float = 500.0
     #: robust: disturbance states of the ESO: 1 = constant model, 2 = ramp model.
     eso_order: int = 2
+    #: robust: the fault estimate the controller applies over [t_k, t_k+1] is d̂ + eso_lead
+    #: h d̂' (the ramp model's value eso_lead steps ahead; 0.5 = its mean over the step).
+    eso_lead: float = 0.5
     #: robust: bound of the normal-operation residual |Δ − Δ̂| per joint (rad/s²) and of its
     #: torque-space image |M(Δ − Δ̂)| per actuator (N·m); threshold = bound + diag_z σ.
-    diag_model_bound: tuple = (1.2, 1.2, 1.2)
+    diag_model_bound: tuple = (0.75, 0.5, 0.9)
     diag_torque_bound: tuple = (2.5, 2.5, 1.0)
     diag_z: float = 7.0
     #: robust: consecutive ticks above threshold that raise a flag.
@@ -228,6 +235,13 @@ NODE_PARAMETERS = (
     ),
     Param("nn_seed", 0, "Seed of the initial hidden weights.", 0, 2**31 - 1, units="1"),
     Param(
+        "nn_torque_input",
+        True,
+        "NN reads the torque (the paper's input [x1, x2, u]); false feeds 0 in its place "
+        "(Delta depends on the state only). Loaded weights set it to what they were trained "
+        "with.",
+    ),
+    Param(
         "learning_start",
         0.2,
         "NN learning starts at this time, after the STO has converged.",
@@ -321,7 +335,7 @@ NODE_PARAMETERS = (
     ),
     Param(
         "eso_noise_target",
-        0.05,
+        0.1,
         "robust: largest measurement-noise std allowed on the disturbance estimate "
         "sets the ESO bandwidth.",
         1e-9,
@@ -346,8 +360,18 @@ NODE_PARAMETERS = (
         units="1",
     ),
     Param(
+        "eso_lead",
+        0.5,
+        "robust, eso_order 2: the fault estimate applied over the next step is d_hat + "
+        "eso_lead * tick * d_hat' (0.5: the ramp model's mean over the step the controller "
+        "holds it for; 0: the estimate at the measurement).",
+        0.0,
+        5.0,
+        units="ticks",
+    ),
+    Param(
         "diag_model_bound",
-        [1.2, 1.2, 1.2],
+        [0.75, 0.5, 0.9],
         "robust: bound of the normal-operation residual |Delta - Delta_hat| per joint; "
         "threshold = bound + diag_z * noise std.",
         0.0,
@@ -403,6 +427,12 @@ def params_from_values(values: dict | None = None) -> ObserverParams:
     return build(ObserverParams, NODE_PARAMETERS, values)
 
 
+def weights_hidden(path) -> int:
+    """The number of hidden units of a weights file (.npz of ``NNUncertaintyObserver.save``)."""
+    with np.load(path) as d:
+        return int(d["hidden"])
+
+
 @dataclass
 class Estimate:
     """The observer's outputs at t_k."""
@@ -429,7 +459,8 @@ C_TICK, C_ROBUST, C_IMPLICIT, C_ALPHA, C_LAMBDA, C_FILTER = 0, 1, 2, 3, 4, 5
 C_LEARN_START, C_LEARN_DURATION, C_STOP_ON_FAULT = 6, 7, 8
 C_DIAG = 9  # FaultDiagnoser.config(): 5 values
 C_RDIAG = 14  # NoiseModelDiagnoser: sigma (3), torque bound (3), z, persistence, startup
-CONFIG_SIZE = 23
+C_ESO_LEAD = 23  # robust: fault estimate d̂ + lead h d̂' (steps ahead)
+CONFIG_SIZE = 24
 # Pipeline state array: t0, t (s), learning, stopped (learning stopped on a flagged fault),
 # trained (weights loaded), and the velocity fed to the NN (3, rad/s).
 P_T0, P_T, P_LEARNING, P_STOPPED, P_TRAINED, P_VNN = 0, 1, 2, 3, 4, 5
@@ -492,7 +523,10 @@ def observer_step(
     delta_hat = nn_output(V, W, inv_s, xbar, sig, y_prev, v_prev, u)
     if robust:
         x1, x2, d = es.eso_step(eso, gains, y, u, delta_hat, h)
-        fault_hat = z_eq = d
+        z_eq = d
+        lead = cfg[C_ESO_LEAD] * h
+        fault_hat = (d[0] + lead * eso[es.D1], d[1] + lead * eso[es.D1 + 1],
+                     d[2] + lead * eso[es.D1 + 2])  # fmt: skip
     else:
         x1, x2, z_eq, fault_hat = st.sto_step(
             sto, y, u, delta_hat, h, cfg[C_ALPHA], cfg[C_LAMBDA], cfg[C_FILTER],
@@ -605,9 +639,13 @@ class ObserverPipeline:
                 p.diag_confirm_ticks,
                 p.diag_startup_time,
             )
+        packaged = not p.weights_file and self.robust and p.nn_pretrained
+        # the packaged network's size is the file's (a given weights_file must match hidden)
+        hidden = weights_hidden(PRETRAINED_WEIGHTS) if packaged else p.hidden
         self.nn = NNUncertaintyObserver(
-            p.hidden, p.nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed
-        )
+            hidden, p.nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed,
+            p.nn_torque_input,
+        )  # fmt: skip
         #: the paper method's diagnoser (observer_step takes its array for either method)
         self.cdiag = FaultDiagnoser(
             p.diag_startup_time,
@@ -626,6 +664,7 @@ class ObserverPipeline:
         cfg[C_ALPHA], cfg[C_LAMBDA], cfg[C_FILTER] = p.alpha, p.lam, p.filter_time_constant
         cfg[C_LEARN_START], cfg[C_LEARN_DURATION] = p.learning_start, p.learning_duration
         cfg[C_STOP_ON_FAULT] = p.learning_stop_on_fault
+        cfg[C_ESO_LEAD] = p.eso_lead
         cfg[C_DIAG : C_DIAG + 5] = self.cdiag.config()
         sigma, bound, z, persistence, startup = self.rdiag.config()
         cfg[C_RDIAG : C_RDIAG + 9] = (*sigma, *bound, z, persistence, startup)
@@ -720,3 +759,7 @@ def warm_up(params: ObserverParams) -> None:
     pipe = ObserverPipeline(copy.deepcopy(params))
     pipe.reset(ZERO)
     pipe.update(ZERO, ZERO, pipe.tick)
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit
 
 from puma560_model.akb_model import nominal_acceleration
+from puma560_model.jit import refresh
 
 SCHEMES = ("implicit", "explicit")
 #: Offsets in the state array of :func:`sto_step`: the last measurement y (rad), x̂1 (rad),
@@ -185,3 +186,7 @@ class SuperTwistingObserver:
 
 def _f3(v) -> tuple:
     return float(v[0]), float(v[1]), float(v[2])
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

@@ -31,6 +31,7 @@ from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import NODE_ONLY, Param, build, period
 from puma560_model import akb_model
 from puma560_model.akb_model import N_JOINTS, mass_and_bias, solve_inertia
+from puma560_model.jit import refresh
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
 from puma560_model.sensors import SENSOR_PRESET_NAMES, resolve_sensor
 
@@ -491,3 +492,7 @@ def params_from_values(values: dict | None = None) -> PlantParams:
     """PlantParams from node parameter values (see :data:`NODE_PARAMETERS`; defaults for what
     is missing, each value checked)."""
     return build(PlantParams, NODE_PARAMETERS, values)
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())
