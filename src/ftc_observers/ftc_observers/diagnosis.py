@@ -27,6 +27,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ftc_observers.state import triple
+
 NAN = float("nan")
 
 PHASE_STARTUP, PHASE_CALIBRATING, PHASE_ARMED = "startup", "calibrating", "armed"
@@ -60,10 +62,6 @@ def _new_state(size: int) -> np.ndarray:
         s[A_ONSET : A_MARK + 3] = NAN
         s[A_RUN : A_RUN + 3] = 0.0
     return s
-
-
-def _triple(s, off: int, cast=float) -> tuple:
-    return cast(s[off]), cast(s[off + 1]), cast(s[off + 2])
 
 
 @njit(cache=True)
@@ -141,12 +139,12 @@ class FaultDiagnoser:
     calibration_start = property(lambda self: float(self.state[AUX]))
     armed_time = property(lambda self: float(self.state[ARMED_TIME]))
     #: Detection thresholds (rad/s²), inf until armed.
-    thresholds = property(lambda self: _triple(self.state, THR))
-    status = property(lambda self: _triple(self.state, STATUS, int))
+    thresholds = property(lambda self: triple(self.state, THR))
+    status = property(lambda self: triple(self.state, STATUS, int))
     #: Identified onset (s), nan = none.
-    onset = property(lambda self: _triple(self.state, ONSET))
+    onset = property(lambda self: triple(self.state, ONSET))
     #: Time the detection was declared (s), nan = none.
-    flag_time = property(lambda self: _triple(self.state, FLAG))
+    flag_time = property(lambda self: triple(self.state, FLAG))
 
     def update(self, t: float, phi_hat, learning: bool):
         """Feed φ̂ at time t (s); return (status, onset) per joint (0/1, s or nan)."""
@@ -294,17 +292,17 @@ class NoiseModelDiagnoser:
     #: True while a residual is above its threshold, and once a joint is flagged.
     suspect = property(lambda self: bool(self.state[AUX]))
     #: Acceleration-view thresholds (rad/s²), flags, onset estimates and flag times (s).
-    thresholds = property(lambda self: _triple(self.state, THR))
-    status = property(lambda self: _triple(self.state, STATUS, int))
-    onset = property(lambda self: _triple(self.state, ONSET))
-    flag_time = property(lambda self: _triple(self.state, FLAG))
+    thresholds = property(lambda self: triple(self.state, THR))
+    status = property(lambda self: triple(self.state, STATUS, int))
+    onset = property(lambda self: triple(self.state, ONSET))
+    flag_time = property(lambda self: triple(self.state, FLAG))
     #: Actuator view: thresholds (N·m, inf until the first update with M), flags, onset
     #: estimates, flag times (s), and the torque-space estimate τ̂_f = M(q̂) d̂ (N·m).
-    torque_thresholds = property(lambda self: _triple(self.state, A_THR))
-    actuator_status = property(lambda self: _triple(self.state, A_STATUS, int))
-    actuator_onset = property(lambda self: _triple(self.state, A_ONSET))
-    actuator_flag_time = property(lambda self: _triple(self.state, A_FLAG))
-    torque_fault = property(lambda self: _triple(self.state, TORQUE))
+    torque_thresholds = property(lambda self: triple(self.state, A_THR))
+    actuator_status = property(lambda self: triple(self.state, A_STATUS, int))
+    actuator_onset = property(lambda self: triple(self.state, A_ONSET))
+    actuator_flag_time = property(lambda self: triple(self.state, A_FLAG))
+    torque_fault = property(lambda self: triple(self.state, TORQUE))
 
     def config(self) -> tuple:
         """The parameters as :func:`noise_model_update` takes them (after ``m, use_mass``)."""

@@ -46,12 +46,13 @@ import math
 import numpy as np
 from numba import njit
 
+from ftc_observers.state import X1, X2, VelocityObserverState, Y, floats3, triple
 from puma560_model.akb_model import nominal_acceleration
 from puma560_model.jit import refresh
 
 #: Offsets in the state array of :func:`eso_step`: last measurement y (rad), x̂1 (rad),
 #: x̂2 (rad/s), d̂ (rad/s²) and d̂' (rad/s³, order 2).
-Y, X1, X2, D, D1 = 0, 3, 6, 9, 12
+D, D1 = 9, 12
 STATE_SIZE = 15
 
 
@@ -157,11 +158,7 @@ def eso_step(s, gains, y_new, u, delta_hat, h):
     )
 
 
-def _triple(s, off: int) -> tuple:
-    return float(s[off]), float(s[off + 1]), float(s[off + 2])
-
-
-class ExtendedStateObserver:
+class ExtendedStateObserver(VelocityObserverState):
     """The observer of the module docstring for the 3 joints.
 
     Parameters
@@ -198,29 +195,17 @@ class ExtendedStateObserver:
                 self.gains[i, :] = tuple(g) + (0.0,) * (4 - len(g))
         return self.gains
 
-    def reset(self, y0) -> None:
-        """x̂1 = y0 (rad), x̂2 = 0, d̂ = 0 (and d̂' = 0)."""
-        s = self.state
-        s[:] = 0.0
-        s[Y : Y + 3] = s[X1 : X1 + 3] = [float(v) for v in y0]
-
-    y = property(lambda self: _triple(self.state, Y), doc="last measurement (rad)")
-    x1 = property(lambda self: _triple(self.state, X1), doc="x̂1 (rad)")
-    x2 = property(lambda self: _triple(self.state, X2), doc="x̂2 (rad/s)")
-    d = property(lambda self: _triple(self.state, D), doc="d̂ (rad/s²)")
-    d1 = property(lambda self: _triple(self.state, D1), doc="d̂' (rad/s³)")
+    # reset(y0): x̂1 = y0 (rad), x̂2 = 0, d̂ = 0 (and d̂' = 0).
+    d = property(lambda self: triple(self.state, D), doc="d̂ (rad/s²)")
+    d1 = property(lambda self: triple(self.state, D1), doc="d̂' (rad/s³)")
 
     def step(self, y_new, u, delta_hat, h: float):
         """Advance t_{k-1} -> t_k with y_k (rad), torque u (N·m) and Δ̂ (rad/s²) held over
         the step.  Returns (x̂1, x̂2, d̂) at t_k as 3-tuples."""
-        f3 = _f3
+        f3 = floats3
         return eso_step(
             self.state, self.set_step(float(h)), f3(y_new), f3(u), f3(delta_hat), float(h)
         )
-
-
-def _f3(v) -> tuple:
-    return float(v[0]), float(v[1]), float(v[2])
 
 
 # Cached compiled code of this module that calls into changed modules is compiled anew.

@@ -41,6 +41,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ftc_observers.state import floats3
 from puma560_model.akb_model import nominal_acceleration
 from puma560_model.jit import refresh
 
@@ -182,12 +183,20 @@ class NNUncertaintyObserver:
 
     def output(self, x1, x2, u):
         """Δ̂ = Ŵ σ̄(V̂ x̄) (eq. 9/14, rad/s²) as a 3-tuple; keeps x̄ and σ for :meth:`learn`."""
-        return nn_output(self.V, self.W, self.inv_s, self.xbar, self.sig, _f3(x1), _f3(x2), _f3(u))
+        return nn_output(
+            self.V, self.W, self.inv_s, self.xbar, self.sig, floats3(x1), floats3(x2), floats3(u)
+        )
 
     def step_state(self, x1, x2, u, U, h: float):
         """Euler step of eq. 8 over h (s) with the output U used over the step; returns ω⁺."""
         return nn_state_step(
-            self.omega_state, self.k_array, _f3(x1), _f3(x2), _f3(u), _f3(U), float(h)
+            self.omega_state,
+            self.k_array,
+            floats3(x1),
+            floats3(x2),
+            floats3(u),
+            floats3(U),
+            float(h),
         )
 
     def learn(self, omega_err, h: float) -> None:
@@ -199,7 +208,7 @@ class NNUncertaintyObserver:
             self.sig,
             self.inv_k,
             self.rho_array,
-            _f3(omega_err),
+            floats3(omega_err),
             float(h),
         )
 
@@ -246,10 +255,6 @@ class NNUncertaintyObserver:
             raise ValueError(f"{path}: weights are not finite")
         self.W[...], self.V[...] = W, V
         self.set_torque_input(torque_input)
-
-
-def _f3(v) -> tuple:
-    return float(v[0]), float(v[1]), float(v[2])
 
 
 # Cached compiled code of this module that calls into changed modules is compiled anew.

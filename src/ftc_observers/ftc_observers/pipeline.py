@@ -37,6 +37,7 @@ from ftc_observers import super_twisting as st
 from ftc_observers.diagnosis import FaultDiagnoser, NoiseModelDiagnoser
 from ftc_observers.eso import ExtendedStateObserver, design_bandwidth, disturbance_noise
 from ftc_observers.nn_observer import NNUncertaintyObserver, nn_learn, nn_output, nn_state_step
+from ftc_observers.state import floats3, triple
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
 from puma560_model.akb_model import inertia_terms
 from puma560_model.jit import refresh
@@ -580,25 +581,21 @@ def observer_step(
     _put(out, O_THR, (diag[dg.THR], diag[dg.THR + 1], diag[dg.THR + 2]))
 
 
-def _triple(a, off: int, cast=float) -> tuple:
-    return cast(a[off]), cast(a[off + 1]), cast(a[off + 2])
-
-
 def estimate_from(out) -> Estimate:
     """The :class:`Estimate` written by :func:`observer_step` to ``out``."""
     return Estimate(
-        _triple(out, O_X1),
-        _triple(out, O_X2),
-        _triple(out, O_DELTA),
-        _triple(out, O_FAULT),
-        _triple(out, O_ZEQ),
-        _triple(out, O_STATUS, int),
-        _triple(out, O_ONSET),
+        triple(out, O_X1),
+        triple(out, O_X2),
+        triple(out, O_DELTA),
+        triple(out, O_FAULT),
+        triple(out, O_ZEQ),
+        triple(out, O_STATUS, int),
+        triple(out, O_ONSET),
         bool(out[O_LEARNING]),
-        _triple(out, O_THR),
-        _triple(out, O_TORQUE),
-        _triple(out, O_ASTATUS, int),
-        _triple(out, O_AONSET),
+        triple(out, O_THR),
+        triple(out, O_TORQUE),
+        triple(out, O_ASTATUS, int),
+        triple(out, O_AONSET),
     )
 
 
@@ -740,15 +737,17 @@ class ObserverPipeline:
             raise ValueError(f"time must increase: t = {t!r} after {self.t!r}")
         if self.robust:
             self.eso.set_step(step_length(dt, self.tick))
-        v = ZERO if nn_velocity is None else _f3(nn_velocity)
+        v = ZERO if nn_velocity is None else floats3(nn_velocity)
         observer_step(
-            *self.kernel_args(), _f3(y), _f3(u_prev), t, nn_velocity is not None, v, self.out
+            *self.kernel_args(),
+            floats3(y),
+            floats3(u_prev),
+            t,
+            nn_velocity is not None,
+            v,
+            self.out,
         )
         return estimate_from(self.out)
-
-
-def _f3(v) -> tuple:
-    return float(v[0]), float(v[1]), float(v[2])
 
 
 def warm_up(params: ObserverParams) -> None:

@@ -42,13 +42,14 @@ import math
 import numpy as np
 from numba import njit
 
+from ftc_observers.state import X1, X2, VelocityObserverState, Y, floats3, triple
 from puma560_model.akb_model import nominal_acceleration
 from puma560_model.jit import refresh
 
 SCHEMES = ("implicit", "explicit")
 #: Offsets in the state array of :func:`sto_step`: the last measurement y (rad), x̂1 (rad),
 #: x̂2 (rad/s), z_eq and z̄ (rad/s²).
-Y, X1, X2, Z_EQ, Z_BAR = 0, 3, 6, 9, 12
+Z_EQ, Z_BAR = 9, 12
 STATE_SIZE = 15
 
 
@@ -116,11 +117,7 @@ def sto_step(s, y_new, u, delta_hat, h, alpha, lam, a, implicit):
     )
 
 
-def _triple(s, off: int) -> tuple:
-    return float(s[off]), float(s[off + 1]), float(s[off + 2])
-
-
-class SuperTwistingObserver:
+class SuperTwistingObserver(VelocityObserverState):
     """Velocity observer and equivalent output injection for the 3 joints (eq. 15-21).
 
     Parameters
@@ -152,17 +149,9 @@ class SuperTwistingObserver:
         self.state = np.zeros(STATE_SIZE)
         self.reset((0.0, 0.0, 0.0))
 
-    def reset(self, y0) -> None:
-        """Initial condition of eq. 15: x̂1 = y0 (rad), x̂2 = 0, EOI and its filter at zero."""
-        s = self.state
-        s[:] = 0.0
-        s[Y : Y + 3] = s[X1 : X1 + 3] = [float(v) for v in y0]
-
-    y = property(lambda self: _triple(self.state, Y), doc="last measurement (rad)")
-    x1 = property(lambda self: _triple(self.state, X1), doc="x̂1 (rad)")
-    x2 = property(lambda self: _triple(self.state, X2), doc="x̂2 (rad/s)")
-    z_eq = property(lambda self: _triple(self.state, Z_EQ), doc="z_eq (rad/s²)")
-    z_bar = property(lambda self: _triple(self.state, Z_BAR), doc="z̄ (rad/s²)")
+    # reset(y0): the initial condition of eq. 15, x̂1 = y0 (rad), x̂2 = 0, EOI and filter 0.
+    z_eq = property(lambda self: triple(self.state, Z_EQ), doc="z_eq (rad/s²)")
+    z_bar = property(lambda self: triple(self.state, Z_BAR), doc="z̄ (rad/s²)")
 
     def step(self, y_new, u, delta_hat, h: float):
         """Advance from t_{k-1} to t_k = t_{k-1} + h (s).
@@ -173,19 +162,15 @@ class SuperTwistingObserver:
         """
         return sto_step(
             self.state,
-            _f3(y_new),
-            _f3(u),
-            _f3(delta_hat),
+            floats3(y_new),
+            floats3(u),
+            floats3(delta_hat),
             float(h),
             self.alpha,
             self.lam,
             self.a,
             self._implicit,
         )
-
-
-def _f3(v) -> tuple:
-    return float(v[0]), float(v[1]), float(v[2])
 
 
 # Cached compiled code of this module that calls into changed modules is compiled anew.
