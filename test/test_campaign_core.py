@@ -278,3 +278,20 @@ def test_detection_by_fault_size_bins_each_method_by_its_own_loop():
     big = report._big_abrupt(rows, "robust")
     assert big["runs"] == 2 and big["detection_rate"] == 1.0
     assert big["abrupt_flag_delay_s"]["p50"] == 0.02
+
+
+def test_a_campaign_runs_the_methods_asked_for_and_refuses_to_resume_with_others(tmp_path):
+    from ftc_campaign import runner, sets
+
+    smoke = sets.load("smoke")
+    smoke.calibration = smoke.calibration[:1]
+    _, rows, _ = runner.run_campaign(
+        smoke, tmp_path, serial=True, limit=2, quiet=True, names=("default", "paper")
+    )
+    assert len(rows) == 2
+    assert "default_detected" in rows[0] and "paper_detected" in rows[0]
+    assert "robust_detected" not in rows[0] and "momentum_detected" not in rows[0]
+    with pytest.raises(ValueError, match="holds rows of the methods"):
+        runner.run_campaign(smoke, tmp_path, serial=True, limit=2, quiet=True)
+    with pytest.raises(ValueError, match="methods must be among"):
+        runner.run_campaign(smoke, tmp_path / "x", serial=True, names=("nope",))

@@ -28,6 +28,11 @@ def main(argv=None) -> int:
     r.add_argument("--batch", type=int, default=4, help="runs per Dask task (default 4)")
     r.add_argument("--limit", type=int, help="only the first N runs of the set")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--methods",
+        default=",".join(runner.methods.METHOD_NAMES),
+        help="comma-separated methods to run (default: %(default)s)",
+    )
     c = sub.add_parser("check", help="validate a scenario set and print its size")
     c.add_argument("set")
     p = sub.add_parser("report", help="rewrite summary.json and report.md from runs.csv")
@@ -64,9 +69,14 @@ def main(argv=None) -> int:
         print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
         return 0
     t0 = time.perf_counter()
-    _, rows, thr = runner.run_campaign(
-        sset, out, a.scheduler, a.workers, a.serial, a.batch, a.limit, a.quiet
-    )
+    try:
+        _, rows, thr = runner.run_campaign(
+            sset, out, a.scheduler, a.workers, a.serial, a.batch, a.limit, a.quiet,
+            tuple(m for m in a.methods.split(",") if m),
+        )  # fmt: skip
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     wall = time.perf_counter() - t0
     summary = report.write(rows, out, sset.name, sset.description, thr)
     print(f"{sset.name}: {len(rows)} runs in {out} ({wall:.1f} s wall this invocation)")

@@ -34,12 +34,13 @@ from ftc_campaign import methods
 TIMING_COLUMNS = ("wall_loop_s", "wall_s")
 
 
-def run_batch(specs, thresholds, ctc_nn_ids=()):
-    """Run and score a batch (a Dask task): a list of rows.  ``thresholds``: per sensor."""
+def run_batch(specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES):
+    """Run and score a batch (a Dask task) with the methods ``names``: a list of rows.
+    ``thresholds``: per sensor."""
     out = []
     for s in specs:
         thr = None if thresholds is None else thresholds.get(s.sensor)
-        out.append(methods.run_one(s, thr, ctc_nn=s.run_id in ctc_nn_ids))
+        out.append(methods.run_one(s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names))
     return out
 
 
@@ -129,7 +130,7 @@ def batches(items, size):
     return [items[i : i + size] for i in range(0, len(items), size)]
 
 
-def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, quiet):
+def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, quiet, names):
     """Run ``specs`` (serially if client is None), writing rows as batches finish."""
     prog = None if quiet else Progress(label, len(specs))
     rows = []
@@ -137,7 +138,7 @@ def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, q
         return rows
     if client is None:
         for b in batches(specs, batch_size):
-            got = run_batch(b, thresholds, ctc_nn_ids)
+            got = run_batch(b, thresholds, ctc_nn_ids, names)
             writer.write(got)
             rows += got
             if prog:
@@ -147,7 +148,7 @@ def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, q
 
         thr = client.scatter(thresholds, broadcast=True) if thresholds is not None else None
         futs = [
-            client.submit(run_batch, b, thr, ctc_nn_ids, pure=False)
+            client.submit(run_batch, b, thr, ctc_nn_ids, names, pure=False)
             for b in batches(specs, batch_size)
         ]
         for fut in as_completed(futs):
@@ -189,8 +190,17 @@ def run_campaign(
     batch_size=4,
     limit=None,
     quiet=False,
+    names=methods.METHOD_NAMES,
 ):
-    """Run (or resume) the campaign of ``sset`` into ``out_dir``; return (cal rows, rows)."""
+    """Run (or resume) the campaign of ``sset`` into ``out_dir`` with the methods ``names``;
+    return (cal rows, rows, momentum thresholds).  A directory holds the rows of one set of
+    methods: resuming with others is refused (ValueError)."""
+    names = tuple(names)
+    unknown = [m for m in names if m not in methods.METHOD_NAMES]
+    if unknown or not names:
+        raise ValueError(
+            f"methods must be among {', '.join(methods.METHOD_NAMES)}, got {', '.join(names)}"
+        )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     client = cluster = None
@@ -209,12 +219,19 @@ def run_campaign(
         todo = [s for s in sset.calibration if s.run_id not in have]
         w = RowWriter(cal_path)
         try:
-            cal_rows += _execute(client, todo, None, (), w, "calibration", 1, quiet)
+            cal_rows += _execute(client, todo, None, (), w, "calibration", 1, quiet, names)
         finally:
             w.close()
         thresholds = methods.momentum_thresholds(cal_rows)
         runs = sset.runs if limit is None else sset.runs[:limit]
         rows = read_rows(run_path)
+        if rows:
+            done = tuple(m for m in methods.METHOD_NAMES if f"{m}_detected" in rows[0])
+            if set(done) != set(names):
+                raise ValueError(
+                    f"{run_path} holds rows of the methods {', '.join(done)}; resume with "
+                    f"those, or choose another --out"
+                )
         have = {r["run_id"] for r in rows}
         # Submitted in a seeded random order: a campaign stopped early has a uniform random
         # subsample of the set (rows do not depend on the order).
@@ -225,7 +242,9 @@ def run_campaign(
         ctc_ids = frozenset(faulty[::every]) if every else frozenset()
         w = RowWriter(run_path)
         try:
-            rows += _execute(client, todo, thresholds, ctc_ids, w, "runs", batch_size, quiet)
+            rows += _execute(
+                client, todo, thresholds, ctc_ids, w, "runs", batch_size, quiet, names
+            )
         finally:
             w.close()
         return cal_rows, read_rows(run_path), thresholds
