@@ -228,7 +228,7 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
                 "robust",
                 spec,
                 rs,
-                rs.fault_hat,
+                rs.z_eq,  # d̂, the statistic its test judges (fault_hat leads it by h/2 d̂')
                 flag,
                 onset_est,
                 i["thresholds"],
