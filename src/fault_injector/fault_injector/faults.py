@@ -40,7 +40,7 @@ from numba import njit
 from fault_injector.profiles import INCIPIENT, PROFILES, profile_value
 from puma560_model.akb_model import N_JOINTS, inertia_terms, solve_inertia
 from puma560_model.jit import refresh
-from puma560_model.limits import MIN_INERTIA_EIGENVALUE, torque_acceleration_bound
+from puma560_model.limits import MIN_INERTIA_EIGENVALUE, saturate, torque_acceleration_bound
 
 NONE, CONSTANT, SINUSOID, PAPER = "none", "constant", "sinusoid", "paper"
 TORQUE_BIAS, LOSS_OF_EFFECTIVENESS = "torque_bias", "loss_of_effectiveness"
@@ -90,10 +90,8 @@ def fault_acceleration(
     m = inertia_terms(q)
     if shape == 4:  # torque bias
         return solve_inertia(m, (b0 * a[0], b1 * a[1], b2 * a[2]))
-    s0 = min(max(tau[0], -torque_limits[0]), torque_limits[0])
-    s1 = min(max(tau[1], -torque_limits[1]), torque_limits[1])
-    s2 = min(max(tau[2], -torque_limits[2]), torque_limits[2])
-    return solve_inertia(m, (-b0 * a[0] * s0, -b1 * a[1] * s1, -b2 * a[2] * s2))
+    s, _ = saturate(tau, torque_limits)
+    return solve_inertia(m, (-b0 * a[0] * s[0], -b1 * a[1] * s[1], -b2 * a[2] * s[2]))
 
 
 def paper_fault(t: float) -> tuple:

@@ -42,7 +42,7 @@ from ftc_controller.trajectory import (
 )
 from puma560_model.akb_model import N_JOINTS, bias_torque, mass_and_bias, mass_times
 from puma560_model.jit import refresh
-from puma560_model.limits import PUMA560_TORQUE_LIMITS
+from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate
 
 MODES = ("ctc", "ctc_nn", "ftc")
 ZERO = (0.0, 0.0, 0.0)
@@ -249,12 +249,6 @@ def unpack_estimate(est):
 
 
 @njit(cache=True)
-def _clip(x: float, lim: float):
-    c = min(max(x, -lim), lim)
-    return c, c != x
-
-
-@njit(cache=True)
 def computed_torque(use_nn, use_fault, kp, kv, limits, ref, y, x2, dh, fh):
     """Eq. 24-26 at one tick: (tau saturated, raw tau, per-joint clipped flags), N*m.
 
@@ -273,20 +267,8 @@ def computed_torque(use_nn, use_fault, kp, kv, limits, ref, y, x2, dh, fh):
     m, h = mass_and_bias(y, x2)
     mv = mass_times(m, (v0, v1, v2))
     raw = (mv[0] + h[0], mv[1] + h[1], mv[2] + h[2])
-    c0, s0 = _clip(raw[0], limits[0])
-    c1, s1 = _clip(raw[1], limits[1])
-    c2, s2 = _clip(raw[2], limits[2])
-    return (c0, c1, c2), raw, (s0, s1, s2)
-
-
-def saturate(tau, limits):
-    """(clipped torque, per-joint clipped flags) for symmetric ``limits`` (N*m)."""
-    out, sat = [], []
-    for x, lim in zip(tau, limits, strict=False):
-        c = min(max(x, -lim), lim)
-        out.append(c)
-        sat.append(c != x)
-    return tuple(out), tuple(sat)
+    tau, sat = saturate(raw, limits)
+    return tau, raw, sat
 
 
 class FTCController:
@@ -405,10 +387,10 @@ class SafeHold:
         if self.q_hold is None:
             self.engage(y)
         g = bias_torque(y, ZERO)  # H(y, 0) = G(y)
-        raw = [
-            g[i] + self._kp[i] * (self.q_hold[i] - y[i]) - self._kd[i] * self.velocity[i]
+        raw = tuple(
+            float(g[i] + self._kp[i] * (self.q_hold[i] - y[i]) - self._kd[i] * self.velocity[i])
             for i in range(3)
-        ]
+        )
         tau, self.saturated = saturate(raw, self._limits)
         return tau
 
@@ -417,6 +399,7 @@ def warm_up(params: ControllerParams | None = None) -> None:
     """Load the compiled law and reference (numba cache) with one throwaway tick, so that a
     node's first tick does not pay it."""
     FTCController(params).torque(0.0, ZERO, (ZERO, ZERO, ZERO))
+    SafeHold(params).torque(ZERO)
     ResumeBlend(0.0, ZERO, 1.0).apply(0.5, Trajectory().sample(0.0))
 
 

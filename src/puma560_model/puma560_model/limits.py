@@ -1,5 +1,7 @@
 """Actuator limits of the PUMA 560's first three joints."""
 
+from numba import njit
+
 #: Peak joint torques of the PUMA 560, joints 1-3 (N*m), as commonly quoted after
 #: Armstrong, Khatib & Burdick (1986) in trajectory-planning studies.
 PUMA560_TORQUE_LIMITS = (97.6, 186.4, 89.4)
@@ -10,6 +12,16 @@ PUMA560_TORQUE_LIMITS = (97.6, 186.4, 89.4)
 #: accelerates the arm by at most |M^-1 b| <= |b|_2 / MIN_INERTIA_EIGENVALUE in every joint,
 #: which is how a torque-space fault is bounded to what the plant accepts (its max_fault).
 MIN_INERTIA_EIGENVALUE = 1.08
+
+
+@njit(cache=True)
+def saturate(tau, limits):
+    """(tau clipped to the symmetric ``limits``, per-joint clipped flags), N*m, 3-tuples: the
+    one clipping of the controller, the plant and the loss-of-effectiveness fault."""
+    c0 = min(max(tau[0], -limits[0]), limits[0])
+    c1 = min(max(tau[1], -limits[1]), limits[1])
+    c2 = min(max(tau[2], -limits[2]), limits[2])
+    return (c0, c1, c2), (c0 != tau[0], c1 != tau[1], c2 != tau[2])
 
 
 def torque_acceleration_bound(torque) -> float:

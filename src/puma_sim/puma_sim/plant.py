@@ -32,7 +32,7 @@ from ftc_common.parameters import NODE_ONLY, Param, build, period
 from puma560_model import akb_model
 from puma560_model.akb_model import N_JOINTS, mass_and_bias, solve_inertia
 from puma560_model.jit import refresh
-from puma560_model.limits import PUMA560_TORQUE_LIMITS
+from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate
 from puma560_model.sensors import SENSOR_PRESET_NAMES, resolve_sensor
 
 
@@ -99,11 +99,7 @@ def plant_tick(q, qd, tau, fault, h, n, scale, torque_limits, max_speed):
     :func:`rk4_tick`, and the divergence check (a non-finite state or a speed above
     ``max_speed`` rad/s).  Returns (q, qd, tau applied, clipped flags, diverged); a diverged
     step returns the state it started from."""
-    t0 = min(max(tau[0], -torque_limits[0]), torque_limits[0])
-    t1 = min(max(tau[1], -torque_limits[1]), torque_limits[1])
-    t2 = min(max(tau[2], -torque_limits[2]), torque_limits[2])
-    applied = (t0, t1, t2)
-    sat = (t0 != tau[0], t1 != tau[1], t2 != tau[2])
+    applied, sat = saturate(tau, torque_limits)
     q1, qd1 = rk4_tick(q, qd, applied, fault, h, n, scale)
     ok = True
     for x in (q1[0], q1[1], q1[2], qd1[0], qd1[1], qd1[2]):
@@ -265,13 +261,7 @@ class PumaPlant:
 
     def saturate(self, tau):
         """Clip a torque command to the limits; return (clipped, which joints were clipped)."""
-        out, sat = [], []
-        for x, lim in zip(tau, self._limits, strict=False):
-            x = float(x)  # one compiled signature for rk4_tick: float tuples
-            c = min(max(x, -lim), lim)
-            out.append(c)
-            sat.append(c != x)
-        return tuple(out), tuple(sat)
+        return saturate((float(tau[0]), float(tau[1]), float(tau[2])), self._limits)
 
     def acceleration(self, q, qd, tau, fault):
         """True joint acceleration (rad/s^2) at (q, qd) under torque ``tau`` and ``fault``."""
