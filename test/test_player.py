@@ -384,18 +384,24 @@ def test_start_paused_play_next_then_resume(recorded, ros_context, executor):
         text=True,
     )
 
-    def call(name):
+    def call(name, retry=False):
+        """The service's answer.  ``retry`` (idempotent services only): ask again while no
+        answer came; right after discovery the server's reply writer may not have matched
+        the client's reader yet, and that reply is lost (the request itself was served)."""
         client = clients[name]
         deadline = time.monotonic() + 30
         while not client.service_is_ready():
             assert time.monotonic() < deadline, f"no /ftc_player/{name}"
             executor.spin_once(timeout_sec=0.05)
-        future = client.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=30)
-        return future.result()
+        while True:
+            future = client.call_async(Trigger.Request())
+            executor.spin_until_future_complete(future, timeout_sec=2 if retry else 30)
+            if future.done() or not retry or time.monotonic() > deadline:
+                return future.result()
+            client.remove_pending_request(future)
 
     try:
-        assert call("is_paused").success
+        assert call("is_paused", retry=True).success
         for n in (1, 2, 3):
             assert call("play_next").success
             deadline = time.monotonic() + 30
