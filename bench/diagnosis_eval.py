@@ -1,7 +1,8 @@
 """Diagnosis under real sensors and faults: the paper's method beside the robust default.
 
     python bench/diagnosis_eval.py [--cases sensors,blind,actuator,large,sweep,fault_free]
-                                   [--fault-free-hours 1] [--sweep-runs 96] [--json PATH]
+                                   [--fault-free-hours 1] [--fault-free-sensor quant]
+                                   [--sweep-runs 96] [--json PATH]
 
 Headless runs of the project's cores (the loop of ``ftc_analysis.headless.run``, the paper
 scenario file, ``ftc`` mode unless stated), with the observer's ``method`` set to ``paper``
@@ -31,8 +32,10 @@ Cases:
               in-run learning (``nn_pretrained`` false) and with the pretrained NN.
 ``order``     ESO order 1 against 2 (noise 1e-5 rad), noise-free bandwidth cap 200 / 500.
 ``fault_free`` fault-free runs of 200 s with random trajectories (amplitudes 0.2-0.8 rad,
-              frequencies 0.05-0.3 Hz) and NN seeds under quantization: false alarms, and
-              the largest |φ̂| as a fraction of its threshold.
+              frequencies 0.05-0.3 Hz) and NN seeds under quantization (or
+              ``--fault-free-sensor``): false alarms of either view, the largest |d̂| as a
+              fraction of its threshold, and the largest |d̂| (rad/s²) and |M d̂| (N·m): with
+              the sensor ``none``, the model residual the bounds b and B must cover.
 
 The evaluation reads the plant's true state and fault to score; the observer sees only
 the measured positions and the torque.
@@ -47,9 +50,9 @@ import sys
 import time
 
 import numpy as np
+from numba import njit
 
 from ftc_analysis import headless as hl
-from ftc_common.timebase import seconds, tick_ns
 
 QUANT = 2.5e-5  # rad
 NOISE = 1e-5  # rad
@@ -69,8 +72,8 @@ def sensor(kind: str) -> tuple[dict, dict]:
 
 
 def run(mode="ftc", method="robust", sens="none", inj=None, ctrl=None, obs=None, dur=20.0):
-    """One headless run; returns a dict of series (the loop of headless.run, plus the
-    robust method's actuator-space flags)."""
+    """One headless run (``ftc_analysis.headless.run``, the compiled loop); returns a dict
+    of its series, the robust method's actuator view included."""
     ps_ov, obs_ov = sensor(sens)
     obs_ov = dict(obs_ov, method=method, **(obs or {}))
     ov = {
@@ -79,44 +82,23 @@ def run(mode="ftc", method="robust", sens="none", inj=None, ctrl=None, obs=None,
         "fault_injector": inj or {},
         "ftc_controller": dict(ctrl or {}, mode=mode),
     }
-    sc = hl.Scenario.load(None, ov)
-    plant, injector, observer, ctl = hl.build(sc)
-    dt_ns = tick_ns(sc.plant["rate"])
-    n = int(round(dur * 1e9 / dt_ns))
-    q, fh, f, qr, st, ast, thr = [], [], [], [], [], [], []
-    y = plant.measure()
-    est = observer.reset(y)
-    wall0 = time.perf_counter()
-    for k in range(n):
-        t = seconds(k * dt_ns)
-        tau = ctl.torque(t, y, est)
-        fault = injector.acceleration(t, plant.q, plant.qd, tau)
-        q.append(plant.q)
-        fh.append(est.fault_hat)
-        f.append(fault)
-        qr.append(ctl.reference[0])
-        st.append(est.status)
-        ast.append(est.actuator_status)
-        thr.append(est.thresholds)
-        plant.step(tau, fault)
-        y = plant.measure()
-        est = observer.update(y, tau, seconds((k + 1) * dt_ns))
-    wall = time.perf_counter() - wall0
-    t = np.array([seconds(k * dt_ns) for k in range(n)])
-    onset = injector.onset if injector.onset is not None else math.nan
+    s = hl.run(hl.Scenario.load(None, ov), duration=dur)
     return {
-        "t": t,
-        "q": np.array(q),
-        "fault_hat": np.array(fh),
-        "fault": np.array(f),
-        "q_ref": np.array(qr),
-        "status": np.array(st, dtype=int),
-        "actuator_status": np.array(ast, dtype=int),
-        "thresholds": np.array(thr),
-        "onset_est": np.array(est.detection_time, dtype=float),
-        "T_f": float(onset),
-        "diverged": plant.diverged,
-        "us_per_tick": wall / n * 1e6,
+        "t": s.t,
+        "q": s.q,
+        "fault_hat": s.fault_hat,
+        "z_eq": s.z_eq,  # the residual the robust tests judge, d̂ (rad/s²)
+        "fault": s.fault,
+        "q_ref": s.q_ref,
+        "status": s.status,
+        "actuator_status": s.actuator_status,
+        "torque_fault_hat": s.torque_fault_hat,
+        "thresholds": np.array(s.info["thresholds"]),  # rad/s², fixed once armed (robust)
+        "slow_thresholds": np.array(s.info["slow_thresholds"]),
+        "slow_time_constant": s.info["slow_time_constant"],
+        "onset_est": s.detection_time,
+        "T_f": s.fault_onset,
+        "diverged": s.info["diverged"],
     }
 
 
@@ -280,25 +262,47 @@ def case_sweep(out, runs: int, method: str = "robust", seed: int = 1):
     sys.stdout.flush()
 
 
-def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2):
+@njit(cache=True)
+def low_pass(x, c):
+    """d̄_k = d̄_{k-1} + c (x_k − d̄_{k-1}) from d̄_0 = x_0, per column: the diagnoser's
+    low-passed residual (``diag_slow_time_constant``), recomputed from the series."""
+    out = np.empty_like(x)
+    for j in range(x.shape[1]):
+        acc = x[0, j]
+        for k in range(x.shape[0]):
+            acc += c * (x[k, j] - acc)
+            out[k, j] = acc
+    return out
+
+
+def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2, sens="quant"):
     runs = max(1, int(round(hours * 3600.0 / duration)))
     print(
-        f"fault-free: {runs} runs of {duration:g} s ({runs * duration / 3600:.2f} h), quantization"
+        f"fault-free: {runs} runs of {duration:g} s ({runs * duration / 3600:.2f} h), sensor "
+        f"{sens}"
     )
     rng = np.random.default_rng(seed)
-    alarms, worst = 0, np.zeros(3)
+    alarms, worst, slow_worst = 0, np.zeros(3), np.zeros(3)
+    peak, tpeak = np.zeros(3), np.zeros(3)
     for i in range(runs):
         obs = {"nn_seed": int(rng.integers(0, 1000))}
         inj = {"arm_on_start": False}
-        r = run("ftc", "robust", "quant", inj=inj, ctrl=random_traj(rng), obs=obs, dur=duration)
-        t = r["t"]
-        m = t >= 0.5
-        ratio = (np.abs(r["fault_hat"][m]) / r["thresholds"][m]).max(0)
-        worst = np.maximum(worst, ratio)
-        a = int((r["status"][-1] > 0).sum())
+        r = run("ftc", "robust", sens, inj=inj, ctrl=random_traj(rng), obs=obs, dur=duration)
+        m = r["t"] >= 0.5
+        d = np.abs(r["z_eq"][m])
+        worst = np.maximum(worst, (d / r["thresholds"]).max(0))
+        if r["slow_time_constant"] > 0.0:
+            d_bar = np.abs(low_pass(r["z_eq"][m], 1.0 - math.exp(-1e-3 / r["slow_time_constant"])))
+            slow_worst = np.maximum(slow_worst, (d_bar / r["slow_thresholds"]).max(0))
+        peak = np.maximum(peak, d.max(0))
+        tpeak = np.maximum(tpeak, np.abs(r["torque_fault_hat"][m]).max(0))
+        a = int((r["status"][-1] > 0).sum() + (r["actuator_status"][-1] > 0).sum())
         alarms += a
         if a:
-            print(f"    false alarm: flags {r['status'][-1]}, ratio {fmt(ratio)}")
+            print(
+                f"    false alarm: joints {r['status'][-1]}, actuators "
+                f"{r['actuator_status'][-1]}, ratio {fmt(worst)}"
+            )
         if (i + 1) % 10 == 0:
             print(
                 f"    {(i + 1) * duration / 3600:.2f} h: {alarms} false alarms, largest ratio "
@@ -306,10 +310,12 @@ def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2):
             )
             sys.stdout.flush()
     print(
-        f"  {runs * duration / 3600:.2f} h simulated: {alarms} false alarms; largest |φ̂| / "
-        f"threshold per joint {fmt(worst)}"
+        f"  {runs * duration / 3600:.2f} h simulated: {alarms} false alarms (joint and actuator "
+        f"flags); largest |d̂| / threshold per joint {fmt(worst)}, low-passed d̄ / its "
+        f"threshold {fmt(slow_worst)}; largest |d̂| {fmt(peak)} rad/s², largest |M d̂| "
+        f"{fmt(tpeak)} N·m"
     )
-    out.append(("fault_free", runs * duration, alarms, worst))
+    out.append(("fault_free", runs * duration, alarms, worst, slow_worst, peak, tpeak))
     sys.stdout.flush()
 
 
@@ -351,6 +357,12 @@ def main(argv=None) -> int:
     ap.add_argument("--fault-free-hours", type=float, default=1.0)
     ap.add_argument("--sweep-runs", type=int, default=96)
     ap.add_argument("--fault-free-seed", type=int, default=2, help="seed of the references")
+    ap.add_argument(
+        "--fault-free-sensor",
+        default="quant",
+        choices=("none", "quant", "noise", "puma560"),
+        help="sensor of the fault-free case (none: the model residual alone)",
+    )
     ap.add_argument("--json", help="write the figures to this JSON file")
     a = ap.parse_args(argv)
     out: list = []
@@ -371,7 +383,9 @@ def main(argv=None) -> int:
         elif c == "order":
             case_order(out)
         elif c == "fault_free":
-            case_fault_free(out, a.fault_free_hours, seed=a.fault_free_seed)
+            case_fault_free(
+                out, a.fault_free_hours, seed=a.fault_free_seed, sens=a.fault_free_sensor
+            )
         else:
             ap.error(f"unknown case {c!r}")
     print(f"({time.perf_counter() - t0:.0f} s wall)")

@@ -144,7 +144,7 @@ def test_the_scenario_is_in_the_bag_and_the_analysis_uses_it(recorded, capsys, t
     # ... and the headless rerun of the recorded scenario is the graph's run, bit for bit.
     diff = analyze.compare_headless(s, recorded["scenario"])
     assert {k: v for k, v in diff.items() if k != "ticks_compared"} == dict.fromkeys(
-        ("q", "qd", "y", "x2_hat", "delta_hat", "fault_hat", "tau", "fault"), 0.0
+        analyze.COMPARED, 0.0
     )
 
     # --scenario overrides it, and the summary says so (the paper's: Δ is not zero).

@@ -208,7 +208,7 @@ def test_momentum_residual_recovers_a_torque_bias_with_the_true_velocity():
     assert r[k, 0] == pytest.approx(20.0 * (1 - math.exp(-1)), rel=0.1)
 
 
-def test_default_rows_agree_with_an_independent_scoring_of_the_series():
+def test_paper_implicit_rows_agree_with_an_independent_scoring_of_the_series():
     """The loop's own diagnosis flags (the row) equal a re-scoring of the recorded φ̂ with
     the recorded thresholds; the momentum row equals a re-scoring of its residual."""
     from ftc_analysis import headless
@@ -218,14 +218,15 @@ def test_default_rows_agree_with_an_independent_scoring_of_the_series():
         with_group(fault_class=["constant"], joints=[[3]], magnitude=[4.0], onset=[8.5])
     ).runs[0]
     thr = (3.0, 3.0, 3.0)
-    row = methods.run_one(spec, thr, methods=("default", "momentum"))
+    row = methods.run_one(spec, thr, methods=("paper_implicit", "momentum"))
     s = headless.run(headless.Scenario.load(None, methods.overrides_for(spec)))
     armed = s.info["armed_time"]
     # The diagnoser judges the ticks after the one it armed on.
     later = s.t > armed + 1e-9
     flag, _ = metrics.first_alarm(s.t[later], s.fault_hat[later], s.info["thresholds"], 5, armed)
-    assert row["default_detected"] and row["default_flagged"] == "3"
-    assert row["default_flag_delay_s"] == pytest.approx(min(f for f in flag if f == f) - 8.5)
+    assert row["paper_implicit_detected"] and row["paper_implicit_flagged"] == "3"
+    first = min(f for f in flag if f == f)
+    assert row["paper_implicit_flag_delay_s"] == pytest.approx(first - 8.5)
     r = momentum.residual(s.y, s.x2_hat, s.tau, 1e-3)
     mflag, _ = metrics.first_alarm(s.t, r, thr, 5, armed)
     got = [math.isfinite(f) for f in mflag]
@@ -238,7 +239,10 @@ def test_replay_with_no_overrides_reproduces_the_loop_observer_bit_for_bit():
     from ftc_analysis import headless
     from ftc_campaign import methods
 
-    ov = {"puma_sim": {"duration": 1.5, "noise_std": 1e-4, "noise_seed": 3}}
+    ov = {
+        "puma_sim": {"duration": 1.5, "noise_std": 1e-4, "noise_seed": 3},
+        "ftc_observers": methods.LOOP_OBSERVER,
+    }
     sc = headless.Scenario.load(None, ov)
     s = headless.run(sc)
     fh, x2, *_ = methods.replay(sc, s, {})
@@ -254,21 +258,21 @@ def test_poisson_upper_bound():
 def test_detection_by_fault_size_bins_each_method_by_its_own_loop():
     from ftc_campaign import report
 
-    def row(size, own, det_default, det_robust):
+    def row(size, own, det_paper, det_robust):
         return {
             "true_fault_peak_rad_s2": repr(size),
             "robust_true_fault_peak_rad_s2": repr(own),
-            "default_detected": "1" if det_default else "0",
+            "paper_implicit_detected": "1" if det_paper else "0",
             "robust_detected": "1" if det_robust else "0",
-            "default_isolation_correct": "1" if det_default else "0",
+            "paper_implicit_isolation_correct": "1" if det_paper else "0",
             "robust_isolation_correct": "0",
             "profile": "abrupt",
-            "default_flag_delay_s": "0.01" if det_default else "nan",
+            "paper_implicit_flag_delay_s": "0.01" if det_paper else "nan",
             "robust_flag_delay_s": "0.02" if det_robust else "nan",
         }
 
     rows = [row(3.0, 0.3, True, False), row(0.3, 3.0, False, True), row(6.0, 6.0, True, True)]
-    d = {tuple(b["peak_rad_s2"]): b for b in report.by_fault_size(rows, "default")}
+    d = {tuple(b["peak_rad_s2"]): b for b in report.by_fault_size(rows, "paper_implicit")}
     r = {tuple(b["peak_rad_s2"]): b for b in report.by_fault_size(rows, "robust")}
     assert d[(2.0, 5.0)]["runs"] == 1 and d[(2.0, 5.0)]["detection_rate"] == 1.0
     assert d[(0.25, 0.5)]["detection_rate"] == 0.0
@@ -286,10 +290,10 @@ def test_a_campaign_runs_the_methods_asked_for_and_refuses_to_resume_with_others
     smoke = sets.load("smoke")
     smoke.calibration = smoke.calibration[:1]
     _, rows, _ = runner.run_campaign(
-        smoke, tmp_path, serial=True, limit=2, quiet=True, names=("default", "paper")
+        smoke, tmp_path, serial=True, limit=2, quiet=True, names=("paper_implicit", "paper")
     )
     assert len(rows) == 2
-    assert "default_detected" in rows[0] and "paper_detected" in rows[0]
+    assert "paper_implicit_detected" in rows[0] and "paper_detected" in rows[0]
     assert "robust_detected" not in rows[0] and "momentum_detected" not in rows[0]
     with pytest.raises(ValueError, match="holds rows of the methods"):
         runner.run_campaign(smoke, tmp_path, serial=True, limit=2, quiet=True)

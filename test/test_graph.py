@@ -36,38 +36,44 @@ FIXED_RATE = (
     "/ftc_observers/torque_fault",
 )
 #: The observer's latched diagnosis topics: one message at the first measurement, one more
-#: on each change (the paper fault flags joints 2 and 3; the paper method has no actuator
-#: view, so its actuator topics say NaN once).
+#: on each change.  The paper fault flags joints 2 and 3 (on one tick or two); the paper
+#: method has no actuator view, so its actuator topics say NaN once; the robust method's
+#: actuator view flags actuators 2 and 3, and 1, which φ also loads in torque space (on
+#: three ticks, or two).
 LATCHED = {
     "/ftc_observers/fault_status": 2,
     "/ftc_observers/fault_onset": 2,
     "/ftc_observers/fault_flag_time": 2,
-    "/ftc_observers/actuator_status": 1,
-    "/ftc_observers/actuator_onset": 1,
 }
+ACTUATOR_TOPICS = ("/ftc_observers/actuator_status", "/ftc_observers/actuator_onset")
 
 
-#: (layout, executor) of the runs: the runner's default, and one process per node on the
-#: default executor of a standalone node.
-LAYOUTS = (("container", "events"), ("processes", "single"))
+#: (layout, executor, diagnosis method) of the runs: the runner's default layout with the
+#: default method, and one process per node on a standalone node's default executor with
+#: the paper's method.
+RUNS = (("container", "events", "robust"), ("processes", "single", "paper"))
 
 
-@pytest.fixture(scope="module", params=LAYOUTS, ids=[f"{a}-{b}" for a, b in LAYOUTS])
+@pytest.fixture(scope="module", params=RUNS, ids=["-".join(r) for r in RUNS])
 def run(tmp_path_factory, request):
-    """A 3.5 s lockstep run of the paper's graph, fault at 2.6 s, NN learning off.
+    """A 3.5 s lockstep run of the paper's graph, fault at 2.6 s.
 
-    The diagnosis calibrates its thresholds on [0.5 s, 2.5 s) once the NN is frozen; with
-    the NN's in-run learning (the paper scenario) it would be armed only after 8.2 s.
+    ``paper``: NN learning off, so the diagnosis calibrates its thresholds on
+    [0.5 s, 2.5 s) (with the paper scenario's in-run learning it would be armed only after
+    8.2 s); ``robust``: the pretrained NN, armed at 0.5 s.
     """
     tmp = tmp_path_factory.mktemp("graph")
-    args = ("--mode", "ftc", "--layout", request.param[0], "--executor", request.param[1])
+    layout, executor, method = request.param
+    args = ("--mode", "ftc", "--layout", layout, "--executor", executor)
+    args += ("--set", f"ftc_observers.method={method}")
     scenario, out = record_run(tmp, "graph", DURATION, ONSET, args)
     return {
         "bag": tmp / "bags" / "graph",
         "results": tmp / "results" / "graph",
         "stdout": out.stdout,
         "scenario": scenario,
-        "layout": request.param[0],
+        "layout": layout,
+        "method": method,
     }
 
 
@@ -85,7 +91,9 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
     for topic in ("/diagnostics", "/fault_injector/state", "/rosout"):
         assert counts.get(topic, 0) > 0, topic
     # at most as many as the changes: joints 2 and 3 may be flagged on one tick or two
-    for topic, least in LATCHED.items():
+    actuator_changes = {"paper": 1, "robust": 3}[run["method"]]
+    latched = LATCHED | dict.fromkeys(ACTUATOR_TOPICS, actuator_changes)
+    for topic, least in latched.items():
         assert least <= counts.get(topic, 0) <= least + 1, (topic, counts.get(topic))
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
@@ -122,7 +130,8 @@ def test_analysis_finds_the_fault_on_joints_2_and_3(run):
     assert m["flag_time_recorded"] is True
     for onset_error, flag_delay in zip(m["onset_error"][1:], m["flag_delay"][1:], strict=True):
         assert 0.0 <= onset_error < flag_delay < 0.02  # within 20 ms of onset
-        assert flag_delay - onset_error == pytest.approx(0.004, abs=1e-9)
+        if run["method"] == "paper":
+            assert flag_delay - onset_error == pytest.approx(0.004, abs=1e-9)
     assert m["onset_error"][0] is None and m["flag_delay"][0] is None
     assert m["isolation_view"] == "joint" and m["isolation_correct"] is True
     assert "| flag delay after T_f (s) | – / 0.0" in run["stdout"]
@@ -130,13 +139,15 @@ def test_analysis_finds_the_fault_on_joints_2_and_3(run):
     assert len(list((run["results"] / "figures").glob("*.png"))) >= 4
 
 
-def test_graph_reproduces_the_headless_run_bit_for_bit(run):
-    from ftc_analysis.analyze import compare_headless
+def test_graph_reproduces_the_headless_run_bit_for_bit(run, tmp_path):
+    from ftc_analysis.analyze import COMPARED, compare_headless
+    from ftc_analysis.bag_series import scenario_of_bag
 
     s = series_from_bag(run["bag"])
     assert s.mode == "ftc" and s.info["ticks"] == TICKS
-    diff = compare_headless(s, run["scenario"])
+    # the scenario as the run resolved it (the file with the runner's --set on top)
+    recorded = tmp_path / "recorded.yaml"
+    recorded.write_text(scenario_of_bag(run["bag"])[0])
+    diff = compare_headless(s, recorded)
     assert diff["ticks_compared"] == TICKS - 1
-    assert {k: v for k, v in diff.items() if k != "ticks_compared"} == dict.fromkeys(
-        ("q", "qd", "y", "x2_hat", "delta_hat", "fault_hat", "tau", "fault"), 0.0
-    )
+    assert {k: v for k, v in diff.items() if k != "ticks_compared"} == dict.fromkeys(COMPARED, 0.0)

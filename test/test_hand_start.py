@@ -49,15 +49,19 @@ def test_readme_hand_start_of_five_processes_advances_and_step_0_reaches_everyon
     try:
         spin_until(
             executor,
-            lambda: clock.msgs and messages.stamp_ns(clock.last.clock) >= 300_000_000,
+            lambda: (
+                clock.msgs
+                and messages.stamp_ns(clock.last.clock) >= 300_000_000
+                and len(vel.msgs) >= 10
+                and len(tau.msgs) >= 10
+            ),  # the probe, not waited for, may match after step 0
             timeout=180,
-            what="the run to reach t = 0.3 s",
+            what="the run to reach t = 0.3 s and the probe to receive 10 ticks",
         )
         # In lockstep the plant advances past step k only with the command answering it, and
         # the controller commands only on the observer's estimate of the same step: t = 0.3 s
         # means steps 0..299 reached the observer and the controller.  What this probe, which
         # the plant does not wait for, received after it matched: every tick, in order.
-        assert vel.msgs and tau.msgs
         stamps = [messages.stamp_ns(m.header.stamp) for m in tau.msgs]
         first = stamps[0]
         assert stamps == [first + k * 1_000_000 for k in range(len(stamps))]  # none lost

@@ -183,8 +183,12 @@ def test_nn_error_falls_during_training_and_weights_round_trip(tmp_path, monkeyp
     assert loaded.trained and not loaded.reset((0.1, 0.2, 0.3)).learning
     x = ((0.1, 0.2, 0.3), (0.4, -0.5, 0.6), (1.0, -30.0, 2.0))
     assert loaded.nn.output(*x) == pipe.nn.output(*x)
+    # a loaded network takes its file's size, whatever ``hidden`` says ...
+    other = ObserverPipeline(ObserverParams(weights_file=str(path), hidden=10))
+    assert other.nn.hidden == pipe.nn.hidden and other.nn.output(*x) == pipe.nn.output(*x)
+    # ... and a network of another size refuses the file
     with pytest.raises(ValueError, match="shape"):
-        ObserverPipeline(ObserverParams(weights_file=str(path), hidden=10))
+        other.nn.__class__(10).load(path)
 
 
 # --- diagnosis -------------------------------------------------------------------------

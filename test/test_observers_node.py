@@ -29,9 +29,13 @@ def _js(ns, field, values):
 
 
 def test_node_publishes_every_output_once_per_tick(ros_context, executor, tmp_path):
+    """The paper preset (``method: paper``); the robust default's own outputs below."""
     obs = ObserverNode(
         context=ros_context,
-        parameter_overrides=[Parameter("save_weights_file", value=str(tmp_path / "w.npz"))],
+        parameter_overrides=[
+            Parameter("save_weights_file", value=str(tmp_path / "w.npz")),
+            Parameter("method", value="paper"),
+        ],
     )
     drv = Node("observer_test_driver", context=ros_context)
     executor.add_node(obs)
@@ -106,7 +110,7 @@ def test_node_publishes_every_output_once_per_tick(ros_context, executor, tmp_pa
         len(m.data) == 3 and all(math.isfinite(x) for x in m.data) for m in unc.msgs + fault.msgs
     )
     # the node computes exactly what the headless pipeline computes from the same inputs
-    pipe = ObserverPipeline(ObserverParams())
+    pipe = ObserverPipeline(ObserverParams(method="paper"))
     est = pipe.reset((0.0, 0.0, 0.5))
     for k in range(1, n):
         est = pipe.update((0.01 * k, -0.02 * k, 0.5), (1.0, -30.0, 2.0), seconds(k * TICK_NS))
@@ -114,9 +118,10 @@ def test_node_publishes_every_output_once_per_tick(ros_context, executor, tmp_pa
         assert tuple(vel.msgs[k].position) == est.x1_hat
         assert tuple(unc.msgs[k].data) == est.delta_hat
         assert tuple(fault.msgs[k].data) == est.fault_hat
-        # the paper method has no torque-space estimate of its own: M(x̂1) φ̂ from the node
+        # the paper method's torque-space estimate: M(x̂1) φ̂ (no actuator test of its own)
+        assert tuple(torque_fault.msgs[k].data) == est.torque_fault_hat
         m = inertia_matrix(est.x1_hat)
-        np.testing.assert_allclose(torque_fault.msgs[k].data, m @ est.fault_hat, rtol=1e-12)
+        np.testing.assert_allclose(est.torque_fault_hat, m @ est.fault_hat, rtol=1e-12)
     last = [m for m in diag.msgs if any(s.name == "ftc_observers: observer" for s in m.status)]
     names = [s.name for s in last[-1].status]
     assert names == [f"ftc_observers: {j} fault" for j in JOINT_NAMES] + [

@@ -22,8 +22,9 @@ from ftc_recording.player import main as play_main
 from rosutil import record_run
 
 DURATION, ONSET = 3.0, 2.6
-#: The observer parameter changed in the replay, and its value (the recorded run used 0.002 s).
-CHANGE = ("filter_time_constant", 0.01)
+#: The observer parameter changed in the replay, and its value (the recorded run, noise-free
+#: with the default robust method, used the full 500 rad/s).
+CHANGE = ("eso_max_bandwidth", 200.0)
 ESTIMATES = ("x1_hat", "x2_hat", "delta_hat", "fault_hat", "status")
 
 

@@ -140,6 +140,13 @@ def replay(series, scenario=None, overrides: dict | None = None):
     )
 
 
+#: The series :func:`compare_headless` compares (the last two when the bag records them).
+COMPARED = (
+    "q", "qd", "y", "x2_hat", "delta_hat", "fault_hat", "tau", "fault", "torque_fault_hat",
+    "actuator_status",
+)  # fmt: skip
+
+
 def compare_headless(series, scenario=None) -> dict:
     """Largest |difference| between the recorded run and the same scenario run headless.
 
@@ -164,9 +171,12 @@ def compare_headless(series, scenario=None) -> dict:
     pairs = [(i, index[t]) for i, t in enumerate(series.t) if t in index]
     ours = np.array([i for i, _ in pairs], dtype=int)
     theirs = np.array([j for _, j in pairs], dtype=int)
+    names = COMPARED
+    if not np.isfinite(series.torque_fault_hat).all():  # a bag without the actuator view
+        names = COMPARED[:-2]
     return {
         name: float(np.abs(getattr(series, name)[ours] - getattr(h, name)[theirs]).max())
-        for name in ("q", "qd", "y", "x2_hat", "delta_hat", "fault_hat", "tau", "fault")
+        for name in names
     } | {"ticks_compared": len(pairs)}
 
 

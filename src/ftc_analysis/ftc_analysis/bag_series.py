@@ -69,6 +69,7 @@ UNSTAMPED = {
     topics.UNCERTAINTY_ESTIMATE: ("data",),
     topics.FAULT_ESTIMATE: ("data",),
     topics.FAULT: ("data",),
+    topics.TORQUE_FAULT_ESTIMATE: ("data",),
 }
 
 
@@ -491,6 +492,14 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
             stamped[topics.GROUND_TRUTH], usable[topics.FAULT], "previous"
         )
 
+    # The torque-space estimate: per tick in bags of this version, absent in older ones.
+    torque_recorded = bool(by_topic.get(topics.TORQUE_FAULT_ESTIMATE))
+    if torque_recorded:
+        topic = topics.TORQUE_FAULT_ESTIMATE
+        paired[topic], unpaired[topic] = pair_by_send_time(
+            stamped[topics.VELOCITY_ESTIMATE], usable[topic], "next"
+        )
+
     per_tick = {**stamped, **paired}
     gaps = {}
     for topic, values in per_tick.items():
@@ -554,6 +563,11 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         status=np.array(status, dtype=int),
         detection_time=np.array(detection, dtype=float),
         learning=np.array(learning, dtype=bool),
+        torque_fault_hat=arr(topics.TORQUE_FAULT_ESTIMATE, "data") if torque_recorded else nan3,
+        actuator_status=np.array(
+            [t >= (f if math.isfinite(f) else math.inf) for f in (a_flag or (math.nan,) * 3)],
+            dtype=int,
+        ).T,
         fault_onset=fault_onset(t, fault_arr),
         wall_time=math.nan,
         info={

@@ -40,7 +40,10 @@ from puma_sim.plant import measurement, plant_tick, uncertainty_torque
 Q, QD, Y, X1, X2, DELTA_HAT, DELTA, FAULT_HAT, Z_EQ, FAULT, TAU = range(0, 33, 3)
 SATURATED, Q_REF, QD_REF, QDD_REF, STATUS = range(33, 48, 3)
 LEARNING = 48  # one column
-COLUMNS = 49
+#: The actuator view: torque-space fault estimate (N*m; both methods) and the robust
+#: method's per-actuator flags.
+TORQUE_FAULT_HAT, ACTUATOR_STATUS = 49, 52
+COLUMNS = 55
 
 
 @njit(cache=True)
@@ -99,6 +102,8 @@ def run_loop(
         _put(rec, k, Z_EQ, _get(out, obs.O_ZEQ))
         _put(rec, k, STATUS, _get(out, obs.O_STATUS))
         rec[k, LEARNING] = out[obs.O_LEARNING]
+        _put(rec, k, TORQUE_FAULT_HAT, _get(out, obs.O_TORQUE))
+        _put(rec, k, ACTUATOR_STATUS, _get(out, obs.O_ASTATUS))
         _put(rec, k, FAULT, fault)
         _put(rec, k, TAU, tau)
         _put(rec, k, SATURATED, (1.0 if sat[0] else 0.0, 1.0 if sat[1] else 0.0,

@@ -57,6 +57,40 @@ NODE_TABLES = {
 }
 
 
+#: The observer's sensor design (``method: robust``), and the plant's sensor it follows.
+OBSERVER_SENSOR = ("sensor_preset", "sensor_noise_std", "sensor_resolution")
+
+
+def follow_plant_sensor(values: dict, path, overrides: dict | None = None) -> dict:
+    """A scenario's observer designs for the scenario's plant sensor unless told otherwise.
+
+    When neither the scenario file at ``path`` nor ``overrides`` gives any of the
+    observer's :data:`OBSERVER_SENSOR` parameters, they are set from ``puma_sim``'s sensor
+    (its preset, or the resolution and noise std its parameters give): ``--set
+    puma_sim.sensor_preset=puma560_encoder`` alone gives a plant with encoders and an
+    observer designed for them.  A scenario that states the observer's sensor (a
+    deliberate mismatch, say) keeps it.  ``values``: the resolved {node: {name: value}},
+    changed in place and returned.
+    """
+    from ftc_common.parameters import load_node_parameters
+    from puma560_model.sensors import resolve_sensor
+
+    given = set(load_node_parameters(path, "ftc_observers"))
+    given |= set((overrides or {}).get("ftc_observers", {}))
+    if given & set(OBSERVER_SENSOR) or "ftc_observers" not in values:
+        return values
+    p, o = values["puma_sim"], values["ftc_observers"]
+    if p["sensor_preset"] != "none":
+        o["sensor_preset"] = p["sensor_preset"]
+        return values
+    res, sd = resolve_sensor(
+        "none", p["quantization"], p["encoder_counts_per_rev"], p["encoder_gear_ratio"],
+        p["noise_std"],
+    )  # fmt: skip
+    o["sensor_resolution"], o["sensor_noise_std"] = [float(r) for r in res], float(sd)
+    return values
+
+
 def scenario_file() -> Path:
     """The paper scenario YAML: the source tree's, or the installed copy."""
     if PAPER_SCENARIO.is_file():
@@ -85,7 +119,7 @@ class Scenario:
         file and each bad ``section.parameter``.
         """
         path = Path(path) if path else scenario_file()
-        vals = load_scenario(path, NODE_TABLES, overrides)
+        vals = follow_plant_sensor(load_scenario(path, NODE_TABLES, overrides), path, overrides)
         return cls(
             vals["puma_sim"],
             vals["fault_injector"],
@@ -137,6 +171,10 @@ class Series:
     status: np.ndarray  # (N, 3) int: 0 normal, 1 fault detected and isolated
     detection_time: np.ndarray  # (3,) s, nan = none (the observer's onset estimate)
     learning: np.ndarray  # (N,) bool
+    # The robust method's actuator view (zeros for the paper method): M(x̂1) φ̂ (N*m) and
+    # the per-actuator flags (0/1).
+    torque_fault_hat: np.ndarray
+    actuator_status: np.ndarray
     fault_onset: float  # s, nan if no fault armed
     wall_time: float  # s for the loop
     info: dict = field(default_factory=dict)
@@ -176,6 +214,8 @@ def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
             (cl.FAULT_HAT, est.fault_hat),
             (cl.Z_EQ, est.z_eq),
             (cl.STATUS, est.status),
+            (cl.TORQUE_FAULT_HAT, est.torque_fault_hat),
+            (cl.ACTUATOR_STATUS, est.actuator_status),
             (cl.FAULT, fault),
             (cl.TAU, tau),
             (cl.SATURATED, ctrl.saturated),
@@ -240,6 +280,8 @@ def run(
         status=col(cl.STATUS).astype(int),
         detection_time=np.array(observer.estimate().detection_time, dtype=float),
         learning=rec[:, cl.LEARNING] != 0.0,
+        torque_fault_hat=col(cl.TORQUE_FAULT_HAT),
+        actuator_status=col(cl.ACTUATOR_STATUS).astype(int),
         fault_onset=float(onset),
         wall_time=wall,
         info={
@@ -251,6 +293,9 @@ def run(
             # The diagnosis' own view (campaign scoring): thresholds (rad/s^2), the time
             # it was armed and the time each joint's flag was raised (s, nan = none).
             "thresholds": list(observer.diag.thresholds),
+            # robust: the low-passed test's thresholds and time constant (s; 0 = none).
+            "slow_thresholds": list(getattr(observer.diag, "slow_thresholds", (NAN,) * 3)),
+            "slow_time_constant": float(getattr(observer.diag, "slow_time_constant", 0.0)),
             "armed_time": float(observer.diag.armed_time),
             "flag_time": list(observer.diag.flag_time),
             # The actuator-space view of the robust method (nan for the paper method).

@@ -1,5 +1,7 @@
-# The paper's scenario (Van & Kang, ICIC 2013, Sec. 6): 20 s, NN learning in normal
-# operation, fault phi = [0, 6, 4 sin t] rad/s^2 on joints 2 and 3 from T_f = 10 s.
+# The paper's scenario (Van & Kang, ICIC 2013, Sec. 6): 20 s, noise-free positions, fault
+# phi = [0, 6, 4 sin t] rad/s^2 on joints 2 and 3 from T_f = 10 s; the project's default
+# diagnosis (ftc_observers.method robust), the paper's with --set ftc_observers.method=paper
+# (NN learning in normal operation, 0.2-6.2 s, as in the paper).
 # ONE file for the whole graph, in ROS 2's parameter file format (ros2 run <pkg> <exe>
 # --ros-args --params-file <this> loads it as it is).  The graph runner and the headless run
 # (python -m ftc_analysis.paper) check every section and value against the nodes' parameter
@@ -30,6 +32,11 @@ ftc_observers:
   ros__parameters:
     rate: 1000.0
     timing: lockstep
+    # The diagnosis: robust (the project's default: extended-state observer designed for
+    # puma_sim's sensor, pretrained NN, noise-model thresholds; ftc_observers README) or
+    # paper (the paper's method as printed: --set ftc_observers.method=paper; the
+    # parameters below from scheme to learning_duration are its own).
+    method: robust
     scheme: implicit                   # set-valued super-twisting (see ftc_observers README)
     alpha: 12.0                        # paper
     lambda: 8.0                        # paper (printed as beta)

@@ -557,16 +557,20 @@ def resolve_scenario(path: Path, overrides: dict) -> dict:
     (:data:`ftc_analysis.headless.NODE_TABLES`) refuses a section that is no node of the
     graph, a parameter a node does not declare (each with the closest known name), a value of
     the wrong type or out of range; :meth:`ftc_analysis.headless.Scenario.check` refuses
-    nodes that disagree on what they share.  A whole number given for a float parameter
+    nodes that disagree on what they share; the observer designs for the plant's sensor
+    unless the scenario says otherwise (:func:`ftc_analysis.headless.follow_plant_sensor`).
+    A whole number given for a float parameter
     becomes a float (``--set ftc_controller.kp=[50,50,50]``), as the nodes declare them.
 
     The result is a ROS 2 parameter file, ``{node: {"ros__parameters": {name: value}}}``,
     with every parameter of every node, typed.
     """
-    from ftc_analysis.headless import NODE_TABLES, Scenario
+    from ftc_analysis.headless import NODE_TABLES, Scenario, follow_plant_sensor
     from ftc_common.parameters import read_yaml, validate_scenario
 
-    values = validate_scenario(read_yaml(path), NODE_TABLES, overrides)
+    values = follow_plant_sensor(
+        validate_scenario(read_yaml(path), NODE_TABLES, overrides), path, overrides
+    )
     graph = {
         n: values[n] for n in ("puma_sim", "fault_injector", "ftc_observers", "ftc_controller")
     }

@@ -2,35 +2,39 @@
 
 :data:`METHODS` maps a method name to how it is obtained:
 
-* ``default``: the project's observer pipeline as the scenario file configures it (the
-  ``ftc_observers`` section of the paper scenario), inside the closed loop: the alarms are
-  the ones its own diagnosis raised in the loop (``FaultDiagnoser``).
+* ``robust``: the project's default diagnosis (``ftc_observers`` README: an extended-state
+  observer tuned to the sensor's noise, a pretrained NN, noise-model thresholds armed from
+  start-up, actuator-space isolation), designed for the run's sensor (its noise std and
+  resolution, as a datasheet gives them), **in its own closed loop**: the controller
+  applies its estimates, so its runs are the same scenarios (same y noise draws, fault,
+  trajectory) but not the same trajectories as the paper method's loop.  It alarms on
+  either view; a torque fault is isolated on its actuator-space flags, an acceleration
+  fault on its joint flags.
+* ``paper_implicit``: the paper's method (``method: paper``: super-twisting observer and
+  EOI of eq. 15-23, NN learnt in the run, thresholds calibrated on a fault-free window,
+  ``FaultDiagnoser``) with the project's set-valued (implicit) super-twisting step,
+  inside the closed loop (:data:`LOOP_OBSERVER`): the alarms are the ones its own
+  diagnosis raised in the loop.
 * ``paper``: the paper's diagnosis as printed — the same pipeline with the parameter
   overrides below (explicit Euler super-twisting, a = 0.002 s), **replayed** over the
-  recorded measurement y and torque τ of the closed-loop run.  The paper gives no threshold
-  rule (it reads detection off its Fig. 4): its φ̂ is judged by the project's
+  recorded measurement y and torque τ of the ``paper_implicit`` loop.  The paper gives no
+  threshold rule (it reads detection off its Fig. 4): its φ̂ is judged by the project's
   ``FaultDiagnoser`` with the scenario's calibration parameters.
-* ``robust``: the project's ``robust`` observer method (``ftc_observers`` README: an
-  extended-state observer tuned to the sensor's noise, noise-model thresholds armed from
-  start-up, actuator-space isolation), designed for the run's sensor (its noise std and
-  resolution, as a datasheet gives them), **in its own closed loop**: the controller applies
-  its estimates, so its runs are the same scenarios (same y noise draws, fault, trajectory)
-  but not the same trajectories as ``default``'s.  It alarms on either view; a torque fault
-  is isolated on its actuator-space flags, an acceleration fault on its joint flags.
 * ``momentum``: the generalized-momentum residual (:mod:`ftc_campaign.momentum`) fed by
-  the closed-loop run's y, x̂2 and τ, with thresholds from held-out fault-free runs of the
-  same sensor.
+  the ``paper_implicit`` loop's y, x̂2 and τ, with thresholds from held-out fault-free
+  runs of the same sensor: the method a practitioner picks without a dynamic observer.
 
 Same runs, and where that holds: in mode ``ftc`` the controller applies φ̂ of the *loop's*
 observer whatever any diagnosis says, so a diagnoser that only reads the loop's series
-(``default``'s thresholding, ``momentum``) scores exactly the run the graph would make.
-A method that changes the observer itself (``paper``: another STO discretisation) would,
-run in the loop, feed the controller another x̂2 and φ̂ and so change the trajectory; its
-replay is open-loop on the loop's y and τ: the same measurements, but not the run in which
-its own estimates would have been compensated.  The numbers for ``paper`` are therefore
-those of its diagnosis on identical sensor data, not of its closed loop.
+(``paper_implicit``'s thresholding, ``momentum``) scores exactly the run the graph would
+make with ``method: paper``.  A method that changes the observer itself (``paper``:
+another STO discretisation) would, run in the loop, feed the controller another x̂2 and φ̂
+and so change the trajectory; its replay is open-loop on the loop's y and τ: the same
+measurements, but not the run in which its own estimates would have been compensated.
+The numbers for ``paper`` are therefore those of its diagnosis on identical sensor data,
+not of its closed loop.
 
-A new default diagnosis drops in through the scenario file (or ``overrides`` here).
+A new diagnosis drops in as another entry here (its ``ftc_observers`` overrides).
 """
 
 from __future__ import annotations
@@ -45,12 +49,14 @@ from ftc_campaign import metrics, momentum
 from ftc_observers import pipeline as obs
 
 #: name -> how the method is obtained (see the module docstring).
+#: The observer of the loop the ``paper_implicit``, ``paper`` and ``momentum`` columns read.
+LOOP_OBSERVER = {"method": "paper"}
 METHODS = {
     "paper": {
         "kind": "replay",
         "overrides": {"scheme": "explicit", "filter_time_constant": 0.002},
     },
-    "default": {"kind": "loop", "overrides": {}},
+    "paper_implicit": {"kind": "loop", "overrides": LOOP_OBSERVER},
     "robust": {"kind": "loop", "overrides": {"method": "robust"}},
     "momentum": {
         "kind": "momentum",
@@ -90,7 +96,7 @@ def overrides_for(spec) -> dict:
             "noise_seed": spec.noise_seed,
         },
         "fault_injector": fault,
-        "ftc_observers": {"nn_seed": spec.nn_seed},
+        "ftc_observers": {"nn_seed": spec.nn_seed, **LOOP_OBSERVER},
         "ftc_controller": {
             "traj_amplitude": list(spec.amplitude),
             "traj_frequency": list(spec.traj_frequency),
@@ -179,10 +185,10 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
     row["velocity_rmse_loop"] = metrics.rms((s.x2_hat - s.qd)[settled])
     # Size of the true fault as a joint acceleration (rad/s^2), whatever its class.
     row["true_fault_peak_rad_s2"] = float(np.abs(s.fault).max()) if len(t) else math.nan
-    if "default" in methods:
+    if "paper_implicit" in methods:
         row.update(
             _method_row(
-                "default",
+                "paper_implicit",
                 spec,
                 s,
                 s.fault_hat,

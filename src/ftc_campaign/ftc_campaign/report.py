@@ -259,7 +259,7 @@ def figures(rows, out_dir: Path) -> list[str]:
         names.append("detection_vs_magnitude.png")
     # 1b. detection rate against the true fault's peak acceleration, all classes together.
     faulty = [r for r in rows if r["fault_class"] != "none"]
-    peak = np.array([fault_size(r, "default") for r in faulty])
+    peak = np.array([fault_size(r, "paper_implicit") for r in faulty])
     ok = np.isfinite(peak) & (peak > 0)
     if ok.sum() >= 4:
         edges = np.geomspace(peak[ok].min(), peak[ok].max() * 1.0001, 9)
@@ -352,10 +352,11 @@ def markdown(summary, figs, set_name, description="") -> str:
     if description:
         lines += [description.strip(), ""]
     lines += [
-        f"{summary['runs']} runs.  Methods: `paper` (explicit super-twisting, a = 0.002 s, "
-        "replayed open-loop on each run's y and τ), `default` (the scenario's pipeline, in the "
-        "loop), `robust` (the robust observer method designed for the run's sensor, in a "
-        "closed loop of its own; torque faults isolated in actuator space), `momentum` "
+        f"{summary['runs']} runs.  Methods: `paper` (the paper's as printed: explicit "
+        "super-twisting, a = 0.002 s, replayed open-loop on each run's y and τ), "
+        "`paper_implicit` (the paper's method with the set-valued super-twisting step, in the "
+        "loop), `robust` (the project's default, designed for the run's sensor, in a closed "
+        "loop of its own; torque faults isolated in actuator space), `momentum` "
         "(generalized-momentum residual on y, x̂2, τ; thresholds from held-out fault-free "
         "runs of the same sensor).",
         "",

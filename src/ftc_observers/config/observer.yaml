@@ -4,6 +4,10 @@ ftc_observers:
   ros__parameters:
     rate: 1000.0                 # Hz, graph rate
     timing: lockstep             # lockstep | realtime
+    method: robust               # robust (default) | paper (the paper's preset)
+    sensor_preset: none          # robust: the sensor designed for (none: the two below)
+    sensor_noise_std: 0.0        # rad
+    sensor_resolution: [0.0, 0.0, 0.0]  # rad per count
     scheme: implicit             # implicit (set-valued) | explicit (paper's Euler with sign())
     alpha: 12.0                  # rad/s^2, eq. 15 (paper)
     lambda: 8.0                  # rad^0.5/s, eq. 15 (paper)

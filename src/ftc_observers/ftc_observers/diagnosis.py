@@ -43,9 +43,11 @@ THR, STATUS, ONSET, FLAG, RUN, MARK = 3, 6, 9, 12, 15, 18
 PEAK = 21
 CALIBRATED_SIZE = 24
 # NoiseModelDiagnoser: AUX = suspect (0/1), MARK = last quiet tick (s); the actuator-space
-# test: A_THR .. A_MARK, and TORQUE = τ̂_f (N·m).
+# test: A_THR .. A_MARK, and TORQUE = τ̂_f (N·m); the low-passed tests: SLOW = d̄ (rad/s²),
+# their thresholds, runs and quiet marks (joint view S_*, actuator view SA_*).
 A_THR, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, TORQUE = 21, 24, 27, 30, 33, 36, 39
-NOISE_MODEL_SIZE = 42
+SLOW, S_THR, S_RUN, S_MARK, SA_THR, SA_RUN, SA_MARK = 42, 45, 48, 51, 54, 57, 60
+NOISE_MODEL_SIZE = 63
 
 
 def _new_state(size: int) -> np.ndarray:
@@ -61,6 +63,10 @@ def _new_state(size: int) -> np.ndarray:
         s[A_THR : A_THR + 3] = math.inf
         s[A_ONSET : A_MARK + 3] = NAN
         s[A_RUN : A_RUN + 3] = 0.0
+        for off in (S_THR, SA_THR):
+            s[off : off + 3] = math.inf
+        for off in (S_MARK, SA_MARK):
+            s[off : off + 3] = NAN
     return s
 
 
@@ -190,28 +196,60 @@ def _threshold_test(s, t, r, thr, st, on, fl, run, quiet, persistence):
 
 
 @njit(cache=True)
-def noise_model_update(s, t, d_hat, m, use_mass, sigma, torque_bound, z, persistence, startup):
+def _torque_view(rows, v, sigma, torque_bound, z):
+    """(M v, B + z sqrt(Σ_j M_ij² σ_j²)) per actuator: the torque-space residual (N·m) of
+    an acceleration residual v and its thresholds."""
+    tq = [0.0, 0.0, 0.0]
+    thr = [0.0, 0.0, 0.0]
+    for i in range(3):
+        r = rows[i]
+        tq[i] = r[0] * v[0] + r[1] * v[1] + r[2] * v[2]
+        a0, a1, a2 = r[0] * sigma[0], r[1] * sigma[1], r[2] * sigma[2]
+        thr[i] = torque_bound[i] + z * math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+    return (tq[0], tq[1], tq[2]), (thr[0], thr[1], thr[2])
+
+
+@njit(cache=True)
+def noise_model_update(
+    s, t, d_hat, m, use_mass, sigma, torque_bound, z, persistence, startup, slow_sigma, slow_c
+):
     """One tick of :class:`NoiseModelDiagnoser` on its state array ``s``; ``m`` is the upper
-    triangle of M(q̂) (kg·m², used when ``use_mass``)."""
+    triangle of M(q̂) (kg·m², used when ``use_mass``); ``slow_c`` the low-pass coefficient
+    of the second test (0: none) and ``slow_sigma`` the noise std of its d̄ (rad/s²)."""
+    slow = slow_c > 0.0
     if s[PHASE] == 0.0:
         if t < startup:
             return
         s[PHASE] = 2.0
         s[ARMED_TIME] = t
+        for i in range(3):
+            s[SLOW + i] = d_hat[i]  # the low-pass starts at the residual it is armed with
     thr = (s[THR], s[THR + 1], s[THR + 2])
     above = _threshold_test(s, t, d_hat, thr, STATUS, ONSET, FLAG, RUN, MARK, persistence)
+    d_bar = (0.0, 0.0, 0.0)
+    if slow:
+        for i in range(3):
+            s[SLOW + i] += slow_c * (d_hat[i] - s[SLOW + i])
+        d_bar = (s[SLOW], s[SLOW + 1], s[SLOW + 2])
+        s_thr = (s[S_THR], s[S_THR + 1], s[S_THR + 2])
+        if _threshold_test(s, t, d_bar, s_thr, STATUS, ONSET, FLAG, S_RUN, S_MARK, persistence):
+            above = True
     if use_mass:
         m11, m12, m13, m22, m23, m33 = m
         rows = ((m11, m12, m13), (m12, m22, m23), (m13, m23, m33))
+        tq, athr = _torque_view(rows, d_hat, sigma, torque_bound, z)
         for i in range(3):
-            r = rows[i]
-            s[TORQUE + i] = r[0] * d_hat[0] + r[1] * d_hat[1] + r[2] * d_hat[2]
-            a0, a1, a2 = r[0] * sigma[0], r[1] * sigma[1], r[2] * sigma[2]
-            s[A_THR + i] = torque_bound[i] + z * math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-        tq = (s[TORQUE], s[TORQUE + 1], s[TORQUE + 2])
-        athr = (s[A_THR], s[A_THR + 1], s[A_THR + 2])
+            s[TORQUE + i], s[A_THR + i] = tq[i], athr[i]
         if _threshold_test(s, t, tq, athr, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, persistence):
             above = True
+        if slow:
+            tb, sathr = _torque_view(rows, d_bar, slow_sigma, torque_bound, z)
+            for i in range(3):
+                s[SA_THR + i] = sathr[i]
+            if _threshold_test(
+                s, t, tb, sathr, A_STATUS, A_ONSET, A_FLAG, SA_RUN, SA_MARK, persistence
+            ):
+                above = True
     flagged = False
     for i in range(3):
         if s[STATUS + i] != 0.0 or s[A_STATUS + i] != 0.0:
@@ -243,9 +281,18 @@ class NoiseModelDiagnoser:
     (coupled into every joint) but e_j τ_f in torque space, so ``actuator_status`` isolates
     it to actuator j.
 
+    **Low-passed test** (``slow_time_constant`` T > 0).  Most of n is at the ESO's bandwidth
+    and above, the faults to find are slower: the same two tests also run on
+    d̄ = d̂ low-passed with time constant T (d̄_k = d̄_{k-1} + c (d̂_k − d̄_{k-1}),
+    c = 1 − e^{−h/T}), with the noise std σ̄_i of d̄ (:func:`ftc_observers.eso.
+    filtered_disturbance_noise`, 0.06–0.16 σ_i at T = 0.05 s for the encoders and noise
+    levels of the README) in place of σ_i.  A small fault is flagged when d̄ crosses
+    b + z σ̄ (about T ln 2 after the onset for a step of twice that), a large one still when
+    d̂ crosses b + z σ.  ``false_alarm_rate`` adds both tests' Rice bounds.
+
     **Onset estimate** (identification, not the flag time): the last tick before the flag at
-    which |residual| was at most half its threshold.  ``flag_time`` is when the flag was
-    raised (after ``persistence`` ticks above threshold).
+    which the residual that raised it was at most half its threshold.  ``flag_time`` is
+    when the flag was raised (after ``persistence`` ticks above threshold).
 
     Armed from ``startup_time`` (s) whatever the NN does: there is no calibration window.
     ``suspect`` is True while any residual is above its threshold (the pipeline pauses the
@@ -262,23 +309,39 @@ class NoiseModelDiagnoser:
         z: float = 6.0,
         persistence: int = 5,
         startup_time: float = 0.5,
+        slow_noise_std=(0.0, 0.0, 0.0),
+        slow_increment_std=(0.0, 0.0, 0.0),
+        slow_time_constant: float = 0.0,
     ):
         if persistence < 1:
             raise ValueError("persistence must be >= 1")
         if not z > 0.0:
             raise ValueError("z must be > 0")
+        if not slow_time_constant >= 0.0:
+            raise ValueError("slow_time_constant must be >= 0")
         self.sigma = tuple(float(s) for s in noise_std)
+        self.slow_sigma = tuple(float(s) for s in slow_noise_std)
         self.z, self.persistence = float(z), int(persistence)
         self.startup_time = float(startup_time)
         self.model_bound = tuple(float(b) for b in model_bound)
         self.torque_bound = tuple(float(b) for b in torque_bound)
+        self.slow_time_constant = float(slow_time_constant)
+        #: the low-pass coefficient c per tick (0: no low-passed test)
+        self.slow_c = 1.0 - math.exp(-tick / slow_time_constant) if slow_time_constant else 0.0
         self._thresholds = tuple(
             b + self.z * s for b, s in zip(self.model_bound, self.sigma, strict=True)
         )
-        rates = []
-        for s, ds in zip(self.sigma, increment_std, strict=True):
-            nu0 = (ds / tick) / (2.0 * math.pi * s) if s > 0.0 else 0.0
-            rates.append(2.0 * nu0 * math.exp(-0.5 * self.z * self.z))
+        self._slow_thresholds = tuple(
+            b + self.z * s for b, s in zip(self.model_bound, self.slow_sigma, strict=True)
+        )
+        tests = [(self.sigma, increment_std)]
+        if self.slow_c:
+            tests.append((self.slow_sigma, slow_increment_std))
+        rates = [0.0, 0.0, 0.0]
+        for sig, inc in tests:
+            for i, (s, ds) in enumerate(zip(sig, inc, strict=True)):
+                nu0 = (ds / tick) / (2.0 * math.pi * s) if s > 0.0 else 0.0
+                rates[i] += 2.0 * nu0 * math.exp(-0.5 * self.z * self.z)
         #: Upper bound of the noise-caused false-alarm rate per joint (1/s), Rice's formula.
         self.false_alarm_rate = tuple(rates)
         self.reset()
@@ -286,6 +349,7 @@ class NoiseModelDiagnoser:
     def reset(self) -> None:
         self.state = _new_state(NOISE_MODEL_SIZE)
         self.state[THR : THR + 3] = self._thresholds
+        self.state[S_THR : S_THR + 3] = self._slow_thresholds
 
     phase = property(lambda self: PHASES[int(self.state[PHASE])])
     armed_time = property(lambda self: float(self.state[ARMED_TIME]))
@@ -299,6 +363,10 @@ class NoiseModelDiagnoser:
     #: Actuator view: thresholds (N·m, inf until the first update with M), flags, onset
     #: estimates, flag times (s), and the torque-space estimate τ̂_f = M(q̂) d̂ (N·m).
     torque_thresholds = property(lambda self: triple(self.state, A_THR))
+    #: the low-passed test's thresholds (rad/s², N·m) and its residual d̄ (rad/s²)
+    slow_thresholds = property(lambda self: triple(self.state, S_THR))
+    slow_torque_thresholds = property(lambda self: triple(self.state, SA_THR))
+    slow_residual = property(lambda self: triple(self.state, SLOW))
     actuator_status = property(lambda self: triple(self.state, A_STATUS, int))
     actuator_onset = property(lambda self: triple(self.state, A_ONSET))
     actuator_flag_time = property(lambda self: triple(self.state, A_FLAG))
@@ -306,7 +374,10 @@ class NoiseModelDiagnoser:
 
     def config(self) -> tuple:
         """The parameters as :func:`noise_model_update` takes them (after ``m, use_mass``)."""
-        return self.sigma, self.torque_bound, self.z, float(self.persistence), self.startup_time
+        return (
+            self.sigma, self.torque_bound, self.z, float(self.persistence), self.startup_time,
+            self.slow_sigma, self.slow_c,
+        )  # fmt: skip
 
     def update(self, t: float, d_hat, mass=None):
         """Feed d̂ (rad/s²) at t (s) and the inertia M(q̂) (kg·m²: its 3 rows, or its upper

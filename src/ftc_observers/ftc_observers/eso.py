@@ -85,19 +85,22 @@ def _closed_loop(gains, h: float) -> np.ndarray:
     return (np.eye(n) - lv @ np.eye(1, n)) @ a
 
 
-def error_covariance(gains, h: float, noise_std: float) -> np.ndarray:
-    """Steady-state covariance of the ESO error under white measurement error (rad, rad/s,
-    rad/s², ...): P = Φ P Φᵀ + σ_v² L Lᵀ, solved by doubling."""
-    n = len(gains)
-    lv = np.array(gains).reshape(n, 1)
-    p = (noise_std * noise_std) * (lv @ lv.T)
-    f = _closed_loop(gains, h)
-    for _ in range(60):  # P_{2n} = P_n + F P_n Fᵀ, F = Φ^n: converges quadratically
+def _stationary_covariance(a: np.ndarray, b: np.ndarray, var: float) -> np.ndarray:
+    """P = A P Aᵀ + var · b bᵀ (x⁺ = A x + b v, v white of variance var), by doubling."""
+    p = var * np.outer(b, b)
+    f = a
+    for _ in range(60):  # P_{2n} = P_n + F P_n Fᵀ, F = A^n: converges quadratically
         p = p + f @ p @ f.T
         f = f @ f
         if not np.any(np.abs(f) > 1e-30):
             break
     return p
+
+
+def error_covariance(gains, h: float, noise_std: float) -> np.ndarray:
+    """Steady-state covariance of the ESO error under white measurement error (rad, rad/s,
+    rad/s², ...): P = Φ P Φᵀ + σ_v² L Lᵀ."""
+    return _stationary_covariance(_closed_loop(gains, h), np.array(gains), noise_std**2)
 
 
 @functools.lru_cache(maxsize=1024)
@@ -109,6 +112,31 @@ def disturbance_noise(bandwidth: float, h: float, noise_std: float, order: int =
     # e⁺ = Φ e − L v: var(e⁺_3 − e_3) = 2 P33 − 2 (Φ P)_33 (v independent of e).
     inc = 2.0 * p[2, 2] - 2.0 * (phi @ p)[2, 2]
     return math.sqrt(max(p[2, 2], 0.0)), math.sqrt(max(inc, 0.0))
+
+
+@functools.lru_cache(maxsize=1024)
+def filtered_disturbance_noise(
+    bandwidth: float, h: float, noise_std: float, order: int, time_constant: float
+) -> tuple:
+    """(σ̄_d, σ̄_Δd): std of the low-passed d̂ and of its one-step increment due to the
+    measurement error, for the filter d̄_k = d̄_{k-1} + c (d̂_k − d̄_{k-1}), c = 1 − e^{−h/T}.
+
+    The ESO error e and the filter's error f form one linear system driven by the same
+    white measurement error v: e⁺ = Φ e − L v, f⁺ = (1 − c) f + c (Φ e − L v)_3, whose
+    stationary covariance gives both stds.
+    """
+    g = eso_gains(bandwidth, h, order)
+    n = len(g)
+    phi = _closed_loop(g, h)
+    c = 1.0 - math.exp(-h / time_constant)
+    a = np.zeros((n + 1, n + 1))
+    a[:n, :n] = phi
+    a[n, :n] = c * phi[2, :]
+    a[n, n] = 1.0 - c
+    b = np.concatenate([-np.array(g), [-c * g[2]]])
+    p = _stationary_covariance(a, b, noise_std * noise_std)
+    inc = 2.0 * p[n, n] - 2.0 * (a @ p)[n, n]
+    return math.sqrt(max(p[n, n], 0.0)), math.sqrt(max(inc, 0.0))
 
 
 @functools.lru_cache(maxsize=256)

@@ -22,7 +22,7 @@ one for the node, at most every 0.1 s of simulation time and on every change.  S
 
 The torque-space estimate is, with ``method: robust``, the statistic of its actuator-space
 test (``Estimate.torque_fault_hat``: 0 until the test is armed at ``diag_startup_time``);
-with ``method: paper`` the node computes it from the same φ̂ and M(x̂1) every tick.
+with ``method: paper`` it is M(x̂1)φ̂ of the same tick, computed by the pipeline.
 
 Timing (parameter ``timing``, docs/graph_contract.md):
 
@@ -280,13 +280,6 @@ class ObserverNode(Node):
         return (topics.JOINT_STATES, key, f"{topics.JOINT_STATES} stamped {key} ns")
 
     # --- outputs -------------------------------------------------------------------
-    def torque_fault(self, est) -> tuple:
-        """The torque-space fault estimate M(x̂1)φ̂ (N·m): the robust method's own
-        (``Estimate.torque_fault_hat``), for the paper method computed here."""
-        if self.pipe.robust:
-            return est.torque_fault_hat
-        return akb_model.mass_times(akb_model.inertia_terms(est.x1_hat), est.fault_hat)
-
     def flag_time(self) -> tuple:
         """Per joint the time the alarm was raised (s, NaN if none): the diagnoser's flag
         time on the node's clock (``flag_time`` is relative to the first measurement)."""
@@ -307,7 +300,7 @@ class ObserverNode(Node):
     def publish(self, est, ns: int) -> None:
         messages.publish_array(self.pub_unc, est.delta_hat)
         messages.publish_array(self.pub_fault, est.fault_hat)
-        messages.publish_array(self.pub_torque_fault, self.torque_fault(est))
+        messages.publish_array(self.pub_torque_fault, est.torque_fault_hat)
         t = seconds(ns)
         key = (est.status, est.actuator_status, self.pipe.diag.phase, est.learning)
         if key != self.last_diag_key or t - self.last_diag_t >= DIAG_PERIOD - 1e-9:

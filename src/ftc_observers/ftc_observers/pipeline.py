@@ -35,11 +35,16 @@ from ftc_observers import diagnosis as dg
 from ftc_observers import eso as es
 from ftc_observers import super_twisting as st
 from ftc_observers.diagnosis import FaultDiagnoser, NoiseModelDiagnoser
-from ftc_observers.eso import ExtendedStateObserver, design_bandwidth, disturbance_noise
+from ftc_observers.eso import (
+    ExtendedStateObserver,
+    design_bandwidth,
+    disturbance_noise,
+    filtered_disturbance_noise,
+)
 from ftc_observers.nn_observer import NNUncertaintyObserver, nn_learn, nn_output, nn_state_step
 from ftc_observers.state import floats3, triple
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
-from puma560_model.akb_model import inertia_terms
+from puma560_model.akb_model import inertia_terms, mass_times
 from puma560_model.jit import refresh
 from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, resolve_sensor
 
@@ -59,9 +64,11 @@ class ObserverParams:
 
     #: Graph step (s).
     tick: float = 1e-3
-    #: Diagnosis method, one of METHODS: 'paper' (default: eq. 15-23 as in the paper, with
-    #: the calibrated thresholds of ftc_observers.diagnosis.FaultDiagnoser) or 'robust'.
-    method: str = "paper"
+    #: Diagnosis method, one of METHODS: 'robust' (default: the extended-state observer
+    #: designed for the sensor, noise-model thresholds, actuator-space isolation) or
+    #: 'paper' (the paper's preset: eq. 15-23 with the calibrated thresholds of
+    #: ftc_observers.diagnosis.FaultDiagnoser).
+    method: str = "robust"
     #: STO discretization: 'implicit' (set-valued, chattering-free) or 'explicit' (paper's Euler).
     scheme: str = "implicit"
     #: Sliding gains of eq. 15 (paper Sec. 6: α = 12, λ = 8; the paper calls λ "β").
@@ -114,6 +121,8 @@ class ObserverParams:
     diag_model_bound: tuple = (0.75, 0.5, 0.9)
     diag_torque_bound: tuple = (2.5, 2.5, 1.0)
     diag_z: float = 7.0
+    #: robust: time constant (s) of the second, low-passed test on d̂ (0 = none).
+    diag_slow_time_constant: float = 0.05
     #: robust: consecutive ticks above threshold that raise a flag.
     diag_confirm_ticks: int = 2
     #: robust: the NN stops learning while a residual is above threshold, and for good once
@@ -163,11 +172,11 @@ NODE_PARAMETERS = (
     ),
     Param(
         "method",
-        "paper",
-        "Diagnosis method: paper (super-twisting observer and EOI of eq. 15-23, calibrated "
-        "thresholds) or robust (extended-state observer tuned to the sensor noise, "
+        "robust",
+        "Diagnosis method: robust (extended-state observer tuned to the sensor noise, "
         "noise-model thresholds armed from diag_startup_time, actuator-space isolation; "
-        "src/ftc_observers/README.md).",
+        "src/ftc_observers/README.md) or paper (the paper's preset: super-twisting observer "
+        "and EOI of eq. 15-23, calibrated thresholds).",
         choices=METHODS,
     ),
     Param(
@@ -399,6 +408,15 @@ NODE_PARAMETERS = (
         units="1",
     ),
     Param(
+        "diag_slow_time_constant",
+        0.05,
+        "robust: time constant of the second test, on the residual low-passed (its "
+        "threshold: bound + diag_z * the low-passed noise std); 0 = none.",
+        0.0,
+        100.0,
+        units="s",
+    ),
+    Param(
         "diag_confirm_ticks",
         2,
         "robust: consecutive ticks above threshold that raise a flag.",
@@ -447,8 +465,10 @@ class Estimate:
     detection_time: tuple  #: per joint: onset estimate (s), or nan
     learning: bool  #: NN still learning
     thresholds: tuple = field(default=(math.inf,) * 3)  #: detection thresholds (rad/s²)
-    #: robust: torque-space fault estimate M(x̂1) φ̂ (N·m), per-actuator flags and onsets.
+    #: torque-space fault estimate (N·m): M(x̂1) d̂, the one the robust method's actuator
+    #: test judges; M(x̂1) φ̂ for the paper method (no actuator test).
     torque_fault_hat: tuple = (0.0, 0.0, 0.0)
+    #: robust: per-actuator flags and onset estimates (s).  Paper method: 0 and nan.
     actuator_status: tuple = (0, 0, 0)
     actuator_detection_time: tuple = (math.nan,) * 3
 
@@ -461,7 +481,8 @@ C_LEARN_START, C_LEARN_DURATION, C_STOP_ON_FAULT = 6, 7, 8
 C_DIAG = 9  # FaultDiagnoser.config(): 5 values
 C_RDIAG = 14  # NoiseModelDiagnoser: sigma (3), torque bound (3), z, persistence, startup
 C_ESO_LEAD = 23  # robust: fault estimate d̂ + lead h d̂' (steps ahead)
-CONFIG_SIZE = 24
+C_RSLOW = 24  # NoiseModelDiagnoser's low-passed test: its sigma (3), coefficient c
+CONFIG_SIZE = 28
 # Pipeline state array: t0, t (s), learning, stopped (learning stopped on a flagged fault),
 # trained (weights loaded), and the velocity fed to the NN (3, rad/s).
 P_T0, P_T, P_LEARNING, P_STOPPED, P_TRAINED, P_VNN = 0, 1, 2, 3, 4, 5
@@ -550,9 +571,10 @@ def observer_step(
         r = C_RDIAG
         sigma = (cfg[r], cfg[r + 1], cfg[r + 2])
         bound = (cfg[r + 3], cfg[r + 4], cfg[r + 5])
+        c = C_RSLOW
         dg.noise_model_update(
             rds, t - t0, d, inertia_terms(x1), True, sigma, bound, cfg[r + 6], cfg[r + 7],
-            cfg[r + 8],
+            cfg[r + 8], (cfg[c], cfg[c + 1], cfg[c + 2]), cfg[c + 3],
         )  # fmt: skip
         for i in range(3):
             if stop and (rds[dg.STATUS + i] != 0.0 or rds[dg.A_STATUS + i] != 0.0):
@@ -572,7 +594,7 @@ def observer_step(
             cfg[c + 3], cfg[c + 4],
         )  # fmt: skip
         diag = dgs
-        _put(out, O_TORQUE, ZERO)
+        _put(out, O_TORQUE, mass_times(inertia_terms(x1), fault_hat))
         _put(out, O_ASTATUS, ZERO)
         _put(out, O_AONSET, (math.nan, math.nan, math.nan))
     _put(out, O_STATUS, (diag[dg.STATUS], diag[dg.STATUS + 1], diag[dg.STATUS + 2]))
@@ -625,6 +647,12 @@ class ObserverPipeline:
                 disturbance_noise(w, p.tick, s, p.eso_order)
                 for w, s in zip(self.eso_bandwidths, self.sensor_error_std, strict=True)
             ]
+            slow_noise = [
+                filtered_disturbance_noise(w, p.tick, s, p.eso_order, p.diag_slow_time_constant)
+                if p.diag_slow_time_constant > 0.0
+                else (0.0, 0.0)
+                for w, s in zip(self.eso_bandwidths, self.sensor_error_std, strict=True)
+            ]
             self.eso = ExtendedStateObserver(self.eso_bandwidths, p.tick, p.eso_order)
             self.rdiag = NoiseModelDiagnoser(
                 [n[0] for n in noise],
@@ -635,10 +663,15 @@ class ObserverPipeline:
                 p.diag_z,
                 p.diag_confirm_ticks,
                 p.diag_startup_time,
+                [n[0] for n in slow_noise],
+                [n[1] for n in slow_noise],
+                p.diag_slow_time_constant,
             )
         packaged = not p.weights_file and self.robust and p.nn_pretrained
-        # the packaged network's size is the file's (a given weights_file must match hidden)
-        hidden = weights_hidden(PRETRAINED_WEIGHTS) if packaged else p.hidden
+        # a loaded network's size is its file's (packaged or weights_file); ``hidden`` sizes
+        # a network learnt from its initial weights
+        source = p.weights_file or (PRETRAINED_WEIGHTS if packaged else "")
+        hidden = weights_hidden(source) if source else p.hidden
         self.nn = NNUncertaintyObserver(
             hidden, p.nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed,
             p.nn_torque_input,
@@ -663,8 +696,9 @@ class ObserverPipeline:
         cfg[C_STOP_ON_FAULT] = p.learning_stop_on_fault
         cfg[C_ESO_LEAD] = p.eso_lead
         cfg[C_DIAG : C_DIAG + 5] = self.cdiag.config()
-        sigma, bound, z, persistence, startup = self.rdiag.config()
+        sigma, bound, z, persistence, startup, slow_sigma, slow_c = self.rdiag.config()
         cfg[C_RDIAG : C_RDIAG + 9] = (*sigma, *bound, z, persistence, startup)
+        cfg[C_RSLOW : C_RSLOW + 4] = (*slow_sigma, slow_c)
         self.pstate = np.zeros(PSTATE_SIZE)
         self.out = np.zeros(OUT_SIZE)
         if p.weights_file:
