@@ -15,7 +15,7 @@ from ftc_analysis import closed_loop, headless
 FIELDS = (
     "t", "q", "qd", "y", "x1_hat", "x2_hat", "delta_hat", "delta", "fault_hat", "z_eq",
     "fault", "tau", "saturated", "q_ref", "qd_ref", "qdd_ref", "status", "learning",
-    "detection_time",
+    "detection_time", "torque_fault_hat", "actuator_status",
 )  # fmt: skip
 
 
@@ -66,7 +66,7 @@ CASES = {
 }
 
 
-def _run(overrides, compiled):
+def _run(overrides, compiled=True):
     ov = {k: dict(v) for k, v in overrides.items()}
     return headless.run(headless.Scenario.load(None, ov), duration=1.2, compiled=compiled)
 
@@ -113,3 +113,24 @@ def test_cores_are_left_as_the_per_tick_loop_leaves_them():
             assert np.array_equal(x, y)
         else:
             assert x == y or repr(x) == repr(y)
+
+
+def test_the_actuator_view_series():
+    """``torque_fault_hat``: M(x̂1) φ̂ for the paper method, the robust test's own M(x̂1) d̂;
+    ``actuator_status``: 0 until the actuator's flag time, 1 from it."""
+    from puma560_model.akb_model import inertia_matrix
+
+    torque = {"fault.shape": "torque_bias", "fault.joints": [2], "fault.magnitude": [0, 30, 0]}
+    ov = {"fault_injector": dict(torque, **{"fault.onset": 0.8})}
+    paper = _run({**ov, "ftc_observers": {"method": "paper"}})
+    for k in (100, 700, 1100):
+        m = inertia_matrix(paper.x1_hat[k])
+        np.testing.assert_allclose(paper.torque_fault_hat[k], m @ paper.fault_hat[k], rtol=1e-12)
+    assert not paper.actuator_status.any()
+    robust = _run(ov)
+    flag = np.array(robust.info["actuator_flag_time"])
+    assert np.isfinite(flag[1]) and 0.8 < flag[1] < 0.85 and np.isnan(flag[[0, 2]]).all()
+    expected = robust.t[:, None] >= np.where(np.isfinite(flag), flag, np.inf)[None, :]
+    assert np.array_equal(robust.actuator_status, expected.astype(int))
+    k = int(np.searchsorted(robust.t, 1.1))
+    assert robust.torque_fault_hat[k, 1] == pytest.approx(30.0, abs=3.0)

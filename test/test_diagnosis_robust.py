@@ -13,6 +13,7 @@ from ftc_observers.eso import (
     design_bandwidth,
     disturbance_noise,
     eso_gains,
+    filtered_disturbance_noise,
 )
 from ftc_observers.pipeline import ObserverParams, ObserverPipeline
 from puma560_model import akb_model as akb
@@ -252,3 +253,86 @@ def test_robust_loads_the_pretrained_weights_and_paper_does_not():
     assert not paper.trained and not np.any(paper.nn.W)
     with pytest.raises(ValueError, match="method"):
         ObserverPipeline(ObserverParams(method="magic"))
+
+
+# --- the low-passed second test -----------------------------------------------------------
+
+
+def test_low_passed_noise_matches_its_lyapunov_design_and_the_kernel_filters_as_documented():
+    """White position noise, no model error: the spread of d̄ (d̂ low-passed with
+    diag_slow_time_constant) is the σ̄ its thresholds are built on, a small fraction of d̂'s;
+    the diagnoser's d̄ is the documented recursion over d̂."""
+    from ftc_analysis import closed_loop, headless
+
+    ov = {
+        "puma_sim": {"uncertainty_scale": 0.0, "noise_std": 1e-5, "noise_seed": 3},
+        "ftc_observers": {"nn_pretrained": False, "learning_duration": 0.0},
+        "fault_injector": {"arm_on_start": False},
+    }
+    sc = headless.Scenario.load(None, ov)
+    s = headless.run(sc, duration=8.0)
+    pipe = headless.build(sc)[2]
+    d = pipe.rdiag
+    assert sc.observer["sensor_noise_std"] == 1e-5  # designed for the plant's sensor
+    assert d.slow_time_constant == 0.05 and 0.0 < d.slow_c < 1.0
+    # the filter starts at the residual of the tick the test is armed on (0.5 s)
+    k0 = int(np.argmax(s.t >= 0.5 - 1e-9))
+    acc = s.z_eq[k0].copy()
+    d_bar = np.empty_like(s.z_eq)
+    for k in range(k0, len(s.t)):
+        acc += d.slow_c * (s.z_eq[k] - acc)
+        d_bar[k] = acc
+    late = s.t >= 1.5
+    np.testing.assert_allclose(d_bar[late].std(axis=0), d.slow_sigma, rtol=0.25)
+    np.testing.assert_allclose(s.z_eq[late].std(axis=0), d.sigma, rtol=0.15)
+    assert all(sb < 0.2 * sf for sb, sf in zip(d.slow_sigma, d.sigma, strict=True))
+    # the compiled diagnoser over the same y and τ ends on the same d̄
+    pipe.reset(tuple(s.y[0]), float(s.t[0]))
+    closed_loop.observe(pipe, s.y, s.tau, s.t)
+    np.testing.assert_allclose(d.slow_residual, d_bar[-1], rtol=1e-9, atol=1e-12)
+    assert d.status == (0, 0, 0) and d.actuator_status == (0, 0, 0)
+
+
+def test_filtered_noise_tends_to_the_unfiltered_as_the_time_constant_vanishes():
+    w, sv = 150.0, 2e-5
+    assert filtered_disturbance_noise(w, H, sv, 2, 1e-9) == pytest.approx(
+        disturbance_noise(w, H, sv, 2), rel=1e-9
+    )
+    slow = [filtered_disturbance_noise(w, H, sv, 2, tc)[0] for tc in (0.01, 0.05, 0.2)]
+    assert slow[0] > slow[1] > slow[2] > 0.0
+
+
+def test_low_passed_test_flags_a_fault_below_the_fast_threshold_on_its_own_joint():
+    """σ = 0.1, σ̄ = 0.01 rad/s², b = 0.5, z = 7: thresholds 1.2 (d̂) and 0.57 (d̄).  A
+    constant residual of 0.8 rad/s² on joint 2 stays under the first and raises the second
+    T ln(0.8 / (0.8 - 0.57)) = 62 ms after it appears; without the second test, never."""
+
+    def diag(tc):
+        return NoiseModelDiagnoser(
+            (0.1,) * 3, (0.05,) * 3, H, (0.5,) * 3, (2.0,) * 3, z=7.0, persistence=2,
+            startup_time=0.1, slow_noise_std=(0.01,) * 3, slow_increment_std=(0.002,) * 3,
+            slow_time_constant=tc,
+        )  # fmt: skip
+
+    fast, both = diag(0.0), diag(0.05)
+    assert both.thresholds == pytest.approx((1.2,) * 3)
+    assert both.slow_thresholds == pytest.approx((0.57,) * 3)
+
+    # Rice's bound 2 ν0 e^{-z²/2}, ν0 = (σ'/h) / (2π σ), of each test, added
+    def rice(sd, inc):
+        return 2.0 * (inc / H) / (2.0 * math.pi * sd) * math.exp(-24.5)
+
+    assert fast.false_alarm_rate[0] == pytest.approx(rice(0.1, 0.05))
+    assert both.false_alarm_rate[0] == pytest.approx(rice(0.1, 0.05) + rice(0.01, 0.002))
+    for d in (fast, both):
+        t = 0.0
+        while t < 0.3:
+            d.update(t := t + H, (0.0, 0.0, 0.0))
+        onset = t
+        while t < 0.6:
+            d.update(t := t + H, (0.0, 0.8, 0.0))
+    assert fast.status == (0, 0, 0)
+    assert both.status == (0, 1, 0)
+    delay = both.flag_time[1] - onset
+    assert 0.05 * math.log(0.8 / 0.23) < delay < 0.05 * math.log(0.8 / 0.23) + 0.005
+    assert both.onset[1] < both.flag_time[1]  # the last tick d̄ was under half its threshold

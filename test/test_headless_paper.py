@@ -77,3 +77,27 @@ def test_headless_is_deterministic_and_follows_the_scenario_file(runs):
         headless.Scenario.load(overrides={"ftc_controller": {"no_such_gain": 1.0}})
     with pytest.raises(ValueError, match="q0"):
         headless.run(headless.Scenario.load(overrides={"puma_sim": {"q0": [0.1, 0.0, 0.0]}}))
+
+
+# --- the observer designs for the scenario's sensor -------------------------------------------
+
+
+def test_the_observer_designs_for_the_plant_sensor_unless_the_scenario_says_otherwise():
+    from ftc_analysis import headless
+    from ftc_bringup.run_scenario import resolve_scenario
+
+    enc = {"puma_sim": {"sensor_preset": "puma560_encoder"}}
+    assert headless.Scenario.load(None, enc).observer["sensor_preset"] == "puma560_encoder"
+    graph = resolve_scenario(headless.scenario_file(), enc)  # the graph runner: the same
+    assert graph["ftc_observers"]["ros__parameters"]["sensor_preset"] == "puma560_encoder"
+    raw = headless.Scenario.load(None, {"puma_sim": {"quantization": 2.5e-5, "noise_std": 1e-5}})
+    assert raw.observer["sensor_resolution"] == [2.5e-5] * 3
+    assert raw.observer["sensor_noise_std"] == 1e-5 and raw.observer["sensor_preset"] == "none"
+    # stated for the observer: kept, a deliberate mismatch is the user's to make
+    own = headless.Scenario.load(None, enc | {"ftc_observers": {"sensor_noise_std": 3e-5}})
+    assert own.observer["sensor_preset"] == "none" and own.observer["sensor_noise_std"] == 3e-5
+    assert own.observer["sensor_resolution"] == [0.0] * 3
+    # and a run with only the plant's sensor set is quiet until the fault, which it finds
+    s = headless.run(headless.Scenario.load(None, enc))
+    flag = np.array(s.info["flag_time"])
+    assert np.isnan(flag[0]) and np.all((flag[1:] > 10.0) & (flag[1:] < 10.05))

@@ -115,12 +115,14 @@ def injected_fault(scenario, overrides: dict) -> dict:
 def run_modes(args, overrides: dict, label: str):
     runs, by_mode, wall = {}, {}, {}
     fault = injected_fault(args.scenario, overrides)
+    method = headless.Scenario.load(args.scenario, overrides).observer["method"]
     for mode in args.modes:
         t0 = time.perf_counter()
         s = headless.run_mode(mode, args.scenario, args.duration, overrides)
         total = time.perf_counter() - t0
         m = metrics.of_series(s, **fault)
         none3 = [None] * 3
+        m["observer_method"] = method
         m["saturation_counts"] = s.info["saturation_counts"]
         m["diverged"] = s.info["diverged"]
         m["wall_time_loop_s"], m["wall_time_total_s"] = s.wall_time, total

@@ -146,7 +146,17 @@ def claims(m: dict, train: dict | None = None) -> list:
     none3 = [None] * 3
     rel_l = f2.get("rel_uncertainty_error_learning", none3)
     rel_f = f2.get("rel_uncertainty_error_frozen", none3)
-    if train is None:
+    robust = ref.get("observer_method") == "robust"
+    if train is None and not _num(rel_l):  # no learning in the run: weights loaded
+        judged = rel_f
+        meas2 = (
+            "NN trained once, loaded and frozen from the start "
+            f"({_window(f2.get('nn_window_frozen_s'))}): NN RMS error "
+            f"{_joints(f2.get('rms_uncertainty_error_frozen', none3))} rad/s² against "
+            f"Δ of RMS {_joints(f2.get('rms_uncertainty_frozen', none3))} (ratio "
+            f"{_joints(rel_f, '{:.2f}')})"
+        )
+    elif train is None:
         judged = rel_l
         meas2 = (
             f"while learning (second half of the learning window, "
@@ -226,7 +236,8 @@ def claims(m: dict, train: dict | None = None) -> list:
         (
             "Sec. 4",
             "velocity from the super-twisting observer converges in finite time",
-            f"velocity RMS error {_joints(ref.get('rms_velocity_error', none3))} rad/s (t ≥ 1 s)",
+            f"velocity RMS error {_joints(ref.get('rms_velocity_error', none3))} rad/s (t ≥ 1 s"
+            + ("; the robust method's extended-state observer)" if robust else ")"),
             _verdict(bool(vel) and max(vel) < 0.01, "velocity RMS error above 0.01 rad/s"),
         ),
     ]
@@ -235,10 +246,13 @@ def claims(m: dict, train: dict | None = None) -> list:
 def claims_table(metrics: dict, pretrained: dict | None = None) -> str:
     """The paper's claims: one measured/verdict column pair per variant (markdown)."""
     a = claims(metrics)
+    method = next(iter(metrics.values()), {}).get("observer_method", "paper")
+    what = {"paper": "method paper: in-run learning, paper as printed"}.get(
+        method, f"method {method}"
+    )
     if not pretrained:
         rows = [
-            "| paper | claim (qualitative) | measured here (in-run learning, paper as printed) "
-            "| reproduced |",
+            f"| paper | claim (qualitative) | measured here ({what}) | reproduced |",
             "|---|---|---|---|",
         ]
         rows += [f"| {p} | {c} | {m} | {v} |" for p, c, m, v in a]
