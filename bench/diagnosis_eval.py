@@ -2,6 +2,7 @@
 
     python bench/diagnosis_eval.py [--cases sensors,blind,actuator,large,sweep,fault_free]
                                    [--fault-free-hours 1] [--fault-free-sensor quant]
+                                   [--fault-free-references 0.8,0.3]
                                    [--sweep-runs 96] [--json PATH]
 
 Headless runs of the project's cores (the loop of ``ftc_analysis.headless.run``, the paper
@@ -32,7 +33,8 @@ Cases:
               in-run learning (``nn_pretrained`` false) and with the pretrained NN.
 ``order``     ESO order 1 against 2 (noise 1e-5 rad), noise-free bandwidth cap 200 / 500.
 ``fault_free`` fault-free runs of 200 s with random trajectories (amplitudes 0.2-0.8 rad,
-              frequencies 0.05-0.3 Hz) and NN seeds under quantization (or
+              frequencies 0.05-0.3 Hz, or ``--fault-free-references``) and NN seeds
+              under quantization (or
               ``--fault-free-sensor``): false alarms of either view, the largest |d̂| as a
               fraction of its threshold, and the largest |d̂| (rad/s²) and |M d̂| (N·m): with
               the sensor ``none``, the model residual the bounds b and B must cover.
@@ -204,10 +206,12 @@ def case_large(out):
             line(f"{mag} rad/s² j2, {method}", s)
 
 
-def random_traj(rng):
+def random_traj(rng, amplitude=0.8, frequency=0.3):
+    """A random reference: amplitudes in [0.2, amplitude] rad, frequencies in
+    [0.05, frequency] Hz per joint (the pretrained NN saw 0.2-0.8 rad, 0.05-0.35 Hz)."""
     return {
-        "traj_amplitude": [float(x) for x in rng.uniform(0.2, 0.8, 3)],
-        "traj_frequency": [float(x) for x in rng.uniform(0.05, 0.3, 3)],
+        "traj_amplitude": [float(x) for x in rng.uniform(0.2, amplitude, 3)],
+        "traj_frequency": [float(x) for x in rng.uniform(0.05, frequency, 3)],
     }
 
 
@@ -275,11 +279,13 @@ def low_pass(x, c):
     return out
 
 
-def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2, sens="quant"):
+def case_fault_free(
+    out, hours: float, duration: float = 200.0, seed: int = 2, sens="quant", refs=(0.8, 0.3)
+):
     runs = max(1, int(round(hours * 3600.0 / duration)))
     print(
         f"fault-free: {runs} runs of {duration:g} s ({runs * duration / 3600:.2f} h), sensor "
-        f"{sens}"
+        f"{sens}, references up to {refs[0]:g} rad and {refs[1]:g} Hz"
     )
     rng = np.random.default_rng(seed)
     alarms, worst, slow_worst = 0, np.zeros(3), np.zeros(3)
@@ -287,7 +293,8 @@ def case_fault_free(out, hours: float, duration: float = 200.0, seed: int = 2, s
     for i in range(runs):
         obs = {"nn_seed": int(rng.integers(0, 1000))}
         inj = {"arm_on_start": False}
-        r = run("ftc", "robust", sens, inj=inj, ctrl=random_traj(rng), obs=obs, dur=duration)
+        ctrl = random_traj(rng, *refs)
+        r = run("ftc", "robust", sens, inj=inj, ctrl=ctrl, obs=obs, dur=duration)
         m = r["t"] >= 0.5
         d = np.abs(r["z_eq"][m])
         worst = np.maximum(worst, (d / r["thresholds"]).max(0))
@@ -358,6 +365,11 @@ def main(argv=None) -> int:
     ap.add_argument("--sweep-runs", type=int, default=96)
     ap.add_argument("--fault-free-seed", type=int, default=2, help="seed of the references")
     ap.add_argument(
+        "--fault-free-references",
+        default="0.8,0.3",
+        help="largest reference amplitude (rad) and frequency (Hz) of the fault-free case",
+    )
+    ap.add_argument(
         "--fault-free-sensor",
         default="quant",
         choices=("none", "quant", "noise", "puma560"),
@@ -383,9 +395,11 @@ def main(argv=None) -> int:
         elif c == "order":
             case_order(out)
         elif c == "fault_free":
+            refs = tuple(float(x) for x in a.fault_free_references.split(","))
             case_fault_free(
-                out, a.fault_free_hours, seed=a.fault_free_seed, sens=a.fault_free_sensor
-            )
+                out, a.fault_free_hours, seed=a.fault_free_seed, sens=a.fault_free_sensor,
+                refs=refs,
+            )  # fmt: skip
         else:
             ap.error(f"unknown case {c!r}")
     print(f"({time.perf_counter() - t0:.0f} s wall)")

@@ -1,7 +1,9 @@
 """Refit the robust method's NN output layer to the observer's own disturbance estimate.
 
     python bench/diagnosis_refit.py [--runs 150] [--duration 20] [--seed 5] [--ridge 1e-3]
-                                    [--hold-out 50] [--torque-input] [--out PATH]
+                                    [--hold-out 50] [--torque-input] [--hidden N]
+                                    [--amplitude 0.8] [--frequency 0.35]
+                                    [--weights PATH] [--out PATH]
 
 The NN of eq. 9/14 is linear in its output weights Ŵ: Δ̂ = Ŵ σ̄(V̂ x̄).  Online learning
 (eq. 10-11, ``bench/diagnosis_pretrain.py``) gives the hidden weights V̂ and a first Ŵ; this
@@ -10,7 +12,8 @@ way a practitioner identifies a friction model from logged data:
 
 * data: ``--runs`` fault-free closed-loop runs (compiled headless loop, ``ftc`` mode,
   ``method: robust`` with the current weights) of ``--duration`` s, each on its own random
-  reference (amplitudes 0.2-0.8 rad, frequencies 0.05-0.35 Hz per joint), under the
+  reference (amplitudes 0.2-``--amplitude`` rad, frequencies 0.05-``--frequency`` Hz per
+  joint), under the
   ``puma560_encoder`` sensor; the first 1 s of each run is dropped (start-up);
 * regressors: σ̄(V̂ x̄_{k-1}), x̄_{k-1} = [y_{k-1}, x̂2_{k-1}, 0] scaled, exactly the NN
   input of step k: without the torque (the weights are saved with ``torque_input`` false,
@@ -41,10 +44,11 @@ from ftc_observers.nn_observer import WEIGHTS_FORMAT
 from ftc_observers.pipeline import PRETRAINED_WEIGHTS
 
 
-def random_traj(rng):
+def random_traj(rng, amplitude=0.8, frequency=0.35):
+    """Amplitudes in [0.2, amplitude] rad and frequencies in [0.05, frequency] Hz per joint."""
     return {
-        "traj_amplitude": [float(x) for x in rng.uniform(0.2, 0.8, 3)],
-        "traj_frequency": [float(x) for x in rng.uniform(0.05, 0.35, 3)],
+        "traj_amplitude": [float(x) for x in rng.uniform(0.2, amplitude, 3)],
+        "traj_frequency": [float(x) for x in rng.uniform(0.05, frequency, 3)],
     }
 
 
@@ -76,11 +80,11 @@ def features(V, scale, y, x2, tau, torque_input):
     return np.hstack([sig - 0.5, np.ones((len(y), 1))])
 
 
-def collect(weights_file, V, scale, trajs, duration, seeds, torque_input):
+def collect(weights_file, V, scale, trajs, duration, seeds, torque_input, stride=1):
     phi, target, resid, true_err = [], [], [], []
     for traj, seed in zip(trajs, seeds, strict=True):
         s, _ = run(weights_file, traj, duration, seed)
-        keep = s.t[1:] >= 1.0
+        keep = (s.t[1:] >= 1.0) & (np.arange(len(s.t) - 1) % stride == 0)
         phi.append(features(V, scale, s.y[:-1], s.x2_hat[:-1], s.tau[:-1], torque_input)[keep])
         target.append((s.delta_hat[1:] + s.z_eq[1:])[keep])
         resid.append(s.z_eq[1:][keep])
@@ -103,6 +107,15 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="s per run")
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--ridge", type=float, default=1e-3)
+    ap.add_argument(
+        "--stride", type=int, default=1, help="fit on every n-th tick (memory; ticks correlate)"
+    )
+    ap.add_argument(
+        "--amplitude", type=float, default=0.8, help="largest reference amplitude (rad)"
+    )
+    ap.add_argument(
+        "--frequency", type=float, default=0.35, help="largest reference frequency (Hz)"
+    )
     ap.add_argument("--torque-input", action="store_true", help="keep τ as an NN input")
     ap.add_argument("--force", action="store_true", help="write --out whatever the hold-out")
     ap.add_argument(
@@ -124,10 +137,12 @@ def main(argv=None) -> int:
     if not tin:
         V[:, 6:9] = 0.0
     n = a.runs + a.hold_out
-    trajs = [random_traj(rng) for _ in range(n)]
+    trajs = [random_traj(rng, a.amplitude, a.frequency) for _ in range(n)]
     seeds = [int(x) for x in rng.integers(0, 2**31 - 1, n)]
     fit, hold = slice(0, a.runs), slice(a.runs, n)
-    phi, target, _, _ = collect(a.weights, V, scale, trajs[fit], a.duration, seeds[fit], tin)
+    phi, target, _, _ = collect(
+        a.weights, V, scale, trajs[fit], a.duration, seeds[fit], tin, a.stride
+    )
     print(f"data: {a.runs} runs of {a.duration:g} s, {len(phi)} ticks, {phi.shape[1]} regressors")
     lam = a.ridge * len(phi)
     gram = phi.T @ phi + lam * np.eye(phi.shape[1])

@@ -179,7 +179,13 @@ def main(argv=None) -> int:
         ["python -m ftc_analysis.paper", shlex.join(sys.argv[1:] if argv is None else argv)]
     ).strip()
     sets = parse_sets(args.set)
-    scenario = str(headless.Scenario.load(args.scenario, sets).path)
+    sc = headless.Scenario.load(args.scenario, sets)
+    if args.pretrain and sc.observer["method"] != "paper":
+        raise SystemExit(
+            "--pretrain trains the paper method's in-run NN (method robust loads a network "
+            "trained once: bench/diagnosis_refit.py); add --set ftc_observers.method=paper"
+        )
+    scenario = str(sc.path)
     runs, by_mode, wall = run_modes(args, sets, "")
     rows = metrics.targets(by_mode)
     paths = [] if args.no_figures else figures.write_all(runs, args.out)

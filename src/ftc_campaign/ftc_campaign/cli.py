@@ -84,7 +84,7 @@ def main(argv=None) -> int:
         s = per["all"]
         d = s["flag_delay_s"]
         print(
-            f"  {m:9s} detection {s['detection_rate']:.3f}  false alarms/h "
+            f"  {m:15s} detection {s['detection_rate']:.3f}  false alarms/h "
             f"{s['false_alarms_per_hour']:.3g} over {s['fault_free_hours']:.3g} h  "
             f"flag delay p50 {d['p50']:.3g} s p95 {d['p95']:.3g} s  isolation "
             f"{s['isolation_accuracy']:.3f}"

@@ -284,21 +284,25 @@ def figures(rows, out_dir: Path) -> list[str]:
         fig.savefig(out_dir / "detection_vs_fault_size.png", dpi=110)
         plt.close(fig)
         names.append("detection_vs_fault_size.png")
-    # 2. flag-delay CDFs per method.
-    fig, ax = plt.subplots(figsize=(5, 3.2))
+    # 2. flag-delay CDFs per method (none for a set without a detected fault).
+    nf = sum(1 for r in rows if r["fault_class"] != "none")
+    curves = {}
     for m in meths:
         d = np.sort([x for x in (_f(r[f"{m}_flag_delay_s"]) for r in rows) if math.isfinite(x)])
-        nf = sum(1 for r in rows if r["fault_class"] != "none")
         if d.size and nf:
+            curves[m] = d
+    if curves:
+        fig, ax = plt.subplots(figsize=(5, 3.2))
+        for m, d in curves.items():
             ax.step(d, np.arange(1, d.size + 1) / nf, where="post", label=m)
-    ax.set_xscale("log")
-    ax.set_xlabel("flag delay after the onset (s)")
-    ax.set_ylabel("fraction of faulty runs flagged")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_dir / "delay_cdf.png", dpi=110)
-    plt.close(fig)
-    names.append("delay_cdf.png")
+        ax.set_xscale("log")
+        ax.set_xlabel("flag delay after the onset (s)")
+        ax.set_ylabel("fraction of faulty runs flagged")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out_dir / "delay_cdf.png", dpi=110)
+        plt.close(fig)
+        names.append("delay_cdf.png")
     # 3. confusion matrices.
     fig, axes = plt.subplots(1, len(meths), figsize=(3.3 * len(meths), 3), squeeze=False)
     for ax, m in zip(axes[0], meths, strict=True):
