@@ -345,7 +345,7 @@ def cores(d: dict) -> list[str]:
     ]
     rows.append(
         [
-            "**sum, one ftc tick (plant + observer + controller + injector)**",
+            "**sum, one ftc tick (plant + default observer + controller + injector)**",
             f"**{num(d['sum_ftc_tick_us'], 3)}**",
             "",
             "",
@@ -368,8 +368,9 @@ def cores(d: dict) -> list[str]:
     if hs:
         out += [
             "",
-            "The headless 20 s paper scenario (`ftc_analysis.headless.run_mode`: the loop",
-            "compiled as one function, `ftc_analysis.closed_loop`), "
+            "The headless 20 s paper scenario with its default diagnosis",
+            "(`ftc_analysis.headless.run_mode`: the loop compiled as one function,",
+            "`ftc_analysis.closed_loop`), "
             f"{len(next(iter(hs.values()))['loop_s'])} runs per mode, interleaved; loop = the",
             "simulation loop, total = with building the result series:",
             "",

@@ -10,9 +10,11 @@ What is measured (all in one process, no ROS):
   where it should be:
 
   - ``plant.step``: PumaPlant.step(tau_k, fault_k) (RK4, 10 internal steps per tick);
-  - ``observer.update``: ObserverPipeline.update(y_k, tau_{k-1}, t_k) for the implicit and
-    the explicit super-twisting scheme, with the NN learning (t in 1-3 s) and frozen
-    (t in 7-9 s, diagnosis calibrating; 12-14 s, diagnosis armed, fault present);
+  - ``observer.update``: ObserverPipeline.update(y_k, tau_{k-1}, t_k) for the default
+    ``method: robust`` (pretrained NN, extended-state observer, both tests) and for the
+    paper's method with the implicit and the explicit super-twisting scheme, with the NN
+    learning (t in 1-3 s) and frozen (t in 7-9 s, diagnosis calibrating; 12-14 s, diagnosis
+    armed, fault present);
   - ``controller.torque``: FTCController.torque(t_k, y_k, (x2_hat, delta_hat, fault_hat))
     per mode;
   - ``injector.acceleration``: FaultInjector.acceleration(t_k, q_k, qd_k, tau_k) with the
@@ -121,9 +123,18 @@ def bench_plant(sc, rec, start, ticks, repeats):
     return r
 
 
-def observer_at(sc, rec, scheme: str, k0: int):
-    """An ObserverPipeline with ``scheme`` replayed over the recording up to tick k0."""
-    values = dict(sc.observer, scheme=scheme)
+#: The observer variants timed: name -> ftc_observers overrides.
+OBSERVERS = {
+    "robust": {"method": "robust"},
+    "paper_implicit": {"method": "paper", "scheme": "implicit"},
+    "paper_explicit": {"method": "paper", "scheme": "explicit"},
+}
+
+
+def observer_at(sc, rec, variant: str, k0: int):
+    """An ObserverPipeline of ``variant`` (:data:`OBSERVERS`) replayed over the recording up
+    to tick k0."""
+    values = dict(sc.observer, **OBSERVERS[variant])
     pipe = obs.ObserverPipeline(obs.params_from_values(values))
     pipe.reset(rec.y[0])
     for k in range(k0):
@@ -300,15 +311,17 @@ def main(argv=None) -> int:
             lambda: bench_plant(sc, rec, 1.0, args.ticks, args.repeats),
         ),
     ]
-    for scheme in ("implicit", "explicit"):
+    for scheme in OBSERVERS:
         for label, start in (
             ("NN learning, t=1s", 1.0),
             ("NN frozen, t=7s", 7.0),
             ("NN frozen + fault, t=12s", 12.0),
         ):
+            if scheme == "robust":  # pretrained: frozen from the start, armed from 0.5 s
+                label = {1.0: "t=1s", 7.0: "t=7s", 12.0: "fault, t=12s"}[start]
             cases.append(
                 (
-                    f"observer.update {scheme}, {label}",
+                    f"observer.update {scheme.replace('_', ' ')}, {label}",
                     f"observer_{scheme}_{start:g}s",
                     lambda s=scheme, t=start: bench_observer(
                         sc, rec, s, t, args.ticks, args.repeats
@@ -358,7 +371,7 @@ def main(argv=None) -> int:
         )
     tick = (
         cores["plant"]["median_us"]
-        + cores["observer_implicit_12s"]["median_us"]
+        + cores["observer_robust_12s"]["median_us"]
         + cores["controller_ftc"]["median_us"]
         + cores["injector_active"]["median_us"]
     )

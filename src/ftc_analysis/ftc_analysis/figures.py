@@ -120,7 +120,7 @@ def fault_estimate(s, path) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(s.t, s.fault[:, i], "k", lw=1.2, label="fault φ (true)")
-        ax.plot(s.t, s.fault_hat[:, i], "r--", lw=1.0, label="estimate z̄_eq")
+        ax.plot(s.t, s.fault_hat[:, i], "r--", lw=1.0, label="estimate φ̂ (fault_hat)")
         det = s.detection_time[i]
         if np.isfinite(det):
             ax.axvline(det, color="tab:green", lw=1, label=f"onset estimate {det:.3f} s")
@@ -191,7 +191,7 @@ def summary(runs: dict, path) -> Path:
         ax.legend(loc="upper left", fontsize=8)
         ax = axes[row, 1]
         ax.plot(ref.t, ref.fault[:, i], "k", lw=1.2, label="fault φ (true)")
-        ax.plot(ref.t, ref.fault_hat[:, i], "r--", lw=1, label="estimate φ̂ = z̄_eq")
+        ax.plot(ref.t, ref.fault_hat[:, i], "r--", lw=1, label="estimate φ̂ (fault_hat)")
         ax.set_ylabel(f"joint {i + 1} (rad/s²)")
         _onset(ax, ref)
         ax.legend(loc="upper left", fontsize=8)
