@@ -138,7 +138,9 @@ def claims(m: dict, train: dict | None = None) -> list:
     and Fig. 2 is judged on the frozen NN in normal operation (all this run's NN does),
     with the pre-training run's learning-phase figure beside it.  Without ``train``, Fig. 2
     is judged on the NN while it learns (what the paper's Fig. 2 shows: "first in normal
-    operation"), with the frozen network's figure beside it.
+    operation"), with the frozen network's figure beside it; a run that does not learn (the
+    robust method's network, loaded frozen) is judged on its frozen network, by the same
+    :data:`FIG2_LIMIT`.
     """
     nn, ftc = m.get("ctc_nn", {}), m.get("ftc", {})
     ref = ftc or nn
