@@ -32,6 +32,8 @@ Cases:
 ``inrun``     fault-free 30 s runs on 8 random references: largest |φ̂| after 6.2 s with
               in-run learning (``nn_pretrained`` false) and with the pretrained NN.
 ``order``     ESO order 1 against 2 (noise 1e-5 rad), noise-free bandwidth cap 200 / 500.
+``design``    the noise design per sensor (no run): ESO bandwidths, σ_d, σ̄ of the low-passed
+              residual, both tests' thresholds; the campaign's sensors included.
 ``fault_free`` fault-free runs of 200 s with random trajectories (amplitudes 0.2-0.8 rad,
               frequencies 0.05-0.3 Hz, or ``--fault-free-references``) and NN seeds
               under quantization (or
@@ -344,6 +346,37 @@ def case_inrun(out, runs: int = 8, seed: int = 7):
         out.append(("inrun", name, worst, alarms))
 
 
+#: The noise designs printed by the ``design`` case: the sensors above and the campaign's
+#: ``standard`` ones (rad per count, noise std rad), ftc_observers overrides.
+DESIGNS = {
+    "quantization 2.5e-5 rad": {"sensor_resolution": [QUANT] * 3},
+    "noise 1e-5 rad": {"sensor_noise_std": NOISE},
+    "puma560_encoder": {"sensor_preset": "puma560_encoder"},
+    "enc18, 2.4e-5 rad": {"sensor_resolution": [2.4e-5] * 3},
+    "enc16, 9.6e-5 rad": {"sensor_resolution": [9.6e-5] * 3},
+    "noise 1e-4 rad": {"sensor_noise_std": 1e-4},
+}
+
+
+def case_design(out):
+    """The robust method's design per sensor: ESO bandwidth, noise std of d̂ and of d̄ (the
+    low-passed residual), and the two tests' thresholds (no run)."""
+    from ftc_observers.pipeline import ObserverPipeline, params_from_values
+
+    print("noise design of the robust method (per joint)")
+    base = hl.Scenario.load(None).observer
+    for name, ov in DESIGNS.items():
+        pipe = ObserverPipeline(params_from_values(dict(base, method="robust", **ov)))
+        d = pipe.rdiag
+        ratio = np.array(d.slow_sigma) / np.array(d.sigma)
+        print(
+            f"  {name:<26} ω0 {fmt(pipe.eso_bandwidths)} rad/s | σ_d {fmt(d.sigma)} | σ̄ "
+            f"{fmt(d.slow_sigma, 2)} rad/s² (σ̄/σ_d {fmt(ratio, 2)}) | thresholds "
+            f"{fmt(d.thresholds)}, low-passed {fmt(d.slow_thresholds)} rad/s²"
+        )
+        out.append(("design", name, pipe.eso_bandwidths, d.sigma, d.slow_sigma))
+
+
 def case_order(out):
     """ESO order 1 against 2, and the noise-free bandwidth cap, on the paper fault."""
     print("ESO order and bandwidth (paper fault at 10 s)")
@@ -360,7 +393,9 @@ def case_order(out):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--cases", default="sensors,blind,actuator,large,sweep,inrun,order,fault_free")
+    ap.add_argument(
+        "--cases", default="sensors,blind,actuator,large,sweep,inrun,order,design,fault_free"
+    )
     ap.add_argument("--fault-free-hours", type=float, default=1.0)
     ap.add_argument("--sweep-runs", type=int, default=96)
     ap.add_argument("--fault-free-seed", type=int, default=2, help="seed of the references")
@@ -394,6 +429,8 @@ def main(argv=None) -> int:
             case_inrun(out)
         elif c == "order":
             case_order(out)
+        elif c == "design":
+            case_design(out)
         elif c == "fault_free":
             refs = tuple(float(x) for x in a.fault_free_references.split(","))
             case_fault_free(

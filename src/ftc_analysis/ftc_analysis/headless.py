@@ -171,8 +171,9 @@ class Series:
     status: np.ndarray  # (N, 3) int: 0 normal, 1 fault detected and isolated
     detection_time: np.ndarray  # (3,) s, nan = none (the observer's onset estimate)
     learning: np.ndarray  # (N,) bool
-    # The robust method's actuator view (zeros for the paper method): M(x̂1) φ̂ (N*m) and
-    # the per-actuator flags (0/1).
+    # The actuator view: the torque-space fault estimate (N*m; M(x̂1) d̂ for the robust
+    # method, M(x̂1) φ̂ for the paper's) and the robust method's per-actuator flags (0/1;
+    # zeros for the paper method, which has no actuator test).
     torque_fault_hat: np.ndarray
     actuator_status: np.ndarray
     fault_onset: float  # s, nan if no fault armed
