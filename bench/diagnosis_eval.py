@@ -1,9 +1,9 @@
 """Diagnosis under real sensors and faults: the paper's method beside the robust default.
 
-    python bench/diagnosis_eval.py [--cases sensors,blind,actuator,large,sweep,fault_free]
+    python bench/diagnosis_eval.py [--cases sensors,blind,actuator,large,sweep,oracle,fault_free]
                                    [--fault-free-hours 1] [--fault-free-sensor quant]
-                                   [--fault-free-references 0.8,0.3]
-                                   [--sweep-runs 96] [--json PATH]
+                                   [--fault-free-references 0.8,0.3] [--fault-free-signed]
+                                   [--sweep-runs 96] [--weights PATH] [--json PATH]
 
 Headless runs of the project's cores (the loop of ``ftc_analysis.headless.run``, the paper
 scenario file, ``ftc`` mode unless stated), with the observer's ``method`` set to ``paper``
@@ -32,6 +32,11 @@ Cases:
 ``inrun``     fault-free 30 s runs on 8 random references: largest |φ̂| after 6.2 s with
               in-run learning (``nn_pretrained`` false) and with the pretrained NN.
 ``order``     ESO order 1 against 2 (noise 1e-5 rad), noise-free bandwidth cap 200 / 500.
+``oracle``    the paper table's tracking errors (``ftc_analysis.metrics``, as ``make report``
+              prints them: RMS before and with the fault, largest) of the baselines
+              ``ctc`` and ``ctc_nn``, noise-free, with the paper's method, the robust one,
+              and an exact observer (``headless.run(oracle=True)``: the true velocity and
+              Δ, evaluation only).
 ``design``    the noise design per sensor (no run): ESO bandwidths, σ_d, σ̄ of the low-passed
               residual, both tests' thresholds; the campaign's sensors included.
 ``fault_free`` fault-free runs of 200 s with random trajectories (amplitudes 0.2-0.8 rad,
@@ -54,10 +59,16 @@ import sys
 import time
 
 import numpy as np
+from diagnosis_refit import random_traj  # the refit's references (bench/ is on sys.path)
 from numba import njit
 
 from ftc_analysis import headless as hl
+from ftc_analysis import metrics
 
+#: Largest reference amplitude (rad) and frequency (Hz) of the random references.
+REFS = (0.8, 0.3)
+#: Observer parameters of every run (``--weights``: the NN weights file to evaluate).
+OBSERVER: dict = {}
 QUANT = 2.5e-5  # rad
 NOISE = 1e-5  # rad
 
@@ -79,7 +90,8 @@ def run(mode="ftc", method="robust", sens="none", inj=None, ctrl=None, obs=None,
     """One headless run (``ftc_analysis.headless.run``, the compiled loop); returns a dict
     of its series, the robust method's actuator view included."""
     ps_ov, obs_ov = sensor(sens)
-    obs_ov = dict(obs_ov, method=method, **(obs or {}))
+    own = OBSERVER if (obs or {}).get("nn_pretrained", True) else {}  # not for in-run learning
+    obs_ov = {**obs_ov, **own, "method": method, **(obs or {})}
     ov = {
         "ftc_observers": obs_ov,
         "puma_sim": ps_ov,
@@ -208,15 +220,6 @@ def case_large(out):
             line(f"{mag} rad/s² j2, {method}", s)
 
 
-def random_traj(rng, amplitude=0.8, frequency=0.3):
-    """A random reference: amplitudes in [0.2, amplitude] rad, frequencies in
-    [0.05, frequency] Hz per joint (the pretrained NN saw 0.2-0.8 rad, 0.05-0.35 Hz)."""
-    return {
-        "traj_amplitude": [float(x) for x in rng.uniform(0.2, amplitude, 3)],
-        "traj_frequency": [float(x) for x in rng.uniform(0.05, frequency, 3)],
-    }
-
-
 def case_sweep(out, runs: int, method: str = "robust", seed: int = 1):
     print(f"sweep: {runs} runs, constant fault on one joint, quantization, {method}")
     rng = np.random.default_rng(seed)
@@ -234,7 +237,8 @@ def case_sweep(out, runs: int, method: str = "robust", seed: int = 1):
             "fault.onset": onset,
         }
         obs = {"nn_seed": int(rng.integers(0, 1000))}
-        r = run("ftc", method, "quant", inj=inj, ctrl=random_traj(rng), obs=obs, dur=onset + 1.0)
+        ctrl = random_traj(rng, *REFS)
+        r = run("ftc", method, "quant", inj=inj, ctrl=ctrl, obs=obs, dur=onset + 1.0)
         s = score(r)
         flagged = np.isfinite(s["flag"])
         rows.append(
@@ -282,12 +286,19 @@ def low_pass(x, c):
 
 
 def case_fault_free(
-    out, hours: float, duration: float = 200.0, seed: int = 2, sens="quant", refs=(0.8, 0.3)
+    out,
+    hours: float,
+    duration: float = 200.0,
+    seed: int = 2,
+    sens="quant",
+    refs=(0.8, 0.3),
+    signed=False,
 ):
     runs = max(1, int(round(hours * 3600.0 / duration)))
     print(
         f"fault-free: {runs} runs of {duration:g} s ({runs * duration / 3600:.2f} h), sensor "
         f"{sens}, references up to {refs[0]:g} rad and {refs[1]:g} Hz"
+        + (", amplitudes of either sign" if signed else "")
     )
     rng = np.random.default_rng(seed)
     alarms, worst, slow_worst = 0, np.zeros(3), np.zeros(3)
@@ -295,7 +306,7 @@ def case_fault_free(
     for i in range(runs):
         obs = {"nn_seed": int(rng.integers(0, 1000))}
         inj = {"arm_on_start": False}
-        ctrl = random_traj(rng, *refs)
+        ctrl = random_traj(rng, *refs, signed)
         r = run("ftc", "robust", sens, inj=inj, ctrl=ctrl, obs=obs, dur=duration)
         m = r["t"] >= 0.5
         d = np.abs(r["z_eq"][m])
@@ -336,7 +347,8 @@ def case_inrun(out, runs: int = 8, seed: int = 7):
         worst, alarms = np.zeros(3), 0
         for _ in range(runs):
             o = dict(obs, nn_seed=int(rng.integers(0, 1000)))
-            r = run("ftc", "robust", "quant", {"arm_on_start": False}, random_traj(rng), o, 30.0)
+            ctrl = random_traj(rng, *REFS)
+            r = run("ftc", "robust", "quant", {"arm_on_start": False}, ctrl, o, 30.0)
             worst = np.maximum(worst, np.abs(r["fault_hat"][r["t"] >= 6.2]).max(0))
             alarms += int(r["status"][-1].any())
         print(
@@ -377,6 +389,32 @@ def case_design(out):
         out.append(("design", name, pipe.eso_bandwidths, d.sigma, d.slow_sigma))
 
 
+def case_oracle(out):
+    """The paper table's tracking errors beside those of an exact observer."""
+    print(
+        "oracle: paper scenario, noise-free; tracking error (rad): RMS before the fault, with "
+        "it, largest"
+    )
+    for mode in ("ctc", "ctc_nn"):  # the modes that read x̂2 and Δ̂ alone, not φ̂
+        for tag, method, oracle in (
+            ("paper", "paper", False),
+            ("robust", "robust", False),
+            ("oracle", "robust", True),
+        ):
+            ov = {
+                "ftc_observers": {**OBSERVER, "method": method},
+                "ftc_controller": {"mode": mode},
+            }
+            m = metrics.of_series(hl.run(hl.Scenario.load(None, ov), oracle=oracle))
+            pre, post, top = m["rms_error_pre"], m["rms_error_post"], m["max_error"]
+            out.append(("oracle", mode, tag, {"trk_pre": pre, "trk_post": post, "max": top}))
+            print(
+                f"  {mode:>6}, {tag:<6} pre {fmt(pre, 5)} | with the fault {fmt(post, 5)} | "
+                f"largest {fmt(top, 5)}"
+            )
+            sys.stdout.flush()
+
+
 def case_order(out):
     """ESO order 1 against 2, and the noise-free bandwidth cap, on the paper fault."""
     print("ESO order and bandwidth (paper fault at 10 s)")
@@ -394,7 +432,8 @@ def case_order(out):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
-        "--cases", default="sensors,blind,actuator,large,sweep,inrun,order,design,fault_free"
+        "--cases",
+        default="sensors,blind,actuator,large,sweep,inrun,order,oracle,design,fault_free",
     )
     ap.add_argument("--fault-free-hours", type=float, default=1.0)
     ap.add_argument("--sweep-runs", type=int, default=96)
@@ -405,13 +444,19 @@ def main(argv=None) -> int:
         help="largest reference amplitude (rad) and frequency (Hz) of the fault-free case",
     )
     ap.add_argument(
+        "--fault-free-signed", action="store_true", help="reference amplitudes of either sign"
+    )
+    ap.add_argument(
         "--fault-free-sensor",
         default="quant",
         choices=("none", "quant", "noise", "puma560"),
         help="sensor of the fault-free case (none: the model residual alone)",
     )
+    ap.add_argument("--weights", help="NN weights file (.npz) instead of the packaged one")
     ap.add_argument("--json", help="write the figures to this JSON file")
     a = ap.parse_args(argv)
+    if a.weights:
+        OBSERVER["weights_file"] = a.weights
     out: list = []
     t0 = time.perf_counter()
     for c in a.cases.split(","):
@@ -431,11 +476,13 @@ def main(argv=None) -> int:
             case_order(out)
         elif c == "design":
             case_design(out)
+        elif c == "oracle":
+            case_oracle(out)
         elif c == "fault_free":
             refs = tuple(float(x) for x in a.fault_free_references.split(","))
             case_fault_free(
                 out, a.fault_free_hours, seed=a.fault_free_seed, sens=a.fault_free_sensor,
-                refs=refs,
+                refs=refs, signed=a.fault_free_signed,
             )  # fmt: skip
         else:
             ap.error(f"unknown case {c!r}")

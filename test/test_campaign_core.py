@@ -299,3 +299,34 @@ def test_a_campaign_runs_the_methods_asked_for_and_refuses_to_resume_with_others
         runner.run_campaign(smoke, tmp_path, serial=True, limit=2, quiet=True)
     with pytest.raises(ValueError, match="methods must be among"):
         runner.run_campaign(smoke, tmp_path / "x", serial=True, names=("nope",))
+
+
+def test_a_campaign_resumes_only_with_the_inputs_its_rows_were_made_with(tmp_path, monkeypatch):
+    import json
+
+    from ftc_campaign import runner, sets
+    from ftc_observers import pipeline
+
+    smoke = sets.load("smoke")
+    smoke.calibration = smoke.calibration[:1]
+    args = dict(serial=True, limit=1, quiet=True, names=("paper",))
+    _, rows, _ = runner.run_campaign(smoke, tmp_path, **args)
+    record = json.loads((tmp_path / runner.INPUTS_FILE).read_text())
+    assert record == runner.inputs(smoke) and len(rows) == 1
+    assert len(runner.run_campaign(smoke, tmp_path, **args)[1]) == 1  # same inputs: resumed
+    # the fingerprint follows the set and the packaged network
+    other = sets.load("smoke")
+    assert runner.inputs(other)["set"] != record["set"]
+    weights = tmp_path / "w.npz"
+    weights.write_bytes(pipeline.PRETRAINED_WEIGHTS.read_bytes() + b"\0")
+    monkeypatch.setattr(pipeline, "PRETRAINED_WEIGHTS", weights)
+    assert runner.inputs(smoke)["nn_weights"] != record["nn_weights"]
+    with pytest.raises(ValueError, match=r"other inputs \(changed: nn_weights\).*--fresh"):
+        runner.run_campaign(smoke, tmp_path, **args)
+    # fresh: the old rows go, the new ones are made and recorded with the new inputs
+    _, rows, _ = runner.run_campaign(smoke, tmp_path, fresh=True, **args)
+    assert len(rows) == 1
+    assert json.loads((tmp_path / runner.INPUTS_FILE).read_text()) == runner.inputs(smoke)
+    (tmp_path / runner.INPUTS_FILE).unlink()  # rows of unknown inputs are refused too
+    with pytest.raises(ValueError, match="no record of them"):
+        runner.run_campaign(smoke, tmp_path, **args)

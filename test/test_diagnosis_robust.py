@@ -255,6 +255,29 @@ def test_robust_loads_the_pretrained_weights_and_paper_does_not():
         ObserverPipeline(ObserverParams(method="magic"))
 
 
+@pytest.mark.parametrize(
+    "reference",
+    [{}, {"traj_amplitude": [-0.8, 0.5, -0.6], "traj_frequency": [0.2, 0.3, 0.4]}],
+    ids=["paper", "negative_amplitudes"],
+)
+def test_packaged_network_approximates_the_uncertainty_on_references_it_never_saw(reference):
+    """The report's Fig. 2 criterion (NN error at most 0.3 of Δ's RMS on every joint), frozen,
+    noise-free, on the paper's reference and on one below q0 (measured: 0.13 / 0.06 / 0.03
+    and 0.08 / 0.08 / 0.02)."""
+    from ftc_analysis import headless
+
+    ov = {
+        "puma_sim": {"duration": 10.0},
+        "fault_injector": {"arm_on_start": False},
+        "ftc_controller": dict(reference, mode="ctc_nn"),
+    }
+    s = headless.run(headless.Scenario.load(None, ov))
+    on = s.t >= 1.0
+    err = np.sqrt(np.mean((s.delta_hat[on] - s.delta[on]) ** 2, axis=0))
+    assert np.all(err < 0.3 * np.sqrt(np.mean(s.delta[on] ** 2, axis=0)))
+    assert not s.status.any() and not s.actuator_status.any()  # no false alarm either view
+
+
 # --- the low-passed second test -----------------------------------------------------------
 
 

@@ -101,3 +101,27 @@ def test_the_observer_designs_for_the_plant_sensor_unless_the_scenario_says_othe
     s = headless.run(headless.Scenario.load(None, enc))
     flag = np.array(s.info["flag_time"])
     assert np.isnan(flag[0]) and np.all((flag[1:] > 10.0) & (flag[1:] < 10.05))
+
+
+# --- the exact-observer reference (evaluation only) -------------------------------------------
+
+
+def test_oracle_run_feeds_the_controller_the_true_velocity_and_uncertainty():
+    ov = {"puma_sim": {"duration": 1.5}, "ftc_controller": {"mode": "ctc_nn"}}
+    sc = headless.Scenario.load(None, ov)
+    exact = headless.run(sc, oracle=True)
+    # the series record what the controller read: the plant's q̇ and Δ(q, q̇), at every tick
+    np.testing.assert_array_equal(exact.x2_hat, exact.qd)
+    np.testing.assert_array_equal(exact.delta_hat, exact.delta)
+    assert exact.info["compiled"] is False  # the wrapper runs over the cores' classes
+    # with Δ̂ = Δ the computed-torque law cancels eq. 27: what is left of ctc's error (the
+    # uncertainty uncompensated) is the zero-order hold's, a few % at most
+    ctc = headless.run(headless.Scenario.load(None, ov | {"ftc_controller": {"mode": "ctc"}}))
+    on = exact.t >= 1.0
+
+    def rms(s):
+        return np.sqrt(np.mean((s.q_ref - s.q)[on] ** 2, axis=0))
+
+    assert np.all(rms(exact) < 0.05 * rms(ctc))
+    # the fault estimate and flags stay the pipeline's: nothing flagged without a fault here
+    assert np.all(np.isnan(exact.info["flag_time"]))

@@ -25,6 +25,7 @@ and the true uncertainty Delta (evaluation only: nothing here feeds them back).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -233,8 +234,47 @@ def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
     return rec
 
 
+class OracleObserver:
+    """The observer pipeline with its velocity and uncertainty estimates replaced by the
+    simulator's: x̂2 = q̇ and Δ̂ = Δ(q, q̇) of the plant at the measurement (evaluation only,
+    what no observer can know).  The fault estimate, flags and the rest stay the pipeline's.
+
+    What the paper table's baselines give with an exact observer: ``ctc`` reads only x̂2,
+    ``ctc_nn`` x̂2 and Δ̂.  Not for ``ftc``: its φ̂ is the pipeline's, estimated against the
+    pipeline's own Δ̂, so with the exact Δ̂ the compensation counts Δ − Δ̂ twice.
+    ``run(sc, oracle=True)``.
+    """
+
+    def __init__(self, pipeline, plant):
+        self._pipeline, self._plant = pipeline, plant
+        self.diag = pipeline.diag
+
+    def _exact(self, est):
+        p = self._plant
+        delta = closed_loop.true_uncertainty(p.q, p.qd, p.params.uncertainty_scale)
+        return dataclasses.replace(
+            est, x2_hat=tuple(float(v) for v in p.qd), delta_hat=tuple(delta)
+        )
+
+    def reset(self, y):
+        self._pipeline.reset(y)
+
+    def estimate(self):
+        return self._exact(self._pipeline.estimate())
+
+    def update(self, y, tau, t):
+        return self._exact(self._pipeline.update(y, tau, t))
+
+    def save_weights(self, path):
+        self._pipeline.save_weights(path)
+
+
 def run(
-    sc: Scenario, duration: float | None = None, save_weights=None, compiled: bool = True
+    sc: Scenario,
+    duration: float | None = None,
+    save_weights=None,
+    compiled: bool = True,
+    oracle: bool = False,
 ) -> Series:
     """Run the loop of the module docstring for ``duration`` s (default puma_sim.duration).
 
@@ -242,8 +282,12 @@ def run(
     :func:`tick_loop` over the cores' Python interface (the same floats, 10-20 times slower).
     ``save_weights``: a path to write the NN weights to after the loop
     (``ObserverPipeline.save_weights``, .npz), e.g. for a pre-training run.
+    ``oracle``: the controller gets the true velocity and uncertainty (:class:`OracleObserver`,
+    over :func:`tick_loop`): the reference of an exact observer.
     """
     plant, inj, observer, ctrl = build(sc)
+    if oracle:
+        observer, compiled = OracleObserver(observer, plant), False
     dt_ns = tick_ns(sc.plant["rate"])
     n = int(round((duration or sc.plant["duration"]) * 1e9 / dt_ns))
     wall0 = time.perf_counter()

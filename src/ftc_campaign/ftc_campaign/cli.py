@@ -1,9 +1,11 @@
-"""``python -m ftc_campaign run SET [--scheduler ADDR] [--workers N] [--out DIR]``.
+"""``python -m ftc_campaign run SET [--scheduler ADDR] [--workers N] [--out DIR] [--fresh]``.
 
 SET is a set shipped in sets/ (paper, smoke, standard) or a path to a YAML file of the
 schema in :mod:`ftc_campaign.sets`.  Results go to ``results/campaign/<set>/``:
 ``runs.csv`` (one row per run), ``calibration.csv``, ``summary.json``, ``report.md`` and
-``figures/``.  A rerun with the same output directory resumes.
+``figures/``.  A rerun with the same output directory resumes, if the rows there were made
+with the same inputs (``inputs.json``: the set, the code, the NN weights, the scenario);
+``--fresh`` discards them and starts over.
 """
 
 from __future__ import annotations
@@ -28,6 +30,9 @@ def main(argv=None) -> int:
     r.add_argument("--batch", type=int, default=4, help="runs per Dask task (default 4)")
     r.add_argument("--limit", type=int, help="only the first N runs of the set")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--fresh", action="store_true", help="discard the rows in the output directory first"
+    )
     r.add_argument(
         "--methods",
         default=",".join(runner.methods.METHOD_NAMES),
@@ -72,7 +77,7 @@ def main(argv=None) -> int:
     try:
         _, rows, thr = runner.run_campaign(
             sset, out, a.scheduler, a.workers, a.serial, a.batch, a.limit, a.quiet,
-            tuple(m for m in a.methods.split(",") if m),
+            tuple(m for m in a.methods.split(",") if m), a.fresh,
         )  # fmt: skip
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)

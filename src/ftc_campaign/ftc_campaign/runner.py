@@ -10,15 +10,21 @@ Runs are submitted in a seeded random order, so the rows of a campaign stopped e
 uniform random subsample of the set.  Rows are appended to ``calibration.csv`` and
 ``runs.csv`` in ``results/campaign/<set>/`` as batches arrive (one line per run,
 flushed); a rerun reads what is there and submits only the runs that are missing, so a
-killed campaign resumes where it stopped (a line cut by the kill is dropped).  Each run's
-random stream (sensor noise, sampled values) comes from its own ``SeedSequence`` child
-(:mod:`ftc_campaign.sets`), so rows do not depend on the order, the batching or the
-worker that ran them.
+killed campaign resumes where it stopped (a line cut by the kill is dropped).  What the
+rows are a function of is recorded beside them (``inputs.json``, :func:`inputs`: the set,
+the code that runs and scores a run, the packaged NN weights and the scenario file); a
+rerun whose inputs differ is refused rather than mixing rows of two configurations
+(``fresh`` starts over).  Each run's random stream (sensor noise, sampled values) comes
+from its own ``SeedSequence`` child (:mod:`ftc_campaign.sets`), so rows do not depend on
+the order, the batching or the worker that ran them.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
+import importlib.util
+import json
 import logging
 import math
 import os
@@ -28,10 +34,76 @@ from pathlib import Path
 
 import numpy as np
 
+from ftc_analysis import headless
 from ftc_campaign import methods
+from ftc_observers import pipeline as obs
 
 #: Columns that measure the machine, not the run (left out when rows are compared).
 TIMING_COLUMNS = ("wall_loop_s", "wall_s")
+
+#: The code a row is a function of: these packages whole, and of these two the modules
+#: that run and score a run (not the report's).
+INPUT_PACKAGES = (
+    "puma560_model", "puma_sim", "fault_injector", "ftc_observers", "ftc_controller",
+    "ftc_common",
+)  # fmt: skip
+INPUT_MODULES = (
+    "ftc_analysis.headless", "ftc_analysis.closed_loop", "ftc_campaign.methods",
+    "ftc_campaign.momentum", "ftc_campaign.metrics", "ftc_campaign.sets", "ftc_campaign.runner",
+)  # fmt: skip
+INPUTS_FILE = "inputs.json"
+
+
+def _sha256(chunks) -> str:
+    h = hashlib.sha256()
+    for c in chunks:
+        h.update(c)
+    return h.hexdigest()
+
+
+def inputs(sset) -> dict:
+    """sha256 of what a campaign's rows depend on: ``set`` (its runs and calibration runs as
+    parsed, not the YAML's layout), ``code`` (the .py files of :data:`INPUT_PACKAGES` and
+    :data:`INPUT_MODULES`), ``nn_weights`` (the packaged network the robust method loads)
+    and ``scenario`` (the scenario file every run starts from)."""
+    files = []
+    for pkg in INPUT_PACKAGES:
+        root = Path(importlib.util.find_spec(pkg).submodule_search_locations[0])
+        files += sorted(root.rglob("*.py"))
+    files += [Path(importlib.util.find_spec(m).origin) for m in INPUT_MODULES]
+    return {
+        "set": _sha256([repr((sset.runs, sset.calibration)).encode()]),
+        "code": _sha256(f.name.encode() + f.read_bytes() for f in files),
+        "nn_weights": _sha256([obs.PRETRAINED_WEIGHTS.read_bytes()]),
+        "scenario": _sha256([headless.scenario_file().read_bytes()]),
+    }
+
+
+def check_inputs(out_dir: Path, current: dict, fresh: bool = False) -> None:
+    """Make ``out_dir`` hold rows of ``current`` inputs only: with ``fresh``, discard its
+    rows; else refuse (ValueError) rows recorded with other inputs, or with none."""
+    out_dir = Path(out_dir)
+    csvs = [out_dir / "calibration.csv", out_dir / "runs.csv"]
+    record = out_dir / INPUTS_FILE
+    if fresh:
+        for f in csvs + [record]:
+            f.unlink(missing_ok=True)
+    if any(read_rows(f) for f in csvs):
+        try:
+            before = json.loads(record.read_text())
+        except (OSError, ValueError):
+            before = None
+        if before != current:
+            changed = (
+                "no record of them"
+                if not isinstance(before, dict)
+                else "changed: " + ", ".join(k for k in current if before.get(k) != current[k])
+            )
+            raise ValueError(
+                f"{out_dir} holds rows made with other inputs ({changed}); rerun with "
+                f"--fresh to discard them, or choose another --out"
+            )
+    record.write_text(json.dumps(current, indent=1) + "\n")
 
 
 def run_batch(specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES):
@@ -191,10 +263,12 @@ def run_campaign(
     limit=None,
     quiet=False,
     names=methods.METHOD_NAMES,
+    fresh=False,
 ):
     """Run (or resume) the campaign of ``sset`` into ``out_dir`` with the methods ``names``;
     return (cal rows, rows, momentum thresholds).  A directory holds the rows of one set of
-    methods: resuming with others is refused (ValueError)."""
+    methods and one record of inputs (:func:`check_inputs`): resuming with other methods or
+    other inputs is refused (ValueError); ``fresh`` discards the rows there first."""
     names = tuple(names)
     unknown = [m for m in names if m not in methods.METHOD_NAMES]
     if unknown or not names:
@@ -203,6 +277,7 @@ def run_campaign(
         )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    check_inputs(out_dir, inputs(sset), fresh)
     client = cluster = None
     if not serial:
         client, cluster = make_client(scheduler, workers)
