@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -111,6 +112,11 @@ def callback_times(diagnostics: dict) -> dict:
     return out
 
 
+def scratch_as_placeholder(command: str) -> str:
+    """``command`` with the run's scratch directory (deleted after the run) written ``<tmp>``."""
+    return re.sub(re.escape(tempfile.gettempdir()) + r"/bench_[^/\s]+", "<tmp>", command)
+
+
 def finish(script: str, argv, cmd: list, fig: dict, machine: dict, out) -> None:
     """Print the per-node costs of a graph run and write its figures to the results file."""
     print_node_costs(fig)
@@ -118,7 +124,7 @@ def finish(script: str, argv, cmd: list, fig: dict, machine: dict, out) -> None:
         script,
         {
             "command": f"python bench/{script}.py " + " ".join(argv or sys.argv[1:]),
-            "runner_command": " ".join(cmd[1:]),
+            "runner_command": scratch_as_placeholder(" ".join(cmd[1:])),
             "results": fig,
         },
         machine,

@@ -34,7 +34,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from graph_lockstep import STAMPED, read_bag  # noqa: E402
+from graph_lockstep import STAMPED, read_bag, scratch_as_placeholder  # noqa: E402
 
 from ftc_bringup.processes import pids_with  # noqa: E402
 
@@ -112,7 +112,7 @@ def one(stall_s: float, duration: float, base: Path) -> dict:
         "stall_s": stall_s,
         "duration_s": duration,
         "runner_exit": code,
-        "runner_says": complaint,
+        "runner_says": scratch_as_placeholder(complaint),
         "missing_per_stamped_topic": missing,
     }
 

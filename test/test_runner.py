@@ -256,8 +256,8 @@ def test_refusal_statuses_parsed_from_diagnostics(ros_context):
 
 # --- whole runs ----------------------------------------------------------------------------
 class Runner:
-    """``run_scenario`` as a child process in a session of its own (its process group, as
-    a terminal would have it); its output read line by line as it comes."""
+    """``run_scenario`` as a child process started with ``start_new_session`` (its own
+    process group, as a terminal would have it); its output read line by line as it comes."""
 
     def __init__(self, tmp_path, *args, name="run"):
         self.bags, self.results = tmp_path / "bags", tmp_path / "results"

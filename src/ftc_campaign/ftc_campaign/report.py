@@ -209,6 +209,13 @@ def figures(rows, out_dir: Path) -> list[str]:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     names = []
+
+    def save(fig, name, dpi=110):
+        fig.tight_layout()
+        fig.savefig(out_dir / name, dpi=dpi)
+        plt.close(fig)
+        names.append(name)
+
     meths = [m for m in METHOD_NAMES if has_method(rows, m)]
     classes = [c for c in FAULT_CLASSES if c not in ("none",) and any(
         r["fault_class"] == c for r in rows)]  # fmt: skip
@@ -253,10 +260,7 @@ def figures(rows, out_dir: Path) -> list[str]:
                     ax.set_ylabel(f"{sc}\ndetection rate", fontsize=8)
                 ax.set_ylim(-0.05, 1.05)
         axes[0][0].legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out_dir / "detection_vs_magnitude.png", dpi=100)
-        plt.close(fig)
-        names.append("detection_vs_magnitude.png")
+        save(fig, "detection_vs_magnitude.png", dpi=100)
     # 1b. detection rate against the true fault's peak acceleration, all classes together.
     faulty = [r for r in rows if r["fault_class"] != "none"]
     peak = np.array([fault_size(r, "paper_implicit") for r in faulty])
@@ -280,10 +284,7 @@ def figures(rows, out_dir: Path) -> list[str]:
         ax.set_ylabel("detection rate")
         ax.set_ylim(-0.05, 1.05)
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out_dir / "detection_vs_fault_size.png", dpi=110)
-        plt.close(fig)
-        names.append("detection_vs_fault_size.png")
+        save(fig, "detection_vs_fault_size.png")
     # 2. flag-delay CDFs per method (none for a set without a detected fault).
     nf = sum(1 for r in rows if r["fault_class"] != "none")
     curves = {}
@@ -299,10 +300,7 @@ def figures(rows, out_dir: Path) -> list[str]:
         ax.set_xlabel("flag delay after the onset (s)")
         ax.set_ylabel("fraction of faulty runs flagged")
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out_dir / "delay_cdf.png", dpi=110)
-        plt.close(fig)
-        names.append("delay_cdf.png")
+        save(fig, "delay_cdf.png")
     # 3. confusion matrices.
     fig, axes = plt.subplots(1, len(meths), figsize=(3.3 * len(meths), 3), squeeze=False)
     for ax, m in zip(axes[0], meths, strict=True):
@@ -319,10 +317,7 @@ def figures(rows, out_dir: Path) -> list[str]:
         ax.set_title(m, fontsize=9)
         ax.set_xlabel("flagged")
     axes[0][0].set_ylabel("faulty joint / actuator")
-    fig.tight_layout()
-    fig.savefig(out_dir / "confusion.png", dpi=110)
-    plt.close(fig)
-    names.append("confusion.png")
+    save(fig, "confusion.png")
     # 4. false alarms against threshold (ROC-style).
     scales = np.geomspace(0.25, 8.0, 41)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.2))
@@ -340,10 +335,7 @@ def figures(rows, out_dir: Path) -> list[str]:
     a2.set_ylabel("detection rate")
     a2.set_xscale("symlog")
     a1.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_dir / "false_alarms_vs_threshold.png", dpi=110)
-    plt.close(fig)
-    names.append("false_alarms_vs_threshold.png")
+    save(fig, "false_alarms_vs_threshold.png")
     return names
 
 
