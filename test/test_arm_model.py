@@ -608,6 +608,7 @@ ALLOWED_IMPORTS = {
     "yaml",
     "xml",
     "arm_model",
+    "puma560_model",  # the PUMA preset's closed form (arm_model.dynamics)
     "__future__",
     "argparse",
     "collections",

@@ -10,8 +10,8 @@ reliably) carry; every field, with its unit (n = number of moving joints of the 
     tip_link: name          last link (default: the unique leaf; nothing below a named tip
                             is modelled)
     gravity: [x, y, z]      m/s^2 in the base frame (default [0, 0, -9.81])
-    closed_form: akb        optional: the project models this arm by a closed form instead
-                            (only recorded here; nothing dispatches on it)
+    closed_form: akb        optional: the cores model this arm by the AKB closed form
+                            (arm_model.dynamics; the paper preset puma560_3dof only)
     armature: [n]           reflected rotor inertia, kg m^2 (kg for a prismatic joint), >= 0
     viscous_friction: [n]   N m s/rad (N s/m), >= 0, nominal model
     coulomb_friction: [n]   N m (N), >= 0, nominal model

@@ -36,6 +36,11 @@ from typing import Callable
 #: ``Param.field`` for a parameter of the node alone (no field of the core's dataclass).
 NODE_ONLY = None
 
+#: ``Param.length`` of a per-joint list: one value per joint of the section's ``robot``.
+#: Its default is the PUMA 560 preset's; for a robot of another joint count a default whose
+#: values are all equal is repeated, any other must be given (:func:`joint_default`).
+JOINTS = "joints"
+
 
 @dataclass(frozen=True)
 class Param:
@@ -149,13 +154,14 @@ def _scalar(kind: str, value, where: str):
     return value
 
 
-def check(p: Param, value, section: str | None = None):
+def check(p: Param, value, section: str | None = None, joints: int | None = None):
     """``value`` converted to ``p``'s type, or ValueError naming ``section.name``.
 
     An integer is accepted where a float is expected (and becomes a float), a list of
     integers where a list of floats is; nothing else is converted: a float for an integer,
     a bool or a string for a number are refused.  Then the range, the choices and the
-    length of a list are checked.
+    length of a list are checked (``joints``: the robot's joint count, the length of a
+    :data:`JOINTS` list; None: any length).
     """
     where = f"{section}.{p.name}" if section else p.name
     kind = p.type
@@ -164,7 +170,13 @@ def check(p: Param, value, section: str | None = None):
             value = list(value)
         if not isinstance(value, list):
             raise ValueError(f"{where} must be a list, got {value!r}")
-        if p.length is not None and len(value) != p.length:
+        if p.length == JOINTS:
+            if joints is not None and len(value) != joints:
+                raise ValueError(
+                    f"{where} must have {joints} values (one per joint of the robot), "
+                    f"got {len(value)}: {value!r}"
+                )
+        elif p.length is not None and len(value) != p.length:
             raise ValueError(f"{where} must have {p.length} values, got {len(value)}: {value!r}")
         if not value:
             raise ValueError(f"{where} must have at least one value")
@@ -193,16 +205,63 @@ def suggest(name: str, known) -> str:
     return f"; did you mean {close[0]}?" if close else ""
 
 
+@functools.lru_cache(maxsize=32)
+def robot_joints(robot: str) -> int:
+    """The joint count of ``robot`` (an ``arm_model`` robot name or path); ValueError with
+    the description's own one-line reason if it cannot be loaded."""
+    from arm_model.robot import load_robot
+    from arm_model.urdf import RobotDescriptionError
+
+    try:
+        return load_robot(robot).n
+    except RobotDescriptionError as err:
+        raise ValueError(str(err)) from None
+
+
+def table_joints(table, values: dict, section: str | None = None) -> int | None:
+    """The joint count of the robot ``values`` (else the table's default) names, for a
+    table with a ``robot`` parameter; None for a table without one."""
+    for p in table:
+        if p.name == "robot":
+            robot = check(p, values.get("robot", p.default), section)
+            return robot_joints(robot)
+    return None
+
+
+def joint_default(p: Param, joints: int | None, section: str | None = None):
+    """``p``'s default for a robot of ``joints`` joints (see :data:`JOINTS`)."""
+    d = p.default
+    if p.length != JOINTS or joints is None or len(d) == joints:
+        return d
+    if all(x == d[0] for x in d):
+        return [d[0]] * joints
+    where = f"{section}.{p.name}" if section else p.name
+    raise ValueError(
+        f"{where} must be given for this robot ({joints} joints): its default "
+        f"{_value_text(d)} is the PUMA 560 preset's"
+    )
+
+
 def resolve(table, overrides: dict | None = None, section: str | None = None) -> dict:
     """Defaults of ``table`` updated with ``overrides``, each checked; unknown names refused
-    (with the closest known name as a suggestion)."""
+    (with the closest known name as a suggestion).  Per-joint lists (:data:`JOINTS`) have
+    the length of the ``robot`` parameter's arm."""
     overrides = dict(overrides or {})
     known = {p.name for p in table}
     for name in overrides:
         if name not in known:
             of = f" of {section}" if section else ""
             raise ValueError(f"{name}: unknown parameter{of}{suggest(name, known)}")
-    return {p.name: check(p, overrides.get(p.name, p.default), section) for p in table}
+    n = table_joints(table, overrides, section)
+    return {
+        p.name: check(
+            p,
+            overrides[p.name] if p.name in overrides else joint_default(p, n, section),
+            section,
+            n,
+        )
+        for p in table
+    }
 
 
 # --- the core's dataclass -------------------------------------------------------------------
@@ -279,6 +338,16 @@ def build(cls, table, values: dict | None = None):
         return c(**kwargs)
 
     return make(cls, tree)
+
+
+#: The arm, in every node's table (field ``robot`` of each core's dataclass).
+ROBOT = Param(
+    "robot",
+    "puma560_3dof",
+    "the arm: a shipped arm_model robot (puma560_3dof = the paper's PUMA 560 joints 1-3, "
+    "puma560, panda, ur5) or the path of its .urdf or sidecar .yaml; sizes every "
+    "per-joint list",
+)
 
 
 def period(rate: float) -> float:
@@ -438,11 +507,15 @@ def validate_scenario(
         for name in given[node]:
             if name not in known:
                 errors.append(f"{node}.{name}: unknown parameter of {node}{suggest(name, known)}")
+        try:
+            n = table_joints(table, given[node], node)
+        except ValueError as err:
+            errors.append(str(err))
+            continue
         for p in table:
             try:
-                out.setdefault(node, {})[p.name] = check(
-                    p, given[node].get(p.name, p.default), node
-                )
+                v = given[node][p.name] if p.name in given[node] else joint_default(p, n, node)
+                out.setdefault(node, {})[p.name] = check(p, v, node, n)
             except ValueError as err:
                 errors.append(str(err))
     errors = list(dict.fromkeys(errors))

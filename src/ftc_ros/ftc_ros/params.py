@@ -14,10 +14,12 @@ def declare_table(node, table) -> dict:
     """
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-    from ftc_common.parameters import check
+    from ftc_common.parameters import check, joint_default, robot_joints
 
     values = {}
-    for p in table:
+    n = None
+    # The robot first: it sizes every per-joint list (ftc_common.parameters.JOINTS).
+    for p in sorted(table, key=lambda p: p.name != "robot"):
         desc = ParameterDescriptor(description=p.description, read_only=True)
         scalar = isinstance(p.default, (int, float)) and not isinstance(p.default, bool)
         if scalar and p.lo is not None and p.hi is not None:
@@ -37,6 +39,12 @@ def declare_table(node, table) -> dict:
             desc.additional_constraints += (
                 f"{'; ' if desc.additional_constraints else ''}units {p.units}"
             )
-        default = list(p.default) if isinstance(p.default, tuple) else p.default
-        values[p.name] = check(p, node.declare_parameter(p.name, default, desc).value)
-    return values
+        try:
+            default = joint_default(p, n)
+        except ValueError:
+            default = p.default  # must be given; check() names it if it is not
+        default = list(default) if isinstance(default, tuple) else default
+        values[p.name] = check(p, node.declare_parameter(p.name, default, desc).value, None, n)
+        if p.name == "robot":
+            n = robot_joints(values["robot"])
+    return {p.name: values[p.name] for p in table}
