@@ -20,10 +20,12 @@ PROBE = r"""
 import json, random
 import numpy as np
 from puma560_model import akb_model as akb
-from puma_sim.plant import rk4_tick, true_acceleration
+from arm_model import dynamics as dyn
+from puma_sim.plant import plant_work, rk4_tick, true_acceleration
 from ftc_analysis import headless
 
 random.seed(7)
+model, work = dyn.load("puma560_3dof"), plant_work(3)
 out = {"model": [], "tick": []}
 for _ in range(200):
     q = tuple(random.uniform(-3.0, 3.0) for _ in range(3))
@@ -32,8 +34,10 @@ for _ in range(200):
     f = tuple(random.uniform(-6.0, 6.0) for _ in range(3))
     m, h = akb.mass_and_bias(q, qd)
     out["model"].append(list(m) + list(h) + list(akb.nominal_acceleration(q, qd, tau))
-                        + list(true_acceleration(q, qd, tau, f, 1.0)))
-    q1, qd1 = rk4_tick(q, qd, tau, f, 1e-4, 10, 1.0)
+                        + list(true_acceleration(np.empty(3), model, np.array(q), np.array(qd),
+                                                 np.array(tau), np.array(f), 1.0, *work)))
+    q1, qd1 = np.array(q), np.array(qd)
+    rk4_tick(model, q1, qd1, np.array(tau), np.array(f), 1e-4, 10, 1.0, *work)
     out["tick"].append(list(q1) + list(qd1))
 s = headless.run_mode("ftc", duration=0.6, overrides={"fault_injector": {"fault.onset": 0.3}})
 out["loop"] = np.hstack([s.q, s.qd, s.tau, s.x2_hat, s.fault_hat, s.delta_hat]).tolist()

@@ -198,7 +198,7 @@ def test_the_builtin_plant_does_not_import_mujoco():
         "print('mujoco' in sys.modules, 'arm_model' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["False", "False"]
+    assert out.stdout.split() == ["False", "True"]  # arm_model: the plant's model
 
 
 def test_graph_with_the_mujoco_plant_is_its_headless_run(ros_env, tmp_path):

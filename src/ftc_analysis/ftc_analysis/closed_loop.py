@@ -32,9 +32,8 @@ from ftc_controller.law import computed_torque
 from ftc_controller.trajectory import reference
 from ftc_observers import pipeline as obs
 from ftc_observers.pipeline import observer_step
-from puma560_model.akb_model import inertia_terms, solve_inertia
 from puma560_model.jit import refresh
-from puma_sim.plant import measurement, plant_tick, uncertainty_torque
+from puma_sim.plant import measurement, plant_tick, plant_work, uncertainty_acceleration_into
 
 #: Columns of the record, 3 each (joint 1..3) unless noted.
 Q, QD, Y, X1, X2, DELTA_HAT, DELTA, FAULT_HAT, Z_EQ, FAULT, TAU = range(0, 33, 3)
@@ -44,6 +43,7 @@ LEARNING = 48  # one column
 #: method's per-actuator flags.
 TORQUE_FAULT_HAT, ACTUATOR_STATUS = 49, 52
 COLUMNS = 55
+_PLANT_ROWS = plant_work(1)[0].shape[0]
 
 
 @njit(cache=True)
@@ -57,28 +57,33 @@ def _get(a, off):
 
 
 @njit(cache=True)
-def true_uncertainty(q, qd, scale):
-    """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) of eq. 3 (rad/s^2): evaluation only."""
-    d = solve_inertia(inertia_terms(q), uncertainty_torque(q, qd, scale))
-    return -d[0], -d[1], -d[2]
+def true_uncertainty(out, model, q, qd, scale, work, mwork):
+    """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) of eq. 3 (rad/s^2), the plant's (its ``model``,
+    :func:`puma_sim.plant.uncertainty_acceleration_into`), into ``out``: evaluation only."""
+    return uncertainty_acceleration_into(out, model, q, qd, scale, work, mwork)
 
 
 @njit(cache=True)
 def run_loop(
     n, tick_ns, rec,
-    q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
+    model, q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
     armed, onset, shape, incipient, on, magnitude, frequency, phase, rates, fault_limits,
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds, out,
     use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts, refs,
 ):  # fmt: skip
-    """``n`` ticks of the loop from the plant state (q, qd), the measurement y (rad) and
-    the observer state after ``ObserverPipeline.reset(y)``; ``noise`` (n x 3) holds the
+    """``n`` ticks of the loop from the plant state (q, qd: arrays, advanced in place), the
+    measurement y (rad) and the observer state after ``ObserverPipeline.reset(y)``;
+    ``model`` is the plant's (``arm_model.dynamics``), ``noise`` (n x joints) holds the
     standard normal draws of the n measurements.  ``refs``: the reference per tick (n x 9:
     q_d, qd_d, qdd_d) when the controller follows a trajectory, or 0 x 9 for the built-in
     cosine.  Returns (q, qd, diverged)."""
     diverged = False
     est = _get(out, obs.O_X2), _get(out, obs.O_DELTA), _get(out, obs.O_FAULT)
     zero = (0.0, 0.0, 0.0)
+    joints = q.shape[0]
+    work, mwork = np.zeros((_PLANT_ROWS, joints)), np.zeros((2, joints, joints))
+    applied, clipped = np.empty(joints), np.empty(joints, dtype=np.bool_)
+    y_now, delta = np.empty(joints), np.empty(joints)
     for k in range(n):
         t = (k * tick_ns) * 1e-9  # ftc_common.timebase.seconds
         if refs.shape[0] > 0:
@@ -94,8 +99,8 @@ def run_loop(
         fault = zero
         if armed and has_started(t, onset):
             fault = fault_acceleration(
-                shape, incipient, on, magnitude, frequency, phase, rates, t, onset, q, tau,
-                fault_limits,
+                shape, incipient, on, magnitude, frequency, phase, rates, t, onset, _get(q, 0),
+                tau, fault_limits,
             )  # fmt: skip
         _put(rec, k, Q, q)
         _put(rec, k, QD, qd)
@@ -116,12 +121,13 @@ def run_loop(
         _put(rec, k, Q_REF, ref[0])
         _put(rec, k, QD_REF, ref[1])
         _put(rec, k, QDD_REF, ref[2])
-        _put(rec, k, DELTA, true_uncertainty(q, qd, scale))
+        _put(rec, k, DELTA, true_uncertainty(delta, model, q, qd, scale, work, mwork))
         if not diverged:
-            q, qd, _, _, diverged = plant_tick(
-                q, qd, tau, fault, h, substeps, scale, plant_limits, max_speed
-            )
-        y = measurement(q, noise_std, noise[k], resolution)
+            diverged = plant_tick(
+                model, q, qd, tau, fault, h, substeps, scale, plant_limits, max_speed, applied,
+                clipped, work, mwork,
+            )  # fmt: skip
+        y = _get(measurement(y_now, q, noise_std, noise[k], resolution), 0)
         observer_step(
             cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
             y, tau, ((k + 1) * tick_ns) * 1e-9, False, zero, out,
@@ -150,8 +156,8 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
     p = plant.params
     q, qd, diverged = run_loop(
         n, tick_ns, rec,
-        plant.q, plant.qd, plant._h, plant._n, plant._scale, plant._limits, float(p.max_speed),
-        plant.noise_std, noise, plant.resolution,
+        plant.model, plant._q.copy(), plant._qd.copy(), plant._h, plant._n, plant._scale,
+        plant._limits, float(p.max_speed), plant.noise_std, noise, plant._res,
         armed, onset, *spec_args, injector.torque_limits,
         *observer.kernel_args(), observer.out,
         controller._use_nn, controller._use_fault, controller._kp, controller._kv,

@@ -201,6 +201,7 @@ def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
     rec = np.empty((n, cl.COLUMNS))
     est = observer.estimate()
     scale = plant.params.uncertainty_scale
+    delta, work = np.empty(plant.n), ps.plant_work(plant.n)
     for k in range(n):
         t = seconds(k * dt_ns)
         tau = ctrl.torque(t, y, est)
@@ -224,7 +225,7 @@ def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
             (cl.Q_REF, ctrl.reference[0]),
             (cl.QD_REF, ctrl.reference[1]),
             (cl.QDD_REF, ctrl.reference[2]),
-            (cl.DELTA, cl.true_uncertainty(plant.q, plant.qd, scale)),
+            (cl.DELTA, cl.true_uncertainty(delta, plant.model, plant._q, plant._qd, scale, *work)),
         ):
             row[off : off + 3] = v
         row[cl.LEARNING] = est.learning
@@ -248,12 +249,17 @@ class OracleObserver:
     def __init__(self, pipeline, plant):
         self._pipeline, self._plant = pipeline, plant
         self.diag = pipeline.diag
+        self._delta, self._work = np.empty(plant.n), ps.plant_work(plant.n)
 
     def _exact(self, est):
         p = self._plant
-        delta = closed_loop.true_uncertainty(p.q, p.qd, p.params.uncertainty_scale)
+        delta = closed_loop.true_uncertainty(
+            self._delta, p.model, p._q, p._qd, p.params.uncertainty_scale, *self._work
+        )
         return dataclasses.replace(
-            est, x2_hat=tuple(float(v) for v in p.qd), delta_hat=tuple(delta)
+            est,
+            x2_hat=tuple(float(v) for v in p.qd),
+            delta_hat=tuple(float(v) for v in delta),
         )
 
     def reset(self, y):

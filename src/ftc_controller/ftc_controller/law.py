@@ -359,7 +359,7 @@ def computed_torque(use_nn, use_fault, kp, kv, limits, ref, y, x2, dh, fh):
     mv = mass_times(m, (v0, v1, v2))
     raw = (mv[0] + h[0], mv[1] + h[1], mv[2] + h[2])
     tau, sat = saturate(raw, limits)
-    return tau, raw, sat
+    return (tau[0], tau[1], tau[2]), raw, (sat[0], sat[1], sat[2])
 
 
 class FTCController:
@@ -522,8 +522,9 @@ class SafeHold:
             float(g[i] + self._kp[i] * (self.q_hold[i] - y[i]) - self._kd[i] * self.velocity[i])
             for i in range(3)
         )
-        tau, self.saturated = saturate(raw, self._limits)
-        return tau
+        tau, sat = saturate(raw, self._limits)
+        self.saturated = tuple(bool(x) for x in sat)
+        return tuple(float(x) for x in tau)
 
 
 def warm_up(params: ControllerParams | None = None) -> None:

@@ -1,5 +1,6 @@
-"""Actuator limits of the PUMA 560's first three joints."""
+"""Actuator limits: the PUMA 560's first three joints, and the torque clipping of any arm."""
 
+import numpy as np
 from numba import njit
 
 #: Peak joint torques of the PUMA 560, joints 1-3 (N*m), as commonly quoted after
@@ -15,13 +16,23 @@ MIN_INERTIA_EIGENVALUE = 1.08
 
 
 @njit(cache=True)
+def saturate_into(out, flags, tau, limits):
+    """``tau`` clipped to the symmetric ``limits`` (N*m) into ``out``, per-joint clipped flags
+    into ``flags`` (bool), n joints (arrays, or a tuple ``tau``): the one clipping of the
+    controller, the plant and the loss-of-effectiveness fault.  Returns (out, flags)."""
+    for i in range(len(tau)):
+        c = min(max(tau[i], -limits[i]), limits[i])
+        out[i] = c
+        flags[i] = c != tau[i]
+    return out, flags
+
+
+@njit(cache=True)
 def saturate(tau, limits):
-    """(tau clipped to the symmetric ``limits``, per-joint clipped flags), N*m, 3-tuples: the
-    one clipping of the controller, the plant and the loss-of-effectiveness fault."""
-    c0 = min(max(tau[0], -limits[0]), limits[0])
-    c1 = min(max(tau[1], -limits[1]), limits[1])
-    c2 = min(max(tau[2], -limits[2]), limits[2])
-    return (c0, c1, c2), (c0 != tau[0], c1 != tau[1], c2 != tau[2])
+    """(tau clipped to the symmetric ``limits``, per-joint clipped flags), N*m: new arrays of
+    n (:func:`saturate_into`)."""
+    n = len(tau)
+    return saturate_into(np.empty(n), np.empty(n, dtype=np.bool_), tau, limits)
 
 
 def torque_acceleration_bound(torque) -> float:

@@ -1,4 +1,5 @@
-"""Joint position sensors of a PUMA 560-class arm: encoder resolution and noise (ROS-free).
+"""Joint position sensors of an arm (a PUMA 560-class preset): encoder resolution and noise
+(ROS-free), per joint of any arm.
 
 A PUMA 560 measures each joint with an incremental encoder on the motor shaft, read in
 quadrature, behind the joint's gear train.  One count is a joint angle of::
@@ -35,7 +36,7 @@ SENSOR_PRESET_NAMES = tuple(SENSOR_PRESETS)
 def encoder_resolution(counts_per_rev: float, gear_ratio) -> tuple:
     """Joint angle of one count per joint (rad): 2 pi / (counts_per_rev * N_i); 0 = none."""
     if counts_per_rev <= 0.0:
-        return (0.0, 0.0, 0.0)
+        return (0.0,) * len(gear_ratio)
     return tuple(2.0 * math.pi / (counts_per_rev * float(n)) for n in gear_ratio)
 
 
@@ -45,21 +46,34 @@ def resolve_sensor(
     counts_per_rev: float = 0.0,
     gear_ratio=(1.0, 1.0, 1.0),
     noise_std: float = 0.0,
+    joints: int | None = None,
 ):
-    """(resolution per joint (rad), noise std (rad)) of a sensor setting.
+    """(resolution per joint (rad), noise std (rad)) of a sensor setting, for ``joints``
+    joints (default: one per ``gear_ratio`` entry).
 
-    A preset other than ``none`` fixes both; otherwise ``counts_per_rev`` > 0 with
-    ``gear_ratio`` gives the resolution, else ``quantization`` (rad, all joints).
+    A preset other than ``none`` fixes both (a preset is made for its arm's joint count:
+    another is refused); otherwise ``counts_per_rev`` > 0 with ``gear_ratio`` gives the
+    resolution, else ``quantization`` (rad, all joints).
     """
     if preset not in SENSOR_PRESETS:
         raise ValueError(f"sensor preset must be one of {SENSOR_PRESET_NAMES}, got {preset!r}")
+    n = len(gear_ratio) if joints is None else int(joints)
     if preset != "none":
         p = SENSOR_PRESETS[preset]
+        if len(p["gear_ratio"]) != n:
+            raise ValueError(
+                f"sensor_preset {preset} has {len(p['gear_ratio'])} joints (the PUMA 560's "
+                f"joints 1-3), the robot has {n}"
+            )
         return encoder_resolution(p["counts_per_rev"], p["gear_ratio"]), float(p["noise_std"])
     if counts_per_rev > 0.0:
+        if len(gear_ratio) != n:
+            raise ValueError(
+                f"encoder_gear_ratio must have {n} values (one per joint), got {len(gear_ratio)}"
+            )
         return encoder_resolution(counts_per_rev, gear_ratio), float(noise_std)
     q = float(quantization)
-    return (q, q, q), float(noise_std)
+    return (q,) * n, float(noise_std)
 
 
 def measurement_error_std(resolution, noise_std: float) -> tuple:

@@ -29,9 +29,10 @@ step), and held over the substep's four RK4 stages: a second-order rule for that
 RK4 evaluates it at every stage (measured: :func:`main`).  It costs one numpy expression per
 substep, about 5 µs from Python (``bench/mujoco_costs.py``).
 
-The measurement is the built-in plant's (:func:`puma_sim.plant.measurement`, three joints at a
-time).  ``import mujoco`` happens in :func:`mujoco_module`, on the first model built; a
-version other than :data:`MUJOCO_VERSION` is refused there with one line.
+The measurement is the built-in plant's (:func:`puma_sim.plant.measurement`, per joint).
+``PumaPlant`` with ``plant: mujoco`` builds this plant on the URDF of its ``robot``.
+``import mujoco`` happens in :func:`mujoco_module`, on the first model built; a version
+other than :data:`MUJOCO_VERSION` is refused there with one line.
 """
 
 from __future__ import annotations
@@ -273,23 +274,16 @@ def _per_joint_any(name, value, n) -> np.ndarray:
 
 
 def measure_n(q, noise_std, draws, resolution) -> tuple:
-    """:func:`puma_sim.plant.measurement` for n joints, three at a time (it is per joint)."""
-    n = len(q)
-    pad = -n % 3
-    qq = np.concatenate([np.asarray(q, dtype=float), np.zeros(pad)])
-    zz = np.concatenate([np.asarray(draws, dtype=float), np.zeros(pad)])
-    rr = np.concatenate([np.asarray(resolution, dtype=float), np.zeros(pad)])
-    out = []
-    for i in range(0, n + pad, 3):
-        out.extend(
-            measurement(
-                (qq[i], qq[i + 1], qq[i + 2]),
-                float(noise_std),
-                zz[i : i + 3],
-                (rr[i], rr[i + 1], rr[i + 2]),
-            )
-        )
-    return tuple(float(x) for x in out[:n])
+    """:func:`puma_sim.plant.measurement` of n joints, as a tuple."""
+    q = np.asarray(q, dtype=float)
+    y = measurement(
+        np.empty(q.shape[0]),
+        q,
+        float(noise_std),
+        np.asarray(draws, dtype=float),
+        np.asarray(resolution, dtype=float),
+    )
+    return tuple(y.tolist())
 
 
 @njit(cache=True)
@@ -363,20 +357,28 @@ def agreement(robot, seconds=2.0, uncertainty_scale=0.0, fault=None, q0=None, fe
     return eq, ev
 
 
-def builtin_difference(seconds: float = 2.0, uncertainty_scale: float = 0.0, fault=(0.0,) * 3):
+def builtin_difference(
+    seconds: float = 2.0, uncertainty_scale: float = 0.0, fault=None, robot="puma560_3dof", q0=None
+):
     """Largest |q_mujoco - q_builtin| (rad), |qd ...| (rad/s) over ``seconds`` s: PumaPlant
-    with ``plant: builtin`` and ``plant: mujoco`` (defaults otherwise) under
-    :func:`test_torque` of puma560_3dof at q = 0 and the fault acceleration ``fault``."""
-    from puma_sim.plant import PlantParams, PumaPlant
+    with ``plant: builtin`` and ``plant: mujoco`` (defaults otherwise; the torque limits
+    the URDF's effort limits for a robot other than the PUMA preset) under
+    :func:`test_torque` of ``robot`` at ``q0`` (default zeros) and the fault acceleration
+    ``fault`` (default zero)."""
+    from puma_sim.plant import PumaPlant, params_from_values
 
-    a = PumaPlant(PlantParams(uncertainty_scale=uncertainty_scale))
-    b = PumaPlant(PlantParams(uncertainty_scale=uncertainty_scale, plant="mujoco"))
-    robot = b.engine.robot
+    r = load_robot(robot)
+    z = np.zeros(r.n) if q0 is None else np.asarray(q0, dtype=float)
+    values = {"robot": robot, "uncertainty_scale": float(uncertainty_scale), "q0": z.tolist()}
+    if r.closed_form != "akb":
+        values["torque_limits"] = r.effort_limit.tolist()
+    a = PumaPlant(params_from_values(values))
+    b = PumaPlant(params_from_values(dict(values, plant="mujoco")))
+    fault = np.zeros(r.n) if fault is None else fault
     eq = ev = 0.0
     for k in range(int(round(seconds * 1e3))):
-        z = np.zeros(3)
-        a.step(tuple(test_torque(robot, k * 1e-3, z, a.q, a.qd)), fault)
-        b.step(tuple(test_torque(robot, k * 1e-3, z, b.q, b.qd)), fault)
+        a.step(tuple(test_torque(r, k * 1e-3, z, a.q, a.qd)), fault)
+        b.step(tuple(test_torque(r, k * 1e-3, z, b.q, b.qd)), fault)
         eq = max(eq, float(np.max(np.abs(np.subtract(a.q, b.q)))))
         ev = max(ev, float(np.max(np.abs(np.subtract(a.qd, b.qd)))))
     return eq, ev

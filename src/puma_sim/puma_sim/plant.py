@@ -1,4 +1,4 @@
-"""The paper's plant: PUMA 560 joints 1-3 with uncertainty and an additive fault.
+"""The paper's plant: a serial arm of n joints with uncertainty and an additive fault.
 
 Van & Kang (ICIC 2013), eq. 1 and 3::
 
@@ -10,13 +10,19 @@ acceleration per joint (rad/s^2), computed by the fault injector.  Torque and
 fault are held constant over a graph tick (zero-order hold) and the state is
 integrated with fixed-step RK4 at an internal step finer than the tick.
 
+The arm is the ``robot`` parameter's (``arm_model.dynamics.load``): the paper's PUMA 560
+joints 1-3 (``puma560_3dof``, the AKB closed form) by default, any arm_model robot
+otherwise (CRBA/RNEA); every compiled function here takes that model and numpy arrays of
+length n, and writes into work arrays (:func:`plant_work`) allocated once.
+
 Eq. 27 as printed lost the dots of its derivatives.  Friction is a velocity term,
 so this implementation reads it as::
 
     Delta'(q, qd) = [qd1 + sin(3 q1), 1.1 qd2 + 0.8 sin(2 q2), 0.8 qd3 + 1.1 sin(q3)]  (N*m)
 
-viscous friction plus a position-dependent disturbance.  ``uncertainty_scale``
-multiplies it (1 = the paper, 0 = the nominal model).
+viscous friction plus a position-dependent disturbance (for another robot: the same form
+with its sidecar's ``uncertainty`` block).  ``uncertainty_scale`` multiplies it (1 = the
+paper, 0 = the nominal model).
 """
 
 from __future__ import annotations
@@ -27,120 +33,183 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from arm_model import dynamics as dyn
+from arm_model.dynamics import (
+    mass_and_bias_into,
+    mass_matrix_into,
+    solve_into,
+    uncertainty_torque_into,
+)
 from ftc_common.lockstep import WAIT_REPORT_AFTER
-from ftc_common.parameters import NODE_ONLY, Param, build, period
-from puma560_model import akb_model
-from puma560_model.akb_model import N_JOINTS, mass_and_bias, solve_inertia
+from ftc_common.parameters import JOINTS, NODE_ONLY, ROBOT, Param, build, period
 from puma560_model.jit import refresh
-from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate
+from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate_into
 from puma560_model.sensors import SENSOR_PRESET_NAMES, resolve_sensor
 
+# Rows of the plant's vector work array (plant_work): RK4 stage accelerations and
+# velocities, the stage position, the bias and uncertainty torques, the right-hand side of
+# the solve, and the state at the tick's start (kept for a diverged step).
+_A1, _A2, _A3, _A4, _B1, _B2, _B3, _QS, _H, _D, _RHS, _Q0, _V0 = range(13)
+_ROWS = 13
+
+
+def plant_work(n: int):
+    """The work arrays of the compiled functions below for n joints: (vector rows, n) and
+    (2, n, n) (the mass matrix and its Cholesky factor)."""
+    return np.zeros((_ROWS, n)), np.zeros((2, n, n))
+
+
+def joints_of(model) -> int:
+    """n, the joint count of an ``arm_model.dynamics`` model."""
+    return int(model.chain.mass.shape[0])
+
+
+def uncertainty_torque(q, qd, scale: float = 1.0, model=None) -> np.ndarray:
+    """Delta'(q, qd) of eq. 27 (N*m) times ``scale``, per joint (``model``: the arm's
+    ``arm_model.dynamics`` model, default the paper's puma560_3dof)."""
+    model = dyn.load() if model is None else model
+    q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    return uncertainty_torque_into(np.empty(q.shape[0]), model, q, qd, float(scale))
+
 
 @njit(cache=True)
-def uncertainty_torque(q, qd, scale=1.0):
-    """Delta'(q, qd) of eq. 27 (N*m) times ``scale``, as a 3-tuple."""
-    return (
-        scale * (qd[0] + math.sin(3.0 * q[0])),
-        scale * (1.1 * qd[1] + 0.8 * math.sin(2.0 * q[1])),
-        scale * (0.8 * qd[2] + 1.1 * math.sin(q[2])),
-    )
+def uncertainty_acceleration_into(out, model, q, qd, scale, work, mwork):
+    """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) in rad/s^2 (paper eq. 3) into ``out``."""
+    m = mwork[0]
+    d = work[_D]
+    mass_matrix_into(m, model, q)
+    uncertainty_torque_into(d, model, q, qd, scale)
+    solve_into(out, m, d, mwork[1])
+    for i in range(q.shape[0]):
+        out[i] = -out[i]
+    return out
 
 
-def uncertainty_acceleration(q, qd, scale: float = 1.0) -> np.ndarray:
+def uncertainty_acceleration(q, qd, scale: float = 1.0, model=None) -> np.ndarray:
     """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) in rad/s^2 (paper eq. 3): what the NN learns."""
-    m, _ = mass_and_bias(q, qd)
-    d = uncertainty_torque(q, qd, scale)
-    return -np.array(solve_inertia(m, d))
+    model = dyn.load() if model is None else model
+    q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+    n = q.shape[0]
+    return uncertainty_acceleration_into(np.empty(n), model, q, qd, float(scale), *plant_work(n))
 
 
 @njit(cache=True)
-def true_acceleration(q, qd, tau, fault, scale):
-    """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)."""
-    m, h = mass_and_bias(q, qd)
-    d = uncertainty_torque(q, qd, scale)
-    a = solve_inertia(m, (tau[0] - h[0] - d[0], tau[1] - h[1] - d[1], tau[2] - h[2] - d[2]))
-    return a[0] + fault[0], a[1] + fault[1], a[2] + fault[2]
+def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork):
+    """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)
+    into ``out`` (not a row of ``work`` other than the RK4 stages')."""
+    m, h, d, b = mwork[0], work[_H], work[_D], work[_RHS]
+    mass_and_bias_into(m, h, model, q, qd)
+    uncertainty_torque_into(d, model, q, qd, scale)
+    n = q.shape[0]
+    for i in range(n):
+        b[i] = tau[i] - h[i] - d[i]
+    solve_into(out, m, b, mwork[1])
+    for i in range(n):
+        out[i] = out[i] + fault[i]
+    return out
 
 
 @njit(cache=True)
-def rk4_tick(q, qd, tau, fault, h, n, scale):
-    """``n`` fixed RK4 steps of ``h`` s with ``tau`` and ``fault`` held: the state one tick later.
-
-    Unrolled over the three joints (tuples in, tuples out), so the same source is fast
-    compiled and still readable as the textbook RK4.
-    """
-    q1, q2, q3 = q
-    v1, v2, v3 = qd
+def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork):
+    """``substeps`` fixed RK4 steps of ``h`` s with ``tau`` and ``fault`` held: ``q`` and
+    ``qd`` (arrays of n) advanced in place to the state one tick later.  The textbook RK4,
+    per joint in the order of the operations of the paper preset's unrolled code."""
+    n = q.shape[0]
+    a1, a2, a3, a4 = work[_A1], work[_A2], work[_A3], work[_A4]
+    b1, b2, b3, qs = work[_B1], work[_B2], work[_B3], work[_QS]
     hh, h6 = 0.5 * h, h / 6.0
-    for _ in range(n):
-        a1 = true_acceleration((q1, q2, q3), (v1, v2, v3), tau, fault, scale)
-        b1 = (v1 + hh * a1[0], v2 + hh * a1[1], v3 + hh * a1[2])
-        a2 = true_acceleration((q1 + hh * v1, q2 + hh * v2, q3 + hh * v3), b1, tau, fault, scale)
-        b2 = (v1 + hh * a2[0], v2 + hh * a2[1], v3 + hh * a2[2])
-        a3 = true_acceleration(
-            (q1 + hh * b1[0], q2 + hh * b1[1], q3 + hh * b1[2]), b2, tau, fault, scale
-        )
-        b3 = (v1 + h * a3[0], v2 + h * a3[1], v3 + h * a3[2])
-        a4 = true_acceleration(
-            (q1 + h * b2[0], q2 + h * b2[1], q3 + h * b2[2]), b3, tau, fault, scale
-        )
-        q1 += h6 * (v1 + 2.0 * (b1[0] + b2[0]) + b3[0])
-        q2 += h6 * (v2 + 2.0 * (b1[1] + b2[1]) + b3[1])
-        q3 += h6 * (v3 + 2.0 * (b1[2] + b2[2]) + b3[2])
-        v1 += h6 * (a1[0] + 2.0 * (a2[0] + a3[0]) + a4[0])
-        v2 += h6 * (a1[1] + 2.0 * (a2[1] + a3[1]) + a4[1])
-        v3 += h6 * (a1[2] + 2.0 * (a2[2] + a3[2]) + a4[2])
-    return (q1, q2, q3), (v1, v2, v3)
+    for _ in range(substeps):
+        true_acceleration(a1, model, q, qd, tau, fault, scale, work, mwork)
+        for i in range(n):
+            b1[i] = qd[i] + hh * a1[i]
+            qs[i] = q[i] + hh * qd[i]
+        true_acceleration(a2, model, qs, b1, tau, fault, scale, work, mwork)
+        for i in range(n):
+            b2[i] = qd[i] + hh * a2[i]
+            qs[i] = q[i] + hh * b1[i]
+        true_acceleration(a3, model, qs, b2, tau, fault, scale, work, mwork)
+        for i in range(n):
+            b3[i] = qd[i] + h * a3[i]
+            qs[i] = q[i] + h * b2[i]
+        true_acceleration(a4, model, qs, b3, tau, fault, scale, work, mwork)
+        for i in range(n):
+            q[i] += h6 * (qd[i] + 2.0 * (b1[i] + b2[i]) + b3[i])
+            qd[i] += h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i])
+    return q, qd
 
 
 @njit(cache=True)
-def plant_tick(q, qd, tau, fault, h, n, scale, torque_limits, max_speed):
-    """One graph tick of :class:`PumaPlant`: the command clipped to ``torque_limits`` (N*m),
-    :func:`rk4_tick`, and the divergence check (a non-finite state or a speed above
-    ``max_speed`` rad/s).  Returns (q, qd, tau applied, clipped flags, diverged); a diverged
-    step returns the state it started from."""
-    applied, sat = saturate(tau, torque_limits)
-    q1, qd1 = rk4_tick(q, qd, applied, fault, h, n, scale)
+def plant_tick(
+    model, q, qd, tau, fault, h, substeps, scale, torque_limits, max_speed, applied, sat,
+    work, mwork,
+):  # fmt: skip
+    """One graph tick of :class:`PumaPlant`: the command clipped to ``torque_limits`` (N*m)
+    into ``applied`` (clipped flags into ``sat``), :func:`rk4_tick` on ``q``, ``qd`` in
+    place, and the divergence check over all n joints (a non-finite state or a speed above
+    ``max_speed`` rad/s).  Returns True if the step diverged; it then leaves the state it
+    started from."""
+    n = q.shape[0]
+    saturate_into(applied, sat, tau, torque_limits)
+    q0, v0 = work[_Q0], work[_V0]
+    for i in range(n):
+        q0[i], v0[i] = q[i], qd[i]
+    rk4_tick(model, q, qd, applied, fault, h, substeps, scale, work, mwork)
     ok = True
-    for x in (q1[0], q1[1], q1[2], qd1[0], qd1[1], qd1[2]):
-        if not math.isfinite(x):
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
             ok = False
-    if ok and max(abs(qd1[0]), abs(qd1[1]), abs(qd1[2])) <= max_speed:
-        return q1, qd1, applied, sat, False
-    return q, qd, applied, sat, True
+    if ok:
+        for i in range(n):
+            if abs(qd[i]) > max_speed:
+                ok = False
+    if ok:
+        return False
+    for i in range(n):
+        q[i], qd[i] = q0[i], v0[i]
+    return True
 
 
 @njit(cache=True)
-def measurement(q, noise_std, n, resolution):
-    """y = r round((q + sigma n) / r) per joint (rad): noise ``noise_std`` times the standard
-    normal draws ``n``, then the encoder ``resolution`` r (none where r = 0; ties to even)."""
-    y0, y1, y2 = q
-    if noise_std > 0.0:
-        y0, y1, y2 = y0 + noise_std * n[0], y1 + noise_std * n[1], y2 + noise_std * n[2]
-    r = resolution
-    if r[0] > 0.0:
-        y0 = np.rint(y0 / r[0]) * r[0]
-    if r[1] > 0.0:
-        y1 = np.rint(y1 / r[1]) * r[1]
-    if r[2] > 0.0:
-        y2 = np.rint(y2 / r[2]) * r[2]
-    return y0, y1, y2
+def measurement(y, q, noise_std, draws, resolution):
+    """y = r round((q + sigma n) / r) per joint (rad) into ``y``: noise ``noise_std`` times
+    the standard normal ``draws`` n, then the encoder ``resolution`` r (none where r = 0;
+    ties to even)."""
+    for i in range(q.shape[0]):
+        v = q[i]
+        if noise_std > 0.0:
+            v = v + noise_std * draws[i]
+        r = resolution[i]
+        if r > 0.0:
+            v = np.rint(v / r) * r
+        y[i] = v
+    return y
 
 
-def warm_up() -> None:
-    """:func:`puma560_model.akb_model.warm_up` and the plant's compiled step, before tick 0."""
-    akb_model.warm_up()
-    z = (0.0, 0.0, 0.0)
-    rk4_tick(z, z, z, z, 1e-4, 1, 1.0)
-    true_acceleration(z, z, z, z, 1.0)
-    plant_tick(z, z, z, z, 1e-4, 1, 1.0, (1.0, 1.0, 1.0), 1.0)
-    measurement(z, 1.0, _NO_NOISE, (1.0, 1.0, 1.0))
+def warm_up(robot: str = "puma560_3dof") -> None:
+    """The model's and the plant's compiled step (numba's cache) for ``robot``, before
+    tick 0."""
+    model = dyn.load(robot)
+    dyn.warm_up(model)
+    n = joints_of(model)
+    z, one = np.zeros(n), np.ones(n)
+    work = plant_work(n)
+    true_acceleration(np.empty(n), model, z, z, z, z, 1.0, *work)
+    rk4_tick(model, z.copy(), z.copy(), z, z, 1e-4, 1, 1.0, *work)
+    plant_tick(
+        model, z.copy(), z.copy(), z, z, 1e-4, 1, 1.0, one, 1.0, np.empty(n),
+        np.empty(n, dtype=np.bool_), *work,
+    )  # fmt: skip
+    measurement(np.empty(n), z, 1.0, z, one)
+    uncertainty_acceleration_into(np.empty(n), model, z, z, 1.0, *work)
 
 
 @dataclass
 class PlantParams:
-    """Parameters of :class:`PumaPlant` (units in the names' docs)."""
+    """Parameters of :class:`PumaPlant` (units in the names' docs; per-joint tuples have one
+    value per joint of ``robot``)."""
 
+    #: The arm (an arm_model robot name or path; puma560_3dof = the paper's PUMA 560 joints 1-3).
+    robot: str = "puma560_3dof"
     #: Graph tick, the zero-order-hold period of torque and fault (s).
     tick: float = 1e-3
     #: Internal RK4 step (s); ``tick`` must be an integer multiple of it.
@@ -168,10 +237,10 @@ class PlantParams:
     noise_seed: int = 0
     #: A joint speed beyond this (rad/s) counts as divergence: the plant stops integrating.
     max_speed: float = 100.0
-    #: The physics: ``builtin`` (this module's AKB closed form and RK4) or ``mujoco``
-    #: (:mod:`puma_sim.mujoco_plant`, the arm_model robot ``puma560_3dof`` in MuJoCo).
+    #: The physics: ``builtin`` (this module's model of ``robot`` and RK4) or ``mujoco``
+    #: (:mod:`puma_sim.mujoco_plant`, MuJoCo on the URDF of ``robot``).
     plant: str = "builtin"
-    #: MuJoCo plant only, per joint: extra armature (kg*m^2, added to AKB's motor inertias),
+    #: MuJoCo plant only, per joint: extra armature (kg*m^2, added to the robot's),
     #: viscous damping (N*m*s/rad), Coulomb friction as frictionloss (N*m); 0 = off.
     mujoco_armature: tuple = (0.0, 0.0, 0.0)
     mujoco_damping: tuple = (0.0, 0.0, 0.0)
@@ -183,6 +252,18 @@ class PlantParams:
     def substeps(self) -> int:
         return int(round(self.tick / self.internal_step))
 
+    def model(self):
+        """The ``arm_model.dynamics`` model of ``robot`` (ValueError naming ``robot`` if it
+        cannot be loaded)."""
+        from arm_model.urdf import RobotDescriptionError
+
+        if not isinstance(self.robot, str) or not self.robot:
+            raise ValueError(f"robot must be a robot name or path, got {self.robot!r}")
+        try:
+            return dyn.load(self.robot)
+        except RobotDescriptionError as err:
+            raise ValueError(f"robot {self.robot!r}: {err}") from None
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first parameter that is out of range."""
 
@@ -190,6 +271,7 @@ class PlantParams:
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
 
+        n = joints_of(self.model())
         finite_pos("tick", self.tick)
         finite_pos("internal_step", self.internal_step)
         if self.internal_step > self.tick:
@@ -203,8 +285,11 @@ class PlantParams:
             raise ValueError("uncertainty_scale must be finite and >= 0")
         for name in ("torque_limits", "q0", "qd0"):
             v = getattr(self, name)
-            if len(v) != N_JOINTS or not all(math.isfinite(x) for x in v):
-                raise ValueError(f"{name} must be {N_JOINTS} finite numbers, got {list(v)!r}")
+            if len(v) != n or not all(math.isfinite(x) for x in v):
+                raise ValueError(
+                    f"{name} must be {n} finite numbers (one per joint of {self.robot}), "
+                    f"got {list(v)!r}"
+                )
         if not all(x > 0.0 for x in self.torque_limits):
             raise ValueError("torque_limits must all be > 0")
         for name in ("noise_std", "quantization"):
@@ -220,14 +305,15 @@ class PlantParams:
         if not (math.isfinite(self.encoder_counts_per_rev) and self.encoder_counts_per_rev >= 0):
             raise ValueError("encoder_counts_per_rev must be finite and >= 0")
         g = self.encoder_gear_ratio
-        if len(g) != N_JOINTS or not all(math.isfinite(x) and x > 0.0 for x in g):
-            raise ValueError(f"encoder_gear_ratio must be {N_JOINTS} numbers > 0, got {list(g)!r}")
+        if len(g) != n or not all(math.isfinite(x) and x > 0.0 for x in g):
+            raise ValueError(f"encoder_gear_ratio must be {n} numbers > 0, got {list(g)!r}")
         if self.plant not in PLANTS:
             raise ValueError(f"plant must be one of {', '.join(PLANTS)}, got {self.plant!r}")
         for name in ("mujoco_armature", "mujoco_damping", "mujoco_frictionloss"):
             v = getattr(self, name)
-            if len(v) != N_JOINTS or not all(math.isfinite(x) and x >= 0.0 for x in v):
-                raise ValueError(f"{name} must be {N_JOINTS} finite numbers >= 0, got {list(v)!r}")
+            if len(v) != n or not all(math.isfinite(x) and x >= 0.0 for x in v):
+                raise ValueError(f"{name} must be {n} finite numbers >= 0, got {list(v)!r}")
+        self.sensor()  # a preset made for another arm is refused
 
     def sensor(self):
         """(resolution per joint (rad), noise std (rad)) of the position sensor."""
@@ -237,22 +323,22 @@ class PlantParams:
             self.encoder_counts_per_rev,
             self.encoder_gear_ratio,
             self.noise_std,
+            joints=joints_of(self.model()),
         )
 
 
-_NO_NOISE = np.zeros(3)
 #: Choices of ``PlantParams.plant``.
 PLANTS = ("builtin", "mujoco")
 
 
 def mujoco_engine(p: PlantParams):
-    """The :class:`puma_sim.mujoco_plant.MujocoPlant` of ``p`` (``plant: mujoco``): the robot
-    ``puma560_3dof``, the eq. 27 uncertainty times ``uncertainty_scale`` (its sidecar block),
+    """The :class:`puma_sim.mujoco_plant.MujocoPlant` of ``p`` (``plant: mujoco``): the URDF
+    of ``p.robot``, the uncertainty (its sidecar block) times ``uncertainty_scale``,
     ``torque_limits``, the start state and the extra terms.  Imports MuJoCo (only here)."""
     from puma_sim.mujoco_plant import MujocoPlant
 
     return MujocoPlant(
-        "puma560_3dof",
+        p.robot,
         internal_step=p.internal_step,
         substeps=p.substeps,
         torque_limits=p.torque_limits,
@@ -270,6 +356,9 @@ def mujoco_engine(p: PlantParams):
 class PumaPlant:
     """Fixed-step simulation of the paper's plant, advanced one graph tick at a time.
 
+    The state lives in numpy arrays of n (the robot's joints); ``q``, ``qd``,
+    ``applied_torque``, ``saturated`` and :meth:`measure` give tuples of n.
+
     >>> plant = PumaPlant(PlantParams(uncertainty_scale=0.0))
     >>> plant.step((0.0, 0.0, 0.0))          # torque in N*m; fault defaults to zero
     >>> round(plant.time, 6)
@@ -280,21 +369,62 @@ class PumaPlant:
         self.params = params or PlantParams()
         self.params.validate()
         p = self.params
+        self.model = p.model()
+        n = self.n = joints_of(self.model)
         self._h = p.internal_step
         self._n = p.substeps
         self._scale = p.uncertainty_scale
-        self._limits = tuple(float(x) for x in p.torque_limits)
-        self.q = tuple(float(x) for x in p.q0)
-        self.qd = tuple(float(x) for x in p.qd0)
+        self._limits = np.array(p.torque_limits, dtype=float)
+        self._q = np.array(p.q0, dtype=float)
+        self._qd = np.array(p.qd0, dtype=float)
+        self._tau, self._fault = np.zeros(n), np.zeros(n)
+        self._applied = np.zeros(n)
+        self._sat = np.zeros(n, dtype=np.bool_)
+        self._y = np.zeros(n)
+        self._work = plant_work(n)
+        self._no_noise = np.zeros(n)
         self.k = 0  # graph ticks taken
-        self.applied_torque = (0.0, 0.0, 0.0)
-        self.saturated = (False, False, False)
         self.diverged = False
         self._rng = np.random.default_rng(p.noise_seed)
         res, sd = p.sensor()
         self.resolution, self.noise_std = tuple(float(r) for r in res), float(sd)
+        self._res = np.array(self.resolution)
         # plant: mujoco: MuJoCo integrates (step), the rest (measurement, state) is this class's.
         self.engine = mujoco_engine(p) if p.plant == "mujoco" else None
+
+    def _per_joint(self, name, v, out):
+        if len(v) != self.n:
+            raise ValueError(f"{name} must have {self.n} values (one per joint), got {len(v)}")
+        out[:] = v
+        return out
+
+    @property
+    def q(self) -> tuple:
+        """Joint positions (rad)."""
+        return tuple(self._q.tolist())
+
+    @q.setter
+    def q(self, v) -> None:
+        self._per_joint("q", v, self._q)
+
+    @property
+    def qd(self) -> tuple:
+        """Joint velocities (rad/s)."""
+        return tuple(self._qd.tolist())
+
+    @qd.setter
+    def qd(self, v) -> None:
+        self._per_joint("qd", v, self._qd)
+
+    @property
+    def applied_torque(self) -> tuple:
+        """The torque of the last tick after the limits (N*m)."""
+        return tuple(self._applied.tolist())
+
+    @property
+    def saturated(self) -> tuple:
+        """Per joint: the last tick's command was clipped."""
+        return tuple(bool(x) for x in self._sat)
 
     @property
     def time(self) -> float:
@@ -303,33 +433,45 @@ class PumaPlant:
 
     def saturate(self, tau):
         """Clip a torque command to the limits; return (clipped, which joints were clipped)."""
-        return saturate((float(tau[0]), float(tau[1]), float(tau[2])), self._limits)
+        t = self._per_joint("tau", tau, np.empty(self.n))
+        out, sat = np.empty(self.n), np.empty(self.n, dtype=np.bool_)
+        saturate_into(out, sat, t, self._limits)
+        return tuple(out.tolist()), tuple(bool(x) for x in sat)
 
     def acceleration(self, q, qd, tau, fault):
         """True joint acceleration (rad/s^2) at (q, qd) under torque ``tau`` and ``fault``
         (the built-in model's, whichever plant integrates)."""
-        return true_acceleration(q, qd, tau, fault, self._scale)
+        n = self.n
+        args = [
+            self._per_joint(name, v, np.empty(n))
+            for name, v in (("q", q), ("qd", qd), ("tau", tau), ("fault", fault))
+        ]
+        out = true_acceleration(np.empty(n), self.model, *args, self._scale, *self._work)
+        return tuple(out.tolist())
 
-    def step(self, tau, fault=(0.0, 0.0, 0.0)) -> None:
-        """Advance one graph tick with torque ``tau`` (N*m) and fault acceleration (rad/s^2)."""
-        tau = (float(tau[0]), float(tau[1]), float(tau[2]))
-        fault = (float(fault[0]), float(fault[1]), float(fault[2]))
-        if self.diverged:
-            self.applied_torque, self.saturated = self.saturate(tau)
-            self.k += 1
-            return
-        if self.engine is not None:
-            e = self.engine
-            e.step(tau, fault)
-            self.q, self.qd, self.diverged = e.q, e.qd, e.diverged
-            self.applied_torque, self.saturated = self.saturate(tau)
+    def step(self, tau, fault=None) -> None:
+        """Advance one graph tick with torque ``tau`` (N*m) and fault acceleration (rad/s^2),
+        n values each (fault None: zero)."""
+        tau = self._per_joint("tau", tau, self._tau)
+        if fault is None:
+            self._fault[:] = 0.0
+        else:
+            self._per_joint("fault", fault, self._fault)
+        fault = self._fault
+        if self.diverged or self.engine is not None:
+            saturate_into(self._applied, self._sat, tau, self._limits)
+            if self.engine is not None and not self.diverged:
+                e = self.engine
+                e.step(tau, fault)
+                self.q, self.qd, self.diverged = e.q, e.qd, e.diverged
             self.k += 1
             return
         # A diverged step keeps the last finite state rather than integrate garbage; the
         # node reports it.
-        self.q, self.qd, self.applied_torque, self.saturated, self.diverged = plant_tick(
-            self.q,
-            self.qd,
+        self.diverged = plant_tick(
+            self.model,
+            self._q,
+            self._qd,
             tau,
             fault,
             self._h,
@@ -337,6 +479,9 @@ class PumaPlant:
             self._scale,
             self._limits,
             float(self.params.max_speed),
+            self._applied,
+            self._sat,
+            *self._work,
         )
         self.k += 1
 
@@ -347,21 +492,22 @@ class PumaPlant:
         joint i (no rounding where r_i = 0).  Only /joint_states carries it; the ground
         truth is the exact state.
         """
-        n = self._rng.standard_normal(3) if self.noise_std > 0.0 else _NO_NOISE
-        return measurement(self.q, self.noise_std, n, self.resolution)
+        z = self._rng.standard_normal(self.n) if self.noise_std > 0.0 else self._no_noise
+        return tuple(measurement(self._y, self._q, self.noise_std, z, self._res).tolist())
 
     def noise_draws(self, count: int) -> np.ndarray:
-        """The standard normal draws of the next ``count`` :meth:`measure` calls (count x 3;
+        """The standard normal draws of the next ``count`` :meth:`measure` calls (count x n;
         zeros for a noise-free sensor), taken from the plant's generator as those calls
         would take them: for a loop that measures without calling :meth:`measure`."""
         if self.noise_std > 0.0:
-            return self._rng.standard_normal((count, 3))
-        return np.zeros((count, 3))
+            return self._rng.standard_normal((count, self.n))
+        return np.zeros((count, self.n))
 
 
 #: Parameters of the ``plant`` node (``ros2 param describe /puma_sim <name>``): the one
 #: source of :class:`PlantParams` (:func:`params_from_values`) and of the README's table.
 NODE_PARAMETERS = (
+    ROBOT,
     Param(
         "rate",
         1000.0,
@@ -392,10 +538,11 @@ NODE_PARAMETERS = (
     Param(
         "torque_limits",
         list(PUMA560_TORQUE_LIMITS),
-        "Symmetric torque limits per joint; commands beyond are saturated.",
+        "Symmetric torque limits per joint; commands beyond are saturated (the PUMA 560's "
+        "joints 1-3 by default: give them for another robot, e.g. its URDF effort limits).",
         1e-3,
         1e6,
-        length=N_JOINTS,
+        length=JOINTS,
         units="N·m",
     ),
     Param(
@@ -404,7 +551,7 @@ NODE_PARAMETERS = (
         "Initial joint positions.",
         -10.0,
         10.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad",
     ),
     Param(
@@ -413,7 +560,7 @@ NODE_PARAMETERS = (
         "Initial joint velocities.",
         -100.0,
         100.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad/s",
     ),
     Param(
@@ -439,7 +586,7 @@ NODE_PARAMETERS = (
         "Motor-to-joint gear ratio per joint, for encoder_counts_per_rev.",
         1e-3,
         1e6,
-        length=N_JOINTS,
+        length=JOINTS,
         units="1",
     ),
     Param(
@@ -477,18 +624,20 @@ NODE_PARAMETERS = (
     Param(
         "plant",
         "builtin",
-        "The physics: builtin (the AKB closed form, RK4 here) or mujoco (MuJoCo with the "
-        "arm_model robot puma560_3dof: RK4 at internal_step, the mujoco_* terms; the "
-        "headless compiled loop is not available, headless runs take the per-tick loop).",
+        "The physics: builtin (the robot's model, the AKB closed form for puma560_3dof, RK4 "
+        "here) or mujoco (MuJoCo on the robot's URDF: RK4 at internal_step, the mujoco_* "
+        "terms; the headless compiled loop is not available, headless runs take the "
+        "per-tick loop).",
         choices=PLANTS,
     ),
     Param(
         "mujoco_armature",
         [0.0, 0.0, 0.0],
-        "MuJoCo plant: extra armature per joint, added to AKB's motor inertias; 0 = off.",
+        "MuJoCo plant: extra armature per joint, added to the robot's (AKB's motor inertias "
+        "for the PUMA); 0 = off.",
         0.0,
         1e3,
-        length=N_JOINTS,
+        length=JOINTS,
         units="kg·m²",
     ),
     Param(
@@ -497,7 +646,7 @@ NODE_PARAMETERS = (
         "MuJoCo plant: viscous joint damping (on top of the uncertainty's); 0 = off.",
         0.0,
         1e4,
-        length=N_JOINTS,
+        length=JOINTS,
         units="N·m·s/rad",
     ),
     Param(
@@ -506,13 +655,14 @@ NODE_PARAMETERS = (
         "MuJoCo plant: Coulomb friction per joint as MuJoCo frictionloss (a constraint); 0 = off.",
         0.0,
         1e3,
-        length=N_JOINTS,
+        length=JOINTS,
         units="N·m",
     ),
     Param(
         "mujoco_joint_limits",
         False,
-        "MuJoCo plant: the URDF's joint position limits (±π rad) as limit constraints.",
+        "MuJoCo plant: the URDF's joint position limits (±π rad for the PUMA) as limit "
+        "constraints.",
     ),
     Param(
         "max_fault",

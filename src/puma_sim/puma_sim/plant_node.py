@@ -65,7 +65,7 @@ class PlantNode(Node):
         self.match_reports: dict[str, dict] = {}  # start node -> {topic: matched count}
         plant_params = params_from_values(v)
         self.plant = PumaPlant(plant_params)  # raises ValueError naming a bad parameter
-        warm_up()  # the compiled step, before the first tick
+        warm_up(plant_params.robot)  # the compiled step, before the first tick
         self.tick_ns = tick_ns(rate)
         self.max_torque = 1e6  # finite but absurd commands are refused, not clipped
 
