@@ -131,7 +131,9 @@ def simulate(
         tau = controller(t, y, est)
         phi = fault(t)
         # what the EOI of step k+1 reconstructs: Δ at the step's start, the fault over it
-        rec["delta"][k + 1] = uncertainty_acceleration(plant.q, plant.qd, pp.uncertainty_scale)
+        rec["delta"][k + 1] = uncertainty_acceleration(
+            plant.q, plant.qd, pp.uncertainty_scale, plant.model
+        )
         rec["phi"][k + 1] = phi
         plant.step(tau, phi)
         rec["tau"][k] = plant.applied_torque
