@@ -9,7 +9,8 @@ service, then calls ``~/inject`` (std_srvs/Trigger) and prints the answer::
     inject_fault --shape constant --joints 2 --magnitude 0 6 0 --profile incipient --rate 2
     inject_fault --clear
 
-A vector option takes one value per joint, or one value for all joints.  Exit code 0 when
+A vector option takes one value per joint of the injector's robot (its ``robot``
+parameter, asked first), or one value for all joints.  Exit code 0 when
 the injector accepted the request, 1 when it refused it (the reason names the field), 2
 when the injector could not be reached.
 
@@ -28,13 +29,15 @@ import math
 import sys
 
 import rclpy
-from rcl_interfaces.srv import SetParametersAtomically
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from fault_injector.faults import SHAPES
 from fault_injector.injector import FAULT_PARAMETERS
 from fault_injector.profiles import PROFILES
+from ftc_common.parameters import joint_default, robot_joints
 from ftc_ros import services
 
 VECTORS = {
@@ -83,7 +86,7 @@ def parse_args(argv=None):
     ap.add_argument("--timeout", type=float, default=5.0, help="s to wait for the node")
     ap.add_argument("--clear", action="store_true", help="clear the armed or active fault")
     ap.add_argument("--shape", choices=SHAPES, help="fault shape (default paper)")
-    ap.add_argument("--joints", type=int, nargs="+", help="faulty joints, 1-based (default all)")
+    ap.add_argument("--joints", type=int, nargs="+", help="faulty joints, 1-based (default 1 2 3)")
     ap.add_argument(
         "--magnitude",
         type=float,
@@ -104,9 +107,11 @@ def parse_args(argv=None):
     return args
 
 
-def requested_parameters(args) -> list:
-    """The full fault description: table defaults updated with the options given."""
-    values = {p.name: p.default for p in FAULT_PARAMETERS}
+def requested_parameters(args, n: int | None = None) -> list:
+    """The full fault description: table defaults (per-joint ones sized for an arm of ``n``
+    joints; None: the table's, the paper preset's) updated with the options given."""
+    values = {p.name: joint_default(p, n) for p in FAULT_PARAMETERS}
+    joints = n if n is not None else len(values["fault.magnitude"])
     if args.shape is not None:
         values["fault.shape"] = args.shape
     if args.profile is not None:
@@ -117,7 +122,7 @@ def requested_parameters(args) -> list:
         given = getattr(args, opt)
         if given is not None:
             # One value means every joint; other lengths go through for the node to refuse.
-            values[name] = given * 3 if len(given) == 1 else list(given)
+            values[name] = given * joints if len(given) == 1 else list(given)
     if args.onset != "now":
         try:
             values["fault.onset"] = float(args.onset)
@@ -132,11 +137,22 @@ def call(node, client, request, timeout: float):
     return services.call_service(node, client, request, timeout)
 
 
+def node_joints(node, base: str, timeout: float) -> int | None:
+    """The joint count of the injector's ``robot`` parameter (None if it has none)."""
+    client = node.create_client(GetParameters, base + "/get_parameters")
+    answer = call(node, client, GetParameters.Request(names=["robot"]), timeout)
+    value = answer.values[0] if answer.values else None
+    if value is None or value.type != ParameterType.PARAMETER_STRING:
+        return None
+    return robot_joints(value.string_value)
+
+
 def run(args, node) -> int:
     base = args.node.rstrip("/")
     if not args.clear:
+        n = node_joints(node, base, args.timeout)
         client = node.create_client(SetParametersAtomically, base + "/set_parameters_atomically")
-        req = SetParametersAtomically.Request(parameters=requested_parameters(args))
+        req = SetParametersAtomically.Request(parameters=requested_parameters(args, n))
         result = call(node, client, req, args.timeout).result
         if not result.successful:
             print(f"refused: {result.reason}")

@@ -14,18 +14,21 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from arm_model import dynamics as dyn
 from fault_injector.faults import (
+    DEFAULT_ROBOT,
     LOSS_OF_EFFECTIVENESS,
     MAGNITUDE_UNIT,
     SHAPES,
-    ZERO,
     FaultSpec,
     fault_acceleration,
+    min_inertia_eigenvalue,
 )
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
 from ftc_common.lockstep import WAIT_REPORT_AFTER
-from ftc_common.parameters import NODE_ONLY, Param, build
-from puma560_model.akb_model import N_JOINTS
+from ftc_common.parameters import JOINTS, NODE_ONLY, ROBOT, Param, build, joint_default
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 IDLE, ARMED, ACTIVE, CLEARED = "idle", "armed", "active", "cleared"
@@ -44,21 +47,35 @@ class FaultInjector:
     ((0.0, 6.0, 0.0), 'active')
     """
 
-    def __init__(self, torque_limits=PUMA560_TORQUE_LIMITS, max_fault: float = math.inf):
-        if len(torque_limits) != N_JOINTS or not all(
-            math.isfinite(x) and x > 0.0 for x in torque_limits
-        ):
+    def __init__(
+        self, torque_limits=None, max_fault: float = math.inf, robot: str = DEFAULT_ROBOT
+    ):
+        self.robot = robot
+        self.model = dyn.load(robot)
+        self.n = n = int(self.model.chain.mass.shape[0])
+        if torque_limits is None:
+            from arm_model.robot import load_robot
+
+            torque_limits = load_robot(robot).effort_limit
+        if len(torque_limits) != n or not all(math.isfinite(x) and x > 0.0 for x in torque_limits):
             raise ValueError(
-                f"torque_limits must be {N_JOINTS} finite numbers > 0, got {list(torque_limits)!r}"
+                f"torque_limits must be {n} finite numbers > 0 (one per joint of {robot}), "
+                f"got {list(torque_limits)!r}"
             )
         if not max_fault > 0.0:
             raise ValueError(f"max_fault must be > 0, got {max_fault!r}")
-        self.torque_limits = tuple(float(x) for x in torque_limits)
+        self.torque_limits = np.array([float(x) for x in torque_limits])
         self.max_fault = max_fault
+        if math.isfinite(max_fault):
+            min_inertia_eigenvalue(robot)  # computed once per robot, not on the first arm
         self.state = IDLE
         self.spec: FaultSpec | None = None
         self.onset: float | None = None  # resolved T_f (s)
         self.cleared_at: float | None = None  # s
+        # Per-tick work arrays: the fault, q, tau, M(q), its factor, the torque.
+        self.zero = (0.0,) * n
+        self._out, self._q, self._tau, self._rhs = (np.zeros(n) for _ in range(4))
+        self._mass, self._factor = np.zeros((n, n)), np.zeros((n, n))
 
     def arm(self, spec: FaultSpec, now: float) -> str:
         """Request ``spec`` at simulation time ``now`` (s); return a one-line summary.
@@ -67,7 +84,7 @@ class FaultInjector:
         activates it (it shows from the next tick).  Raises ValueError naming the field,
         with the current fault left exactly as it was.
         """
-        spec = spec.validate(self.max_fault, self.torque_limits)
+        spec = spec.validate(self.max_fault, self.torque_limits, self.robot)
         if spec.onset < 0.0:
             onset = now
         elif spec.onset < now - ONSET_TOLERANCE:
@@ -105,15 +122,23 @@ class FaultInjector:
         if self.state == ARMED and has_started(t, self.onset):
             self.state = ACTIVE
         if self.state != ACTIVE:
-            return ZERO
-        return fault_acceleration(
+            return self.zero
+        self._q[:] = q
+        self._tau[:] = tau
+        fault_acceleration(
+            self._out,
+            self.model,
             *self._kernel_args,
             float(t),
             self.onset,
-            (float(q[0]), float(q[1]), float(q[2])),
-            (float(tau[0]), float(tau[1]), float(tau[2])),
+            self._q,
+            self._tau,
             self.torque_limits,
+            self._mass,
+            self._factor,
+            self._rhs,
         )
+        return tuple(self._out.tolist())
 
     def summary(self) -> str:
         if self.spec is None:
@@ -151,6 +176,7 @@ class FaultInjector:
 #: Start-up parameters of the ``fault_injector`` node (read-only): the arguments of
 #: :class:`FaultInjector` and the start-up switch.
 NODE_PARAMETERS = (
+    ROBOT,
     Param(
         "torque_limits",
         list(PUMA560_TORQUE_LIMITS),
@@ -158,7 +184,7 @@ NODE_PARAMETERS = (
         "the loss of effectiveness applies to; must match the plant's torque_limits.",
         1e-3,
         1e6,
-        length=N_JOINTS,
+        length=JOINTS,
         units="N·m",
         field=NODE_ONLY,
     ),
@@ -190,9 +216,8 @@ FAULT_PARAMETERS = (
     Param(
         "fault.joints",
         list(_D.joints),
-        "Faulty joints (actuators), 1-based indices.",
+        "Faulty joints (actuators), 1-based indices, each in 1..n (the robot's joints).",
         1,
-        N_JOINTS,
         units="1",
         field="joints",
     ),
@@ -201,7 +226,7 @@ FAULT_PARAMETERS = (
         list(_D.magnitude),
         "Per joint: rad/s² (constant, sinusoid), "
         "N·m (torque_bias), fraction in [0, 1] (loss_of_effectiveness); unused by paper.",
-        length=N_JOINTS,
+        length=JOINTS,
         units="by shape",
         field="magnitude",
     ),
@@ -210,7 +235,7 @@ FAULT_PARAMETERS = (
         list(_D.frequency),
         "Sinusoid frequency per joint.",
         0.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="Hz",
         field="frequency",
     ),
@@ -218,7 +243,7 @@ FAULT_PARAMETERS = (
         "fault.phase",
         list(_D.phase),
         "Sinusoid phase per joint.",
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad",
         field="phase",
     ),
@@ -234,7 +259,7 @@ FAULT_PARAMETERS = (
         list(_D.evolution_rate),
         "Evolution rate phi_i of eq. 2 per joint, > 0 for incipient faults.",
         0.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="1/s",
         field="evolution_rate",
     ),
@@ -248,9 +273,13 @@ FAULT_PARAMETERS = (
 )
 
 
-def spec_from_values(values: dict) -> FaultSpec:
+def spec_from_values(values: dict, n: int | None = None) -> FaultSpec:
     """A FaultSpec from ``fault.*`` parameter values (other names are ignored; defaults for
-    what is missing), each value checked against :data:`FAULT_PARAMETERS`; the checks that
-    combine fields are :meth:`FaultSpec.validate`'s."""
+    what is missing, per-joint ones sized for an arm of ``n`` joints), each value checked
+    against :data:`FAULT_PARAMETERS`; the checks that combine fields, and those against the
+    robot, are :meth:`FaultSpec.validate`'s."""
     fault = {name: v for name, v in values.items() if name.startswith("fault.")}
+    for p in FAULT_PARAMETERS:
+        if p.name not in fault and p.length == JOINTS and n is not None:
+            fault[p.name] = joint_default(p, n)
     return build(FaultSpec, FAULT_PARAMETERS, fault)

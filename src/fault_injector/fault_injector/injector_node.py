@@ -30,7 +30,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from fault_injector.faults import ZERO, check_field
+from arm_model import dynamics as dyn
+from fault_injector.faults import check_field
 from fault_injector.faults import warm_up as faults_warm_up
 from fault_injector.injector import (
     ACTIVE,
@@ -41,9 +42,9 @@ from fault_injector.injector import (
     spec_from_values,
 )
 from ftc_common.lockstep import Horizon, StampGate, TickMatcher
+from ftc_common.parameters import joint_default
 from ftc_common.timebase import seconds
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
-from puma560_model import akb_model
 
 #: Unmatched stamps kept per input: enough for one input to run a few ticks ahead.
 PENDING = 100
@@ -59,20 +60,22 @@ class FaultInjectorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("fault_injector", **kwargs)
         v = params.declare_table(self, NODE_PARAMETERS)
-        self.core = FaultInjector(v["torque_limits"], v["max_fault"])
-        akb_model.warm_up()  # the compiled model (loss of effectiveness), before the first tick
-        faults_warm_up()  # the compiled fault evaluation
+        self.core = FaultInjector(v["torque_limits"], v["max_fault"], v["robot"])
+        dyn.warm_up(self.core.model)  # the compiled model (torque faults), before the first tick
+        faults_warm_up(self.core.robot)  # the compiled fault evaluation
         # The fault description must be settable at run time, so it is declared here and not
         # with declare_table (read-only).  Dynamic typing: `ros2 param set ... fault.onset 10`
         # (an integer) is accepted and converted; check_field refuses what is not a number.
+        # Per-joint lists default to one value per joint of the robot (uniform defaults).
         for p in FAULT_PARAMETERS:
             desc = ParameterDescriptor(
                 description=p.description,
                 dynamic_typing=True,
                 additional_constraints=("one of: " + ", ".join(p.choices) if p.choices else ""),
             )
-            value = _plain(self.declare_parameter(p.name, p.default, desc).value)
-            check_field(p.name[len("fault.") :], value)  # a bad start-up value: exit 2
+            default = joint_default(p, self.core.n)
+            value = _plain(self.declare_parameter(p.name, default, desc).value)
+            check_field(p.name[len("fault.") :], value, self.core.robot)  # bad: exit 2
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.last_ns = -1  # stamp of the last published fault
@@ -128,7 +131,7 @@ class FaultInjectorNode(Node):
         for p in params:
             if p.name.startswith("fault."):
                 try:
-                    check_field(p.name[len("fault.") :], _plain(p.value))
+                    check_field(p.name[len("fault.") :], _plain(p.value), self.core.robot)
                 except ValueError as err:
                     # (a refused value is echoed shortened: it may be a 1 MB string)
                     return SetParametersResult(
@@ -138,7 +141,8 @@ class FaultInjectorNode(Node):
 
     def requested_spec(self):
         return spec_from_values(
-            {p.name: _plain(self.get_parameter(p.name).value) for p in FAULT_PARAMETERS}
+            {p.name: _plain(self.get_parameter(p.name).value) for p in FAULT_PARAMETERS},
+            self.core.n,
         )
 
     @property
@@ -227,7 +231,7 @@ class FaultInjectorNode(Node):
         return (topics.TORQUE, ns, f"{topics.TORQUE} stamped {ns} ns (t = {seconds(ns):g} s)")
 
     def publish_fault(self, ns: int, values: dict) -> None:
-        tau = values.get("tau", ZERO)  # unused unless the fault needs it
+        tau = values.get("tau", self.core.zero)  # unused unless the fault needs it
         q, qd = values["truth"]
         self.last_ns = ns
         before = self.core.state

@@ -68,6 +68,7 @@ def run_loop(
     n, tick_ns, rec,
     q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
     armed, onset, shape, incipient, on, magnitude, frequency, phase, rates, fault_limits,
+    fault_model,
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds, out,
     use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts, refs,
 ):  # fmt: skip
@@ -77,6 +78,11 @@ def run_loop(
     q_d, qd_d, qdd_d) when the controller follows a trajectory, or 0 x 9 for the built-in
     cosine.  Returns (q, qd, diverged)."""
     diverged = False
+    # The fault injector's arrays: its fault, q and tau, and work for M(q)^-1.
+    nj = fault_limits.shape[0]
+    fault = np.zeros(nj)
+    fq, ftau, frhs = np.empty(nj), np.empty(nj), np.empty(nj)
+    fmass, ffactor = np.empty((nj, nj)), np.empty((nj, nj))
     est = _get(out, obs.O_X2), _get(out, obs.O_DELTA), _get(out, obs.O_FAULT)
     zero = (0.0, 0.0, 0.0)
     for k in range(n):
@@ -91,12 +97,16 @@ def run_loop(
         for i in range(3):
             if sat[i]:
                 sat_counts[i] += 1
-        fault = zero
         if armed and has_started(t, onset):
-            fault = fault_acceleration(
-                shape, incipient, on, magnitude, frequency, phase, rates, t, onset, q, tau,
-                fault_limits,
+            for i in range(nj):
+                fq[i], ftau[i] = q[i], tau[i]
+            fault_acceleration(
+                fault, fault_model, shape, incipient, on, magnitude, frequency, phase, rates,
+                t, onset, fq, ftau, fault_limits, fmass, ffactor, frhs,
             )  # fmt: skip
+        else:
+            for i in range(nj):
+                fault[i] = 0.0
         _put(rec, k, Q, q)
         _put(rec, k, QD, qd)
         _put(rec, k, Y, y)
@@ -135,14 +145,13 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
     ``fault_injector.injector.FaultInjector``, ``ftc_observers.pipeline.ObserverPipeline``
     after ``reset(y0)``, ``ftc_controller.law.FTCController``) and leave them in the state
     the per-tick loop would: the record (n x COLUMNS)."""
+    from fault_injector.faults import idle_kernel_args
     from fault_injector.injector import ACTIVE, ARMED
 
     rec = np.empty((n, COLUMNS))
     noise = plant.noise_draws(n)
     armed = injector.state in (ARMED, ACTIVE)
-    spec_args = (
-        injector.spec.kernel_args() if armed else (0, False, (0.0,) * 3, *((0.0,) * 3,) * 4)
-    )
+    spec_args = injector.spec.kernel_args() if armed else idle_kernel_args(injector.n)
     onset = float(injector.onset) if armed else 0.0
     traj = controller.trajectory
     refs = reference_table(controller, n, tick_ns)
@@ -152,7 +161,7 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
         n, tick_ns, rec,
         plant.q, plant.qd, plant._h, plant._n, plant._scale, plant._limits, float(p.max_speed),
         plant.noise_std, noise, plant.resolution,
-        armed, onset, *spec_args, injector.torque_limits,
+        armed, onset, *spec_args, injector.torque_limits, injector.model,
         *observer.kernel_args(), observer.out,
         controller._use_nn, controller._use_fault, controller._kp, controller._kv,
         controller._limits, traj._q0, traj._a, traj._w, tuple(map(float, y0)), counts, refs,

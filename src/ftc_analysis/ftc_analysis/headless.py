@@ -186,7 +186,9 @@ def build(sc: Scenario):
     """(plant, injector, observer, controller) cores from a scenario, as the nodes build them."""
     sc.check()
     plant = ps.PumaPlant(ps.params_from_values(sc.plant))
-    inj = fi.FaultInjector(sc.injector["torque_limits"], sc.injector["max_fault"])
+    inj = fi.FaultInjector(
+        sc.injector["torque_limits"], sc.injector["max_fault"], sc.injector["robot"]
+    )
     if sc.injector["arm_on_start"]:
         inj.arm(fi.spec_from_values(sc.injector), now=0.0)
     observer = obs.ObserverPipeline(obs.params_from_values(sc.observer))
