@@ -84,6 +84,8 @@ def test_every_shape_on_joint_1_and_the_last_joint(robot, where, shape):
     got = inj.acceleration(T, q, qd, tau)
     assert isinstance(got, tuple) and len(got) == n
     assert all(math.isfinite(x) for x in got)
+    # the injector's per-tick path and the compiled loop's kernel: the same floats
+    assert got == spec.acceleration(T, ONSET, q, tau, r.effort_limit, robot)
     a = spec.magnitude[j - 1]
     e = np.zeros(n)
     if shape == "constant":

@@ -351,3 +351,37 @@ def test_torque_is_awaited_only_by_a_fault_that_needs_it(ros_context, executor):
     d.pub_tau.publish(d.msg(d.k * TICK_NS, {"effort": TAU}))
     spin_until(executor, lambda: len(d.faults) > n, what="the fault once the torque arrived")
     assert d.faults.last.data[1] != 0.0
+
+
+def test_node_on_another_robot_sizes_its_lists_and_checks_joints_against_it(ros_context):
+    from arm_model.robot import load_robot
+
+    limits = list(load_robot("panda").effort_limit)
+    inj = FaultInjectorNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("robot", value="panda"),
+            Parameter("torque_limits", value=limits),
+        ],
+    )
+    assert inj.core.n == 7 and inj.core.robot == "panda"
+    for name in ("fault.magnitude", "fault.frequency", "fault.phase", "fault.evolution_rate"):
+        assert len(inj.get_parameter(name).value) == 7
+    refused = inj.set_parameters(
+        [Parameter("fault.joints", value=[8]), Parameter("fault.magnitude", value=[1.0, 2.0, 3.0])]
+    )
+    assert not refused[0].successful and "fault.joints" in refused[0].reason
+    assert "1..7" in refused[0].reason
+    assert not refused[1].successful and "fault.magnitude" in refused[1].reason
+    ok = inj.set_parameters(
+        [
+            Parameter("fault.shape", value="torque_bias"),
+            Parameter("fault.joints", value=[7]),
+            Parameter("fault.magnitude", value=[0.0] * 6 + [0.5]),
+            Parameter("fault.onset", value=3.0),
+        ]
+    )
+    assert all(r.successful for r in ok)
+    text = inj.core.arm(inj.requested_spec(), now=0.0)
+    assert text.startswith("armed: torque_bias on joints [7]")
+    inj.destroy_node()

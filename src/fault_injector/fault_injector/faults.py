@@ -79,6 +79,41 @@ EIGENVALUE_SAMPLES, EIGENVALUE_SEED, EIGENVALUE_MARGIN = 4096, 0, 0.9
 
 
 @njit(cache=True)
+def _shape_into(out, shape, incipient, on, magnitude, frequency, phase, rates, t, onset):
+    """beta_i into ``out``, then the acceleration shapes applied: True when ``out`` is the
+    fault, False for the torque-space shapes (``out`` then holds beta)."""
+    n = out.shape[0]
+    started = False
+    for i in range(n):  # beta_i, 0 off the faulty joints
+        b = profile_value(t, onset, incipient, rates[i]) if on[i] else 0.0
+        out[i] = b
+        if b != 0.0:
+            started = True
+    a = magnitude
+    if not started or shape == 0:
+        for i in range(n):
+            out[i] = 0.0
+        return True
+    if shape == 1:  # constant
+        for i in range(n):
+            out[i] = out[i] * a[i]
+        return True
+    if shape == 2:  # sinusoid
+        w = 2.0 * math.pi
+        for i in range(n):
+            out[i] = out[i] * a[i] * math.sin(w * frequency[i] * t + phase[i])
+        return True
+    if shape == 3:  # paper: [0, 6, 4 sin(t)] on joints 1-3, 0 beyond
+        b1, b2 = out[1], out[2]
+        for i in range(n):
+            out[i] = out[i] * 0.0
+        out[1] = b1 * 6.0
+        out[2] = b2 * (4.0 * math.sin(t))
+        return True
+    return False
+
+
+@njit(cache=True)
 def fault_acceleration(
     out, model, shape, incipient, on, magnitude, frequency, phase, rates, t, onset, q, tau,
     torque_limits, mass, factor, rhs,
@@ -93,34 +128,10 @@ def fault_acceleration(
     positions (rad); ``tau``: commanded torque (N*m), clipped to ``torque_limits`` here as
     the plant does.  Work arrays: ``mass``, ``factor`` (n x n), ``rhs`` (n).
     """
+    if _shape_into(out, shape, incipient, on, magnitude, frequency, phase, rates, t, onset):
+        return out
     n = out.shape[0]
-    started = False
-    for i in range(n):  # beta_i, 0 off the faulty joints
-        b = profile_value(t, onset, incipient, rates[i]) if on[i] else 0.0
-        out[i] = b
-        if b != 0.0:
-            started = True
     a = magnitude
-    if not started or shape == 0:
-        for i in range(n):
-            out[i] = 0.0
-        return out
-    if shape == 1:  # constant
-        for i in range(n):
-            out[i] = out[i] * a[i]
-        return out
-    if shape == 2:  # sinusoid
-        w = 2.0 * math.pi
-        for i in range(n):
-            out[i] = out[i] * a[i] * math.sin(w * frequency[i] * t + phase[i])
-        return out
-    if shape == 3:  # paper: [0, 6, 4 sin(t)] on joints 1-3, 0 beyond
-        b1, b2 = out[1], out[2]
-        for i in range(n):
-            out[i] = out[i] * 0.0
-        out[1] = b1 * 6.0
-        out[2] = b2 * (4.0 * math.sin(t))
-        return out
     dyn.mass_matrix_into(mass, model, q)
     if shape == 4:  # torque bias
         for i in range(n):
@@ -130,6 +141,20 @@ def fault_acceleration(
             s = min(max(tau[i], -torque_limits[i]), torque_limits[i])
             rhs[i] = -out[i] * a[i] * s
     return dyn.solve_into(out, mass, rhs, factor)
+
+
+@njit(cache=True)
+def shape_acceleration(out, shape, incipient, on, magnitude, frequency, phase, rates, t, onset):
+    """:func:`fault_acceleration` of the shapes that need neither the model nor q, tau
+    (none, constant, sinusoid, paper: the same operations), into ``out``; returns ``out``.
+    Without the model among the arguments a call from Python costs a fraction (numba
+    types every argument at each call)."""
+    _shape_into(out, shape, incipient, on, magnitude, frequency, phase, rates, t, onset)
+    return out
+
+
+#: Shapes whose fault goes through M(q)^-1 (need the model, q and tau).
+TORQUE_SHAPES = (TORQUE_BIAS, LOSS_OF_EFFECTIVENESS)
 
 
 def paper_fault(t: float, n: int = PAPER_JOINTS) -> tuple:
@@ -263,7 +288,7 @@ class FaultSpec:
     #: "abrupt" (step) or "incipient" (eq. 2 with rate evolution_rate).
     profile: str = "abrupt"
     #: phi_i of eq. 2 per joint (1/s); > 0 on the faulty joints of an incipient fault.
-    evolution_rate: tuple = (1.0, 1.0, 1.0)
+    evolution_rate: tuple = (1.0,) * PAPER_JOINTS
     #: Onset T_f in s of simulation time; negative = when the fault is injected.
     onset: float = -1.0
 

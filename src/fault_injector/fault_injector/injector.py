@@ -22,9 +22,11 @@ from fault_injector.faults import (
     LOSS_OF_EFFECTIVENESS,
     MAGNITUDE_UNIT,
     SHAPES,
+    TORQUE_SHAPES,
     FaultSpec,
     fault_acceleration,
     min_inertia_eigenvalue,
+    shape_acceleration,
 )
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
 from ftc_common.lockstep import WAIT_REPORT_AFTER
@@ -35,7 +37,10 @@ IDLE, ARMED, ACTIVE, CLEARED = "idle", "armed", "active", "cleared"
 
 
 class FaultInjector:
-    """Holds at most one fault and evaluates it per tick.
+    """Holds at most one fault and evaluates it per tick, for the arm ``robot`` (an
+    ``arm_model`` robot name or path, default the paper's PUMA 560 preset) of ``n`` joints:
+    ``torque_limits`` (N*m, default the robot's effort limits) and every vector have n
+    values, fault joint indices lie in 1..n.
 
     >>> inj = FaultInjector()
     >>> spec = FaultSpec(shape="constant", joints=(2,), magnitude=(0.0, 6.0, 0.0), onset=1.0)
@@ -97,6 +102,7 @@ class FaultInjector:
         replaced = self.state in (ARMED, ACTIVE)
         self.spec, self.onset, self.cleared_at = spec, onset, None
         self._kernel_args = spec.kernel_args()
+        self._torque_shape = spec.shape in TORQUE_SHAPES
         self.state = ACTIVE if has_started(now, onset) else ARMED
         return ("replaced the previous fault; " if replaced else "") + self.summary()
 
@@ -117,12 +123,16 @@ class FaultInjector:
         """The fault acceleration beta(t - T_f) phi(q, qd, tau) (rad/s^2) for the tick at ``t``.
 
         ``q`` (rad), ``qd`` (rad/s): the true state at t; ``tau``: the commanded torque at t
-        (N*m).  An armed fault becomes active on the first tick with t >= T_f.
+        (N*m); n values each (any sequence), and n floats out (a tuple).  An armed fault
+        becomes active on the first tick with t >= T_f.
         """
         if self.state == ARMED and has_started(t, self.onset):
             self.state = ACTIVE
         if self.state != ACTIVE:
             return self.zero
+        if not self._torque_shape:
+            shape_acceleration(self._out, *self._kernel_args, float(t), self.onset)
+            return tuple(self._out.tolist())
         self._q[:] = q
         self._tau[:] = tau
         fault_acceleration(
