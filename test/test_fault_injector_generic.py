@@ -198,3 +198,18 @@ def test_parameter_tables_follow_the_robot():
     assert spec.magnitude == (0.0,) * 7 and spec.evolution_rate == (1.0,) * 7
     with pytest.raises(ValueError, match="torque_limits"):
         resolve(NODE_PARAMETERS, {"robot": "ur5", "torque_limits": [1.0, 2.0, 3.0]})
+
+
+def test_inject_fault_sizes_the_request_by_the_injectors_robot():
+    from fault_injector.cli import parse_args, requested_parameters
+
+    params = {
+        p.name: p
+        for p in requested_parameters(parse_args(["--magnitude", "2", "--joints", "7"]), 7)
+    }
+    assert list(params["fault.magnitude"].value.double_array_value) == [2.0] * 7
+    assert list(params["fault.evolution_rate"].value.double_array_value) == [1.0] * 7
+    assert list(params["fault.joints"].value.integer_array_value) == [7]
+    # without the robot's joint count: the table's (the paper preset's)
+    params = {p.name: p for p in requested_parameters(parse_args(["--phase", "1"]))}
+    assert list(params["fault.phase"].value.double_array_value) == [1.0] * 3

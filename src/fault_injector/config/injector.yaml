@@ -5,6 +5,7 @@
 # with false the fault waits for `inject_fault` / `ros2 service call /fault_injector/inject`.
 /fault_injector:
   ros__parameters:
+    robot: puma560_3dof                  # the paper's PUMA 560 joints 1-3 (sizes every list)
     arm_on_start: false
     torque_limits: [97.6, 186.4, 89.4]   # N*m, must match the plant's
     max_fault: 1000.0                    # rad/s^2, the plant's max_fault
