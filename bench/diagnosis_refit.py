@@ -200,8 +200,8 @@ def main(argv=None) -> int:
     del phi, gram
     tmp = Path(a.out).with_suffix(".refit.npz")
     np.savez(
-        tmp, format=WEIGHTS_FORMAT, W=W, V=V, input_scale=np.array(scale), hidden=hidden,
-        torque_input=tin,
+        tmp, format=WEIGHTS_FORMAT, robot="puma560_3dof", joints=W.shape[0], W=W, V=V,
+        input_scale=np.array(scale), hidden=hidden, torque_input=tin,
     )  # fmt: skip
     hold_args = (trajs[hold], a.duration, seeds[hold])
     before = stats(collect(a.weights, *hold_args))

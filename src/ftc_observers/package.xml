@@ -14,6 +14,7 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>puma560_model</exec_depend>
+  <exec_depend>arm_model</exec_depend>
   <exec_depend>ftc_common</exec_depend>
   <exec_depend>ftc_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -57,6 +57,14 @@ def _get(a, off):
 
 
 @njit(cache=True)
+def _copy_into(dst, src):
+    """``src`` (a tuple or array of len(dst)) into the array ``dst``; returns ``dst``."""
+    for i in range(dst.shape[0]):
+        dst[i] = src[i]
+    return dst
+
+
+@njit(cache=True)
 def true_uncertainty(q, qd, scale):
     """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) of eq. 3 (rad/s^2): evaluation only."""
     d = solve_inertia(inertia_terms(q), uncertainty_torque(q, qd, scale))
@@ -68,7 +76,8 @@ def run_loop(
     n, tick_ns, rec,
     q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
     armed, onset, shape, incipient, on, magnitude, frequency, phase, rates, fault_limits,
-    cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds, out,
+    cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
+    obs_model, obs_mw, obs_work, out,
     use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts, refs,
 ):  # fmt: skip
     """``n`` ticks of the loop from the plant state (q, qd), the measurement y (rad) and
@@ -77,7 +86,17 @@ def run_loop(
     q_d, qd_d, qdd_d) when the controller follows a trajectory, or 0 x 9 for the built-in
     cosine.  Returns (q, qd, diverged)."""
     diverged = False
-    est = _get(out, obs.O_X2), _get(out, obs.O_DELTA), _get(out, obs.O_FAULT)
+    nj = omega.shape[0]  # the observer's joint count
+    o_x1, o_x2, o_delta = obs.at(obs.O_X1, nj), obs.at(obs.O_X2, nj), obs.at(obs.O_DELTA, nj)
+    o_fault, o_zeq, o_status = (
+        obs.at(obs.O_FAULT, nj),
+        obs.at(obs.O_ZEQ, nj),
+        obs.at(obs.O_STATUS, nj),
+    )
+    o_learning, o_torque = obs.at(obs.O_LEARNING, nj), obs.at(obs.O_TORQUE, nj)
+    o_astatus = obs.at(obs.O_ASTATUS, nj)
+    y_obs, u_obs, v_obs = np.empty(nj), np.empty(nj), np.zeros(nj)  # the observer's inputs
+    est = _get(out, o_x2), _get(out, o_delta), _get(out, o_fault)
     zero = (0.0, 0.0, 0.0)
     for k in range(n):
         t = (k * tick_ns) * 1e-9  # ftc_common.timebase.seconds
@@ -100,15 +119,15 @@ def run_loop(
         _put(rec, k, Q, q)
         _put(rec, k, QD, qd)
         _put(rec, k, Y, y)
-        _put(rec, k, X1, _get(out, obs.O_X1))
+        _put(rec, k, X1, _get(out, o_x1))
         _put(rec, k, X2, est[0])
         _put(rec, k, DELTA_HAT, est[1])
         _put(rec, k, FAULT_HAT, est[2])
-        _put(rec, k, Z_EQ, _get(out, obs.O_ZEQ))
-        _put(rec, k, STATUS, _get(out, obs.O_STATUS))
-        rec[k, LEARNING] = out[obs.O_LEARNING]
-        _put(rec, k, TORQUE_FAULT_HAT, _get(out, obs.O_TORQUE))
-        _put(rec, k, ACTUATOR_STATUS, _get(out, obs.O_ASTATUS))
+        _put(rec, k, Z_EQ, _get(out, o_zeq))
+        _put(rec, k, STATUS, _get(out, o_status))
+        rec[k, LEARNING] = out[o_learning]
+        _put(rec, k, TORQUE_FAULT_HAT, _get(out, o_torque))
+        _put(rec, k, ACTUATOR_STATUS, _get(out, o_astatus))
         _put(rec, k, FAULT, fault)
         _put(rec, k, TAU, tau)
         _put(rec, k, SATURATED, (1.0 if sat[0] else 0.0, 1.0 if sat[1] else 0.0,
@@ -124,9 +143,10 @@ def run_loop(
         y = measurement(q, noise_std, noise[k], resolution)
         observer_step(
             cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
-            y, tau, ((k + 1) * tick_ns) * 1e-9, False, zero, out,
+            obs_model, obs_mw, obs_work, _copy_into(y_obs, y), _copy_into(u_obs, tau),
+            ((k + 1) * tick_ns) * 1e-9, False, v_obs, out,
         )  # fmt: skip
-        est = _get(out, obs.O_X2), _get(out, obs.O_DELTA), _get(out, obs.O_FAULT)
+        est = _get(out, o_x2), _get(out, o_delta), _get(out, o_fault)
     return q, qd, diverged
 
 
@@ -189,28 +209,30 @@ def reference_table(controller, n: int, tick_ns: int) -> np.ndarray:
 
 @njit(cache=True)
 def observe_loop(
-    cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds, out,
-    y, tau, t, fault_hat, x2_hat,
+    cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
+    obs_model, obs_mw, obs_work, out, y, tau, t, fault_hat, x2_hat,
 ):  # fmt: skip
     """The observer alone over recorded series (open loop): from tick 1 on, y_k (rad), the
     torque tau_{k-1} (N*m) and t_k (s) as the observer node gets them; fills fault_hat and
-    x2_hat (N x 3, row 0 left as it is)."""
-    zero = (0.0, 0.0, 0.0)
+    x2_hat (N x n, row 0 left as it is)."""
+    nj = y.shape[1]
+    o_fault, o_x2 = obs.at(obs.O_FAULT, nj), obs.at(obs.O_X2, nj)
+    v_obs = np.zeros(nj)
     for k in range(1, t.shape[0]):
         observer_step(
             cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
-            (y[k, 0], y[k, 1], y[k, 2]), (tau[k - 1, 0], tau[k - 1, 1], tau[k - 1, 2]), t[k],
-            False, zero, out,
+            obs_model, obs_mw, obs_work, y[k], tau[k - 1], t[k], False, v_obs, out,
         )  # fmt: skip
-        _put(fault_hat, k, 0, _get(out, obs.O_FAULT))
-        _put(x2_hat, k, 0, _get(out, obs.O_X2))
+        for i in range(nj):
+            fault_hat[k, i] = out[o_fault + i]
+            x2_hat[k, i] = out[o_x2 + i]
 
 
 def observe(observer, y, tau, t):
     """:func:`observe_loop` for an ``ObserverPipeline`` reset at (y[0], t[0]): the fault and
-    velocity estimates (N x 3, rad/s^2 and rad/s; row 0 zero)."""
+    velocity estimates (N x n, rad/s^2 and rad/s; row 0 zero)."""
     n = len(t)
-    fh, x2 = np.zeros((n, 3)), np.zeros((n, 3))
+    fh, x2 = np.zeros((n, observer.n)), np.zeros((n, observer.n))
     observe_loop(
         *observer.kernel_args(), observer.out, np.ascontiguousarray(y, dtype=float),
         np.ascontiguousarray(tau, dtype=float), np.ascontiguousarray(t, dtype=float), fh, x2,

@@ -27,52 +27,83 @@ import math
 import numpy as np
 from numba import njit
 
-from ftc_observers.state import triple
+from ftc_observers.state import PER_JOINT, Layout, at, floats, values
+from puma560_model.jit import refresh
 
 NAN = float("nan")
 
 PHASE_STARTUP, PHASE_CALIBRATING, PHASE_ARMED = "startup", "calibrating", "armed"
 PHASES = (PHASE_STARTUP, PHASE_CALIBRATING, PHASE_ARMED)
 
-# Both diagnosers keep their state in one float array (compiled updates, numba), at these
-# offsets (3 values per joint/actuator from each offset unless noted).
-PHASE, ARMED_TIME, AUX = 0, 1, 2  # phase code (index in PHASES), s, one scalar (see below)
-THR, STATUS, ONSET, FLAG, RUN, MARK = 3, 6, 9, 12, 15, 18
+# Both diagnosers keep their state in one float array (compiled updates, numba): three
+# scalars, the phase code (index in PHASES), ARMED_TIME (s) and AUX (see below), then
+# quantities of one value per joint/actuator (offsets as state.Layout pairs).
+_COMMON = (
+    ("phase", 1), ("armed_time", 1), ("aux", 1),
+    *((name, PER_JOINT) for name in ("thr", "status", "onset", "flag", "run", "mark")),
+)  # fmt: skip
 # FaultDiagnoser: AUX = calibration start (s), MARK = start of the current run (s), then
 # PEAK = the calibration window's largest |φ̂| (rad/s²).
-PEAK = 21
-CALIBRATED_SIZE = 24
+CALIBRATED_LAYOUT = Layout(*_COMMON, ("peak", PER_JOINT))
 # NoiseModelDiagnoser: AUX = suspect (0/1), MARK = last quiet tick (s); the actuator-space
 # test: A_THR .. A_MARK, and TORQUE = τ̂_f (N·m); the low-passed tests: SLOW = d̄ (rad/s²),
 # their thresholds, runs and quiet marks (joint view S_*, actuator view SA_*).
-A_THR, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, TORQUE = 21, 24, 27, 30, 33, 36, 39
-SLOW, S_THR, S_RUN, S_MARK, SA_THR, SA_RUN, SA_MARK = 42, 45, 48, 51, 54, 57, 60
-NOISE_MODEL_SIZE = 63
+_NOISE_NAMES = (
+    "a_thr", "a_status", "a_onset", "a_flag", "a_run", "a_mark", "torque",
+    "slow", "s_thr", "s_run", "s_mark", "sa_thr", "sa_run", "sa_mark",
+)  # fmt: skip
+NOISE_MODEL_LAYOUT = Layout(*_COMMON, *((name, PER_JOINT) for name in _NOISE_NAMES))
+
+_L = NOISE_MODEL_LAYOUT
+PHASE, ARMED_TIME, AUX = (at(_L.offset(name), 0) for name in ("phase", "armed_time", "aux"))
+THR, STATUS, ONSET, FLAG, RUN, MARK = _L.offsets("thr", "status", "onset", "flag", "run", "mark")
+PEAK = CALIBRATED_LAYOUT.offset("peak")
+A_THR, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, TORQUE = _L.offsets(*_NOISE_NAMES[:7])
+SLOW, S_THR, S_RUN, S_MARK, SA_THR, SA_RUN, SA_MARK = _L.offsets(*_NOISE_NAMES[7:])
 
 
-def _new_state(size: int) -> np.ndarray:
+def calibrated_size(n: int) -> int:
+    """Length of a :class:`FaultDiagnoser` state for n joints (3 + 7 n)."""
+    return CALIBRATED_LAYOUT.size_for(n)
+
+
+def noise_model_size(n: int) -> int:
+    """Length of a :class:`NoiseModelDiagnoser` state for n joints (3 + 20 n)."""
+    return NOISE_MODEL_LAYOUT.size_for(n)
+
+
+def _fill(s, off, n, value) -> None:
+    o = at(off, n)
+    s[o : o + n] = value
+
+
+def _new_state(size: int, n: int) -> np.ndarray:
     """A cleared state: phase startup, thresholds inf, times nan, counters and flags 0."""
     s = np.zeros(size)
     s[ARMED_TIME] = NAN
-    s[THR : THR + 3] = math.inf
-    s[ONSET : MARK + 3] = NAN
-    s[RUN : RUN + 3] = 0.0
-    if size == CALIBRATED_SIZE:
+    _fill(s, THR, n, math.inf)
+    s[at(ONSET, n) : at(MARK, n) + n] = NAN
+    _fill(s, RUN, n, 0.0)
+    if size == calibrated_size(n):
         s[AUX] = NAN  # calibration start
     else:
-        s[A_THR : A_THR + 3] = math.inf
-        s[A_ONSET : A_MARK + 3] = NAN
-        s[A_RUN : A_RUN + 3] = 0.0
+        _fill(s, A_THR, n, math.inf)
+        s[at(A_ONSET, n) : at(A_MARK, n) + n] = NAN
+        _fill(s, A_RUN, n, 0.0)
         for off in (S_THR, SA_THR):
-            s[off : off + 3] = math.inf
+            _fill(s, off, n, math.inf)
         for off in (S_MARK, SA_MARK):
-            s[off : off + 3] = NAN
+            _fill(s, off, n, NAN)
     return s
 
 
 @njit(cache=True)
 def calibrated_update(s, t, phi_hat, learning, startup, calibration, factor, floor, persistence):
-    """One tick of :class:`FaultDiagnoser` on its state array ``s`` (module docstring)."""
+    """One tick of :class:`FaultDiagnoser` on its state array ``s`` (module docstring);
+    ``phi_hat``: φ̂ (n, rad/s²)."""
+    n = phi_hat.shape[0]
+    thr, status, onset, flag = at(THR, n), at(STATUS, n), at(ONSET, n), at(FLAG, n)
+    run, mark, peak = at(RUN, n), at(MARK, n), at(PEAK, n)
     if s[PHASE] == 0.0:
         if t >= startup and not learning:
             s[PHASE] = 1.0
@@ -80,31 +111,31 @@ def calibrated_update(s, t, phi_hat, learning, startup, calibration, factor, flo
         else:
             return
     if s[PHASE] == 1.0:
-        for i in range(3):
+        for i in range(n):
             a = abs(phi_hat[i])
-            if a > s[PEAK + i]:
-                s[PEAK + i] = a
+            if a > s[peak + i]:
+                s[peak + i] = a
         if t - s[AUX] >= calibration - 1e-9:
-            for i in range(3):
-                s[THR + i] = factor * s[PEAK + i] + floor
+            for i in range(n):
+                s[thr + i] = factor * s[peak + i] + floor
             s[PHASE] = 2.0
             s[ARMED_TIME] = t
         return
-    for i in range(3):
-        if s[STATUS + i] != 0.0:
+    for i in range(n):
+        if s[status + i] != 0.0:
             continue
-        if abs(phi_hat[i]) > s[THR + i]:
-            if s[RUN + i] == 0.0:
-                s[MARK + i] = t
-            s[RUN + i] += 1.0
-            if s[RUN + i] >= persistence:
-                s[STATUS + i], s[ONSET + i], s[FLAG + i] = 1.0, s[MARK + i], t
+        if abs(phi_hat[i]) > s[thr + i]:
+            if s[run + i] == 0.0:
+                s[mark + i] = t
+            s[run + i] += 1.0
+            if s[run + i] >= persistence:
+                s[status + i], s[onset + i], s[flag + i] = 1.0, s[mark + i], t
         else:
-            s[RUN + i] = 0.0
+            s[run + i] = 0.0
 
 
 class FaultDiagnoser:
-    """The rule of the module docstring for 3 joints.
+    """The rule of the module docstring for n joints.
 
     Parameters
     ----------
@@ -118,6 +149,8 @@ class FaultDiagnoser:
         Added to every threshold (rad/s²).
     persistence : int
         Consecutive ticks above threshold that make a detection.
+    joints : int or None
+        The joint count n; None: the paper preset's (robot puma560_3dof).
     """
 
     def __init__(
@@ -127,6 +160,7 @@ class FaultDiagnoser:
         factor: float = 2.0,
         floor: float = 0.1,
         persistence: int = 5,
+        joints: int | None = None,
     ):
         if persistence < 1:
             raise ValueError("persistence must be >= 1")
@@ -136,28 +170,29 @@ class FaultDiagnoser:
         self.calibration_time = float(calibration_time)
         self.factor, self.floor = float(factor), float(floor)
         self.persistence = int(persistence)
+        self.n = _joints(joints)
         self.reset()
 
     def reset(self) -> None:
-        self.state = _new_state(CALIBRATED_SIZE)
+        self.state = _new_state(calibrated_size(self.n), self.n)
 
     phase = property(lambda self: PHASES[int(self.state[PHASE])])
     calibration_start = property(lambda self: float(self.state[AUX]))
     armed_time = property(lambda self: float(self.state[ARMED_TIME]))
     #: Detection thresholds (rad/s²), inf until armed.
-    thresholds = property(lambda self: triple(self.state, THR))
-    status = property(lambda self: triple(self.state, STATUS, int))
+    thresholds = property(lambda self: values(self.state, THR, self.n))
+    status = property(lambda self: values(self.state, STATUS, self.n, int))
     #: Identified onset (s), nan = none.
-    onset = property(lambda self: triple(self.state, ONSET))
+    onset = property(lambda self: values(self.state, ONSET, self.n))
     #: Time the detection was declared (s), nan = none.
-    flag_time = property(lambda self: triple(self.state, FLAG))
+    flag_time = property(lambda self: values(self.state, FLAG, self.n))
 
     def update(self, t: float, phi_hat, learning: bool):
-        """Feed φ̂ at time t (s); return (status, onset) per joint (0/1, s or nan)."""
+        """Feed φ̂ (n values) at time t (s); return (status, onset) per joint (0/1, s or nan)."""
         calibrated_update(
             self.state,
             float(t),
-            (float(phi_hat[0]), float(phi_hat[1]), float(phi_hat[2])),
+            floats(phi_hat, self.n, "phi_hat"),
             bool(learning),
             *self.config(),
         )
@@ -174,12 +209,22 @@ class FaultDiagnoser:
         )
 
 
+def _joints(joints) -> int:
+    if joints is None:
+        from ftc_common.parameters import ROBOT, robot_joints
+
+        return robot_joints(ROBOT.default)
+    if int(joints) < 1:
+        raise ValueError(f"joints must be >= 1, got {joints!r}")
+    return int(joints)
+
+
 @njit(cache=True)
 def _threshold_test(s, t, r, thr, st, on, fl, run, quiet, persistence):
-    """Latched test |r_i| > thr_i on ``persistence`` ticks at state offsets st..quiet; returns
-    whether any unflagged residual is above its threshold."""
+    """Latched test |r_i| > thr_i on ``persistence`` ticks at state offsets st..quiet (array
+    offsets for this n); returns whether any unflagged residual is above its threshold."""
     above = False
-    for i in range(3):
+    for i in range(r.shape[0]):
         if s[st + i] != 0.0:
             continue
         a = abs(r[i])
@@ -196,63 +241,72 @@ def _threshold_test(s, t, r, thr, st, on, fl, run, quiet, persistence):
 
 
 @njit(cache=True)
-def _torque_view(rows, v, sigma, torque_bound, z):
-    """(M v, B + z sqrt(Σ_j M_ij² σ_j²)) per actuator: the torque-space residual (N·m) of
-    an acceleration residual v and its thresholds."""
-    tq = [0.0, 0.0, 0.0]
-    thr = [0.0, 0.0, 0.0]
-    for i in range(3):
-        r = rows[i]
-        tq[i] = r[0] * v[0] + r[1] * v[1] + r[2] * v[2]
-        a0, a1, a2 = r[0] * sigma[0], r[1] * sigma[1], r[2] * sigma[2]
-        thr[i] = torque_bound[i] + z * math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    return (tq[0], tq[1], tq[2]), (thr[0], thr[1], thr[2])
+def _torque_view(m, v, sigma, torque_bound, z, tq, thr):
+    """(M v, B + z sqrt(Σ_j M_ij² σ_j²)) per actuator into ``tq``, ``thr``: the torque-space
+    residual (N·m) of an acceleration residual v and its thresholds."""
+    n = v.shape[0]
+    for i in range(n):
+        t = m[i, 0] * v[0]
+        a = m[i, 0] * sigma[0]
+        sq = a * a
+        for j in range(1, n):
+            t += m[i, j] * v[j]
+            a = m[i, j] * sigma[j]
+            sq += a * a
+        tq[i] = t
+        thr[i] = torque_bound[i] + z * math.sqrt(sq)
 
 
 @njit(cache=True)
 def noise_model_update(
-    s, t, d_hat, m, use_mass, sigma, torque_bound, z, persistence, startup, slow_sigma, slow_c
-):
-    """One tick of :class:`NoiseModelDiagnoser` on its state array ``s``; ``m`` is the upper
-    triangle of M(q̂) (kg·m², used when ``use_mass``); ``slow_c`` the low-pass coefficient
-    of the second test (0: none) and ``slow_sigma`` the noise std of its d̄ (rad/s²)."""
+    s, t, d_hat, m, use_mass, sigma, torque_bound, z, persistence, startup, slow_sigma, slow_c,
+    work,
+):  # fmt: skip
+    """One tick of :class:`NoiseModelDiagnoser` on its state array ``s``; ``d_hat`` (n,
+    rad/s²); ``m`` is M(q̂) (n x n, kg·m², used when ``use_mass``); ``slow_c`` the low-pass
+    coefficient of the second test (0: none) and ``slow_sigma`` the noise std of its d̄
+    (rad/s²); ``work`` (2 x n) scratch."""
+    n = d_hat.shape[0]
     slow = slow_c > 0.0
+    o_slow = at(SLOW, n)
     if s[PHASE] == 0.0:
         if t < startup:
             return
         s[PHASE] = 2.0
         s[ARMED_TIME] = t
-        for i in range(3):
-            s[SLOW + i] = d_hat[i]  # the low-pass starts at the residual it is armed with
-    thr = (s[THR], s[THR + 1], s[THR + 2])
-    above = _threshold_test(s, t, d_hat, thr, STATUS, ONSET, FLAG, RUN, MARK, persistence)
-    d_bar = (0.0, 0.0, 0.0)
+        for i in range(n):
+            s[o_slow + i] = d_hat[i]  # the low-pass starts at the residual it is armed with
+    st, on, fl, mark = at(STATUS, n), at(ONSET, n), at(FLAG, n), at(MARK, n)
+    ast, aon, afl = at(A_STATUS, n), at(A_ONSET, n), at(A_FLAG, n)
+    o_thr, o_sthr = at(THR, n), at(S_THR, n)
+    thr = s[o_thr : o_thr + n]
+    above = _threshold_test(s, t, d_hat, thr, st, on, fl, at(RUN, n), mark, persistence)
+    d_bar = s[o_slow : o_slow + n]
     if slow:
-        for i in range(3):
-            s[SLOW + i] += slow_c * (d_hat[i] - s[SLOW + i])
-        d_bar = (s[SLOW], s[SLOW + 1], s[SLOW + 2])
-        s_thr = (s[S_THR], s[S_THR + 1], s[S_THR + 2])
-        if _threshold_test(s, t, d_bar, s_thr, STATUS, ONSET, FLAG, S_RUN, S_MARK, persistence):
+        for i in range(n):
+            s[o_slow + i] += slow_c * (d_hat[i] - s[o_slow + i])
+        s_thr = s[o_sthr : o_sthr + n]
+        if _threshold_test(s, t, d_bar, s_thr, st, on, fl, at(S_RUN, n), at(S_MARK, n),
+                           persistence):  # fmt: skip
             above = True
     if use_mass:
-        m11, m12, m13, m22, m23, m33 = m
-        rows = ((m11, m12, m13), (m12, m22, m23), (m13, m23, m33))
-        tq, athr = _torque_view(rows, d_hat, sigma, torque_bound, z)
-        for i in range(3):
-            s[TORQUE + i], s[A_THR + i] = tq[i], athr[i]
-        if _threshold_test(s, t, tq, athr, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, persistence):
+        o_tq, o_athr, o_sathr = at(TORQUE, n), at(A_THR, n), at(SA_THR, n)
+        tq, athr = s[o_tq : o_tq + n], s[o_athr : o_athr + n]
+        _torque_view(m, d_hat, sigma, torque_bound, z, tq, athr)
+        if _threshold_test(
+            s, t, tq, athr, ast, aon, afl, at(A_RUN, n), at(A_MARK, n), persistence
+        ):
             above = True
         if slow:
-            tb, sathr = _torque_view(rows, d_bar, slow_sigma, torque_bound, z)
-            for i in range(3):
-                s[SA_THR + i] = sathr[i]
+            tb, sathr = work[0], s[o_sathr : o_sathr + n]
+            _torque_view(m, d_bar, slow_sigma, torque_bound, z, tb, sathr)
             if _threshold_test(
-                s, t, tb, sathr, A_STATUS, A_ONSET, A_FLAG, SA_RUN, SA_MARK, persistence
+                s, t, tb, sathr, ast, aon, afl, at(SA_RUN, n), at(SA_MARK, n), persistence
             ):
                 above = True
     flagged = False
-    for i in range(3):
-        if s[STATUS + i] != 0.0 or s[A_STATUS + i] != 0.0:
+    for i in range(n):
+        if s[st + i] != 0.0 or s[ast + i] != 0.0:
             flagged = True
     s[AUX] = 1.0 if (above or flagged) else 0.0
 
@@ -309,10 +363,28 @@ class NoiseModelDiagnoser:
         z: float = 6.0,
         persistence: int = 5,
         startup_time: float = 0.5,
-        slow_noise_std=(0.0, 0.0, 0.0),
-        slow_increment_std=(0.0, 0.0, 0.0),
+        slow_noise_std=None,
+        slow_increment_std=None,
         slow_time_constant: float = 0.0,
     ):
+        n = self.n = len(noise_std)
+        if n < 1:
+            raise ValueError("noise_std must have one value per joint")
+        if slow_noise_std is None:
+            slow_noise_std = (0.0,) * n
+        if slow_increment_std is None:
+            slow_increment_std = (0.0,) * n
+        for name, v in (
+            ("increment_std", increment_std),
+            ("model_bound", model_bound),
+            ("torque_bound", torque_bound),
+            ("slow_noise_std", slow_noise_std),
+            ("slow_increment_std", slow_increment_std),
+        ):
+            if len(v) != n:
+                raise ValueError(
+                    f"{name} must have {n} values (one per joint, as noise_std), got {len(v)}"
+                )
         if persistence < 1:
             raise ValueError("persistence must be >= 1")
         if not z > 0.0:
@@ -337,59 +409,74 @@ class NoiseModelDiagnoser:
         tests = [(self.sigma, increment_std)]
         if self.slow_c:
             tests.append((self.slow_sigma, slow_increment_std))
-        rates = [0.0, 0.0, 0.0]
+        rates = [0.0] * n
         for sig, inc in tests:
             for i, (s, ds) in enumerate(zip(sig, inc, strict=True)):
                 nu0 = (ds / tick) / (2.0 * math.pi * s) if s > 0.0 else 0.0
                 rates[i] += 2.0 * nu0 * math.exp(-0.5 * self.z * self.z)
         #: Upper bound of the noise-caused false-alarm rate per joint (1/s), Rice's formula.
         self.false_alarm_rate = tuple(rates)
+        #: the arrays :func:`noise_model_update` takes
+        self._sigma, self._slow_sigma = np.array(self.sigma), np.array(self.slow_sigma)
+        self._torque_bound = np.array(self.torque_bound)
+        self.work = np.zeros((2, n))
+        self._no_mass = np.zeros((n, n))
         self.reset()
 
     def reset(self) -> None:
-        self.state = _new_state(NOISE_MODEL_SIZE)
-        self.state[THR : THR + 3] = self._thresholds
-        self.state[S_THR : S_THR + 3] = self._slow_thresholds
+        self.state = _new_state(noise_model_size(self.n), self.n)
+        _fill(self.state, THR, self.n, self._thresholds)
+        _fill(self.state, S_THR, self.n, self._slow_thresholds)
 
     phase = property(lambda self: PHASES[int(self.state[PHASE])])
     armed_time = property(lambda self: float(self.state[ARMED_TIME]))
     #: True while a residual is above its threshold, and once a joint is flagged.
     suspect = property(lambda self: bool(self.state[AUX]))
     #: Acceleration-view thresholds (rad/s²), flags, onset estimates and flag times (s).
-    thresholds = property(lambda self: triple(self.state, THR))
-    status = property(lambda self: triple(self.state, STATUS, int))
-    onset = property(lambda self: triple(self.state, ONSET))
-    flag_time = property(lambda self: triple(self.state, FLAG))
+    thresholds = property(lambda self: values(self.state, THR, self.n))
+    status = property(lambda self: values(self.state, STATUS, self.n, int))
+    onset = property(lambda self: values(self.state, ONSET, self.n))
+    flag_time = property(lambda self: values(self.state, FLAG, self.n))
     #: Actuator view: thresholds (N·m, inf until the first update with M), flags, onset
     #: estimates, flag times (s), and the torque-space estimate τ̂_f = M(q̂) d̂ (N·m).
-    torque_thresholds = property(lambda self: triple(self.state, A_THR))
+    torque_thresholds = property(lambda self: values(self.state, A_THR, self.n))
     #: the low-passed test's thresholds (rad/s², N·m) and its residual d̄ (rad/s²)
-    slow_thresholds = property(lambda self: triple(self.state, S_THR))
-    slow_torque_thresholds = property(lambda self: triple(self.state, SA_THR))
-    slow_residual = property(lambda self: triple(self.state, SLOW))
-    actuator_status = property(lambda self: triple(self.state, A_STATUS, int))
-    actuator_onset = property(lambda self: triple(self.state, A_ONSET))
-    actuator_flag_time = property(lambda self: triple(self.state, A_FLAG))
-    torque_fault = property(lambda self: triple(self.state, TORQUE))
+    slow_thresholds = property(lambda self: values(self.state, S_THR, self.n))
+    slow_torque_thresholds = property(lambda self: values(self.state, SA_THR, self.n))
+    slow_residual = property(lambda self: values(self.state, SLOW, self.n))
+    actuator_status = property(lambda self: values(self.state, A_STATUS, self.n, int))
+    actuator_onset = property(lambda self: values(self.state, A_ONSET, self.n))
+    actuator_flag_time = property(lambda self: values(self.state, A_FLAG, self.n))
+    torque_fault = property(lambda self: values(self.state, TORQUE, self.n))
 
     def config(self) -> tuple:
-        """The parameters as :func:`noise_model_update` takes them (after ``m, use_mass``)."""
+        """The parameters as :func:`noise_model_update` takes them (after ``m, use_mass``),
+        without its scratch ``work``."""
         return (
-            self.sigma, self.torque_bound, self.z, float(self.persistence), self.startup_time,
-            self.slow_sigma, self.slow_c,
+            self._sigma, self._torque_bound, self.z, float(self.persistence), self.startup_time,
+            self._slow_sigma, self.slow_c,
         )  # fmt: skip
 
     def update(self, t: float, d_hat, mass=None):
-        """Feed d̂ (rad/s²) at t (s) and the inertia M(q̂) (kg·m²: its 3 rows, or its upper
-        triangle m11, m12, m13, m22, m23, m33; None for no actuator-space test); return
-        (status, onset) of the acceleration view."""
+        """Feed d̂ (rad/s², n values) at t (s) and the inertia M(q̂) (kg·m²: n x n, or for
+        n = 3 its upper triangle m11, m12, m13, m22, m23, m33; None for no actuator-space
+        test); return (status, onset) of the acceleration view."""
+        n = self.n
         if mass is None:
-            m = (0.0,) * 6
-        elif len(mass) == 3:  # rows of M
-            m = (mass[0][0], mass[0][1], mass[0][2], mass[1][1], mass[1][2], mass[2][2])
+            m = self._no_mass
         else:
-            m = mass
-        m = tuple(float(x) for x in m)
-        d = (float(d_hat[0]), float(d_hat[1]), float(d_hat[2]))
-        noise_model_update(self.state, float(t), d, m, mass is not None, *self.config())
+            m = np.asarray(mass, dtype=float)
+            if m.ndim == 1 and m.shape[0] == n * (n + 1) // 2:  # the upper triangle
+                full = np.zeros((n, n))
+                full[np.triu_indices(n)] = m
+                m = full + np.triu(full, 1).T
+            if m.shape != (n, n):
+                raise ValueError(f"mass must be {n} x {n} (M(q̂)), got shape {m.shape}")
+            m = np.ascontiguousarray(m)
+        d = floats(d_hat, n, "d_hat")
+        noise_model_update(self.state, float(t), d, m, mass is not None, *self.config(), self.work)
         return self.status, self.onset
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

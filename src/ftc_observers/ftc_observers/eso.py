@@ -33,8 +33,8 @@ Unlike the super-twisting observer, the ESO is linear: it has no gain α that a 
 stay below for the sliding mode to hold, so any fault the torque limits allow keeps x̂2
 bounded and is reconstructed (with the lag of bandwidth ω0).
 
-The step, :func:`eso_step`, is compiled (numba) on one state array (offsets ``Y``, ``X1``,
-``X2``, ``D``, ``D1``, 3 values each) and a 3 x 4 gain array; numpy designs the gains at
+The step, :func:`eso_step`, is compiled (numba) on one state array (:data:`LAYOUT`: y, x̂1,
+x̂2, d̂, d̂', n values each) and an n x 4 gain array; numpy designs the gains at
 construction.
 """
 
@@ -46,14 +46,31 @@ import math
 import numpy as np
 from numba import njit
 
-from ftc_observers.state import X1, X2, VelocityObserverState, Y, floats3, triple
-from puma560_model.akb_model import nominal_acceleration
+from ftc_observers.state import (
+    PER_JOINT,
+    VELOCITY_LAYOUT,
+    Layout,
+    VelocityObserverState,
+    at,
+    floats,
+    model_of,
+    model_work,
+    nominal_into,
+    values,
+)
 from puma560_model.jit import refresh
 
-#: Offsets in the state array of :func:`eso_step`: last measurement y (rad), x̂1 (rad),
+#: The state array of :func:`eso_step`, n values each: last measurement y (rad), x̂1 (rad),
 #: x̂2 (rad/s), d̂ (rad/s²) and d̂' (rad/s³, order 2).
-D, D1 = 9, 12
-STATE_SIZE = 15
+LAYOUT = Layout(*VELOCITY_LAYOUT, ("d", PER_JOINT), ("d1", PER_JOINT))
+Y, X1, X2, D, D1 = LAYOUT.offsets("y", "x1", "x2", "d", "d1")
+#: Rows of the scratch vectors of :func:`eso_step` (``work``: WORK_ROWS x n).
+WORK_ROWS = 2
+
+
+def state_size(n: int) -> int:
+    """Length of the state array for n joints (5 n)."""
+    return LAYOUT.size_for(n)
 
 
 def _step_matrix(order: int, h: float) -> np.ndarray:
@@ -160,62 +177,72 @@ def design_bandwidth(
 
 
 @njit(cache=True)
-def eso_step(s, gains, y_new, u, delta_hat, h):
+def eso_step(s, gains, model, mw, work, y_new, u, delta_hat, h):
     """Advance the state ``s`` t_{k-1} -> t_k with y_k (rad), torque u (N·m) and Δ̂ (rad/s²)
-    held over the step of h (s); ``gains``: (l1, l2, l3, l4) per joint (l4 = 0 for order 1).
-    Returns (x̂1, x̂2, d̂) at t_k as 3-tuples."""
-    f = nominal_acceleration((s[X1], s[X1 + 1], s[X1 + 2]), (s[X2], s[X2 + 1], s[X2 + 2]), u)
+    held over the step of h (s), arrays of n; ``gains``: (l1, l2, l3, l4) per joint (n x 4,
+    l4 = 0 for order 1); ``model``: the arm of f; ``mw`` (``state.model_work``) and ``work``
+    (WORK_ROWS x n) scratch.  Returns (x̂1, x̂2, d̂) at t_k: views of ``s``."""
+    n = y_new.shape[0]
+    oy, o1, o2, od, o3 = at(Y, n), at(X1, n), at(X2, n), at(D, n), at(D1, n)
+    f = work[0]
+    nominal_into(f, model, s[o1 : o1 + n], s[o2 : o2 + n], u, mw, work[1])
     hh = 0.5 * h * h
     h3 = hh * h / 3.0
-    for i in range(3):
-        x1, x2, d, d1 = s[X1 + i], s[X2 + i], s[D + i], s[D1 + i]
+    for i in range(n):
+        x1, x2, d, d1 = s[o1 + i], s[o2 + i], s[od + i], s[o3 + i]
         a = f[i] + delta_hat[i] + d
         p1 = x1 + h * x2 + hh * a + h3 * d1
         p2 = x2 + h * a + hh * d1
         pd = d + h * d1
         nu = y_new[i] - p1
-        s[X1 + i] = p1 + gains[i, 0] * nu
-        s[X2 + i] = p2 + gains[i, 1] * nu
-        s[D + i] = pd + gains[i, 2] * nu
-        s[D1 + i] = d1 + gains[i, 3] * nu
-        s[Y + i] = y_new[i]
-    return (
-        (s[X1], s[X1 + 1], s[X1 + 2]),
-        (s[X2], s[X2 + 1], s[X2 + 2]),
-        (s[D], s[D + 1], s[D + 2]),
-    )
+        s[o1 + i] = p1 + gains[i, 0] * nu
+        s[o2 + i] = p2 + gains[i, 1] * nu
+        s[od + i] = pd + gains[i, 2] * nu
+        s[o3 + i] = d1 + gains[i, 3] * nu
+        s[oy + i] = y_new[i]
+    return s[o1 : o1 + n], s[o2 : o2 + n], s[od : od + n]
 
 
 class ExtendedStateObserver(VelocityObserverState):
-    """The observer of the module docstring for the 3 joints.
+    """The observer of the module docstring for the n joints.
 
     Parameters
     ----------
-    bandwidths : 3 floats
-        ω0 per joint (rad/s).
+    bandwidths : n floats
+        ω0 per joint (rad/s); their number is the arm's joint count.
     h : float
         Design step (s); a step of another length recomputes the gains.
     order : {1, 2}
         Disturbance states: 1 models d as constant over the observer's horizon (d' = 0),
         2 as a ramp (d'' = 0; a second state d1 = d'), which removes the steady lag
         3 d'/ω0 of order 1 on a drifting fault at the price of more noise in d̂.
+    model : arm_model.dynamics.Dynamics or str or None
+        The arm of f(x1, x2, u) (or its robot name); None: the paper preset, puma560_3dof.
     """
 
-    def __init__(self, bandwidths, h: float, order: int = 1):
+    def __init__(self, bandwidths, h: float, order: int = 1, model=None):
         self.bandwidths = tuple(float(b) for b in bandwidths)
+        self.model, self.n = model_of(model)
+        if len(self.bandwidths) != self.n:
+            raise ValueError(
+                f"ESO bandwidths must have {self.n} values (one per joint), "
+                f"got {len(self.bandwidths)}"
+            )
         if order not in (1, 2):
             raise ValueError(f"ESO order must be 1 or 2, got {order!r}")
         if not all(b > 0.0 and b * h < 2.0 for b in self.bandwidths):
             raise ValueError(f"ESO bandwidths must be in (0, 2/h), got {self.bandwidths}")
         self.order = order
-        self.gains = np.zeros((3, 4))
+        self.gains = np.zeros((self.n, 4))
         self._gain_h = None
-        self.state = np.zeros(STATE_SIZE)
+        self.state = np.zeros(state_size(self.n))
+        self.model_work = model_work(self.n)
+        self.work = np.zeros((WORK_ROWS, self.n))
         self.set_step(h)
-        self.reset((0.0, 0.0, 0.0))
+        self.reset(np.zeros(self.n))
 
     def set_step(self, h: float) -> np.ndarray:
-        """The gains (3 x 4) for a step of h (s), recomputed only when h changes."""
+        """The gains (n x 4) for a step of h (s), recomputed only when h changes."""
         if self._gain_h != h:
             self._gain_h = h
             for i, b in enumerate(self.bandwidths):
@@ -224,16 +251,25 @@ class ExtendedStateObserver(VelocityObserverState):
         return self.gains
 
     # reset(y0): x̂1 = y0 (rad), x̂2 = 0, d̂ = 0 (and d̂' = 0).
-    d = property(lambda self: triple(self.state, D), doc="d̂ (rad/s²)")
-    d1 = property(lambda self: triple(self.state, D1), doc="d̂' (rad/s³)")
+    d = property(lambda self: values(self.state, D, self.n), doc="d̂ (rad/s²)")
+    d1 = property(lambda self: values(self.state, D1, self.n), doc="d̂' (rad/s³)")
 
     def step(self, y_new, u, delta_hat, h: float):
         """Advance t_{k-1} -> t_k with y_k (rad), torque u (N·m) and Δ̂ (rad/s²) held over
-        the step.  Returns (x̂1, x̂2, d̂) at t_k as 3-tuples."""
-        f3 = floats3
-        return eso_step(
-            self.state, self.set_step(float(h)), f3(y_new), f3(u), f3(delta_hat), float(h)
+        the step (n values each).  Returns (x̂1, x̂2, d̂) at t_k as tuples of n."""
+        n = self.n
+        eso_step(
+            self.state,
+            self.set_step(float(h)),
+            self.model,
+            self.model_work,
+            self.work,
+            floats(y_new, n, "y_new"),
+            floats(u, n, "u"),
+            floats(delta_hat, n, "delta_hat"),
+            float(h),
         )
+        return self.x1, self.x2, self.d
 
 
 # Cached compiled code of this module that calls into changed modules is compiled anew.

@@ -69,7 +69,6 @@ from puma560_model.akb_model import JOINT_NAMES
 DIAG_PERIOD = 0.1  # s of simulation time between /diagnostics messages
 MAX_TORQUE = 1e6  # N*m: finite but absurd commands are refused
 MAX_POSITION = 1e3  # rad
-NAN3 = (math.nan,) * 3  # the paper method's actuator view: no actuator-space test
 
 
 def _same(a, b) -> bool:
@@ -288,8 +287,9 @@ class ObserverNode(Node):
 
     def actuator_view(self, est) -> tuple:
         """(status, onset estimate, flag time) per actuator; NaN for the paper method."""
-        if not self.pipe.robust:
-            return NAN3, NAN3, NAN3
+        if not self.pipe.robust:  # no actuator-space test
+            nan = (math.nan,) * self.pipe.n
+            return nan, nan, nan
         t0 = self.pipe.t0
         return (
             tuple(float(s) for s in est.actuator_status),
@@ -387,7 +387,7 @@ class ObserverNode(Node):
     def actuator_statuses(self, est, onset, flag) -> list:
         """One status per actuator of the robust method's actuator-space test (N·m)."""
         diag, out = self.pipe.diag, []
-        for i in range(3):
+        for i in range(self.pipe.n):
             if est.actuator_status[i]:
                 level = DiagnosticStatus.ERROR
                 text = (

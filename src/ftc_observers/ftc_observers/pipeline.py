@@ -23,14 +23,15 @@ hands them to a compiled loop (``ftc_analysis.closed_loop``), which so runs the 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from arm_model import dynamics as dyn
 from ftc_common.lockstep import WAIT_REPORT_AFTER
-from ftc_common.parameters import NODE_ONLY, Param, build, period
+from ftc_common.parameters import JOINTS, NODE_ONLY, ROBOT, Param, build, joint_default, period
 from ftc_observers import diagnosis as dg
 from ftc_observers import eso as es
 from ftc_observers import super_twisting as st
@@ -41,10 +42,15 @@ from ftc_observers.eso import (
     disturbance_noise,
     filtered_disturbance_noise,
 )
-from ftc_observers.nn_observer import NNUncertaintyObserver, nn_learn, nn_output, nn_state_step
-from ftc_observers.state import floats3, triple
+from ftc_observers.nn_observer import (
+    NNUncertaintyObserver,
+    nn_learn,
+    nn_output,
+    nn_state_step,
+    robot_name,
+)
+from ftc_observers.state import PER_JOINT, Layout, at, floats, model_work, values
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
-from puma560_model.akb_model import inertia_terms, mass_times
 from puma560_model.jit import refresh
 from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, resolve_sensor
 
@@ -53,15 +59,33 @@ from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, re
 #: space isolation) and ``paper`` (super-twisting observer and EOI of eq. 15-23, thresholds
 #: calibrated on a fault-free window after learning).
 METHODS = ("robust", "paper")
-#: NN weights trained once on fault-free operation of the simulated PUMA 560 over varied
-#: trajectories (bench/diagnosis_pretrain.py); the robust method loads them by default.
+#: NN weights trained once on fault-free operation of the simulated PUMA 560 (robot
+#: puma560_3dof, 3 joints) over varied trajectories (bench/diagnosis_pretrain.py); the
+#: robust method loads them by default.
 PRETRAINED_WEIGHTS = Path(__file__).resolve().parent / "data" / "nn_weights_puma560.npz"
+#: Where the packaged weights of another robot would be: data/nn_weights_<robot>.npz.
+WEIGHTS_DIR = PRETRAINED_WEIGHTS.parent
+
+
+def pretrained_weights(robot: str) -> Path | None:
+    """The packaged NN weights of ``robot`` (its name as ``arm_model`` gives it), or None
+    when none ship for it."""
+    name = robot_name(robot)
+    if name == ROBOT.default:
+        return PRETRAINED_WEIGHTS
+    path = WEIGHTS_DIR / f"nn_weights_{name}.npz"
+    return path if path.is_file() else None
 
 
 @dataclass
 class ObserverParams:
-    """All parameters of the pipeline; defaults are the paper's values where it gives one."""
+    """All parameters of the pipeline; defaults are the paper's values where it gives one.
 
+    Per-joint tuples have one value per joint of ``robot``; a default whose values are all
+    equal is repeated for an arm of another joint count (:meth:`joint_values`)."""
+
+    #: The arm (arm_model robot name or path): sizes the per-joint values and gives f.
+    robot: str = "puma560_3dof"
     #: Graph step (s).
     tick: float = 1e-3
     #: Diagnosis method, one of METHODS: 'robust' (default: the extended-state observer
@@ -148,10 +172,26 @@ class ObserverParams:
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0")
 
+    def joint_values(self, name: str, n: int) -> tuple:
+        """The per-joint field ``name`` for an arm of n joints: as given when it has n values;
+        its table default repeated if that is uniform (else ValueError: the PUMA preset's
+        values must be given for another arm); ValueError for any other length."""
+        v = tuple(float(x) for x in getattr(self, name))
+        if len(v) == n:
+            return v
+        param = next(q for q in NODE_PARAMETERS if (q.field or q.name) == name)
+        if v == tuple(param.default):
+            return tuple(float(x) for x in joint_default(param, n, "ftc_observers"))
+        raise ValueError(
+            f"ftc_observers.{param.name} must have {n} values (one per joint of robot "
+            f"{self.robot}), got {len(v)}: {list(v)}"
+        )
+
 
 #: Parameters of the ``observer`` node (``ros2 param describe /ftc_observers <name>``): the one
 #: source of :class:`ObserverParams` (:func:`params_from_values`) and of the README's table.
 NODE_PARAMETERS = (
+    ROBOT,
     Param(
         "rate",
         1000.0,
@@ -223,7 +263,7 @@ NODE_PARAMETERS = (
         "NN observer gains k, A = -diag(k) in eq. 8 (the paper gives none).",
         1e-3,
         1e4,
-        length=3,
+        length=JOINTS,
         units="1/s",
     ),
     Param(
@@ -340,7 +380,7 @@ NODE_PARAMETERS = (
         "robust: encoder resolution per joint; 0 = none.",
         0.0,
         1.0,
-        length=3,
+        length=JOINTS,
         units="rad",
     ),
     Param(
@@ -386,7 +426,7 @@ NODE_PARAMETERS = (
         "threshold = bound + diag_z * noise std.",
         0.0,
         1e6,
-        length=3,
+        length=JOINTS,
         units="rad/s²",
     ),
     Param(
@@ -396,7 +436,7 @@ NODE_PARAMETERS = (
         "per actuator, for actuator-space isolation.",
         0.0,
         1e6,
-        length=3,
+        length=JOINTS,
         units="N·m",
     ),
     Param(
@@ -454,7 +494,7 @@ def weights_hidden(path) -> int:
 
 @dataclass
 class Estimate:
-    """The observer's outputs at t_k."""
+    """The observer's outputs at t_k (per-joint fields: tuples of the arm's n joints)."""
 
     x1_hat: tuple  #: position estimate (rad)
     x2_hat: tuple  #: velocity estimate (rad/s)
@@ -464,33 +504,80 @@ class Estimate:
     status: tuple  #: per joint: 0 normal, 1 fault detected and isolated
     detection_time: tuple  #: per joint: onset estimate (s), or nan
     learning: bool  #: NN still learning
-    thresholds: tuple = field(default=(math.inf,) * 3)  #: detection thresholds (rad/s²)
+    thresholds: tuple = ()  #: detection thresholds (rad/s²)
     #: torque-space fault estimate (N·m): M(x̂1) d̂, the one the robust method's actuator
     #: test judges; M(x̂1) φ̂ for the paper method (no actuator test).
-    torque_fault_hat: tuple = (0.0, 0.0, 0.0)
+    torque_fault_hat: tuple = ()
     #: robust: per-actuator flags and onset estimates (s).  Paper method: 0 and nan.
-    actuator_status: tuple = (0, 0, 0)
-    actuator_detection_time: tuple = (math.nan,) * 3
+    actuator_status: tuple = ()
+    actuator_detection_time: tuple = ()
 
 
-ZERO = (0.0, 0.0, 0.0)
-
-# Configuration array of observer_step (floats; flags 0/1).
-C_TICK, C_ROBUST, C_IMPLICIT, C_ALPHA, C_LAMBDA, C_FILTER = 0, 1, 2, 3, 4, 5
-C_LEARN_START, C_LEARN_DURATION, C_STOP_ON_FAULT = 6, 7, 8
-C_DIAG = 9  # FaultDiagnoser.config(): 5 values
-C_RDIAG = 14  # NoiseModelDiagnoser: sigma (3), torque bound (3), z, persistence, startup
-C_ESO_LEAD = 23  # robust: fault estimate d̂ + lead h d̂' (steps ahead)
-C_RSLOW = 24  # NoiseModelDiagnoser's low-passed test: its sigma (3), coefficient c
-CONFIG_SIZE = 28
+# Configuration array of observer_step (floats; flags 0/1): its scalars, then the robust
+# diagnoser's per-joint noise stds and bounds.
+CONFIG_LAYOUT = Layout(
+    ("tick", 1), ("robust", 1), ("implicit", 1), ("alpha", 1), ("lambda", 1), ("filter", 1),
+    ("learn_start", 1), ("learn_duration", 1), ("stop_on_fault", 1),
+    ("diag", 5),  # FaultDiagnoser.config()
+    ("r_z", 1), ("r_persistence", 1), ("r_startup", 1),  # NoiseModelDiagnoser's
+    ("eso_lead", 1),  # robust: fault estimate d̂ + lead h d̂' (steps ahead)
+    ("rslow_c", 1),  # NoiseModelDiagnoser's low-passed test: its coefficient c
+    ("r_sigma", PER_JOINT), ("r_bound", PER_JOINT),  # NoiseModelDiagnoser: sigma, torque bound
+    ("rslow_sigma", PER_JOINT),  # the low-passed test's sigma
+)  # fmt: skip
+_C = {name: at(CONFIG_LAYOUT.offset(name), 0) for name in CONFIG_LAYOUT.names[:15]}
+C_TICK, C_ROBUST, C_IMPLICIT, C_ALPHA, C_LAMBDA, C_FILTER = (
+    _C[k] for k in ("tick", "robust", "implicit", "alpha", "lambda", "filter")
+)
+C_LEARN_START, C_LEARN_DURATION, C_STOP_ON_FAULT = (
+    _C[k] for k in ("learn_start", "learn_duration", "stop_on_fault")
+)
+C_DIAG, C_RZ, C_RPERSISTENCE, C_RSTARTUP = (
+    _C[k] for k in ("diag", "r_z", "r_persistence", "r_startup")
+)
+C_ESO_LEAD, C_RSLOW_C = _C["eso_lead"], _C["rslow_c"]
+#: per joint (offset pairs, state.at)
+C_RSIGMA, C_RBOUND, C_RSLOW_SIGMA = CONFIG_LAYOUT.offsets("r_sigma", "r_bound", "rslow_sigma")
 # Pipeline state array: t0, t (s), learning, stopped (learning stopped on a flagged fault),
-# trained (weights loaded), and the velocity fed to the NN (3, rad/s).
-P_T0, P_T, P_LEARNING, P_STOPPED, P_TRAINED, P_VNN = 0, 1, 2, 3, 4, 5
-PSTATE_SIZE = 8
-# Output array: the Estimate's fields, 3 values from each offset (LEARNING: 1).
-O_X1, O_X2, O_DELTA, O_FAULT, O_ZEQ, O_STATUS, O_ONSET = 0, 3, 6, 9, 12, 15, 18
-O_LEARNING, O_THR, O_TORQUE, O_ASTATUS, O_AONSET = 21, 22, 25, 28, 31
-OUT_SIZE = 34
+# trained (weights loaded), and the velocity fed to the NN (n, rad/s).
+PSTATE_LAYOUT = Layout(
+    ("t0", 1), ("t", 1), ("learning", 1), ("stopped", 1), ("trained", 1), ("vnn", PER_JOINT)
+)
+P_T0, P_T, P_LEARNING, P_STOPPED, P_TRAINED = (
+    at(PSTATE_LAYOUT.offset(k), 0) for k in PSTATE_LAYOUT.names[:5]
+)
+P_VNN = PSTATE_LAYOUT.offset("vnn")
+# Output array: the Estimate's fields, n values each (LEARNING: 1), offset pairs (state.at).
+OUT_LAYOUT = Layout(
+    *((k, PER_JOINT) for k in ("x1", "x2", "delta", "fault", "zeq", "status", "onset")),
+    ("learning", 1),
+    *((k, PER_JOINT) for k in ("thr", "torque", "astatus", "aonset")),
+)
+O_X1, O_X2, O_DELTA, O_FAULT, O_ZEQ, O_STATUS, O_ONSET = OUT_LAYOUT.offsets(
+    "x1", "x2", "delta", "fault", "zeq", "status", "onset"
+)
+O_LEARNING, O_THR, O_TORQUE, O_ASTATUS, O_AONSET = OUT_LAYOUT.offsets(
+    "learning", "thr", "torque", "astatus", "aonset"
+)
+# Scratch rows of observer_step (``work``: WORK_ROWS x n): Δ̂, the fault estimate, ω̃, the
+# torque-space estimate, y_{k-1}, and two rows for the parts' own scratch.
+W_DELTA, W_FAULT, W_ERR, W_TORQUE, W_YPREV, W_PART = 0, 1, 2, 3, 4, 5
+WORK_ROWS = 7
+
+
+def config_size(n: int) -> int:
+    """Length of the configuration array for n joints."""
+    return CONFIG_LAYOUT.size_for(n)
+
+
+def pstate_size(n: int) -> int:
+    """Length of the pipeline state array for n joints."""
+    return PSTATE_LAYOUT.size_for(n)
+
+
+def out_size(n: int) -> int:
+    """Length of the output array for n joints."""
+    return OUT_LAYOUT.size_for(n)
 
 
 @njit(cache=True)
@@ -516,74 +603,89 @@ def _frozen(cfg, ps, t):
 
 @njit(cache=True)
 def _put(out, off, v):
-    out[off], out[off + 1], out[off + 2] = v[0], v[1], v[2]
+    for i in range(v.shape[0]):
+        out[off + i] = v[i]
 
 
 @njit(cache=True)
-def _times(s, off, t0):
-    """Three times (s) from a diagnoser state, shifted by t0 (the diagnoser counts from 0)."""
-    return s[off] + t0, s[off + 1] + t0, s[off + 2] + t0
+def _put_times(out, off, s, src, t0, n):
+    """n times (s) from a diagnoser state at ``src``, shifted by t0 (it counts from 0)."""
+    for i in range(n):
+        out[off + i] = s[src + i] + t0
 
 
 @njit(cache=True)
 def observer_step(
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k, xbar, sig, omega, dgs, rds,
-    y, u, t, use_nn_velocity, nn_velocity, out,
+    model, mw, work, y, u, t, use_nn_velocity, nn_velocity, out,
 ):  # fmt: skip
     """One tick t_{k-1} -> t_k of the module docstring on the parts' state arrays.
 
-    ``y``: y_k (rad); ``u``: the torque over the step (N·m); ``t``: t_k (s, > the state's t);
-    ``nn_velocity`` (used when ``use_nn_velocity``): the velocity to train the NN on instead
-    of x̂2.  Writes the Estimate's fields to ``out`` (offsets O_*).
+    ``model``: the arm (``arm_model.dynamics.Dynamics``); ``mw`` (``state.model_work``)
+    and ``work`` (WORK_ROWS x n) scratch.  ``y``: y_k (rad); ``u``: the torque over the
+    step (N·m), arrays of n; ``t``: t_k (s, > the state's t); ``nn_velocity`` (used when
+    ``use_nn_velocity``): the velocity to train the NN on instead of x̂2.  Writes the
+    Estimate's fields to ``out`` (offsets O_*).
     """
+    n = y.shape[0]
     h = step_length(t - ps[P_T], cfg[C_TICK])
     robust = cfg[C_ROBUST] != 0.0
     src = eso if robust else sto  # both keep the last measurement at offset 0
-    y_prev = (src[0], src[1], src[2])
-    v_prev = (ps[P_VNN], ps[P_VNN + 1], ps[P_VNN + 2])
+    y_prev = work[W_YPREV]
+    for i in range(n):
+        y_prev[i] = src[i]
+    o_v = at(P_VNN, n)
+    v_prev = ps[o_v : o_v + n]  # rewritten only after its last use
     learning = ps[P_LEARNING] != 0.0
-    delta_hat = nn_output(V, W, inv_s, xbar, sig, y_prev, v_prev, u)
+    part = work[W_PART : W_PART + 2]
+    delta_hat = nn_output(V, W, inv_s, xbar, sig, y_prev, v_prev, u, work[W_DELTA])
     if robust:
-        x1, x2, d = es.eso_step(eso, gains, y, u, delta_hat, h)
+        x1, x2, d = es.eso_step(eso, gains, model, mw, part, y, u, delta_hat, h)
         z_eq = d
         lead = cfg[C_ESO_LEAD] * h
-        fault_hat = (d[0] + lead * eso[es.D1], d[1] + lead * eso[es.D1 + 1],
-                     d[2] + lead * eso[es.D1 + 2])  # fmt: skip
+        fault_hat = work[W_FAULT]
+        o_d1 = at(es.D1, n)
+        for i in range(n):
+            fault_hat[i] = d[i] + lead * eso[o_d1 + i]
     else:
         x1, x2, z_eq, fault_hat = st.sto_step(
-            sto, y, u, delta_hat, h, cfg[C_ALPHA], cfg[C_LAMBDA], cfg[C_FILTER],
-            cfg[C_IMPLICIT] != 0.0,
+            sto, model, mw, part, y, u, delta_hat, h, cfg[C_ALPHA], cfg[C_LAMBDA],
+            cfg[C_FILTER], cfg[C_IMPLICIT] != 0.0,
         )  # fmt: skip
-    w = nn_state_step(omega, k, y_prev, v_prev, u, delta_hat, h)
+    w = nn_state_step(omega, k, y_prev, v_prev, u, delta_hat, h, model, mw, part)
     v = nn_velocity if use_nn_velocity else x2
     stop = cfg[C_STOP_ON_FAULT] != 0.0
     if learning and not (robust and stop and rds[dg.AUX] != 0.0):
-        nn_learn(V, W, xbar, sig, inv_k, rho, (v[0] - w[0], v[1] - w[1], v[2] - w[2]), h)
-    _put(ps, P_VNN, v)
+        err = work[W_ERR]
+        for i in range(n):
+            err[i] = v[i] - w[i]
+        nn_learn(V, W, xbar, sig, inv_k, rho, err, h, part[0])
+    _put(ps, o_v, v)
     ps[P_T] = t
     t0 = ps[P_T0]
-    _put(out, O_X1, x1)
-    _put(out, O_X2, x2)
-    _put(out, O_DELTA, delta_hat)
-    _put(out, O_FAULT, fault_hat)
-    _put(out, O_ZEQ, z_eq)
+    _put(out, at(O_X1, n), x1)
+    _put(out, at(O_X2, n), x2)
+    _put(out, at(O_DELTA, n), delta_hat)
+    _put(out, at(O_FAULT, n), fault_hat)
+    _put(out, at(O_ZEQ, n), z_eq)
+    m = dyn.mass_matrix_into(mw[0], model, x1)
+    o_torque, o_astatus, o_aonset = at(O_TORQUE, n), at(O_ASTATUS, n), at(O_AONSET, n)
     if robust:
-        r = C_RDIAG
-        sigma = (cfg[r], cfg[r + 1], cfg[r + 2])
-        bound = (cfg[r + 3], cfg[r + 4], cfg[r + 5])
-        c = C_RSLOW
+        o_s, o_b, o_ss = at(C_RSIGMA, n), at(C_RBOUND, n), at(C_RSLOW_SIGMA, n)
         dg.noise_model_update(
-            rds, t - t0, d, inertia_terms(x1), True, sigma, bound, cfg[r + 6], cfg[r + 7],
-            cfg[r + 8], (cfg[c], cfg[c + 1], cfg[c + 2]), cfg[c + 3],
+            rds, t - t0, d, m, True, cfg[o_s : o_s + n], cfg[o_b : o_b + n], cfg[C_RZ],
+            cfg[C_RPERSISTENCE], cfg[C_RSTARTUP], cfg[o_ss : o_ss + n], cfg[C_RSLOW_C], part,
         )  # fmt: skip
-        for i in range(3):
-            if stop and (rds[dg.STATUS + i] != 0.0 or rds[dg.A_STATUS + i] != 0.0):
+        r_st, r_ast = at(dg.STATUS, n), at(dg.A_STATUS, n)
+        for i in range(n):
+            if stop and (rds[r_st + i] != 0.0 or rds[r_ast + i] != 0.0):
                 ps[P_STOPPED] = 1.0
         ps[P_LEARNING] = 1.0 if _learning(cfg, ps, t) and ps[P_STOPPED] == 0.0 else 0.0
         diag = rds
-        _put(out, O_TORQUE, (rds[dg.TORQUE], rds[dg.TORQUE + 1], rds[dg.TORQUE + 2]))
-        _put(out, O_ASTATUS, (rds[dg.A_STATUS], rds[dg.A_STATUS + 1], rds[dg.A_STATUS + 2]))
-        _put(out, O_AONSET, _times(rds, dg.A_ONSET, t0))
+        o_tq = at(dg.TORQUE, n)
+        _put(out, o_torque, rds[o_tq : o_tq + n])
+        _put(out, o_astatus, rds[r_ast : r_ast + n])
+        _put_times(out, o_aonset, rds, at(dg.A_ONSET, n), t0, n)
     else:
         ps[P_LEARNING] = 1.0 if _learning(cfg, ps, t) else 0.0
         # The diagnosis waits for the final weights (not only for the end of the learning
@@ -594,31 +696,49 @@ def observer_step(
             cfg[c + 3], cfg[c + 4],
         )  # fmt: skip
         diag = dgs
-        _put(out, O_TORQUE, mass_times(inertia_terms(x1), fault_hat))
-        _put(out, O_ASTATUS, ZERO)
-        _put(out, O_AONSET, (math.nan, math.nan, math.nan))
-    _put(out, O_STATUS, (diag[dg.STATUS], diag[dg.STATUS + 1], diag[dg.STATUS + 2]))
-    _put(out, O_ONSET, _times(diag, dg.ONSET, t0))
-    out[O_LEARNING] = ps[P_LEARNING]
-    _put(out, O_THR, (diag[dg.THR], diag[dg.THR + 1], diag[dg.THR + 2]))
+        _put(out, o_torque, dyn.mass_times_into(work[W_TORQUE], m, fault_hat))
+        for i in range(n):
+            out[o_astatus + i] = 0.0
+            out[o_aonset + i] = math.nan
+    o_st = at(dg.STATUS, n)
+    _put(out, at(O_STATUS, n), diag[o_st : o_st + n])
+    _put_times(out, at(O_ONSET, n), diag, at(dg.ONSET, n), t0, n)
+    out[at(O_LEARNING, n)] = ps[P_LEARNING]
+    o_thr = at(dg.THR, n)
+    _put(out, at(O_THR, n), diag[o_thr : o_thr + n])
 
 
-def estimate_from(out) -> Estimate:
-    """The :class:`Estimate` written by :func:`observer_step` to ``out``."""
+def estimate_from(out, n: int) -> Estimate:
+    """The :class:`Estimate` written by :func:`observer_step` to ``out`` (n joints)."""
     return Estimate(
-        triple(out, O_X1),
-        triple(out, O_X2),
-        triple(out, O_DELTA),
-        triple(out, O_FAULT),
-        triple(out, O_ZEQ),
-        triple(out, O_STATUS, int),
-        triple(out, O_ONSET),
-        bool(out[O_LEARNING]),
-        triple(out, O_THR),
-        triple(out, O_TORQUE),
-        triple(out, O_ASTATUS, int),
-        triple(out, O_AONSET),
+        values(out, O_X1, n),
+        values(out, O_X2, n),
+        values(out, O_DELTA, n),
+        values(out, O_FAULT, n),
+        values(out, O_ZEQ, n),
+        values(out, O_STATUS, n, int),
+        values(out, O_ONSET, n),
+        bool(out[at(O_LEARNING, n)]),
+        values(out, O_THR, n),
+        values(out, O_TORQUE, n),
+        values(out, O_ASTATUS, n, int),
+        values(out, O_AONSET, n),
     )
+
+
+def _sensor(p: ObserverParams, n: int) -> tuple:
+    """(resolution per joint (rad), noise std (rad)) of the sensor the robust method designs
+    against."""
+    if p.sensor_preset == "none":
+        return p.joint_values("sensor_resolution", n), p.sensor_noise_std
+    res, sd = resolve_sensor(p.sensor_preset)
+    if len(res) != n:
+        raise ValueError(
+            f"ftc_observers.sensor_preset {p.sensor_preset} has {len(res)} joints, robot "
+            f"{p.robot} {n}: use sensor_preset none with sensor_resolution and "
+            "sensor_noise_std"
+        )
+    return tuple(res), sd
 
 
 class ObserverPipeline:
@@ -631,11 +751,28 @@ class ObserverPipeline:
         p.validate()
         self.tick = p.tick
         self.robust = p.method == "robust"
-        self.sto = SuperTwistingObserver(p.alpha, p.lam, p.filter_time_constant, p.scheme)
+        #: the arm (arm_model.dynamics.Dynamics) and its joint count
+        self.model = model = dyn.load(p.robot)
+        self.n = n = int(model.chain.mass.shape[0])
+        zero = (0.0,) * n
+        packaged = not p.weights_file and self.robust and p.nn_pretrained
+        pretrained = pretrained_weights(p.robot) if packaged else None
+        if packaged and pretrained is None:
+            raise ValueError(
+                f"robot {robot_name(p.robot)}: no pretrained NN weights ship for it (the "
+                f"packaged file {PRETRAINED_WEIGHTS.name} is for {ROBOT.default}), and the "
+                "robust method with nn_pretrained true loads them. Make weights for this "
+                "robot: run it with nn_pretrained false (or method paper) and a learning "
+                "phase on fault-free operation, save them (ObserverPipeline.save_weights; "
+                "the node's save_weights_file; headless run save_weights) and pass the file "
+                "as weights_file; or set nn_pretrained false to learn in the run"
+            )
+        nn_k = p.joint_values("nn_k", n)
+        self.sto = SuperTwistingObserver(p.alpha, p.lam, p.filter_time_constant, p.scheme, model)
         if self.robust:
-            res, sd = resolve_sensor(p.sensor_preset, 0.0, 0.0, (1.0, 1.0, 1.0), 0.0)
-            if p.sensor_preset == "none":
-                res, sd = tuple(p.sensor_resolution), p.sensor_noise_std
+            res, sd = _sensor(p, n)
+            model_bound = p.joint_values("diag_model_bound", n)
+            torque_bound = p.joint_values("diag_torque_bound", n)
             #: measurement error std per joint (rad), the ESO bandwidths (rad/s), and the
             #: noise std of d̂ and of its increment (rad/s²)
             self.sensor_error_std = measurement_error_std(res, sd)
@@ -653,28 +790,27 @@ class ObserverPipeline:
                 else (0.0, 0.0)
                 for w, s in zip(self.eso_bandwidths, self.sensor_error_std, strict=True)
             ]
-            self.eso = ExtendedStateObserver(self.eso_bandwidths, p.tick, p.eso_order)
+            self.eso = ExtendedStateObserver(self.eso_bandwidths, p.tick, p.eso_order, model)
             self.rdiag = NoiseModelDiagnoser(
-                [n[0] for n in noise],
-                [n[1] for n in noise],
+                [x[0] for x in noise],
+                [x[1] for x in noise],
                 p.tick,
-                p.diag_model_bound,
-                p.diag_torque_bound,
+                model_bound,
+                torque_bound,
                 p.diag_z,
                 p.diag_confirm_ticks,
                 p.diag_startup_time,
-                [n[0] for n in slow_noise],
-                [n[1] for n in slow_noise],
+                [x[0] for x in slow_noise],
+                [x[1] for x in slow_noise],
                 p.diag_slow_time_constant,
             )
-        packaged = not p.weights_file and self.robust and p.nn_pretrained
         # a loaded network's size is its file's (packaged or weights_file); ``hidden`` sizes
         # a network learnt from its initial weights
-        source = p.weights_file or (PRETRAINED_WEIGHTS if packaged else "")
+        source = p.weights_file or pretrained or ""
         hidden = weights_hidden(source) if source else p.hidden
         self.nn = NNUncertaintyObserver(
-            hidden, p.nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed,
-            p.nn_torque_input,
+            hidden, nn_k, p.rho, p.nn_input_scale, p.nn_init_scale, p.nn_seed,
+            p.nn_torque_input, p.robot,
         )  # fmt: skip
         #: the paper method's diagnoser (observer_step takes its array for either method)
         self.cdiag = FaultDiagnoser(
@@ -683,13 +819,14 @@ class ObserverPipeline:
             p.diag_factor,
             p.diag_floor,
             p.diag_persistence,
+            n,
         )
         if not self.robust:  # observer_step takes the robust parts' arrays for either method
-            self.eso = ExtendedStateObserver((1.0, 1.0, 1.0), p.tick, 1)
-            self.rdiag = NoiseModelDiagnoser(ZERO, ZERO, p.tick, ZERO, ZERO, 1.0, 1, 0.0)
+            self.eso = ExtendedStateObserver((1.0,) * n, p.tick, 1, model)
+            self.rdiag = NoiseModelDiagnoser(zero, zero, p.tick, zero, zero, 1.0, 1, 0.0)
         #: the active diagnoser (the node reads phase, thresholds, flag_time)
         self.diag = self.rdiag if self.robust else self.cdiag
-        self.config = cfg = np.zeros(CONFIG_SIZE)
+        self.config = cfg = np.zeros(config_size(n))
         cfg[C_TICK], cfg[C_ROBUST], cfg[C_IMPLICIT] = p.tick, self.robust, p.scheme == "implicit"
         cfg[C_ALPHA], cfg[C_LAMBDA], cfg[C_FILTER] = p.alpha, p.lam, p.filter_time_constant
         cfg[C_LEARN_START], cfg[C_LEARN_DURATION] = p.learning_start, p.learning_duration
@@ -697,15 +834,19 @@ class ObserverPipeline:
         cfg[C_ESO_LEAD] = p.eso_lead
         cfg[C_DIAG : C_DIAG + 5] = self.cdiag.config()
         sigma, bound, z, persistence, startup, slow_sigma, slow_c = self.rdiag.config()
-        cfg[C_RDIAG : C_RDIAG + 9] = (*sigma, *bound, z, persistence, startup)
-        cfg[C_RSLOW : C_RSLOW + 4] = (*slow_sigma, slow_c)
-        self.pstate = np.zeros(PSTATE_SIZE)
-        self.out = np.zeros(OUT_SIZE)
+        cfg[C_RZ], cfg[C_RPERSISTENCE], cfg[C_RSTARTUP] = z, persistence, startup
+        cfg[C_RSLOW_C] = slow_c
+        for off, v in ((C_RSIGMA, sigma), (C_RBOUND, bound), (C_RSLOW_SIGMA, slow_sigma)):
+            cfg[at(off, n) : at(off, n) + n] = v
+        self.pstate = np.zeros(pstate_size(n))
+        self.out = np.zeros(out_size(n))
+        self.model_work = model_work(n)
+        self.work = np.zeros((WORK_ROWS, n))
         if p.weights_file:
             self.load_weights(p.weights_file)
-        elif self.robust and p.nn_pretrained:
-            self.load_weights(PRETRAINED_WEIGHTS)
-        self.reset(ZERO)
+        elif pretrained is not None:
+            self.load_weights(pretrained)
+        self.reset(zero)
 
     # --- weights ----------------------------------------------------------------------
     def save_weights(self, path) -> None:
@@ -724,12 +865,14 @@ class ObserverPipeline:
 
     # --- stepping ---------------------------------------------------------------------
     def kernel_args(self) -> tuple:
-        """The arrays :func:`observer_step` works on (before its y, u, t arguments)."""
+        """The arrays :func:`observer_step` works on (before its y, u, t arguments), the
+        arm's model among them."""
         nn = self.nn
         return (
             self.config, self.pstate, self.sto.state, self.eso.state, self.eso.gains, nn.V,
             nn.W, nn.inv_s, nn.inv_k, nn.rho_array, nn.k_array, nn.xbar, nn.sig,
-            nn.omega_state, self.cdiag.state, self.rdiag.state,
+            nn.omega_state, self.cdiag.state, self.rdiag.state, self.model, self.model_work,
+            self.work,
         )  # fmt: skip
 
     def reset(self, y0, t0: float = 0.0, nn_velocity=None) -> Estimate:
@@ -737,51 +880,51 @@ class ObserverPipeline:
 
         ``nn_velocity`` (core-only analysis): feed the NN this velocity instead of x̂2.
         """
+        n = self.n
+        y0 = floats(y0, n, "y0")
         ps = self.pstate
         ps[P_T0] = ps[P_T] = float(t0)
         self.sto.reset(y0)
-        self.nn.reset(ZERO)
+        self.nn.reset(np.zeros(n))
         self.diag.reset()
         ps[P_STOPPED] = 0.0  # robust: learning stopped on a flagged fault
         self.eso.reset(y0)
         self.eso.set_step(self.tick)
-        ps[P_VNN : P_VNN + 3] = tuple(nn_velocity) if nn_velocity is not None else ZERO
+        o = at(P_VNN, n)
+        ps[o : o + n] = floats(nn_velocity, n, "nn_velocity") if nn_velocity is not None else 0.0
         ps[P_LEARNING] = _learning(self.config, ps, float(t0))
         out = self.out
         out[:] = 0.0
-        out[O_X1 : O_X1 + 3] = self.sto.x1
-        out[O_ONSET : O_ONSET + 3] = out[O_AONSET : O_AONSET + 3] = math.nan
-        out[O_THR : O_THR + 3] = math.inf
-        out[O_LEARNING] = ps[P_LEARNING]
-        return estimate_from(out)
+        out[at(O_X1, n) : at(O_X1, n) + n] = self.sto.x1
+        for off in (O_ONSET, O_AONSET):
+            out[at(off, n) : at(off, n) + n] = math.nan
+        out[at(O_THR, n) : at(O_THR, n) + n] = math.inf
+        out[at(O_LEARNING, n)] = ps[P_LEARNING]
+        return estimate_from(out, n)
 
     def estimate(self) -> Estimate:
         """The estimate of the last :meth:`reset` or :meth:`update`."""
-        return estimate_from(self.out)
+        return estimate_from(self.out, self.n)
 
     def update(self, y, u_prev, t: float, nn_velocity=None) -> Estimate:
-        """Advance t_{k-1} -> t_k with y_k (rad) and the torque applied over the step (N·m).
+        """Advance t_{k-1} -> t_k with y_k (rad) and the torque applied over the step (N·m),
+        n values each (ValueError for another length).
 
         ``nn_velocity`` (core-only analysis): the true velocity at t_k to train the NN on,
         to measure what using x̂2 instead costs.  The node never passes it.
         """
+        n = self.n
+        y = floats(y, n, "y")
+        u = floats(u_prev, n, "u_prev")
         t = float(t)
         dt = t - self.t
         if not dt > 0.0:
             raise ValueError(f"time must increase: t = {t!r} after {self.t!r}")
         if self.robust:
             self.eso.set_step(step_length(dt, self.tick))
-        v = ZERO if nn_velocity is None else floats3(nn_velocity)
-        observer_step(
-            *self.kernel_args(),
-            floats3(y),
-            floats3(u_prev),
-            t,
-            nn_velocity is not None,
-            v,
-            self.out,
-        )
-        return estimate_from(self.out)
+        v = np.zeros(n) if nn_velocity is None else floats(nn_velocity, n, "nn_velocity")
+        observer_step(*self.kernel_args(), y, u, t, nn_velocity is not None, v, self.out)
+        return estimate_from(self.out, n)
 
 
 def warm_up(params: ObserverParams) -> None:
@@ -790,8 +933,9 @@ def warm_up(params: ObserverParams) -> None:
     import copy
 
     pipe = ObserverPipeline(copy.deepcopy(params))
-    pipe.reset(ZERO)
-    pipe.update(ZERO, ZERO, pipe.tick)
+    zero = np.zeros(pipe.n)
+    pipe.reset(zero)
+    pipe.update(zero, zero, pipe.tick)
 
 
 # Cached compiled code of this module that calls into changed modules is compiled anew.

@@ -1,36 +1,132 @@
-"""State held in one float array per observer part, three values (joints 1-3) per quantity.
+"""State held in one float array per observer part, n values (one per joint) per quantity.
 
 The compiled ticks (numba) work on these arrays; the parts' Python classes read them back
-as tuples.  Both observers of the velocity keep the last measurement y, x̂1 and x̂2 first.
+as tuples of n numbers.  Both observers of the velocity keep the last measurement y, x̂1
+and x̂2 first.
+
+Every array's layout is declared once, as a :class:`Layout` (its quantities in order, each
+one value or one per joint); the offsets follow from it as pairs (a, b), the offset being
+a n + b for an arm of n joints (:func:`at`), so one compiled function serves every n.
 """
 
 from __future__ import annotations
 
+import numpy as np
+from numba import njit
+
+from arm_model import dynamics as dyn
+from puma560_model.jit import refresh
+
+#: The size of a quantity of one value per joint in a :class:`Layout`.
+PER_JOINT = "per joint"
+
+
+class Layout:
+    """Offsets of the quantities of one float array, in declaration order.
+
+    ``entries``: (name, size) pairs, size :data:`PER_JOINT` (n values) or a number of values.
+    ``offset(name)`` is the pair (a, b) of offset a n + b; ``size`` the array's, as a pair.
+    """
+
+    def __init__(self, *entries):
+        self.names = tuple(name for name, _ in entries)
+        self._offsets = {}
+        a = b = 0
+        for name, size in entries:
+            self._offsets[name] = (a, b)
+            if size == PER_JOINT:
+                a += 1
+            else:
+                b += int(size)
+        self.size = (a, b)
+
+    def offset(self, name: str) -> tuple:
+        """(a, b): the quantity ``name`` starts at a n + b."""
+        return self._offsets[name]
+
+    def offsets(self, *names) -> tuple:
+        """:meth:`offset` of each of ``names``."""
+        return tuple(self._offsets[name] for name in names)
+
+    def size_for(self, n: int) -> int:
+        """The array's length for n joints."""
+        return self.size[0] * n + self.size[1]
+
+
+@njit(cache=True)
+def at(off, n):
+    """The offset a n + b of a :class:`Layout` offset pair ``off`` = (a, b) for n joints."""
+    return off[0] * n + off[1]
+
+
 #: Offsets of the quantities both observers hold first: y (rad), x̂1 (rad), x̂2 (rad/s).
-Y, X1, X2 = 0, 3, 6
+VELOCITY_LAYOUT = (("y", PER_JOINT), ("x1", PER_JOINT), ("x2", PER_JOINT))
+Y, X1, X2 = Layout(*VELOCITY_LAYOUT).offsets("y", "x1", "x2")
 
 
-def triple(a, off: int, cast=float) -> tuple:
-    """``a[off:off + 3]`` as a tuple of Python numbers."""
-    return cast(a[off]), cast(a[off + 1]), cast(a[off + 2])
+def values(a, off, n: int, cast=float) -> tuple:
+    """The n values of ``a`` from the offset pair ``off`` (:func:`at`) as Python numbers."""
+    o = off[0] * n + off[1]
+    return tuple(cast(x) for x in a[o : o + n])
 
 
-def floats3(v) -> tuple:
-    """Any 3-sequence as the float tuple the compiled ticks take (one compiled signature)."""
-    return float(v[0]), float(v[1]), float(v[2])
+def floats(v, n: int, name: str = "value") -> np.ndarray:
+    """Any sequence of n numbers as a float array (the compiled ticks take arrays);
+    ValueError naming ``name`` for another length."""
+    a = np.asarray(v, dtype=float)
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have {n} values (one per joint), got shape {a.shape}")
+    return a
+
+
+def model_of(model=None):
+    """``model`` (an ``arm_model.dynamics.Dynamics``), a robot name for ``dyn.load``, or None
+    for the paper preset (robot ``puma560_3dof``); and its joint count."""
+    if model is None:
+        from ftc_common.parameters import ROBOT
+
+        model = ROBOT.default
+    if isinstance(model, str):
+        model = dyn.load(model)
+    return model, int(model.chain.mass.shape[0])
+
+
+def model_work(n: int) -> np.ndarray:
+    """Scratch of :func:`nominal_into`: M and its factor (2 x n x n)."""
+    return np.zeros((2, n, n))
+
+
+@njit(cache=True)
+def nominal_into(out, model, q, qd, u, mw, b):
+    """f(q, qd, u) = M(q)^-1 (u - h(q, qd)) (rad/s², paper eq. 6) into ``out`` (n); ``mw``
+    (2 x n x n, :func:`model_work`) and ``b`` (n) are scratch."""
+    n = out.shape[0]
+    m = mw[0]
+    dyn.mass_and_bias_into(m, b, model, q, qd)
+    for i in range(n):
+        b[i] = u[i] - b[i]
+    return dyn.solve_into(out, m, b, mw[1])
 
 
 class VelocityObserverState:
-    """``reset`` and the y, x̂1, x̂2 views of a part whose ``state`` array starts with them."""
+    """``reset`` and the y, x̂1, x̂2 views of a part whose ``state`` array starts with them
+    (``n``: the joint count)."""
 
     state = None
+    n = 0
 
     def reset(self, y0) -> None:
         """x̂1 = y = y0 (rad); every other state 0."""
-        s = self.state
+        s, n = self.state, self.n
+        y = floats(y0, n, "y0")
         s[:] = 0.0
-        s[Y : Y + 3] = s[X1 : X1 + 3] = [float(v) for v in y0]
+        s[at(Y, n) : at(Y, n) + n] = y
+        s[at(X1, n) : at(X1, n) + n] = y
 
-    y = property(lambda self: triple(self.state, Y), doc="last measurement (rad)")
-    x1 = property(lambda self: triple(self.state, X1), doc="x̂1 (rad)")
-    x2 = property(lambda self: triple(self.state, X2), doc="x̂2 (rad/s)")
+    y = property(lambda self: values(self.state, Y, self.n), doc="last measurement (rad)")
+    x1 = property(lambda self: values(self.state, X1, self.n), doc="x̂1 (rad)")
+    x2 = property(lambda self: values(self.state, X2, self.n), doc="x̂2 (rad/s)")
+
+
+# Cached compiled code of this module that calls into changed modules is compiled anew.
+refresh(globals())

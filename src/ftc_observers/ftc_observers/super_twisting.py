@@ -31,7 +31,7 @@ The low-pass filter of eq. 21 is discretized exactly for a piecewise-constant in
 z̄⁺ = z̄ + (1 - exp(-h/a)) (z_eq - z̄).
 
 The step, :func:`sto_step`, is compiled (numba) and keeps the observer's state in one
-array (layout: ``Y``, ``X1``, ``X2``, ``Z_EQ``, ``Z_BAR`` offsets, 3 values each); the
+array (layout :data:`LAYOUT`: y, x̂1, x̂2, z_eq, z̄, n values each); the
 observer node and the headless loop of ``ftc_analysis`` call this one function.
 """
 
@@ -42,15 +42,32 @@ import math
 import numpy as np
 from numba import njit
 
-from ftc_observers.state import X1, X2, VelocityObserverState, Y, floats3, triple
-from puma560_model.akb_model import nominal_acceleration
+from ftc_observers.state import (
+    PER_JOINT,
+    VELOCITY_LAYOUT,
+    Layout,
+    VelocityObserverState,
+    at,
+    floats,
+    model_of,
+    model_work,
+    nominal_into,
+    values,
+)
 from puma560_model.jit import refresh
 
 SCHEMES = ("implicit", "explicit")
-#: Offsets in the state array of :func:`sto_step`: the last measurement y (rad), x̂1 (rad),
-#: x̂2 (rad/s), z_eq and z̄ (rad/s²).
-Z_EQ, Z_BAR = 9, 12
-STATE_SIZE = 15
+#: The state array of :func:`sto_step`, n values each: the last measurement y (rad),
+#: x̂1 (rad), x̂2 (rad/s), z_eq and z̄ (rad/s²).
+LAYOUT = Layout(*VELOCITY_LAYOUT, ("z_eq", PER_JOINT), ("z_bar", PER_JOINT))
+Y, X1, X2, Z_EQ, Z_BAR = LAYOUT.offsets("y", "x1", "x2", "z_eq", "z_bar")
+#: Rows of the scratch vectors of :func:`sto_step` (``work``: WORK_ROWS x n).
+WORK_ROWS = 2
+
+
+def state_size(n: int) -> int:
+    """Length of the state array for n joints (5 n)."""
+    return LAYOUT.size_for(n)
 
 
 @njit(cache=True)
@@ -82,43 +99,43 @@ def filter_gain(h: float, a: float) -> float:
 
 
 @njit(cache=True)
-def sto_step(s, y_new, u, delta_hat, h, alpha, lam, a, implicit):
+def sto_step(s, model, mw, work, y_new, u, delta_hat, h, alpha, lam, a, implicit):
     """Advance the state ``s`` (offsets Y..Z_BAR) from t_{k-1} to t_k = t_{k-1} + h (s).
 
-    ``y_new``: measurement at t_k (rad); ``u``: torque over the step (N·m); ``delta_hat``:
-    Δ̂ over the step (rad/s²); ``alpha``, ``lam``: gains of eq. 15; ``a``: eq. 21's time
-    constant (s); ``implicit``: the set-valued scheme (else explicit Euler).
-    Returns (x̂1, x̂2, z_eq, z̄) at t_k as 3-tuples.
+    ``model``: the arm (``arm_model.dynamics.Dynamics``) of f(x1, x2, u); ``mw``
+    (``state.model_work``) and ``work`` (WORK_ROWS x n) scratch; ``y_new``: measurement at
+    t_k (rad); ``u``: torque over the step (N·m); ``delta_hat``: Δ̂ over the step (rad/s²),
+    arrays of n; ``alpha``, ``lam``: gains of eq. 15; ``a``: eq. 21's time constant (s);
+    ``implicit``: the set-valued scheme (else explicit Euler).
+    Returns (x̂1, x̂2, z_eq, z̄) at t_k: views of ``s``.
     """
-    f = nominal_acceleration((s[Y], s[Y + 1], s[Y + 2]), (s[X2], s[X2 + 1], s[X2 + 2]), u)
+    n = y_new.shape[0]
+    oy, o1, o2, oz, ob = at(Y, n), at(X1, n), at(X2, n), at(Z_EQ, n), at(Z_BAR, n)
+    f = work[0]
+    nominal_into(f, model, s[oy : oy + n], s[o2 : o2 + n], u, mw, work[1])
     g = filter_gain(h, a)
-    for i in range(3):
+    for i in range(n):
         fi = f[i] + delta_hat[i]
-        x1, x2 = s[X1 + i], s[X2 + i]
+        x1, x2 = s[o1 + i], s[o2 + i]
         if implicit:
             r = y_new[i] - x1 - h * x2 - h * h * fi
             e, sg = implicit_step(r, h, alpha, lam)
-            s[X2 + i] = x2 + h * (fi + alpha * sg)
-            s[X1 + i] = y_new[i] - e
+            s[o2 + i] = x2 + h * (fi + alpha * sg)
+            s[o1 + i] = y_new[i] - e
         else:
-            e = s[Y + i] - x1
+            e = s[oy + i] - x1
             sg = _sign(e)
-            s[X1 + i] = x1 + h * (x2 + lam * math.sqrt(abs(e)) * sg)
-            s[X2 + i] = x2 + h * (fi + alpha * sg)
-        s[Z_EQ + i] = alpha * sg
-        zb = s[Z_BAR + i]
-        s[Z_BAR + i] = zb + g * (s[Z_EQ + i] - zb)
-        s[Y + i] = y_new[i]
-    return (
-        (s[X1], s[X1 + 1], s[X1 + 2]),
-        (s[X2], s[X2 + 1], s[X2 + 2]),
-        (s[Z_EQ], s[Z_EQ + 1], s[Z_EQ + 2]),
-        (s[Z_BAR], s[Z_BAR + 1], s[Z_BAR + 2]),
-    )
+            s[o1 + i] = x1 + h * (x2 + lam * math.sqrt(abs(e)) * sg)
+            s[o2 + i] = x2 + h * (fi + alpha * sg)
+        s[oz + i] = alpha * sg
+        zb = s[ob + i]
+        s[ob + i] = zb + g * (s[oz + i] - zb)
+        s[oy + i] = y_new[i]
+    return s[o1 : o1 + n], s[o2 : o2 + n], s[oz : oz + n], s[ob : ob + n]
 
 
 class SuperTwistingObserver(VelocityObserverState):
-    """Velocity observer and equivalent output injection for the 3 joints (eq. 15-21).
+    """Velocity observer and equivalent output injection for the n joints (eq. 15-21).
 
     Parameters
     ----------
@@ -128,6 +145,8 @@ class SuperTwistingObserver(VelocityObserverState):
         a of eq. 21 (s); 0 disables the filter (z̄ = z_eq).
     scheme : {'implicit', 'explicit'}
         Discretization, see the module docstring.
+    model : arm_model.dynamics.Dynamics or str or None
+        The arm of f(x1, x2, u) (or its robot name); None: the paper preset, puma560_3dof.
     """
 
     def __init__(
@@ -136,6 +155,7 @@ class SuperTwistingObserver(VelocityObserverState):
         lam: float = 8.0,
         filter_time_constant: float = 0.002,
         scheme: str = "implicit",
+        model=None,
     ):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
@@ -146,31 +166,39 @@ class SuperTwistingObserver(VelocityObserverState):
         self.alpha, self.lam, self.a = float(alpha), float(lam), float(filter_time_constant)
         self.scheme = scheme
         self._implicit = scheme == "implicit"
-        self.state = np.zeros(STATE_SIZE)
-        self.reset((0.0, 0.0, 0.0))
+        self.model, self.n = model_of(model)
+        self.state = np.zeros(state_size(self.n))
+        self.model_work = model_work(self.n)
+        self.work = np.zeros((WORK_ROWS, self.n))
+        self.reset(np.zeros(self.n))
 
     # reset(y0): the initial condition of eq. 15, x̂1 = y0 (rad), x̂2 = 0, EOI and filter 0.
-    z_eq = property(lambda self: triple(self.state, Z_EQ), doc="z_eq (rad/s²)")
-    z_bar = property(lambda self: triple(self.state, Z_BAR), doc="z̄ (rad/s²)")
+    z_eq = property(lambda self: values(self.state, Z_EQ, self.n), doc="z_eq (rad/s²)")
+    z_bar = property(lambda self: values(self.state, Z_BAR, self.n), doc="z̄ (rad/s²)")
 
     def step(self, y_new, u, delta_hat, h: float):
         """Advance from t_{k-1} to t_k = t_{k-1} + h (s).
 
         ``y_new`` is the measurement at t_k (rad), ``u`` the torque applied over the step
-        (N·m), ``delta_hat`` the uncertainty estimate Δ̂ used over the step (rad/s²).
-        Returns (x̂1, x̂2, z_eq, z̄) at t_k as 3-tuples.
+        (N·m), ``delta_hat`` the uncertainty estimate Δ̂ used over the step (rad/s²), n
+        values each.  Returns (x̂1, x̂2, z_eq, z̄) at t_k as tuples of n.
         """
-        return sto_step(
+        n = self.n
+        sto_step(
             self.state,
-            floats3(y_new),
-            floats3(u),
-            floats3(delta_hat),
+            self.model,
+            self.model_work,
+            self.work,
+            floats(y_new, n, "y_new"),
+            floats(u, n, "u"),
+            floats(delta_hat, n, "delta_hat"),
             float(h),
             self.alpha,
             self.lam,
             self.a,
             self._implicit,
         )
+        return self.x1, self.x2, self.z_eq, self.z_bar
 
 
 # Cached compiled code of this module that calls into changed modules is compiled anew.
