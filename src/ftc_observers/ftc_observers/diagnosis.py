@@ -458,8 +458,8 @@ class NoiseModelDiagnoser:
         )  # fmt: skip
 
     def update(self, t: float, d_hat, mass=None):
-        """Feed d̂ (rad/s², n values) at t (s) and the inertia M(q̂) (kg·m²: n x n, or for
-        n = 3 its upper triangle m11, m12, m13, m22, m23, m33; None for no actuator-space
+        """Feed d̂ (rad/s², n values) at t (s) and the inertia M(q̂) (kg·m²: n x n, or its
+        upper triangle row by row, m11, m12, ..., m1n, m22, ...; None for no actuator-space
         test); return (status, onset) of the acceleration view."""
         n = self.n
         if mass is None:

@@ -49,7 +49,7 @@ from ftc_observers.nn_observer import (
     nn_state_step,
     robot_name,
 )
-from ftc_observers.state import PER_JOINT, Layout, at, floats, model_work, values
+from ftc_observers.state import PER_JOINT, Layout, at, floats, model_work
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
 from puma560_model.jit import refresh
 from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, resolve_sensor
@@ -710,19 +710,25 @@ def observer_step(
 
 def estimate_from(out, n: int) -> Estimate:
     """The :class:`Estimate` written by :func:`observer_step` to ``out`` (n joints)."""
+    v = out.tolist()  # Python floats
+
+    def get(off, cast=None):
+        o = off[0] * n + off[1]
+        return tuple(v[o : o + n]) if cast is None else tuple(map(cast, v[o : o + n]))
+
     return Estimate(
-        values(out, O_X1, n),
-        values(out, O_X2, n),
-        values(out, O_DELTA, n),
-        values(out, O_FAULT, n),
-        values(out, O_ZEQ, n),
-        values(out, O_STATUS, n, int),
-        values(out, O_ONSET, n),
-        bool(out[at(O_LEARNING, n)]),
-        values(out, O_THR, n),
-        values(out, O_TORQUE, n),
-        values(out, O_ASTATUS, n, int),
-        values(out, O_AONSET, n),
+        get(O_X1),
+        get(O_X2),
+        get(O_DELTA),
+        get(O_FAULT),
+        get(O_ZEQ),
+        get(O_STATUS, int),
+        get(O_ONSET),
+        bool(v[at(O_LEARNING, n)]),
+        get(O_THR),
+        get(O_TORQUE),
+        get(O_ASTATUS, int),
+        get(O_AONSET),
     )
 
 

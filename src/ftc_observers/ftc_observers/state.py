@@ -67,7 +67,8 @@ Y, X1, X2 = Layout(*VELOCITY_LAYOUT).offsets("y", "x1", "x2")
 def values(a, off, n: int, cast=float) -> tuple:
     """The n values of ``a`` from the offset pair ``off`` (:func:`at`) as Python numbers."""
     o = off[0] * n + off[1]
-    return tuple(cast(x) for x in a[o : o + n])
+    v = a[o : o + n].tolist()  # Python floats
+    return tuple(v) if cast is float else tuple(map(cast, v))
 
 
 def floats(v, n: int, name: str = "value") -> np.ndarray:
