@@ -200,8 +200,9 @@ def _fmt(v):
 def comparison_table(rows: dict) -> str:
     """Markdown table of OBSERVER_METRICS, one column per run label."""
     labels = list(rows)
+    n = report.joint_count(*rows.values())
     out = [
-        "| metric (joints 1 / 2 / 3) | " + " | ".join(labels) + " |",
+        f"| metric (joints {report.joints_label(n)}) | " + " | ".join(labels) + " |",
         "|---|" + "---|" * len(labels),
     ]
     for name in OBSERVER_METRICS:

@@ -45,6 +45,7 @@ from __future__ import annotations
 import bisect
 import math
 import tempfile
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -242,11 +243,12 @@ def _stamp(m) -> int:
     return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
 
-def _usable(rec: Recording, topic: str, fields, received: list) -> list:
-    """The messages of ``received`` whose ``fields`` hold three values; the rest skipped."""
+def _usable(rec: Recording, topic: str, fields, received: list, n: int = 3) -> list:
+    """The messages of ``received`` whose ``fields`` hold n values (one per joint); the rest
+    skipped."""
     out = []
     for r in received:
-        bad = [f for f in fields if len(getattr(r.msg, f, ())) != 3]
+        bad = [f for f in fields if len(getattr(r.msg, f, ())) != n]
         if bad:
             rec.skip(
                 topic,
@@ -439,16 +441,17 @@ def pair_by_publication_order(
     return out, unpaired
 
 
-def _status_steps(diag_msgs):
-    """[(stamp_ns, (s1, s2, s3))] from the observer's per-joint diagnostics, in stamp order."""
+def _status_steps(diag_msgs, n: int = 3):
+    """[(stamp_ns, (s1, ..., sn), onsets)] from the observer's per-joint diagnostics of an
+    n-joint arm, in stamp order."""
     steps = []
     for _, m in diag_msgs:
         joints = {s.name: s for s in m.status if s.name.startswith("ftc_observers: joint_")}
-        if len(joints) != 3:
+        if len(joints) != n:
             continue
         try:
             levels = tuple(
-                int(joints[f"ftc_observers: joint_{i} fault"].level == 2) for i in (1, 2, 3)
+                int(joints[f"ftc_observers: joint_{i} fault"].level == 2) for i in range(1, n + 1)
             )
             onsets = tuple(
                 float(
@@ -456,7 +459,7 @@ def _status_steps(diag_msgs):
                         kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"].values
                     }.get("onset_s", "nan")
                 )
-                for i in (1, 2, 3)
+                for i in range(1, n + 1)
             )
         except (KeyError, ValueError):
             continue
@@ -489,28 +492,38 @@ def _step_function(ticks, steps, initial):
     return out
 
 
-def last_array(received: list) -> list | None:
-    """The three values of the last message sent on a latched Float64MultiArray topic, or
-    None if the bag has none."""
-    ok = [r for r in received if len(getattr(r.msg, "data", ())) == 3]
+def last_array(received: list, n: int = 3) -> list | None:
+    """The n values (one per joint) of the last message sent on a latched Float64MultiArray
+    topic, or None if the bag has none."""
+    ok = [r for r in received if len(getattr(r.msg, "data", ())) == n]
     if not ok:
         return None
     return [float(x) for x in max(ok, key=lambda r: (r.sent_ns, r.log_ns)).msg.data]
 
 
-def actuator_view(diag_msgs):
-    """(flag times, onset estimates) per actuator (s, nan = none) from the observer's last
-    actuator statuses on /diagnostics (``method: robust``), or (None, None) without them."""
+def joint_count(joint_states: list) -> int:
+    """The arm's number of joints: the length of the name list of the recorded measurement
+    ``JointState`` messages (the most common one, so that a malformed message does not
+    decide), their position lists' if they name none; 3 (the PUMA preset) without any."""
+    lengths = Counter(len(r.msg.name) or len(r.msg.position) for r in joint_states)
+    lengths.pop(0, None)
+    return lengths.most_common(1)[0][0] if lengths else 3
+
+
+def actuator_view(diag_msgs, n: int = 3):
+    """(flag times, onset estimates) per actuator of an n-joint arm (s, nan = none) from the
+    observer's last actuator statuses on /diagnostics (``method: robust``), or (None, None)
+    without them."""
     last = None
     for _, m in diag_msgs:
         acts = {s.name: s for s in m.status if s.name.startswith("ftc_observers: actuator_")}
-        if len(acts) == 3 and (last is None or _stamp(m) >= last[0]):
+        if len(acts) == n and (last is None or _stamp(m) >= last[0]):
             last = (_stamp(m), acts)
     if last is None:
         return None, None
     flag, onset = [], []
     try:
-        for i in (1, 2, 3):
+        for i in range(1, n + 1):
             values = {
                 kv.key: kv.value for kv in last[1][f"ftc_observers: actuator_{i} fault"].values
             }
@@ -605,9 +618,12 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
     missing = [t for t in needed if not by_topic.get(t)]
     if missing:
         raise BagError(f"{path}: no messages on {', '.join(missing)} (not a bag of this graph?)")
+    n = joint_count(by_topic[topics.JOINT_STATES])
     stamped, duplicates = {}, {}
     for topic, fields in STAMPED.items():
-        stamped[topic], duplicates[topic] = _by_stamp(_usable(rec, topic, fields, by_topic[topic]))
+        stamped[topic], duplicates[topic] = _by_stamp(
+            _usable(rec, topic, fields, by_topic[topic], n)
+        )
     # The tick grid: the plant's rate, from the first to the last measurement.
     grid = tick_grid(path, stamped[topics.JOINT_STATES], scenario.plant["rate"])
     on_grid = set(grid)
@@ -615,7 +631,7 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         for k in [k for k in stamped[topic] if k not in on_grid]:
             r = stamped[topic].pop(k)
             rec.skip(topic, r.log_ns, f"stamp {seconds(k):.9f} s off the run's tick grid")
-    usable = {t: _usable(rec, t, f, by_topic.get(t, [])) for t, f in UNSTAMPED.items()}
+    usable = {t: _usable(rec, t, f, by_topic.get(t, []), n) for t, f in UNSTAMPED.items()}
     paired, unpaired = {}, {}
     for topic in (topics.UNCERTAINTY_ESTIMATE, topics.FAULT_ESTIMATE):
         paired[topic], unpaired[topic] = pair_by_send_time(
@@ -657,23 +673,23 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         return np.array([tuple(getattr(d[k].msg, name)) for k in ticks], dtype=float)
 
     diag = read_diag(by_topic)
-    steps = _status_steps(diag)
-    status = _step_function(ticks, [(ns, levels) for ns, levels, _ in steps], (0, 0, 0))
+    steps = _status_steps(diag, n)
+    status = _step_function(ticks, [(ns, levels) for ns, levels, _ in steps], (0,) * n)
     learning = _step_function(ticks, _learning_steps(diag), False)
-    detection = steps[-1][2] if steps else (math.nan,) * 3
-    flag_time = last_array(by_topic.get(topics.FAULT_FLAG_TIME, []))
-    a_flag, a_onset = actuator_view(diag)
+    detection = steps[-1][2] if steps else (math.nan,) * n
+    flag_time = last_array(by_topic.get(topics.FAULT_FLAG_TIME, []), n)
+    a_flag, a_onset = actuator_view(diag, n)
     if a_flag is not None:
-        recorded_onset = last_array(by_topic.get(topics.ACTUATOR_ONSET, []))
+        recorded_onset = last_array(by_topic.get(topics.ACTUATOR_ONSET, []), n)
         a_onset = recorded_onset if recorded_onset is not None else a_onset
     injected = injected_fault(by_topic.get(topics.FAULT_STATE, []))
     qa, qda = arr(topics.GROUND_TRUTH, "position"), arr(topics.GROUND_TRUTH, "velocity")
     delta = np.array(
         [uncertainty_acceleration(a, b, uncertainty_scale) for a, b in zip(qa, qda, strict=False)]
     )
-    nan3 = np.full((len(ticks), 3), math.nan)
+    blank = np.full((len(ticks), n), math.nan)
     t = np.array([seconds(k) for k in ticks])
-    fault_arr = arr(topics.FAULT, "data") if faults_recorded else np.zeros((len(ticks), 3))
+    fault_arr = arr(topics.FAULT, "data") if faults_recorded else np.zeros((len(ticks), n))
     tau = arr(topics.TORQUE, "effort")
     limits = np.asarray(scenario.controller["torque_limits"], dtype=float)
     saturated = np.abs(tau) >= limits  # the controller clips to the limit exactly
@@ -688,7 +704,7 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         delta_hat=arr(topics.UNCERTAINTY_ESTIMATE, "data"),
         delta=delta,
         fault_hat=arr(topics.FAULT_ESTIMATE, "data"),
-        z_eq=nan3,
+        z_eq=blank,
         fault=fault_arr,
         tau=tau,
         saturated=saturated,
@@ -698,9 +714,9 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         status=np.array(status, dtype=int),
         detection_time=np.array(detection, dtype=float),
         learning=np.array(learning, dtype=bool),
-        torque_fault_hat=arr(topics.TORQUE_FAULT_ESTIMATE, "data") if torque_recorded else nan3,
+        torque_fault_hat=arr(topics.TORQUE_FAULT_ESTIMATE, "data") if torque_recorded else blank,
         actuator_status=np.array(
-            [t >= (f if math.isfinite(f) else math.inf) for f in (a_flag or (math.nan,) * 3)],
+            [t >= (f if math.isfinite(f) else math.inf) for f in (a_flag or (math.nan,) * n)],
             dtype=int,
         ).T,
         fault_onset=fault_onset(t, fault_arr),

@@ -13,6 +13,10 @@ fields: plain arrays) and writes one PNG; :func:`write_all` writes them all.
 * ``fig5_joints_ftc.png``: the same with fault compensation, tau0 + tau_u + tau_f (Fig. 5);
 * ``fig_velocity.png``: velocity estimate x2_hat of the super-twisting observer;
 * ``fig_tracking_error.png``: |q_d - q| of the three modes on a log scale;
+
+Every per-joint figure has one subplot row per joint, as many as the arrays have columns
+(N x n for an arm of n joints; the PUMA preset's 3): the figure grows with n so that seven
+joints stay readable.
 * ``fig_summary.png``: the result in one picture (README): tracking error of ``ctc_nn``
   and ``ftc`` on the faulty joints, and the fault estimate against the true fault.
 """
@@ -27,8 +31,29 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-JOINTS = ("joint 1", "joint 2", "joint 3")
 DPI = 110
+#: Height (inches) of a figure of up to three joint rows, and of each row beyond.
+HEIGHT, ROW_HEIGHT = 7.0, 1.9
+
+
+def _n(x) -> int:
+    """The number of joints of an (N, n) array."""
+    return np.asarray(x).shape[1]
+
+
+def _joint(i: int) -> str:
+    return f"joint {i + 1}"
+
+
+def _height(n: int) -> float:
+    """Figure height for n joint rows: the 3-joint layout's up to 3, ROW_HEIGHT a row beyond."""
+    return HEIGHT if n <= 3 else ROW_HEIGHT * n
+
+
+def _rows(n: int, cols: int, width: float):
+    """A figure of n joint rows (shared t axis); the axes as an (n, cols) array."""
+    fig, axes = plt.subplots(n, cols, figsize=(width, _height(n)), sharex=True, squeeze=False)
+    return fig, axes
 
 
 def _onset(ax, s):
@@ -55,12 +80,13 @@ def learning_span(s):
 
 
 def uncertainty(s, path, note: str = "") -> Path:
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = _rows(_n(s.delta), 1, 8)
+    axes = axes[:, 0]
     span = learning_span(s)
     for i, ax in enumerate(axes):
         ax.plot(s.t, s.delta[:, i], "k", lw=1.2, label=f"uncertainty {i + 1} (true)")
         ax.plot(s.t, s.delta_hat[:, i], "r--", lw=1.0, label=f"NN output {i + 1}")
-        ax.set_ylabel(f"{JOINTS[i]} (rad/s²)")
+        ax.set_ylabel(f"{_joint(i)} (rad/s²)")
         if span:
             ax.axvspan(*span, color="tab:blue", alpha=0.07)
         _onset(ax, s)
@@ -78,13 +104,14 @@ def uncertainty(s, path, note: str = "") -> Path:
 
 
 def _with_error(s, path, ref, value, error, unit, labels, titles, title=None) -> Path:
-    """3 x 2 figure: per joint, ``ref`` (solid) and ``value`` (dashed) left, ``error`` right."""
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
-    for i in range(3):
+    """n x 2 figure: per joint, ``ref`` (solid) and ``value`` (dashed) left, ``error`` right."""
+    n = _n(ref)
+    fig, axes = _rows(n, 2, 11)
+    for i in range(n):
         a, b = axes[i]
         a.plot(s.t, ref[:, i], "k", lw=1.2, label=labels[0])
         a.plot(s.t, value[:, i], "r--", lw=1.0, label=labels[1])
-        a.set_ylabel(f"{JOINTS[i]} ({unit})")
+        a.set_ylabel(f"{_joint(i)} ({unit})")
         b.plot(s.t, error[:, i], "b", lw=1.0)
         b.set_ylabel(f"error {i + 1} ({unit})")
         for ax in (a, b):
@@ -117,7 +144,8 @@ def joints(s, path, title) -> Path:
 def fault_estimate(s, path) -> Path:
     """φ̂ against φ per joint, with the onset estimate and the flag time (when recorded)."""
     flags = (getattr(s, "info", None) or {}).get("flag_time")
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = _rows(_n(s.fault), 1, 8)
+    axes = axes[:, 0]
     for i, ax in enumerate(axes):
         ax.plot(s.t, s.fault[:, i], "k", lw=1.2, label="fault φ (true)")
         ax.plot(s.t, s.fault_hat[:, i], "r--", lw=1.0, label="estimate φ̂ (fault_hat)")
@@ -127,7 +155,7 @@ def fault_estimate(s, path) -> Path:
         flag = flags[i] if flags is not None else None
         if flag is not None and np.isfinite(flag):
             ax.axvline(flag, color="tab:purple", lw=1, ls="--", label=f"flag {flag:.3f} s")
-        ax.set_ylabel(f"{JOINTS[i]} (rad/s²)")
+        ax.set_ylabel(f"{_joint(i)} (rad/s²)")
         ax.legend(loc="upper left", fontsize=8)
     axes[0].set_title(f"Fig. 4: fault reconstruction from the EOI ({s.mode})")
     axes[-1].set_xlabel("t (s)")
@@ -149,7 +177,8 @@ def velocity(s, path) -> Path:
 
 
 def tracking_error(runs: dict, path) -> Path:
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = _rows(_n(next(iter(runs.values())).q), 1, 8)
+    axes = axes[:, 0]
     colors = {"ctc": "tab:gray", "ctc_nn": "tab:orange", "ftc": "tab:blue"}
     for i, ax in enumerate(axes):
         for mode, s in runs.items():
@@ -176,11 +205,24 @@ def summary_title(runs: dict) -> str:
     return f"tracking error ({', '.join(runs)})"
 
 
+def summary_joints(s) -> tuple:
+    """The joints (0-based) the summary figure shows: those the true fault acts on (at most
+    three), else the paper's faulty joints 2 and 3 (the last two of the first three)."""
+    faulty = np.flatnonzero(np.abs(np.asarray(s.fault)).max(axis=0, initial=0.0) > 0.0)
+    if len(faulty):
+        return tuple(int(i) for i in faulty[:3])
+    return tuple(range(min(_n(s.fault), 3)))[-2:]
+
+
 def summary(runs: dict, path) -> Path:
-    """Joints 2 and 3: |q_d - q| without and with fault compensation, and phi_hat vs phi."""
-    fig, axes = plt.subplots(2, 2, figsize=(11, 5.5), sharex=True)
+    """The faulty joints (the paper's: 2 and 3): |q_d - q| without and with fault
+    compensation, and phi_hat vs phi."""
     ref = runs.get("ftc") or next(iter(runs.values()))
-    for row, i in enumerate((1, 2)):
+    shown = summary_joints(ref)
+    fig, axes = plt.subplots(
+        len(shown), 2, figsize=(11, 2.75 * len(shown)), sharex=True, squeeze=False
+    )
+    for row, i in enumerate(shown):
         ax = axes[row, 0]
         for mode, s in runs.items():
             style = {"ctc": "C7", "ctc_nn": "C1", "ftc": "C0"}.get(mode, "C2")

@@ -57,13 +57,29 @@ TORQUE_SHAPES = (TORQUE_BIAS, LOSS_OF_EFFECTIVENESS)
 
 
 def _rms(x, mask):
+    """Per column (joint) RMS of the rows of ``x`` (N, n) where ``mask``; nan if none."""
     x = np.asarray(x)[mask]
-    return [float(v) for v in np.sqrt((x**2).mean(axis=0))] if len(x) else [math.nan] * 3
+    return [float(v) for v in np.sqrt((x**2).mean(axis=0))] if len(x) else [math.nan] * x.shape[1]
 
 
 def _max(x, mask):
     x = np.abs(np.asarray(x)[mask])
-    return [float(v) for v in x.max(axis=0)] if len(x) else [math.nan] * 3
+    return [float(v) for v in x.max(axis=0)] if len(x) else [math.nan] * x.shape[1]
+
+
+def check_joints(name: str, joints, n: int) -> None:
+    """ValueError naming ``name`` unless every 1-based joint index in ``joints`` is in 1..n."""
+    bad = [j for j in joints or () if not 1 <= int(j) <= n]
+    if bad:
+        raise ValueError(
+            f"{name}: joint {bad[0]} is not a joint of this arm "
+            f"(joints 1..{n}, got {list(joints)})"
+        )
+
+
+def _check_length(name: str, x, n: int) -> None:
+    if x is not None and len(x) != n:
+        raise ValueError(f"{name}: {len(x)} values for an arm of {n} joints")
 
 
 def fault_onset(t, fault) -> float:
@@ -203,18 +219,28 @@ def compute(
 ) -> dict:
     """The metrics of the module docstring as a dict of per-joint lists (JSON-ready).
 
-    Arrays are (N, 3) except ``t`` (N,) and the per-joint times (3,): ``detection_time``
-    the onset estimate, ``flag_time`` the flag time (None: not recorded), both s or nan.
+    Arrays are (N, n) for an arm of n joints (n from ``q``) except ``t`` (N,) and the
+    per-joint times (n,; ValueError for another length): ``detection_time`` the onset
+    estimate, ``flag_time`` the flag time (None: not recorded), both s or nan.
     ``fault_shape`` (``fault.shape``), ``fault_joints`` (``fault.joints``, 1-based) and
     ``fault_magnitude`` (``fault.magnitude``, optional) say what the true fault is, for
-    isolation.  ``actuator_flag_time`` and ``actuator_onset``
-    (3,) are the method's actuator-space flag times and onset estimates, None if it has no
-    actuator view.  Missing inputs (None) leave their metrics out.  ``onset`` defaults to
-    the first non-zero ``fault`` sample; without a fault, the whole run after ``settle`` is
-    "pre".
+    isolation (ValueError for a joint beyond n).  ``actuator_flag_time`` and
+    ``actuator_onset`` (n,) are the method's actuator-space flag times and onset
+    estimates, None if it has no actuator view.  Missing inputs (None) leave their
+    metrics out.  ``onset`` defaults to the first non-zero ``fault`` sample; without a
+    fault, the whole run after ``settle`` is "pre".
     """
     t = np.asarray(t, dtype=float)
     e = np.asarray(q_ref, dtype=float) - np.asarray(q, dtype=float)
+    n = e.shape[1]
+    check_joints("fault_joints", fault_joints, n)
+    for name, x in (
+        ("detection_time", detection_time),
+        ("flag_time", flag_time),
+        ("actuator_flag_time", actuator_flag_time),
+        ("actuator_onset", actuator_onset),
+    ):
+        _check_length(name, x, n)
     if onset is None:
         onset = fault_onset(t, fault) if fault is not None else math.nan
     t_end = t[-1] if len(t) else 0.0
@@ -242,7 +268,7 @@ def compute(
             if w is None or not w[1] > w[0]:
                 out[f"nn_window_{name}_s"] = None
                 for key in ("rms_uncertainty_error", "rms_uncertainty", "rel_uncertainty_error"):
-                    out[f"{key}_{name}"] = [None] * 3
+                    out[f"{key}_{name}"] = [None] * n
                 continue
             mask = (t >= w[0]) & (t < w[1])
             out[f"nn_window_{name}_s"] = [float(w[0]), float(w[1])]
@@ -257,18 +283,18 @@ def compute(
         out["rms_fault_post"] = _rms(fault, post)
         out["rms_fault_estimate_pre"] = _rms(fault_hat, pre)
         faulty = [
-            bool(np.abs(fault[during, i]).max() > 0.0) if during.any() else False for i in range(3)
+            bool(np.abs(fault[during, i]).max() > 0.0) if during.any() else False for i in range(n)
         ]
         out["fault_class"] = fault_class(fault_shape)
         # The joints the true fault accelerates: the truth of an acceleration fault only.
-        out["faulty_joints"] = [i + 1 for i in range(3) if faulty[i]]
+        out["faulty_joints"] = [i + 1 for i in range(n) if faulty[i]]
         if out["fault_class"] == "torque":
             out["faulty_actuators"] = faulty_actuators(fault_joints, fault_magnitude)
     if status is not None:
         status = np.asarray(status)
-        flagged = [bool(status[:, i].max() > 0) for i in range(3)]
-        out["flagged_joints"] = [i + 1 for i in range(3) if flagged[i]]
-        out["false_alarm_joints"] = [i + 1 for i in range(3) if (status[~during, i] > 0).any()]
+        flagged = [bool(status[:, i].max() > 0) for i in range(n)]
+        out["flagged_joints"] = [i + 1 for i in range(n) if flagged[i]]
+        out["false_alarm_joints"] = [i + 1 for i in range(n) if (status[~during, i] > 0).any()]
         if detection_time is not None:
             out["onset_estimate"] = _times(np.asarray(detection_time, dtype=float))
             out["onset_error"] = _after(out["onset_estimate"], onset)
@@ -277,9 +303,9 @@ def compute(
         out["flag_delay"] = _after(out["flag_time"], onset) if flag_time is not None else None
         if actuator_flag_time is not None:
             a_flag = _times(actuator_flag_time)
-            out["flagged_actuators"] = [i + 1 for i in range(3) if a_flag[i] is not None]
+            out["flagged_actuators"] = [i + 1 for i in range(n) if a_flag[i] is not None]
             out["false_alarm_actuators"] = [
-                i + 1 for i in range(3) if a_flag[i] is not None and a_flag[i] < tf - 1e-9
+                i + 1 for i in range(n) if a_flag[i] is not None and a_flag[i] < tf - 1e-9
             ]
             out["actuator_flag_time"] = a_flag
             out["actuator_flag_delay"] = _after(a_flag, onset)
@@ -340,6 +366,8 @@ def targets(by_mode: dict) -> list:
     if ftc is None:
         return rows
     for j in (1, 2):
+        if j >= len(ftc["rms_error_post"]):  # an arm without the paper's joints 2 and 3
+            break
         if nn is not None:
             r = ftc["rms_error_post"][j] / nn["rms_error_post"][j]
             rows.append(("ftc post / ctc_nn post", j + 1, r, 0.10, r <= 0.10))

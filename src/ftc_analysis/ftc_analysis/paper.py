@@ -121,7 +121,7 @@ def run_modes(args, overrides: dict, label: str):
         s = headless.run_mode(mode, args.scenario, args.duration, overrides)
         total = time.perf_counter() - t0
         m = metrics.of_series(s, **fault)
-        none3 = [None] * 3
+        blank = [None] * s.q.shape[1]  # a blank per joint
         m["observer_method"] = method
         m["saturation_counts"] = s.info["saturation_counts"]
         m["diverged"] = s.info["diverged"]
@@ -131,8 +131,8 @@ def run_modes(args, overrides: dict, label: str):
             f"{label}{mode:>6}: {s.t[-1] + (s.t[1] - s.t[0]):.1f} s simulated in "
             f"{s.wall_time:.2f} s (loop; {total:.2f} s with setup and evaluation); RMS error "
             f"fault active {report._joints(m['rms_error_post'])} rad; NN error / RMS Δ "
-            f"learning {report._joints(m.get('rel_uncertainty_error_learning', none3), '{:.2f}')}"
-            f", frozen {report._joints(m.get('rel_uncertainty_error_frozen', none3), '{:.2f}')}",
+            f"learning {report._joints(m.get('rel_uncertainty_error_learning', blank), '{:.2f}')}"
+            f", frozen {report._joints(m.get('rel_uncertainty_error_frozen', blank), '{:.2f}')}",
             flush=True,
         )
     return runs, by_mode, wall
@@ -151,7 +151,8 @@ def pretrain(args, overrides: dict, weights: Path):
             "ftc_observers": {
                 "learning_duration": args.pretrain - start,
                 "weights_file": "",
-                "nn_k": [args.pretrain_k] * 3,
+                # One gain per joint, as many as the scenario's own list has.
+                "nn_k": [args.pretrain_k] * len(sc.observer["nn_k"]),
             },
         },
     )

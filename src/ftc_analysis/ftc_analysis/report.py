@@ -21,7 +21,23 @@ def _f(x, fmt="{:.3g}"):
 
 
 def _joints(v, fmt="{:.3g}"):
+    """Per-joint values as ``a / b / ...`` (one per joint, any number of joints)."""
     return " / ".join(_f(x, fmt) for x in v)
+
+
+def joint_count(*ms, default: int = 3) -> int:
+    """The number of joints of the first metrics dict (of :func:`ftc_analysis.metrics.compute`)
+    that has per-joint figures; ``default`` (the PUMA preset's 3) if none has."""
+    for m in ms:
+        v = (m or {}).get("rms_error_pre")
+        if v:
+            return len(v)
+    return default
+
+
+def joints_label(n: int) -> str:
+    """The joints of an n-joint arm as the tables list them: ``1 / 2 / ... / n``."""
+    return " / ".join(str(i) for i in range(1, n + 1))
 
 
 def _cell(m: dict, key: str) -> str:
@@ -29,7 +45,7 @@ def _cell(m: dict, key: str) -> str:
     not record says so."""
     if key == "flag_delay" and "flag_time_recorded" in m and not m["flag_time_recorded"]:
         return "not recorded"
-    return _joints(m.get(key) or [None] * 3)
+    return _joints(m.get(key) or [None] * joint_count(m))
 
 
 def isolation_text(m: dict) -> str:
@@ -48,10 +64,13 @@ def isolation_text(m: dict) -> str:
 
 
 def results_table(metrics: dict, wall: dict | None) -> str:
-    """The per-mode, per-joint table (markdown); joints as 1 / 2 / 3.  ``wall`` = {mode: s}
-    of the headless loop, None for no wall-time row."""
+    """The per-mode, per-joint table (markdown); joints as 1 / 2 / ... / n.  ``wall`` =
+    {mode: s} of the headless loop, None for no wall-time row."""
+    n = joint_count(*metrics.values())
     rows = [
-        "| metric (joints 1 / 2 / 3) | " + " | ".join(m for m in MODES if m in metrics) + " |",
+        f"| metric (joints {joints_label(n)}) | "
+        + " | ".join(m for m in MODES if m in metrics)
+        + " |",
         "|---|" + "---|" * len([m for m in MODES if m in metrics]),
     ]
     items = [
@@ -145,7 +164,8 @@ def claims(m: dict, train: dict | None = None) -> list:
     nn, ftc = m.get("ctc_nn", {}), m.get("ftc", {})
     ref = ftc or nn
     f2 = nn or ftc  # the run fig2_uncertainty.png shows
-    none3 = [None] * 3
+    n = joint_count(ref, f2)
+    none3 = [None] * n  # a blank per joint
     rel_l = f2.get("rel_uncertainty_error_learning", none3)
     rel_f = f2.get("rel_uncertainty_error_frozen", none3)
     robust = ref.get("observer_method") == "robust"
@@ -179,10 +199,10 @@ def claims(m: dict, train: dict | None = None) -> list:
             f"({_window(train.get('nn_window_learning_s'))}): ratio "
             f"{_joints(train.get('rel_uncertainty_error_learning', none3), '{:.2f}')}"
         )
-    ok2 = len(_num(judged)) == 3 and max(_num(judged)) <= FIG2_LIMIT
+    ok2 = len(_num(judged)) == n and max(_num(judged)) <= FIG2_LIMIT
     ratio = [
         _ratio(ftc["rms_error_post"][j], nn["rms_error_post"][j]) if ftc and nn else math.nan
-        for j in range(3)
+        for j in range(n)
     ]
     # "Detected" is the alarm: judged on the flag delay (the onset estimate beside it).
     flagged = bool(ref.get("flag_time_recorded"))
@@ -202,7 +222,7 @@ def claims(m: dict, train: dict | None = None) -> list:
             f"{_joints(nn.get('rms_error_post', none3))} rad with the fault (≈ φ/K_P on joint 2: "
             "6/100 = 0.06 rad)",
             _verdict(
-                bool(nn) and nn["rms_error_post"][1] > 5 * nn["rms_error_pre"][1],
+                bool(nn) and n > 1 and nn["rms_error_post"][1] > 5 * nn["rms_error_pre"][1],
                 "the fault barely shows without τf",
             ),
         ),
@@ -366,7 +386,7 @@ with), on {platform.python_implementation()} {platform.python_version()},
 Scenario: PUMA 560 joints 1-3 (AKB model), eq. 27 uncertainty, 20 s at a 1 ms tick, NN
 learning in normal operation, fault φ = [0, 6, 4 sin t] rad/s² on joints 2 and 3 from
 T_f = 10 s. Errors "before the fault" are over [1 s, T_f), "fault active" over
-[T_f + 1 s, 20 s]; joints are listed 1 / 2 / 3.
+[T_f + 1 s, 20 s]; joints are listed {joints_label(joint_count(*m.values()))}.
 
 ## Paper's claims and this system's figures
 

@@ -16,7 +16,8 @@ Per run and method (pure functions of the series, no simulation here):
   the faulty actuators for torque faults (torque_bias, loss_of_effectiveness), the faulty
   joints for acceleration faults; empty for a fault-free run.  Correct iff equal.  The
   confusion matrix counts runs with at most one true faulty joint/actuator over
-  {none, 1, 2, 3} and predicted {none, 1, 2, 3, multiple}.
+  {none, 1, ..., n} and predicted {none, 1, ..., n, multiple} for an arm of n joints
+  ({none, 1, 2, 3} and {none, 1, 2, 3, multiple} on the PUMA preset).
 * **persistent peak**: max over t of min over ``persistence`` consecutive ticks of
   statistic/threshold — the largest threshold scale at which the method would still alarm.
   From it the false-alarm against threshold curve is drawn without rerunning anything.
@@ -29,13 +30,21 @@ import math
 import numpy as np
 
 NAN = float("nan")
-CONFUSION_TRUE = ("none", "1", "2", "3")
-CONFUSION_PRED = ("none", "1", "2", "3", "multiple")
+
+
+def confusion_axes(n: int) -> tuple[tuple, tuple]:
+    """(true, predicted) labels of the confusion matrix of an n-joint arm."""
+    true = ("none", *(str(i) for i in range(1, n + 1)))
+    return true, (*true, "multiple")
+
+
+#: The confusion matrix's labels on the PUMA preset (3 joints).
+CONFUSION_TRUE, CONFUSION_PRED = confusion_axes(3)
 
 
 def persistent_runs(ratio: np.ndarray, persistence: int) -> np.ndarray:
     """Per sample, min of ``ratio`` over the window of ``persistence`` samples ending there
-    (N x 3; the first persistence-1 rows are -inf)."""
+    (N x n; the first persistence-1 rows are -inf)."""
     ratio = np.asarray(ratio, dtype=float)
     n = ratio.shape[0]
     out = np.full(ratio.shape, -np.inf)
@@ -51,9 +60,10 @@ def first_alarm(t, stat, thresholds, persistence: int, start_time: float):
     |stat_i| > thresholds_i on ``persistence`` consecutive ticks at t >= start_time."""
     t = np.asarray(t, dtype=float)
     a = np.abs(np.asarray(stat, dtype=float))
-    flag, onset = [NAN] * 3, [NAN] * 3
+    n = a.shape[1]
+    flag, onset = [NAN] * n, [NAN] * n
     live = t >= start_time - 1e-9
-    for i in range(3):
+    for i in range(n):
         above = (a[:, i] > thresholds[i]) & live
         run = 0
         for k in np.flatnonzero(above):
@@ -71,8 +81,9 @@ def first_alarm_fast(t, stat, thresholds, persistence: int, start_time: float):
     live = (t >= start_time - 1e-9)[:, None]
     above = (a > np.asarray(thresholds, dtype=float)[None, :]) & live
     m = persistent_runs(above.astype(float), persistence) > 0.5
-    flag, onset = [NAN] * 3, [NAN] * 3
-    for i in range(3):
+    n = a.shape[1]
+    flag, onset = [NAN] * n, [NAN] * n
+    for i in range(n):
         idx = np.flatnonzero(m[:, i])
         if idx.size:
             k = int(idx[0])
@@ -97,7 +108,7 @@ def peaks(t, stat, thresholds, persistence, start_time, onset):
         if mask.any():
             out.append([float(x) for x in pr[mask].max(axis=0)])
         else:
-            out.append([NAN] * 3)
+            out.append([NAN] * pr.shape[1])
     return out[0], out[1]
 
 
@@ -109,7 +120,8 @@ def true_joints(spec) -> tuple:
 def score_alarms(
     flag_time, onset_estimate, onset: float, truth: tuple, armed_time, t_end, isolated=None
 ):
-    """Detection, delays, false alarms and isolation from per-joint alarm times.
+    """Detection, delays, false alarms and isolation from per-joint alarm times (one per
+    joint of the arm, n = ``len(flag_time)``).
 
     ``isolated``: the alarm times of the view judged for isolation when it is not the one
     detection uses (a method with a joint and an actuator view detects on either, and
@@ -117,9 +129,12 @@ def score_alarms(
     """
     on = onset if math.isfinite(onset) else math.inf
     iso = flag_time if isolated is None else isolated
-    flagged = [i + 1 for i in range(3) if math.isfinite(iso[i])]
-    early = [i + 1 for i in range(3) if math.isfinite(flag_time[i]) and flag_time[i] < on - 1e-9]
-    late = [i for i in range(3) if math.isfinite(flag_time[i]) and flag_time[i] >= on - 1e-9]
+    n = len(flag_time)
+    if len(iso) != n:
+        raise ValueError(f"isolated: {len(iso)} alarm times for an arm of {n} joints")
+    flagged = [i + 1 for i in range(n) if math.isfinite(iso[i])]
+    early = [i + 1 for i in range(n) if math.isfinite(flag_time[i]) and flag_time[i] < on - 1e-9]
+    late = [i for i in range(n) if math.isfinite(flag_time[i]) and flag_time[i] >= on - 1e-9]
     detected = bool(truth) and bool(late)
     delay = min(flag_time[i] for i in late) - onset if detected else NAN
     onset_err = min(onset_estimate[i] for i in late) - onset if detected else NAN

@@ -46,6 +46,20 @@ def _truth(r) -> tuple:
     return tuple(int(j) for j in str(r["joints"]).split()) if r["fault_class"] != "none" else ()
 
 
+def joint_count(rows, default: int = 3) -> int:
+    """The arm's number of joints in ``runs.csv`` rows: its per-joint peak columns
+    (``<method>_peak_pre_j<i>``), else the highest joint a run's truth names, else
+    ``default`` (the PUMA preset's 3)."""
+    if not rows:
+        return default
+    cols = [k.rpartition("_peak_pre_j")[2] for k in rows[0] if "_peak_pre_j" in k]
+    idx = [int(c) for c in cols if c.isdigit()]
+    if idx:
+        return max(idx)
+    named = [j for r in rows for j in _truth(r)]
+    return max(default, *named) if named else default
+
+
 def has_method(rows, m) -> bool:
     return bool(rows) and f"{m}_detected" in rows[0] and rows[0][f"{m}_detected"] != ""
 
@@ -90,7 +104,8 @@ def method_summary(rows, m) -> dict:
     det = [_b(r[f"{m}_detected"]) for r in faulty]
     fa = sum(int(_f(r[f"{m}_false_alarms"])) for r in rows)
     hours = sum(_f(r[f"{m}_monitored_fault_free_s"]) for r in rows) / 3600.0
-    conf = {t: dict.fromkeys(metrics.CONFUSION_PRED, 0) for t in metrics.CONFUSION_TRUE}
+    c_true, c_pred = metrics.confusion_axes(joint_count(rows))
+    conf = {t: dict.fromkeys(c_pred, 0) for t in c_true}
     for r in rows:
         lab = metrics.confusion_labels(_truth(r), r[f"{m}_flagged"])
         if lab:
@@ -191,12 +206,13 @@ def threshold_curve(rows, m, scales):
     hours = sum(_f(r[f"{m}_monitored_fault_free_s"]) for r in rows) / 3600.0
     fa, dr = [], []
     faulty = [r for r in rows if r["fault_class"] != "none"]
+    joints = range(1, joint_count(rows) + 1)
     for s in scales:
         n_fa = sum(
-            1 for r in rows for i in (1, 2, 3) if _f(r[f"{m}_peak_pre_j{i}"]) > s
+            1 for r in rows for i in joints if _f(r[f"{m}_peak_pre_j{i}"]) > s
         )  # nan compares False
         fa.append(n_fa / hours if hours > 0 else NAN)
-        det = [any(_f(r[f"{m}_peak_post_j{i}"]) > s for i in (1, 2, 3)) for r in faulty]
+        det = [any(_f(r[f"{m}_peak_post_j{i}"]) > s for i in joints) for r in faulty]
         dr.append(float(np.mean(det)) if det else NAN)
     return np.array(fa), np.array(dr)
 
@@ -301,19 +317,22 @@ def figures(rows, out_dir: Path) -> list[str]:
         ax.set_ylabel("fraction of faulty runs flagged")
         ax.legend(fontsize=8)
         save(fig, "delay_cdf.png")
-    # 3. confusion matrices.
-    fig, axes = plt.subplots(1, len(meths), figsize=(3.3 * len(meths), 3), squeeze=False)
+    # 3. confusion matrices (a row per joint and none, a column more for "multiple"; the
+    # panels grow with the number of joints beyond the PUMA preset's 3).
+    c_true, c_pred = metrics.confusion_axes(joint_count(rows))
+    grow = max(1.0, len(c_true) / 4)
+    fig, axes = plt.subplots(
+        1, len(meths), figsize=(3.3 * grow * len(meths), 3 * grow), squeeze=False
+    )
     for ax, m in zip(axes[0], meths, strict=True):
         conf = method_summary(rows, m)["confusion"]
-        a = np.array(
-            [[conf[t][p] for p in metrics.CONFUSION_PRED] for t in metrics.CONFUSION_TRUE]
-        )
+        a = np.array([[conf[t][p] for p in c_pred] for t in c_true])
         ax.imshow(a, cmap="Blues")
         for i in range(a.shape[0]):
             for j in range(a.shape[1]):
                 ax.text(j, i, str(a[i, j]), ha="center", va="center", fontsize=7)
-        ax.set_xticks(range(len(metrics.CONFUSION_PRED)), metrics.CONFUSION_PRED, fontsize=7)
-        ax.set_yticks(range(len(metrics.CONFUSION_TRUE)), metrics.CONFUSION_TRUE, fontsize=7)
+        ax.set_xticks(range(len(c_pred)), c_pred, fontsize=7)
+        ax.set_yticks(range(len(c_true)), c_true, fontsize=7)
         ax.set_title(m, fontsize=9)
         ax.set_xlabel("flagged")
     axes[0][0].set_ylabel("faulty joint / actuator")

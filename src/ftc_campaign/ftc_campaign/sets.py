@@ -5,6 +5,8 @@ Schema (every field is checked; an error names the file and the field, e.g.
 
     name: smoke                    # set name (results/campaign/<name>/)
     description: "..."             # free text
+    robot: puma560_3dof            # the arm (arm_model robot), default the PUMA preset;
+                                   # per-joint lists and joint indices follow its joints
     seed: 2013                     # root of numpy.random.SeedSequence (sampling, noise)
     duration: 12.0                 # s of simulated time per run (default for groups)
     calibration_runs: 2            # fault-free runs per sensor, held out: momentum thresholds
@@ -90,9 +92,14 @@ DEFAULTS = {
     "duration": None,  # the set's duration
 }
 AXES = tuple(DEFAULTS)
+#: The robot of a set that names none: the paper's PUMA 560 preset (3 joints).
+PRESET_ROBOT = "puma560_3dof"
+#: The robots the campaign's runs can be of (its methods and closed loops run the preset).
+RUNNABLE_ROBOTS = (PRESET_ROBOT,)
 TOP_FIELDS = {
     "name",
     "description",
+    "robot",
     "seed",
     "duration",
     "calibration_runs",
@@ -157,6 +164,7 @@ class ScenarioSet:
     runs: list
     calibration: list
     path: str = ""
+    robot: str = PRESET_ROBOT
 
 
 def set_path(name_or_path) -> Path:
@@ -187,10 +195,35 @@ def _number(where, v, lo=None, hi=None, integer=False):
     return int(v) if integer else float(v)
 
 
-def _triple(where, v, lo=None, hi=None):
-    if not isinstance(v, (list, tuple)) or len(v) != 3:
-        raise SetError(f"{where}: must be a list of 3 numbers, got {v!r}")
+def _triple(where, v, lo=None, hi=None, n: int = 3):
+    """A per-joint list: n numbers (n = the set's robot's joints; the preset's 3)."""
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        raise SetError(f"{where}: must be a list of {n} numbers, got {v!r}")
     return tuple(_number(f"{where}[{i}]", x, lo, hi) for i, x in enumerate(v))
+
+
+def _robot(label, doc) -> dict:
+    """The set's robot as the checks take it: {"robot", "n", "joint_names", "q0", "limits"}
+    (the joint names, start and limits a reference family is checked against)."""
+    name = doc.get("robot", PRESET_ROBOT)
+    if not isinstance(name, str) or not name:
+        raise SetError(f"{label}: robot: must be a robot name, got {name!r}")
+    if name not in RUNNABLE_ROBOTS:
+        raise SetError(
+            f"{label}: robot: the campaign's runs are of {', '.join(RUNNABLE_ROBOTS)} only, "
+            f"got {name!r}"
+        )
+    from ftc_controller.law import ControllerParams
+    from puma560_model.joints import JOINT_NAMES
+
+    p = ControllerParams()
+    return {
+        "robot": name,
+        "n": len(JOINT_NAMES),
+        "joint_names": JOINT_NAMES,
+        "q0": p.trajectory.q0,
+        "limits": p.limits,
+    }
 
 
 def _sensor(where, d) -> dict:
@@ -220,39 +253,38 @@ def _sensor(where, d) -> dict:
     return {"sensor_class": cls, "noise_std": noise, "quantization": quant}
 
 
-def _family(where, d) -> dict:
+def _family(where, d, robot) -> dict:
     """A reference family (``ftc_controller.families``), checked by generating it from the
-    paper scenario's q0 against the controller's default limits."""
+    set's robot's start (the paper scenario's q0 on the preset) against its limits (the
+    controller's default limits); ``robot`` as :func:`_robot` gives it."""
     import json
 
     from ftc_controller import families
     from ftc_controller.joint_trajectory import Refused
-    from ftc_controller.law import ControllerParams
-    from puma560_model.joints import JOINT_NAMES
 
-    p = ControllerParams()
+    n = robot["n"]
     try:
-        got = families.generate(dict(d), p.trajectory.q0, JOINT_NAMES, p.limits)
+        got = families.generate(dict(d), robot["q0"], robot["joint_names"], robot["limits"])
     except (Refused, TypeError, ValueError) as err:
         raise SetError(f"{where}: {err}") from None
     if isinstance(got, dict):  # the cosine
         return {"amplitude": tuple(got["amplitude"]), "traj_frequency": tuple(got["frequency"]),
                 "trajectory_spec": ""}  # fmt: skip
-    return {"amplitude": (0.0,) * 3, "traj_frequency": (0.0,) * 3,
+    return {"amplitude": (0.0,) * n, "traj_frequency": (0.0,) * n,
             "trajectory_spec": json.dumps(d, sort_keys=True)}  # fmt: skip
 
 
-def _trajectory(where, d) -> dict:
+def _trajectory(where, d, robot) -> dict:
     if isinstance(d, dict) and "family" in d:
-        return _family(where, d)
+        return _family(where, d, robot)
     if not isinstance(d, dict) or set(d) - {"amplitude", "frequency"}:
         raise SetError(f"{where}: must be a mapping with amplitude and frequency, got {d!r}")
     for k in ("amplitude", "frequency"):
         if k not in d:
             raise SetError(f"{where}.{k}: required")
     return {
-        "amplitude": _triple(f"{where}.amplitude", d["amplitude"], -5.0, 5.0),
-        "traj_frequency": _triple(f"{where}.frequency", d["frequency"], 0.0, 10.0),
+        "amplitude": _triple(f"{where}.amplitude", d["amplitude"], -5.0, 5.0, robot["n"]),
+        "traj_frequency": _triple(f"{where}.frequency", d["frequency"], 0.0, 10.0, robot["n"]),
         "trajectory_spec": "",
     }
 
@@ -270,7 +302,8 @@ def _check_value(where, axis, v, ctx):
     if axis == "joints":
         if not isinstance(v, (list, tuple)) or not v:
             raise SetError(f"{where}: must be a non-empty list of joint indices, got {v!r}")
-        js = tuple(_number(f"{where}[{i}]", j, 1, 3, integer=True) for i, j in enumerate(v))
+        n = ctx.get("n", 3)  # the set's robot's joints
+        js = tuple(_number(f"{where}[{i}]", j, 1, n, integer=True) for i, j in enumerate(v))
         if len(set(js)) != len(js):
             raise SetError(f"{where}: lists a joint twice: {list(v)!r}")
         return tuple(sorted(js))
@@ -400,10 +433,13 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
     for k in ("sensors", "trajectories"):
         if not isinstance(doc[k], dict) or not doc[k]:
             raise SetError(f"{label}: {k}: must be a non-empty mapping of names")
+    robot = _robot(label, doc)
     ctx = {
+        "n": robot["n"],
         "sensors": {n: _sensor(f"{label}: sensors.{n}", d) for n, d in doc["sensors"].items()},
         "trajectories": {
-            n: _trajectory(f"{label}: trajectories.{n}", d) for n, d in doc["trajectories"].items()
+            n: _trajectory(f"{label}: trajectories.{n}", d, robot)
+            for n, d in doc["trajectories"].items()
         },
     }
     groups = doc["groups"]
@@ -470,5 +506,5 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
             cal.append(_spec(f"calibration-{sname}-{c:03d}", "calibration", v, ctx, ss, True))
     return ScenarioSet(
         name, str(doc.get("description", "")), seed, duration, ncal, every,
-        ctx["sensors"], ctx["trajectories"], runs, cal, path,
+        ctx["sensors"], ctx["trajectories"], runs, cal, path, robot["robot"],
     )  # fmt: skip
