@@ -230,7 +230,10 @@ def test_out_of_range_is_refused():
 
 
 def test_wrong_list_length_is_refused():
-    refused(r"^ftc_controller\.kv must have 3 values, got 2", ftc_controller={"kv": [20.0, 20.0]})
+    refused(
+        r"^ftc_controller\.kv must have 3 values \(one per joint of the robot\), got 2",
+        ftc_controller={"kv": [20.0, 20.0]},
+    )
     refused(r"^ftc_observers\.rho must have 4 values", ftc_observers={"rho": [5.0, 0.03, 5.0]})
     refused(r"^ftc_controller\.kp must be a list", ftc_controller={"kp": 100.0})
 

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ftc_controller</exec_depend>
+  <exec_depend>arm_model</exec_depend>
   <exec_depend>puma560_model</exec_depend>
   <exec_depend>fault_injector</exec_depend>
   <exec_depend>ftc_observers</exec_depend>

@@ -8,7 +8,7 @@ nodes call once per tick, on the cores' own state arrays:
 * fault injector: :func:`fault_injector.faults.fault_acceleration`;
 * observer: :func:`ftc_observers.pipeline.observer_step` (NN, super-twisting or
   extended-state observer, diagnosis);
-* controller: :func:`ftc_controller.trajectory.reference` and
+* controller: :func:`ftc_controller.trajectory.reference_into` and
   :func:`ftc_controller.law.computed_torque`.
 
 So a compiled run gives the floats of the per-tick loop over the cores' Python interface
@@ -29,7 +29,7 @@ from numba import njit
 from fault_injector.faults import fault_acceleration
 from fault_injector.profiles import has_started
 from ftc_controller.law import computed_torque
-from ftc_controller.trajectory import reference
+from ftc_controller.trajectory import reference_into
 from ftc_observers import pipeline as obs
 from ftc_observers.pipeline import observer_step
 from puma560_model.akb_model import inertia_terms, solve_inertia
@@ -69,25 +69,33 @@ def run_loop(
     q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
     armed, onset, shape, incipient, on, magnitude, frequency, phase, rates, fault_limits,
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds, out,
-    use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts, refs,
+    model, use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts,
+    refs, cw,
 ):  # fmt: skip
     """``n`` ticks of the loop from the plant state (q, qd), the measurement y (rad) and
     the observer state after ``ObserverPipeline.reset(y)``; ``noise`` (n x 3) holds the
-    standard normal draws of the n measurements.  ``refs``: the reference per tick (n x 9:
-    q_d, qd_d, qdd_d) when the controller follows a trajectory, or 0 x 9 for the built-in
-    cosine.  Returns (q, qd, diverged)."""
+    standard normal draws of the n measurements.  ``refs``: the reference per tick (n x 3 x
+    joints: q_d, qd_d, qdd_d) when the controller follows a trajectory, or 0 x 3 x joints
+    for the built-in cosine.  ``cw``: the controller's work arrays (:func:`controller_work`).
+    Returns (q, qd, diverged)."""
     diverged = False
     est = _get(out, obs.O_X2), _get(out, obs.O_DELTA), _get(out, obs.O_FAULT)
     zero = (0.0, 0.0, 0.0)
+    ctau, raw, csat, m, hw, v, cref, cy, cx2, cdh, cfh = cw
+    nj = ctau.shape[0]
     for k in range(n):
         t = (k * tick_ns) * 1e-9  # ftc_common.timebase.seconds
         if refs.shape[0] > 0:
-            ref = _get(refs[k], 0), _get(refs[k], 3), _get(refs[k], 6)
+            ref = refs[k]
         else:
-            ref = reference(q0, amplitude, omega_ref, t)
-        tau, _, sat = computed_torque(
-            use_nn, use_fault, kp, kv, ctrl_limits, ref, y, est[0], est[1], est[2]
-        )
+            ref = reference_into(cref, q0, amplitude, omega_ref, t)
+        for i in range(nj):
+            cy[i], cx2[i], cdh[i], cfh[i] = y[i], est[0][i], est[1][i], est[2][i]
+        computed_torque(
+            ctau, raw, csat, m, hw, v, model, use_nn, use_fault, kp, kv, ctrl_limits, ref, cy,
+            cx2, cdh, cfh,
+        )  # fmt: skip
+        tau, sat = _get(ctau, 0), _get(csat, 0)
         for i in range(3):
             if sat[i]:
                 sat_counts[i] += 1
@@ -146,6 +154,7 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
     onset = float(injector.onset) if armed else 0.0
     traj = controller.trajectory
     refs = reference_table(controller, n, tick_ns)
+    cw = controller_work(controller.n)
     counts = np.zeros(3, dtype=np.int64)
     p = plant.params
     q, qd, diverged = run_loop(
@@ -154,8 +163,9 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
         plant.noise_std, noise, plant.resolution,
         armed, onset, *spec_args, injector.torque_limits,
         *observer.kernel_args(), observer.out,
-        controller._use_nn, controller._use_fault, controller._kp, controller._kv,
-        controller._limits, traj._q0, traj._a, traj._w, tuple(map(float, y0)), counts, refs,
+        controller.model, controller._use_nn, controller._use_fault, controller._kp,
+        controller._kv, controller._limits, traj._q0, traj._a, traj._w, tuple(map(float, y0)),
+        counts, refs, cw,
     )  # fmt: skip
     # The cores' Python-side state, as the per-tick loop leaves it.
     plant.q, plant.qd, plant.diverged, plant.k = q, qd, diverged, plant.k + n
@@ -172,18 +182,30 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
     return rec
 
 
+def controller_work(joints: int) -> tuple:
+    """The work arrays of :func:`ftc_controller.law.computed_torque` in :func:`run_loop`:
+    (tau, raw, saturated, M, h, v, reference 3 x n, y, x2_hat, delta_hat, fault_hat)."""
+    n = joints
+    return (
+        np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.bool_), np.empty((n, n)), np.empty(n),
+        np.empty(n), np.empty((3, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+    )  # fmt: skip
+
+
 def reference_table(controller, n: int, tick_ns: int) -> np.ndarray:
-    """The controller's reference at ticks 0..n-1 (n x 9) when it follows a trajectory
-    (``controller.source``, sampled as the node samples it, advancing it as the per-tick
-    loop does), or an empty table for the built-in cosine, which :func:`run_loop` computes."""
+    """The controller's reference at ticks 0..n-1 (n x 3 x joints: q_d, qd_d, qdd_d) when it
+    follows a trajectory (``controller.source``, sampled as the node samples it, advancing
+    it as the per-tick loop does), or an empty table for the built-in cosine, which
+    :func:`run_loop` computes."""
     source = controller.source
+    nj = controller.n
     if source.builtin and not source.schedule:
-        return np.empty((0, 9))
-    refs = np.empty((n, 9))
+        return np.empty((0, 3, nj))
+    refs = np.empty((n, 3, nj))
     for k in range(n):
         ref = controller.reference_at((k * tick_ns) * 1e-9)
-        for i in range(3):
-            refs[k, i], refs[k, 3 + i], refs[k, 6 + i] = ref[0][i], ref[1][i], ref[2][i]
+        for r in range(3):
+            refs[k, r] = ref[r]
     return refs
 
 

@@ -294,9 +294,8 @@ def run(
     plant, inj, observer, ctrl = build(sc)
     if trajectories:
         from ftc_controller.joint_trajectory import replay_activations
-        from puma560_model.joints import JOINT_NAMES
 
-        ctrl.source.replay(replay_activations(trajectories, JOINT_NAMES, ctrl.params.limits))
+        ctrl.source.replay(replay_activations(trajectories, ctrl.names, ctrl.params.limits))
     if oracle:
         observer, compiled = OracleObserver(observer, plant), False
     if plant.engine is not None:  # MuJoCo: only through PumaPlant.step

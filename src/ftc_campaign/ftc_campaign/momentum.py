@@ -11,13 +11,14 @@ and the residual (N·m)
     r(t) = K_I ( p(t) − p(0) − ∫₀ᵗ (τ + Cᵀq̇ − g + r) ds )
 
 obeys ṙ = K_I (τ_ext − r): a first-order low-pass of the external/fault torque with
-bandwidth K_I (1/s), without the acceleration.  Here τ_ext is everything the nominal AKB
-model leaves out: the actuator fault (M(q) β φ for an acceleration fault, the torque for a
-torque fault) **and** the plant's uncertainty −Δ'(q, q̇) of eq. 27, which the thresholds
-must cover.
+bandwidth K_I (1/s), without the acceleration.  Here τ_ext is everything the nominal model
+(:mod:`arm_model.dynamics`: the AKB closed form on the PUMA preset, CRBA/RNEA of the URDF on
+any other arm of n joints) leaves out: the actuator fault (M(q) β φ for an acceleration
+fault, the torque for a torque fault) **and** the plant's uncertainty −Δ'(q, q̇) of eq. 27,
+which the thresholds must cover.
 
 Only positions are measured, so q̇ is the super-twisting observer's velocity estimate x̂2
-and q the measurement y.  In the AKB model C q̇ + g = H(q, q̇) (``bias_torque``), so
+and q the measurement y.  C q̇ + g = H(q, q̇) (``dynamics.bias_into``), so
 Cᵀq̇ − g = Ṁ q̇ − H; Ṁ q̇ = Σ_j ∂M/∂q_j q̇_j q̇ is the derivative of M along q̇, taken by a
 central difference ``(M(q + ε q̇) − M(q − ε q̇)) / (2ε)`` with ε = 1e-6 s (M is smooth
 trigonometry; the truncation error is O(ε² |q̇|³), far below the residual's noise).
@@ -25,7 +26,8 @@ trigonometry; the truncation error is O(ε² |q̇|³), far below the residual's 
 Discretisation (tick h, τ_k held over [t_k, t_{k+1}] as the plant applies it): the integral
 is a left Riemann sum, ``I_{k+1} = I_k + h (τ_k + Ṁq̇_k − H_k + r_k)``, ``r_{k+1} =
 K_I (p_{k+1} − p_0 − I_{k+1})``.  This module has no ROS import; the loop over the series is
-compiled by numba (``cache=True``), as the plant's model is.
+compiled by numba (``cache=True``), as the plant's model is.  Series are N x n arrays;
+``model`` is the robot's :class:`arm_model.dynamics.Dynamics` (default: the PUMA preset).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from puma560_model.akb_model import inertia_terms, mass_and_bias, mass_times, solve_inertia
+from arm_model import dynamics as dyn
 from puma560_model.jit import refresh
 
 #: Default observer gain K_I (1/s): residual bandwidth about 8 Hz.
@@ -43,80 +45,93 @@ MDOT_STEP = 1e-6
 
 
 @njit(cache=True)
-def _mdot_qd(q, qd):
+def _mdot_qd(out, model, q, qd, qp, mp, mm):
+    """Ṁ(q) q̇ into ``out`` (work: ``qp`` n, ``mp``, ``mm`` n x n; ``mp`` ends as Ṁ)."""
     e = MDOT_STEP
-    qp = (q[0] + e * qd[0], q[1] + e * qd[1], q[2] + e * qd[2])
-    qm = (q[0] - e * qd[0], q[1] - e * qd[1], q[2] - e * qd[2])
-    mp, mm = inertia_terms(qp), inertia_terms(qm)
-    d = (
-        (mp[0] - mm[0]) / (2.0 * e),
-        (mp[1] - mm[1]) / (2.0 * e),
-        (mp[2] - mm[2]) / (2.0 * e),
-        (mp[3] - mm[3]) / (2.0 * e),
-        (mp[4] - mm[4]) / (2.0 * e),
-        (mp[5] - mm[5]) / (2.0 * e),
-    )
-    return mass_times(d, qd)
+    n = q.shape[0]
+    for i in range(n):
+        qp[i] = q[i] + e * qd[i]
+    dyn.mass_matrix_into(mp, model, qp)
+    for i in range(n):
+        qp[i] = q[i] - e * qd[i]
+    dyn.mass_matrix_into(mm, model, qp)
+    for i in range(n):
+        for j in range(n):
+            mp[i, j] = (mp[i, j] - mm[i, j]) / (2.0 * e)
+    return dyn.mass_times_into(out, mp, qd)
 
 
 @njit(cache=True)
-def residual_series(q, qd, tau, h, gain):
-    """r (N x 3, N·m) over series q (rad), qd (rad/s), tau (N·m) sampled every h s."""
-    n = q.shape[0]
-    r = np.zeros((n, 3))
-    if n == 0:
+def residual_series(model, q, qd, tau, h, gain):
+    """r (N x n, N·m) over series q (rad), qd (rad/s), tau (N·m), N x n, sampled every h s."""
+    N, n = q.shape
+    r = np.zeros((N, n))
+    if N == 0:
         return r
-    m0, _ = mass_and_bias((q[0, 0], q[0, 1], q[0, 2]), (qd[0, 0], qd[0, 1], qd[0, 2]))
-    p0 = mass_times(m0, (qd[0, 0], qd[0, 1], qd[0, 2]))
-    i0 = i1 = i2 = 0.0
-    for k in range(n - 1):
-        qk = (q[k, 0], q[k, 1], q[k, 2])
-        vk = (qd[k, 0], qd[k, 1], qd[k, 2])
-        _, hk = mass_and_bias(qk, vk)
-        md = _mdot_qd(qk, vk)
-        i0 += h * (tau[k, 0] + md[0] - hk[0] + r[k, 0])
-        i1 += h * (tau[k, 1] + md[1] - hk[1] + r[k, 1])
-        i2 += h * (tau[k, 2] + md[2] - hk[2] + r[k, 2])
-        qn = (q[k + 1, 0], q[k + 1, 1], q[k + 1, 2])
-        vn = (qd[k + 1, 0], qd[k + 1, 1], qd[k + 1, 2])
-        mn = inertia_terms(qn)
-        pn = mass_times(mn, vn)
-        r[k + 1, 0] = gain * (pn[0] - p0[0] - i0)
-        r[k + 1, 1] = gain * (pn[1] - p0[1] - i1)
-        r[k + 1, 2] = gain * (pn[2] - p0[2] - i2)
+    m = np.empty((n, n))
+    mm = np.empty((n, n))
+    hk, md, p0, pn, qp, integral = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
+                                     np.zeros(n), np.zeros(n))  # fmt: skip
+    dyn.mass_and_bias_into(m, hk, model, q[0], qd[0])
+    dyn.mass_times_into(p0, m, qd[0])
+    for k in range(N - 1):
+        dyn.mass_and_bias_into(m, hk, model, q[k], qd[k])
+        _mdot_qd(md, model, q[k], qd[k], qp, m, mm)
+        for i in range(n):
+            integral[i] += h * (tau[k, i] + md[i] - hk[i] + r[k, i])
+        dyn.mass_matrix_into(m, model, q[k + 1])
+        dyn.mass_times_into(pn, m, qd[k + 1])
+        for i in range(n):
+            r[k + 1, i] = gain * (pn[i] - p0[i] - integral[i])
     return r
 
 
 @njit(cache=True)
-def torque_to_acceleration(q, torque):
-    """M(q)⁻¹ torque per sample (N x 3): a torque residual as a joint acceleration (rad/s²)."""
-    n = q.shape[0]
-    out = np.empty((n, 3))
-    for k in range(n):
-        m = inertia_terms((q[k, 0], q[k, 1], q[k, 2]))
-        a = solve_inertia(m, (torque[k, 0], torque[k, 1], torque[k, 2]))
-        out[k, 0], out[k, 1], out[k, 2] = a[0], a[1], a[2]
+def _torque_to_acceleration(model, q, torque):
+    N, n = q.shape
+    out = np.empty((N, n))
+    m, work = np.empty((n, n)), np.empty((n, n))
+    for k in range(N):
+        dyn.mass_matrix_into(m, model, q[k])
+        dyn.solve_into(out[k], m, torque[k], work)
     return out
 
 
 @njit(cache=True)
-def acceleration_to_torque(q, acc):
-    """M(q) acc per sample (N x 3): a fault acceleration (rad/s²) as the torque it takes."""
-    n = q.shape[0]
-    out = np.empty((n, 3))
-    for k in range(n):
-        m = inertia_terms((q[k, 0], q[k, 1], q[k, 2]))
-        a = mass_times(m, (acc[k, 0], acc[k, 1], acc[k, 2]))
-        out[k, 0], out[k, 1], out[k, 2] = a[0], a[1], a[2]
+def _acceleration_to_torque(model, q, acc):
+    N, n = q.shape
+    out = np.empty((N, n))
+    m = np.empty((n, n))
+    for k in range(N):
+        dyn.mass_matrix_into(m, model, q[k])
+        dyn.mass_times_into(out[k], m, acc[k])
     return out
 
 
-def residual(y, x2_hat, tau, tick: float, gain: float = DEFAULT_GAIN) -> np.ndarray:
-    """The momentum residual (N·m) fed by the measurement y and the velocity estimate x̂2."""
-    f = np.ascontiguousarray
-    return residual_series(
-        f(y, dtype=float), f(x2_hat, dtype=float), f(tau, dtype=float), float(tick), float(gain)
-    )
+def _model(model):
+    return dyn.load() if model is None else model
+
+
+def _series(a):
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def torque_to_acceleration(q, torque, model=None):
+    """M(q)⁻¹ torque per sample (N x n): a torque residual as a joint acceleration (rad/s²)."""
+    return _torque_to_acceleration(_model(model), _series(q), _series(torque))
+
+
+def acceleration_to_torque(q, acc, model=None):
+    """M(q) acc per sample (N x n): a fault acceleration (rad/s²) as the torque it takes."""
+    return _acceleration_to_torque(_model(model), _series(q), _series(acc))
+
+
+def residual(y, x2_hat, tau, tick: float, gain: float = DEFAULT_GAIN, model=None) -> np.ndarray:
+    """The momentum residual (N·m) fed by the measurement y and the velocity estimate x̂2
+    (N x n series; ``model``: the robot's ``arm_model.dynamics.Dynamics``, default the PUMA
+    preset)."""
+    f = _series
+    return residual_series(_model(model), f(y), f(x2_hat), f(tau), float(tick), float(gain))
 
 
 # Cached compiled code of this module that calls into changed modules is compiled anew.

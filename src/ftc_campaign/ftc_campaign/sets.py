@@ -228,11 +228,10 @@ def _family(where, d) -> dict:
     from ftc_controller import families
     from ftc_controller.joint_trajectory import Refused
     from ftc_controller.law import ControllerParams
-    from puma560_model.joints import JOINT_NAMES
 
     p = ControllerParams()
     try:
-        got = families.generate(dict(d), p.trajectory.q0, JOINT_NAMES, p.limits)
+        got = families.generate(dict(d), p.trajectory.q0, p.joint_names, p.limits)
     except (Refused, TypeError, ValueError) as err:
         raise SetError(f"{where}: {err}") from None
     if isinstance(got, dict):  # the cosine

@@ -53,7 +53,7 @@ class Param:
     parameter dataclass the value sets (``""``: the parameter's name with dots as
     underscores; a dotted path reaches into a nested dataclass; :data:`NODE_ONLY`: a
     parameter of the node alone); ``convert`` maps the value to the field's (e.g. a rate in
-    Hz to a period in s), else a list becomes a tuple.
+    Hz to a period in s), else a list becomes a tuple.  ``robot_default``: see the field.
     """
 
     name: str
@@ -66,6 +66,10 @@ class Param:
     units: str = ""
     field: str | None = ""
     convert: Callable | None = None
+    #: For a per-joint list (:data:`JOINTS`): the attribute of the section's robot
+    #: (``arm_model.robot.Robot``, e.g. ``lower``: its URDF's limits) that is the default
+    #: for that robot (:func:`joint_default`); ``default`` is the PUMA 560 preset's.
+    robot_default: str | None = None
 
     def __post_init__(self):
         self.type  # noqa: B018 (raises on a default of no parameter type)
@@ -218,19 +222,51 @@ def robot_joints(robot: str) -> int:
         raise ValueError(str(err)) from None
 
 
-def table_joints(table, values: dict, section: str | None = None) -> int | None:
-    """The joint count of the robot ``values`` (else the table's default) names, for a
-    table with a ``robot`` parameter; None for a table without one."""
+def table_robot(table, values: dict, section: str | None = None) -> str | None:
+    """The robot ``values`` (else the table's default) names, for a table with a ``robot``
+    parameter; None for a table without one."""
     for p in table:
         if p.name == "robot":
-            robot = check(p, values.get("robot", p.default), section)
-            return robot_joints(robot)
+            return check(p, values.get("robot", p.default), section)
     return None
 
 
-def joint_default(p: Param, joints: int | None, section: str | None = None):
-    """``p``'s default for a robot of ``joints`` joints (see :data:`JOINTS`)."""
+def table_joints(table, values: dict, section: str | None = None) -> int | None:
+    """The joint count of the robot ``values`` (else the table's default) names, for a
+    table with a ``robot`` parameter; None for a table without one."""
+    robot = table_robot(table, values, section)
+    return None if robot is None else robot_joints(robot)
+
+
+def robot_values(p: Param, robot: str, section: str | None = None) -> list:
+    """The values of ``robot``'s attribute ``p.robot_default`` as ``p``'s default: infinite
+    ones (a continuous joint's position limits) clipped to ``p``'s range; ValueError saying
+    the parameter must be given if a finite one is outside it (e.g. an effort limit the
+    URDF leaves at 0)."""
+    from arm_model.robot import load_robot
+
+    where = f"{section}.{p.name}" if section else p.name
+    values = [float(x) for x in getattr(load_robot(robot), p.robot_default)]
+    out = []
+    for x in values:
+        if math.isinf(x):
+            x = p.lo if x < 0 and p.lo is not None else p.hi if x > 0 and p.hi is not None else x
+        elif (p.lo is not None and x < p.lo) or (p.hi is not None and x > p.hi):
+            raise ValueError(
+                f"{where} must be given for this robot: its URDF's {p.robot_default} "
+                f"{_value_text(values)} is outside {p.range_text()}"
+            )
+        out.append(x)
+    return out
+
+
+def joint_default(p: Param, joints: int | None, section: str | None = None, robot=None):
+    """``p``'s default for a robot of ``joints`` joints (see :data:`JOINTS`); with
+    ``p.robot_default`` and the name of a ``robot`` other than the preset (:data:`ROBOT`'s
+    default, whose values ``default`` holds), that robot's values (:func:`robot_values`)."""
     d = p.default
+    if p.length == JOINTS and p.robot_default and robot not in (None, ROBOT.default):
+        return robot_values(p, robot, section)
     if p.length != JOINTS or joints is None or len(d) == joints:
         return d
     if all(x == d[0] for x in d):
@@ -252,11 +288,12 @@ def resolve(table, overrides: dict | None = None, section: str | None = None) ->
         if name not in known:
             of = f" of {section}" if section else ""
             raise ValueError(f"{name}: unknown parameter{of}{suggest(name, known)}")
-    n = table_joints(table, overrides, section)
+    robot = table_robot(table, overrides, section)
+    n = None if robot is None else robot_joints(robot)
     return {
         p.name: check(
             p,
-            overrides[p.name] if p.name in overrides else joint_default(p, n, section),
+            overrides[p.name] if p.name in overrides else joint_default(p, n, section, robot),
             section,
             n,
         )
@@ -508,13 +545,15 @@ def validate_scenario(
             if name not in known:
                 errors.append(f"{node}.{name}: unknown parameter of {node}{suggest(name, known)}")
         try:
-            n = table_joints(table, given[node], node)
+            robot = table_robot(table, given[node], node)
+            n = None if robot is None else robot_joints(robot)
         except ValueError as err:
             errors.append(str(err))
             continue
         for p in table:
             try:
-                v = given[node][p.name] if p.name in given[node] else joint_default(p, n, node)
+                given_v = given[node]
+                v = given_v[p.name] if p.name in given_v else joint_default(p, n, node, robot)
                 out.setdefault(node, {})[p.name] = check(p, v, node, n)
             except ValueError as err:
                 errors.append(str(err))

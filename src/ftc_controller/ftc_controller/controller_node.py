@@ -45,6 +45,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from arm_model import dynamics as dyn
 from ftc_common.lockstep import Horizon, StampGate
 from ftc_common.timebase import seconds
 from ftc_controller import joint_trajectory as jt
@@ -52,8 +53,6 @@ from ftc_controller.law import NODE_PARAMETERS, FTCController, SafeHold, params_
 from ftc_controller.law import warm_up as law_warm_up
 from ftc_controller.supervisor import ANSWER, HOLDING, SAFE, TRACKING, Supervisor
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
-from puma560_model import akb_model
-from puma560_model.joints import JOINT_NAMES
 
 ZERO = (0.0, 0.0, 0.0)
 #: The trajectory input, the joint_trajectory_controller's topic (``~/joint_trajectory``).
@@ -80,7 +79,7 @@ class ControllerNode(Node):
         self.params = params_from_values(v)
         self.law = FTCController(self.params)  # raises ValueError naming a bad parameter
         self.hold = SafeHold(self.params)
-        akb_model.warm_up()  # the compiled model, before the first tick
+        dyn.warm_up(self.law.model)  # the compiled model, before the first tick
         law_warm_up(self.params)  # the compiled law and reference
         self.stale_ticks = v["stale_ticks"]
         self.stale_timeout = v["stale_timeout"]
@@ -264,7 +263,7 @@ class ControllerNode(Node):
             self._event("accepted", dig, "stop: hold the current reference position", start)
         else:
             try:
-                traj = jt.check(jt.from_points(names, tfs, pos, vel, acc), JOINT_NAMES,
+                traj = jt.check(jt.from_points(names, tfs, pos, vel, acc), self.law.names,
                                 self.params.limits)  # fmt: skip
             except (jt.Refused, ValueError) as err:
                 self._event("refused", dig, validation.shorten(str(err)), start)

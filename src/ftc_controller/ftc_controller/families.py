@@ -20,6 +20,10 @@
   apart, velocities by central differences (Catmull-Rom), starting from q0 and ending at
   rest at q0.
 
+Per-joint values (a list of one per joint, or one number for every joint) default to the
+PUMA 560 preset's (three joints); for an arm of another joint count a default that is not
+one number for all joints must be given.  Joint names and limits are the robot's.
+
 Every generated trajectory is checked (:func:`ftc_controller.joint_trajectory.check`)
 like any trajectory sent to the controller: a spec too fast for the limits is refused.
 """
@@ -57,6 +61,21 @@ def _vector(v, n, what):
     return np.array(v)
 
 
+def _given(spec, key, default, n):
+    """``spec[key]`` per joint, else ``default`` (the PUMA preset's; repeated when it is
+    one value for all joints, refused for another joint count otherwise)."""
+    if key in spec:
+        return _vector(spec[key], n, key)
+    if isinstance(default, (list, tuple)) and len(default) != n:
+        if any(x != default[0] for x in default):
+            raise jt.Refused(
+                f"{spec['family']}: {key} must be given for {n} joints "
+                f"(its default {list(default)} is the PUMA 560 preset's)"
+            )
+        default = default[0]
+    return _vector(default, n, key)
+
+
 def generate(spec: dict, q0, names, limits: jt.Limits):
     """The trajectory of ``spec`` starting at rest at q0 (rad): a
     :class:`~ftc_controller.joint_trajectory.JointTrajectory` (checked), or for ``cosine``
@@ -69,15 +88,17 @@ def generate(spec: dict, q0, names, limits: jt.Limits):
         raise jt.Refused(f"{fam}: unknown keys {sorted(extra)} (known: {sorted(KEYS[fam])})")
     n = len(names)
     q0 = np.asarray(q0, dtype=float)
+    if q0.shape != (n,):
+        raise jt.Refused(f"{fam}: q0 has {q0.size} values for {n} joints")
     lo, hi, _, _ = limits.arrays()
     if fam == "cosine":
-        amp = _vector(spec.get("amplitude", [0.6, 0.4, 0.3]), n, "amplitude")
-        freq = _vector(spec.get("frequency", [0.1, 0.2, 0.3]), n, "frequency")
+        amp = _given(spec, "amplitude", [0.6, 0.4, 0.3], n)
+        freq = _given(spec, "frequency", [0.1, 0.2, 0.3], n)
         return {"amplitude": [float(x) for x in amp], "frequency": [float(x) for x in freq]}
     if fam == "point_to_point":
         rng = np.random.default_rng(int(spec.get("seed", 0)))
         moves, mt = int(spec.get("moves", 4)), float(spec.get("move_time", 2.0))
-        rest, span = float(spec.get("rest", 0.5)), _vector(spec.get("span", 0.6), n, "span")
+        rest, span = float(spec.get("rest", 0.5)), _given(spec, "span", 0.6, n)
         poses, durs = [], []
         for k in range(moves):
             p = q0 if k == moves - 1 else np.clip(q0 + rng.uniform(-span, span), lo, hi)
@@ -87,9 +108,9 @@ def generate(spec: dict, q0, names, limits: jt.Limits):
     elif fam == "pick_and_place":
         cycles, mt = int(spec.get("cycles", 2)), float(spec.get("move_time", 1.0))
         dwell = float(spec.get("dwell", 0.3))
-        pick = q0 + _vector(spec.get("pick", [0.5, 0.3, -0.3]), n, "pick")
-        place = q0 + _vector(spec.get("place", [-0.5, 0.3, -0.3]), n, "place")
-        lift = _vector(spec.get("lift", [0.0, -0.2, 0.2]), n, "lift")
+        pick = q0 + _given(spec, "pick", [0.5, 0.3, -0.3], n)
+        place = q0 + _given(spec, "place", [-0.5, 0.3, -0.3], n)
+        lift = _given(spec, "lift", [0.0, -0.2, 0.2], n)
         poses, durs = [], []
         for _ in range(cycles):
             for p, d in (
@@ -110,7 +131,7 @@ def generate(spec: dict, q0, names, limits: jt.Limits):
     else:  # spline
         rng = np.random.default_rng(int(spec.get("seed", 0)))
         knots, kt = int(spec.get("knots", 6)), float(spec.get("knot_time", 1.5))
-        span = _vector(spec.get("span", 0.5), n, "span")
+        span = _given(spec, "span", 0.5, n)
         if knots < 1:
             raise jt.Refused("spline: knots must be >= 1")
         inner = [np.clip(q0 + rng.uniform(-span, span), lo, hi) for _ in range(knots)]

@@ -19,9 +19,14 @@ The law knows nothing of the observer package: an estimate is any object with
 attributes ``x2_hat``, ``delta_hat``, ``fault_hat`` (e.g. ``ftc_observers``'
 ``Estimate``), or a plain tuple ``(x2_hat, delta_hat, fault_hat)``.
 
+Any serial arm of n joints (parameter ``robot``, :mod:`arm_model.dynamics`): M and H are the
+robot's model, every per-joint list has n values.  The defaults are the PUMA 560 preset's
+(``puma560_3dof``, the paper's three joints); for another arm the joint and torque limits
+default to its URDF's, and other non-uniform defaults must be given.
+
 :class:`SafeHold` is what the node does when estimates stop (see its docstring).
-The arithmetic of a tick, :func:`computed_torque`, is compiled (numba) on 3-tuples: the
-controller node and the headless loop of ``ftc_analysis`` call this one function.
+The arithmetic of a tick, :func:`computed_torque`, is compiled (numba) on arrays of length
+n: the controller node and the headless loop of ``ftc_analysis`` call this one function.
 """
 
 from __future__ import annotations
@@ -29,10 +34,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from numba import njit
 
+from arm_model import dynamics as dyn
 from ftc_common.lockstep import WAIT_REPORT_AFTER
-from ftc_common.parameters import NODE_ONLY, Param, build
+from ftc_common.parameters import JOINTS, NODE_ONLY, ROBOT, Param, build, robot_joints
 from ftc_controller.joint_trajectory import Limits, ReferenceSource
 from ftc_controller.trajectory import (
     DEFAULT_AMPLITUDE,
@@ -41,25 +48,27 @@ from ftc_controller.trajectory import (
     Trajectory,
     TrajectoryParams,
 )
-from puma560_model.akb_model import N_JOINTS, bias_torque, mass_and_bias, mass_times
 from puma560_model.jit import refresh
-from puma560_model.joints import JOINT_NAMES
-from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate
+from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 MODES = ("ctc", "ctc_nn", "ftc")
-#: Trajectory limits: the URDF's (src/puma560_description/urdf: +-pi rad, 3 rad/s); the
-#: acceleration bound is this package's (the cosine of the paper scenario peaks at 1.07 rad/s^2).
-DEFAULT_POSITION_MIN = (-math.pi,) * 3
-DEFAULT_POSITION_MAX = (math.pi,) * 3
-DEFAULT_MAX_VELOCITY = (3.0,) * 3
-DEFAULT_MAX_ACCELERATION = (10.0,) * 3
-ZERO = (0.0, 0.0, 0.0)
+#: The PUMA preset's number of joints (the defaults below are its values).
+PRESET_JOINTS = 3
+#: Trajectory limits of the PUMA preset: its URDF's (src/puma560_description/urdf: +-pi rad,
+#: 3 rad/s; another robot's default to its URDF's); the acceleration bound is this
+#: package's (the cosine of the paper scenario peaks at 1.07 rad/s^2).
+DEFAULT_POSITION_MIN = (-math.pi,) * PRESET_JOINTS
+DEFAULT_POSITION_MAX = (math.pi,) * PRESET_JOINTS
+DEFAULT_MAX_VELOCITY = (3.0,) * PRESET_JOINTS
+DEFAULT_MAX_ACCELERATION = (10.0,) * PRESET_JOINTS
 
 
 @dataclass(frozen=True)
 class ControllerParams:
-    """Parameters of :class:`FTCController` and :class:`SafeHold` (units in the table below)."""
+    """Parameters of :class:`FTCController` and :class:`SafeHold` (units in the table below).
+    Per-joint values have one entry per joint of ``robot`` (defaults: the PUMA preset's)."""
 
+    robot: str = "puma560_3dof"
     mode: str = "ftc"
     #: Position and velocity gains (1/s^2, 1/s).  Defaults: critically damped,
     #: omega_n = 10 rad/s per joint (K_P = omega_n^2, K_V = 2 omega_n).
@@ -90,14 +99,36 @@ class ControllerParams:
         return Limits(self.position_min, self.position_max, self.max_velocity,
                       self.max_acceleration)  # fmt: skip
 
+    @property
+    def joints(self) -> int:
+        """n, the joint count of ``robot``."""
+        return robot_joints(self.robot)
+
+    @property
+    def joint_names(self) -> tuple:
+        """The joint names of ``robot``, in chain order."""
+        from arm_model.robot import load_robot
+
+        return tuple(load_robot(self.robot).joint_names)
+
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first parameter that is out of range."""
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        n = self.joints
         for name in ("kp", "kv", "torque_limits", "safe_kp", "safe_kd"):
             v = getattr(self, name)
-            if len(v) != N_JOINTS or not all(math.isfinite(x) and x > 0.0 for x in v):
-                raise ValueError(f"{name} must be {N_JOINTS} finite numbers > 0, got {list(v)!r}")
+            if len(v) != n or not all(math.isfinite(x) and x > 0.0 for x in v):
+                raise ValueError(f"{name} must be {n} finite numbers > 0, got {list(v)!r}")
+        for name, what in (
+            ("position_min", "joint_position_min"),
+            ("position_max", "joint_position_max"),
+            ("max_velocity", "max_velocity"),
+            ("max_acceleration", "max_acceleration"),
+        ):
+            v = getattr(self, name)
+            if len(v) != n:
+                raise ValueError(f"{what} must have {n} values (one per joint), got {list(v)!r}")
         if any(lo >= hi for lo, hi in zip(self.position_min, self.position_max, strict=True)):
             raise ValueError("joint_position_min must be below joint_position_max per joint")
         for name in ("safe_velocity_filter", "resume_blend"):
@@ -110,6 +141,7 @@ class ControllerParams:
 #: the one source of :class:`ControllerParams` (:func:`params_from_values`), of the README's
 #: table, and of the headless run's reading of the scenario YAML.
 NODE_PARAMETERS = (
+    ROBOT,
     Param(
         "mode",
         "ftc",
@@ -123,7 +155,7 @@ NODE_PARAMETERS = (
         "Position gain K_P per joint (omega_n^2, omega_n = 10 rad/s).",
         1e-6,
         1e6,
-        length=N_JOINTS,
+        length=JOINTS,
         units="1/s²",
     ),
     Param(
@@ -132,17 +164,19 @@ NODE_PARAMETERS = (
         "Velocity gain K_V per joint (2 omega_n: critically damped).",
         1e-6,
         1e4,
-        length=N_JOINTS,
+        length=JOINTS,
         units="1/s",
     ),
     Param(
         "torque_limits",
         list(PUMA560_TORQUE_LIMITS),
-        "Symmetric torque limits per joint; the command is saturated and reported.",
+        "Symmetric torque limits per joint; the command is saturated and reported.  "
+        "Default: the URDF's effort limits.",
         1e-3,
         1e6,
-        length=N_JOINTS,
+        length=JOINTS,
         units="N·m",
+        robot_default="effort_limit",
     ),
     Param(
         "q0",
@@ -150,7 +184,7 @@ NODE_PARAMETERS = (
         "Start of the reference; set equal to the plant's q0.",
         -10.0,
         10.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad",
         field="trajectory.q0",
     ),
@@ -160,7 +194,7 @@ NODE_PARAMETERS = (
         "Reference amplitude A per joint: q_d = q0 + A (1 - cos(2 pi f t)).",
         -5.0,
         5.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad",
         field="trajectory.amplitude",
     ),
@@ -170,7 +204,7 @@ NODE_PARAMETERS = (
         "Reference frequency f per joint; 0.1/0.2/0.3 repeat every 10 s.",
         0.0,
         10.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="Hz",
         field="trajectory.frequency",
     ),
@@ -196,9 +230,10 @@ NODE_PARAMETERS = (
         "interpolation); the URDF's.",
         -100.0,
         100.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad",
         field="position_min",
+        robot_default="lower",
     ),
     Param(
         "joint_position_max",
@@ -206,9 +241,10 @@ NODE_PARAMETERS = (
         "Highest joint position a trajectory may reach; the URDF's.",
         -100.0,
         100.0,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad",
         field="position_max",
+        robot_default="upper",
     ),
     Param(
         "max_velocity",
@@ -216,8 +252,9 @@ NODE_PARAMETERS = (
         "Largest |velocity| a trajectory may give or its interpolation create; the URDF's.",
         1e-6,
         1e3,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad/s",
+        robot_default="velocity_limit",
     ),
     Param(
         "max_acceleration",
@@ -225,7 +262,7 @@ NODE_PARAMETERS = (
         "Largest |acceleration| a trajectory may give or its interpolation create.",
         1e-6,
         1e5,
-        length=N_JOINTS,
+        length=JOINTS,
         units="rad/s²",
     ),
     Param(
@@ -267,7 +304,7 @@ NODE_PARAMETERS = (
         "Safe hold: PD position gain per joint.",
         1e-6,
         1e6,
-        length=N_JOINTS,
+        length=JOINTS,
         units="N·m/rad",
     ),
     Param(
@@ -276,7 +313,7 @@ NODE_PARAMETERS = (
         "Safe hold: PD damping per joint.",
         1e-6,
         1e6,
-        length=N_JOINTS,
+        length=JOINTS,
         units="N·m·s/rad",
     ),
     Param(
@@ -326,12 +363,9 @@ def params_from_values(values: dict | None = None) -> ControllerParams:
     return build(ControllerParams, NODE_PARAMETERS, values)
 
 
-def _floats(v):
-    return float(v[0]), float(v[1]), float(v[2])
-
-
 def unpack_estimate(est):
-    """(x2_hat, delta_hat, fault_hat) of an ``Estimate``-like object or a 3-tuple of 3-tuples."""
+    """(x2_hat, delta_hat, fault_hat) of an ``Estimate``-like object or a tuple of three
+    per-joint sequences."""
     try:
         return est.x2_hat, est.delta_hat, est.fault_hat
     except AttributeError:
@@ -340,26 +374,47 @@ def unpack_estimate(est):
 
 
 @njit(cache=True)
-def computed_torque(use_nn, use_fault, kp, kv, limits, ref, y, x2, dh, fh):
-    """Eq. 24-26 at one tick: (tau saturated, raw tau, per-joint clipped flags), N*m.
+def computed_torque(
+    tau, raw, sat, m, h, v, model, use_nn, use_fault, kp, kv, limits, ref, y, x2, dh, fh
+):
+    """Eq. 24-26 at one tick: the saturated torque into ``tau`` (N*m), the unclipped one
+    into ``raw`` and the per-joint clipped flags into ``sat`` (bool); returns ``tau``.
 
-    ``ref`` = (q_d, qd_d, qdd_d); ``y`` (rad), ``x2`` (rad/s), ``dh`` = Delta_hat and
-    ``fh`` = phi_hat (rad/s^2) as 3-tuples; ``use_nn``/``use_fault`` select eq. 25/26.
+    ``model``: the robot's :class:`arm_model.dynamics.Dynamics`; ``ref`` (3 x n) the rows
+    q_d, qd_d, qdd_d; ``y`` (rad), ``x2`` (rad/s), ``dh`` = Delta_hat and ``fh`` = phi_hat
+    (rad/s^2), ``kp``, ``kv``, ``limits``: arrays of length n; ``use_nn``/``use_fault``
+    select eq. 25/26.  ``m`` (n x n), ``h`` and ``v`` (n) are work arrays (M(y),
+    H(y, x2_hat), the commanded acceleration).
     """
-    qd_, vd, ad = ref
+    n = tau.shape[0]
     # Commanded acceleration of eq. 24 minus the compensated disturbance (eq. 25, 26).
-    v0 = ad[0] + kv[0] * (vd[0] - x2[0]) + kp[0] * (qd_[0] - y[0])
-    v1 = ad[1] + kv[1] * (vd[1] - x2[1]) + kp[1] * (qd_[1] - y[1])
-    v2 = ad[2] + kv[2] * (vd[2] - x2[2]) + kp[2] * (qd_[2] - y[2])
+    for i in range(n):
+        v[i] = ref[2, i] + kv[i] * (ref[1, i] - x2[i]) + kp[i] * (ref[0, i] - y[i])
     if use_nn:
-        v0, v1, v2 = v0 - dh[0], v1 - dh[1], v2 - dh[2]
+        for i in range(n):
+            v[i] = v[i] - dh[i]
     if use_fault:
-        v0, v1, v2 = v0 - fh[0], v1 - fh[1], v2 - fh[2]
-    m, h = mass_and_bias(y, x2)
-    mv = mass_times(m, (v0, v1, v2))
-    raw = (mv[0] + h[0], mv[1] + h[1], mv[2] + h[2])
-    tau, sat = saturate(raw, limits)
-    return tau, raw, sat
+        for i in range(n):
+            v[i] = v[i] - fh[i]
+    dyn.mass_and_bias_into(m, h, model, y, x2)
+    dyn.mass_times_into(raw, m, v)
+    for i in range(n):
+        raw[i] = raw[i] + h[i]
+        c = min(max(raw[i], -limits[i]), limits[i])
+        tau[i] = c
+        sat[i] = c != raw[i]
+    return tau
+
+
+def _into(out, values, what: str):
+    """Copy the sequence ``values`` into the array ``out`` (ValueError naming ``what`` if its
+    length is not the robot's joint count)."""
+    if len(values) != out.shape[0]:
+        raise ValueError(
+            f"{what} must have {out.shape[0]} values (one per joint), got {len(values)}"
+        )
+    out[:] = values
+    return out
 
 
 class FTCController:
@@ -367,33 +422,43 @@ class FTCController:
 
     After each :meth:`torque` call, ``reference`` holds (q_d, qd_d, qdd_d) used,
     ``saturated`` the per-joint clip flags, ``raw_torque`` the unclipped command and
-    ``saturation_counts`` the number of clipped ticks per joint.
+    ``saturation_counts`` the number of clipped ticks per joint (n-tuples and a list).
     """
 
     def __init__(self, params: ControllerParams | None = None):
         self.params = params or ControllerParams()
         self.params.validate()
         p = self.params
-        self.trajectory = Trajectory(p.trajectory)
+        #: The robot's model (:mod:`arm_model.dynamics`), its joint count and names.
+        self.model = dyn.load(p.robot)
+        n = self.n = p.joints
+        self.names = p.joint_names
+        self.trajectory = Trajectory(p.trajectory, n)
         initial = initial_trajectory(p)
         if isinstance(initial, TrajectoryParams):
-            self.trajectory = Trajectory(initial)
+            self.trajectory = Trajectory(initial, n)
             initial = None
         #: The reference: the cosine until a trajectory takes effect (``submit``).
-        self.source = ReferenceSource(self.trajectory, JOINT_NAMES, p.limits)
+        self.source = ReferenceSource(self.trajectory, self.names, p.limits)
         if initial is not None:
             traj, start = initial
             self.source.submit(traj, "initial", start)
-        self._kp = tuple(float(x) for x in p.kp)
-        self._kv = tuple(float(x) for x in p.kv)
-        self._limits = tuple(float(x) for x in p.torque_limits)
+        self._kp = np.array([float(x) for x in p.kp])
+        self._kv = np.array([float(x) for x in p.kv])
+        self._limits = np.array([float(x) for x in p.torque_limits])
         self._use_nn = p.mode in ("ctc_nn", "ftc")
         self._use_fault = p.mode == "ftc"
         self._blend: ResumeBlend | None = None
+        # Work arrays of a tick (computed_torque's arguments).
+        self._tau, self._raw = np.zeros(n), np.zeros(n)
+        self._sat = np.zeros(n, dtype=np.bool_)
+        self._m, self._h, self._v = np.empty((n, n)), np.empty(n), np.empty(n)
+        self._ref = np.empty((3, n))
+        self._y, self._x2, self._dh, self._fh = (np.empty(n) for _ in range(4))
         self.reference = self.trajectory.sample(0.0)
-        self.raw_torque = ZERO
-        self.saturated = (False, False, False)
-        self.saturation_counts = [0, 0, 0]
+        self.raw_torque = (0.0,) * n
+        self.saturated = (False,) * n
+        self.saturation_counts = [0] * n
 
     def reference_at(self, t: float):
         """(q_d, qd_d, qdd_d) at t (s), including a resume blend if one is running."""
@@ -411,25 +476,36 @@ class FTCController:
         self._blend = None if blend.done(t) else blend
 
     def torque(self, t: float, y, estimate):
-        """Torque command tau (N*m, 3-tuple, saturated) at time t (s) for measurement y (rad)."""
+        """Torque command tau (N*m, n-tuple, saturated) at time t (s) for measurement y (rad)."""
         x2, dh, fh = unpack_estimate(estimate)
         ref = self.reference_at(t)
         self.reference = ref
-        tau, self.raw_torque, self.saturated = computed_torque(
+        for k in range(3):
+            self._ref[k] = ref[k]
+        computed_torque(
+            self._tau,
+            self._raw,
+            self._sat,
+            self._m,
+            self._h,
+            self._v,
+            self.model,
             self._use_nn,
             self._use_fault,
             self._kp,
             self._kv,
             self._limits,
-            ref,
-            _floats(y),
-            _floats(x2),
-            _floats(dh),
-            _floats(fh),
+            self._ref,
+            _into(self._y, y, "the measurement"),
+            _into(self._x2, x2, "x2_hat"),
+            _into(self._dh, dh, "delta_hat"),
+            _into(self._fh, fh, "fault_hat"),
         )
-        for i in range(3):
+        self.raw_torque = tuple(self._raw.tolist())
+        self.saturated = tuple(self._sat.tolist())
+        for i in range(self.n):
             self.saturation_counts[i] += self.saturated[i]
-        return tau
+        return tuple(self._tau.tolist())
 
 
 def initial_trajectory(p: ControllerParams):
@@ -443,21 +519,22 @@ def initial_trajectory(p: ControllerParams):
 
     if p.trajectory_spec and p.trajectory_file:
         raise ValueError("give trajectory or trajectory_file, not both")
+    names = p.joint_names
     try:
         if p.trajectory_file:
-            traj, start = jt.load_file(p.trajectory_file, JOINT_NAMES)
-            return jt.check(traj, JOINT_NAMES, p.limits), start
+            traj, start = jt.load_file(p.trajectory_file, names)
+            return jt.check(traj, names, p.limits), start
         if not p.trajectory_spec:
             return None
         spec = yaml.safe_load(p.trajectory_spec)
         if isinstance(spec, dict) and "family" in spec:
-            got = families.generate(spec, p.trajectory.q0, JOINT_NAMES, p.limits)
+            got = families.generate(spec, p.trajectory.q0, names, p.limits)
             if isinstance(got, dict):
                 return TrajectoryParams(p.trajectory.q0, tuple(got["amplitude"]),
                                         tuple(got["frequency"]))  # fmt: skip
             return got, None
-        traj, start = jt.from_mapping(spec, JOINT_NAMES)
-        return jt.check(traj, JOINT_NAMES, p.limits), start
+        traj, start = jt.from_mapping(spec, names)
+        return jt.check(traj, names, p.limits), start
     except (jt.Refused, OSError, yaml.YAMLError) as err:
         which = "trajectory_file" if p.trajectory_file else "trajectory"
         raise ValueError(f"{which}: {err}") from None
@@ -482,28 +559,40 @@ class SafeHold:
 
     def __init__(self, params: ControllerParams | None = None):
         p = params or ControllerParams()
-        self._kp = tuple(float(x) for x in p.safe_kp)
-        self._kd = tuple(float(x) for x in p.safe_kd)
+        p.validate()
+        self.model = dyn.load(p.robot)
+        n = self.n = p.joints
+        self._kp = np.array([float(x) for x in p.safe_kp])
+        self._kd = np.array([float(x) for x in p.safe_kd])
         self._tf = float(p.safe_velocity_filter)
-        self._limits = tuple(float(x) for x in p.torque_limits)
-        self.velocity = ZERO  # low-passed finite difference of y (rad/s)
+        self._limits = np.array([float(x) for x in p.torque_limits])
+        self._vel = np.zeros(n)
+        self._g, self._raw = np.empty(n), np.empty(n)
+        self._yb = np.empty(n)
+        self.velocity = (0.0,) * n  # low-passed finite difference of y (rad/s)
         self.q_hold = None
         self._y, self._t = None, None
-        self.saturated = (False, False, False)
+        self.saturated = (False,) * n
 
     def update(self, t: float, y) -> None:
         """Feed every measurement y (rad) at t (s), so the velocity is current when needed."""
+        y = tuple(float(x) for x in y)
+        if len(y) != self.n:
+            raise ValueError(f"the measurement must have {self.n} values, got {len(y)}")
         if self._y is not None and t > self._t:
             dt = t - self._t
-            raw = [(y[i] - self._y[i]) / dt for i in range(3)]
             g = dt / (self._tf + dt)
-            self.velocity = tuple(
-                self.velocity[i] + g * (raw[i] - self.velocity[i]) for i in range(3)
-            )
-        self._y, self._t = tuple(y), t
+            v = self._vel
+            for i in range(self.n):
+                raw = (y[i] - self._y[i]) / dt
+                v[i] = v[i] + g * (raw - v[i])
+            self.velocity = tuple(v.tolist())
+        self._y, self._t = y, t
 
     def engage(self, y) -> None:
         """Start holding at the measured position y (rad)."""
+        if len(y) != self.n:
+            raise ValueError(f"the hold position must have {self.n} values, got {len(y)}")
         self.q_hold = tuple(y)
 
     def release(self) -> None:
@@ -514,24 +603,27 @@ class SafeHold:
         return self.q_hold is not None
 
     def torque(self, y):
-        """Hold torque (N*m, 3-tuple, saturated) at measurement y; engages at y if not held."""
+        """Hold torque (N*m, n-tuple, saturated) at measurement y; engages at y if not held."""
         if self.q_hold is None:
             self.engage(y)
-        g = bias_torque(y, ZERO)  # H(y, 0) = G(y)
-        raw = tuple(
-            float(g[i] + self._kp[i] * (self.q_hold[i] - y[i]) - self._kd[i] * self.velocity[i])
-            for i in range(3)
-        )
-        tau, self.saturated = saturate(raw, self._limits)
-        return tau
+        yb = _into(self._yb, y, "the measurement")
+        g = dyn.gravity_into(self._g, self.model, yb)  # H(y, 0) = G(y)
+        raw, v = self._raw, self._vel
+        for i in range(self.n):
+            raw[i] = g[i] + self._kp[i] * (self.q_hold[i] - yb[i]) - self._kd[i] * v[i]
+        tau = np.minimum(np.maximum(raw, -self._limits), self._limits)
+        self.saturated = tuple((tau != raw).tolist())
+        return tuple(tau.tolist())
 
 
 def warm_up(params: ControllerParams | None = None) -> None:
     """Load the compiled law and reference (numba cache) with one throwaway tick, so that a
     node's first tick does not pay it."""
-    FTCController(params).torque(0.0, ZERO, (ZERO, ZERO, ZERO))
-    SafeHold(params).torque(ZERO)
-    ResumeBlend(0.0, ZERO, 1.0).apply(0.5, Trajectory().sample(0.0))
+    p = params or ControllerParams()
+    zero = (0.0,) * p.joints
+    FTCController(p).torque(0.0, zero, (zero, zero, zero))
+    SafeHold(p).torque(zero)
+    ResumeBlend(0.0, zero, 1.0).apply(0.5, Trajectory(p.trajectory, p.joints).sample(0.0))
     from ftc_controller.joint_trajectory import warm_up as trajectory_warm_up
 
     trajectory_warm_up()

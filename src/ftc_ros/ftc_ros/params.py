@@ -17,7 +17,7 @@ def declare_table(node, table) -> dict:
     from ftc_common.parameters import check, joint_default, robot_joints
 
     values = {}
-    n = None
+    n = robot = None
     # The robot first: it sizes every per-joint list (ftc_common.parameters.JOINTS).
     for p in sorted(table, key=lambda p: p.name != "robot"):
         desc = ParameterDescriptor(description=p.description, read_only=True)
@@ -40,11 +40,12 @@ def declare_table(node, table) -> dict:
                 f"{'; ' if desc.additional_constraints else ''}units {p.units}"
             )
         try:
-            default = joint_default(p, n)
+            default = joint_default(p, n, None, robot)
         except ValueError:
             default = p.default  # must be given; check() names it if it is not
         default = list(default) if isinstance(default, tuple) else default
         values[p.name] = check(p, node.declare_parameter(p.name, default, desc).value, None, n)
         if p.name == "robot":
-            n = robot_joints(values["robot"])
+            robot = values["robot"]
+            n = robot_joints(robot)
     return {p.name: values[p.name] for p in table}
