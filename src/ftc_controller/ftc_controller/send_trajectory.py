@@ -55,6 +55,11 @@ def parse_args(argv=None):
     ap.add_argument("--duration", type=float, help="s for --to")
     ap.add_argument("--start", type=float, help="start, s of simulation time (0 = next tick)")
     ap.add_argument("--node", default="/ftc_controller", help="controller (default %(default)s)")
+    ap.add_argument(
+        "--robot",
+        default="puma560_3dof",
+        help="the controller's robot: its joint names are the default ones (default %(default)s)",
+    )
     ap.add_argument("--timeout", type=float, default=5.0, help="s to wait for the controller")
     ap.add_argument(
         "--wait-timeout", type=float, default=0.0, help="s (wall) to wait for done; 0 = no limit"
@@ -73,15 +78,16 @@ def parse_args(argv=None):
 
 def build(args):
     """(names, times ns, positions, velocities, accelerations, stamp ns) to send."""
-    from puma560_model.joints import JOINT_NAMES
+    from arm_model.robot import load_robot
 
+    names = load_robot(getattr(args, "robot", "puma560_3dof")).joint_names
     start = None
     if args.stop:
         tr = None
     elif args.to is not None:
-        tr = jt.move_to(JOINT_NAMES, args.to, args.duration)
+        tr = jt.move_to(names, args.to, args.duration)
     else:
-        tr, start = jt.load_file(args.file, JOINT_NAMES)
+        tr, start = jt.load_file(args.file, names)
     if args.start is not None:
         start = args.start
     stamp = 0 if not start else jt._ns(start)
