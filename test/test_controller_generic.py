@@ -269,3 +269,25 @@ def test_panda_closed_loop_decays_critically_damped_and_momentum_sees_a_torque_f
     # The same residual mapped to accelerations and back.
     acc = momentum.torque_to_acceleration(s["q"], r, model)
     np.testing.assert_allclose(momentum.acceleration_to_torque(s["q"], acc, model), r, atol=1e-9)
+
+
+def test_scenario_and_node_defaults_are_the_urdfs_for_another_robot():
+    """The URDF defaults come through every reading of the table (scenario files as the
+    headless run and the launch check them), and the preset keeps its own."""
+    from ftc_common.parameters import JOINTS, Param, joint_default, validate_scenario
+    from ftc_controller.law import NODE_PARAMETERS
+
+    robot = load_robot("ur5")
+    doc = {"ftc_controller": {"ros__parameters": values("ur5")}}
+    got = validate_scenario(doc, {"ftc_controller": NODE_PARAMETERS})["ftc_controller"]
+    assert got["joint_position_min"] == list(robot.lower)
+    assert got["torque_limits"] == list(robot.effort_limit)
+    assert got["kv"] == [20.0] * 6
+    preset = validate_scenario({}, {"ftc_controller": NODE_PARAMETERS})["ftc_controller"]
+    assert preset["joint_position_min"] == [-math.pi] * 3  # not the URDF's -3.14159265
+    assert preset["torque_limits"] == [97.6, 186.4, 89.4]
+    # A URDF value outside the parameter's range: the parameter must be given.
+    p = Param("x", [1.0, 1.0, 1.0], "test", 1e-3, 1e3, length=JOINTS, units="1",
+              robot_default="armature")  # fmt: skip
+    with pytest.raises(ValueError, match=r"^s\.x must be given for this robot: its URDF's "):
+        joint_default(p, 6, "s", "ur5")  # the UR5's armature is 0
