@@ -95,9 +95,9 @@ def run_loop(
             ctau, raw, csat, m, hw, v, model, use_nn, use_fault, kp, kv, ctrl_limits, ref, cy,
             cx2, cdh, cfh,
         )  # fmt: skip
-        tau, sat = _get(ctau, 0), _get(csat, 0)
-        for i in range(3):
-            if sat[i]:
+        tau, sat = _get(ctau, 0), _get(csat, 0)  # 3-tuples for the plant, injector, record
+        for i in range(nj):
+            if csat[i]:
                 sat_counts[i] += 1
         fault = zero
         if armed and has_started(t, onset):
@@ -155,7 +155,7 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
     traj = controller.trajectory
     refs = reference_table(controller, n, tick_ns)
     cw = controller_work(controller.n)
-    counts = np.zeros(3, dtype=np.int64)
+    counts = np.zeros(controller.n, dtype=np.int64)
     p = plant.params
     q, qd, diverged = run_loop(
         n, tick_ns, rec,
