@@ -54,7 +54,6 @@ from ftc_controller.law import warm_up as law_warm_up
 from ftc_controller.supervisor import ANSWER, HOLDING, SAFE, TRACKING, Supervisor
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
 
-ZERO = (0.0, 0.0, 0.0)
 #: The trajectory input, the joint_trajectory_controller's topic (``~/joint_trajectory``).
 TRAJECTORY_TOPIC = "~/joint_trajectory"
 #: The status of the trajectory input on /diagnostics: one per event.
@@ -91,10 +90,11 @@ class ControllerNode(Node):
 
         self.sup = Supervisor(self.stale_ticks, self.stale_timeout)
         # Newest measurement; newest valid estimates.
-        self.y, self.x2, self.delta, self.fault = None, ZERO, ZERO, ZERO
+        self._zero = (0.0,) * self.law.n
+        self.y, self.x2, self.delta, self.fault = None, self._zero, self._zero, self._zero
         self.horizon = Horizon()  # the controller's view of graph time
         self.meas_gate, self.vel_gate = StampGate(), StampGate()
-        self.saturated = (False, False, False)
+        self.saturated = (False,) * self.law.n
         self.last_diag_t = None
         self._diag_state = TRACKING  # the state the last diagnostics reported
         self.refused = {
@@ -362,7 +362,7 @@ class ControllerNode(Node):
                     f"{why} at t = {t:.3f} s: safe hold at q = {[round(x, 4) for x in self.y]} rad"
                 )
             tau = self.hold.torque(self.y)
-            ref, saturated = (self.hold.q_hold, ZERO, ZERO), self.hold.saturated
+            ref, saturated = (self.hold.q_hold, self._zero, self._zero), self.hold.saturated
         else:
             tau = self.law.torque(t, self.y, (self.x2, self.delta, self.fault))
             ref, saturated = self.law.reference, self.law.saturated
