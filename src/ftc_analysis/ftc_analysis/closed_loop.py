@@ -8,7 +8,7 @@ nodes call once per tick, on the cores' own state arrays:
 * fault injector: :func:`fault_injector.faults.fault_acceleration`;
 * observer: :func:`ftc_observers.pipeline.observer_step` (NN, super-twisting or
   extended-state observer, diagnosis);
-* controller: :func:`ftc_controller.trajectory.reference` and
+* controller: :func:`ftc_controller.trajectory.reference_into` and
   :func:`ftc_controller.law.computed_torque`.
 
 So a compiled run gives the floats of the per-tick loop over the cores' Python interface
@@ -17,8 +17,9 @@ So a compiled run gives the floats of the per-tick loop over the cores' Python i
 model is what the headless run has no use for: fault injection or clearing mid-run through
 the service, the controller's safe hold and resume blend, lockstep waits.
 
-Each tick k writes one row of ``rec`` (N x :data:`COLUMNS`), in the units of
-:class:`ftc_analysis.headless.Series`.
+Each tick k writes one row of ``rec`` (N x :func:`columns`), laid out as :data:`RECORD`
+declares it, in the units of :class:`ftc_analysis.headless.Series`; every array is of the
+arm's n joints (``puma_sim.robot``; the paper's PUMA 560 joints 1-3 by default).
 """
 
 from __future__ import annotations
@@ -29,39 +30,53 @@ from numba import njit
 from fault_injector.faults import fault_acceleration
 from fault_injector.profiles import has_started
 from ftc_controller.law import computed_torque
-from ftc_controller.trajectory import reference
+from ftc_controller.trajectory import reference_into
 from ftc_observers import pipeline as obs
 from ftc_observers.pipeline import observer_step
+from ftc_observers.state import PER_JOINT, Layout, at
 from puma560_model.jit import refresh
 from puma_sim.plant import measurement, plant_tick, plant_work, uncertainty_acceleration_into
 
-#: Columns of the record, 3 each (joint 1..3) unless noted.
-Q, QD, Y, X1, X2, DELTA_HAT, DELTA, FAULT_HAT, Z_EQ, FAULT, TAU = range(0, 33, 3)
-SATURATED, Q_REF, QD_REF, QDD_REF, STATUS = range(33, 48, 3)
-LEARNING = 48  # one column
+#: One row of the record: the quantities of :class:`ftc_analysis.headless.Series` of one
+#: tick, n values each (one per joint) but ``learning``; offsets as (a, b) pairs, a n + b
+#: for n joints (``ftc_observers.state.at``).
+RECORD = Layout(
+    *((name, PER_JOINT) for name in (
+        "q", "qd", "y", "x1_hat", "x2_hat", "delta_hat", "delta", "fault_hat", "z_eq", "fault",
+        "tau", "saturated", "q_ref", "qd_ref", "qdd_ref", "status", "torque_fault_hat",
+        "actuator_status",
+    )),
+    ("learning", 1),
+)  # fmt: skip
+Q, QD, Y, X1, X2, DELTA_HAT, DELTA, FAULT_HAT, Z_EQ, FAULT, TAU = RECORD.offsets(
+    "q", "qd", "y", "x1_hat", "x2_hat", "delta_hat", "delta", "fault_hat", "z_eq", "fault", "tau"
+)
+SATURATED, Q_REF, QD_REF, QDD_REF, STATUS = RECORD.offsets(
+    "saturated", "q_ref", "qd_ref", "qdd_ref", "status"
+)
 #: The actuator view: torque-space fault estimate (N*m; both methods) and the robust
-#: method's per-actuator flags.
-TORQUE_FAULT_HAT, ACTUATOR_STATUS = 49, 52
-COLUMNS = 55
-_PLANT_ROWS = plant_work(1)[0].shape[0]
+#: method's per-actuator flags; ``learning``: 1 while the NN learns.
+TORQUE_FAULT_HAT, ACTUATOR_STATUS, LEARNING = RECORD.offsets(
+    "torque_fault_hat", "actuator_status", "learning"
+)
+
+
+def columns(n: int) -> int:
+    """The record's row length for an arm of n joints."""
+    return RECORD.size_for(n)
+
+
+def column(rec, off, n: int) -> np.ndarray:
+    """The n columns of the quantity at ``off`` (an offset pair of :data:`RECORD`), as a
+    contiguous N x n array."""
+    o = at(off, n)
+    return np.ascontiguousarray(rec[:, o : o + n])
 
 
 @njit(cache=True)
-def _put(rec, k, off, v):
-    rec[k, off], rec[k, off + 1], rec[k, off + 2] = v[0], v[1], v[2]
-
-
-@njit(cache=True)
-def _get(a, off):
-    return a[off], a[off + 1], a[off + 2]
-
-
-@njit(cache=True)
-def _copy_into(dst, src):
-    """``src`` (a tuple or array of len(dst)) into the array ``dst``; returns ``dst``."""
-    for i in range(dst.shape[0]):
-        dst[i] = src[i]
-    return dst
+def _put(rec, k, o, v):
+    for i in range(v.shape[0]):
+        rec[k, o + i] = v[i]
 
 
 @njit(cache=True)
@@ -75,94 +90,92 @@ def true_uncertainty(out, model, q, qd, scale, work, mwork):
 def run_loop(
     n, tick_ns, rec,
     model, q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
+    pwork, pmwork,
     armed, onset, shape, incipient, on, magnitude, frequency, phase, rates, fault_limits,
     fault_model,
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
     obs_model, obs_mw, obs_work, out,
-    use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts, refs,
+    ctrl_model, use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts,
+    refs,
 ):  # fmt: skip
-    """``n`` ticks of the loop from the plant state (q, qd: arrays, advanced in place), the
-    measurement y (rad) and the observer state after ``ObserverPipeline.reset(y)``;
-    ``model`` is the plant's (``arm_model.dynamics``), ``noise`` (n x joints) holds the
-    standard normal draws of the n measurements.  ``refs``: the reference per tick (n x 9:
-    q_d, qd_d, qdd_d) when the controller follows a trajectory, or 0 x 9 for the built-in
-    cosine.  Returns (q, qd, diverged)."""
+    """``n`` ticks of the loop from the plant state (q, qd: arrays of the arm's joints,
+    advanced in place), the measurement ``y`` (rad; overwritten by each tick's) and the
+    observer state after ``ObserverPipeline.reset(y)``.  ``model``, ``fault_model``,
+    ``obs_model``, ``ctrl_model``: each core's ``arm_model.dynamics`` model (one robot);
+    ``noise`` (n x joints) holds the standard normal draws of the n measurements, ``pwork``
+    and ``pmwork`` are the plant's work arrays (``puma_sim.plant.plant_work``); ``refs``:
+    the reference per tick (n x 3 x joints: q_d, qd_d, qdd_d) when the controller follows a
+    trajectory, or 0 x 3 x joints for the built-in cosine.  Returns (q, qd, diverged)."""
+    nj = q.shape[0]
     diverged = False
-    # The fault injector's arrays: its fault, q and tau, and work for M(q)^-1.
-    fj = fault_limits.shape[0]
-    fault = np.zeros(fj)
-    fq, ftau, frhs = np.empty(fj), np.empty(fj), np.empty(fj)
-    fmass, ffactor = np.empty((fj, fj)), np.empty((fj, fj))
-    nj = omega.shape[0]  # the observer's joint count
-    o_x1, o_x2, o_delta = obs.at(obs.O_X1, nj), obs.at(obs.O_X2, nj), obs.at(obs.O_DELTA, nj)
-    o_fault, o_zeq, o_status = (
-        obs.at(obs.O_FAULT, nj),
-        obs.at(obs.O_ZEQ, nj),
-        obs.at(obs.O_STATUS, nj),
-    )
-    o_learning, o_torque = obs.at(obs.O_LEARNING, nj), obs.at(obs.O_TORQUE, nj)
-    o_astatus = obs.at(obs.O_ASTATUS, nj)
-    y_obs, u_obs, v_obs = np.empty(nj), np.empty(nj), np.zeros(nj)  # the observer's inputs
-    est = _get(out, o_x2), _get(out, o_delta), _get(out, o_fault)
-    zero = (0.0, 0.0, 0.0)
-    joints = q.shape[0]
-    work, mwork = np.zeros((_PLANT_ROWS, joints)), np.zeros((2, joints, joints))
-    applied, clipped = np.empty(joints), np.empty(joints, dtype=np.bool_)
-    y_now, delta = np.empty(joints), np.empty(joints)
+    zero = np.zeros(nj)
+    # Each core's work arrays, allocated once.
+    applied, clipped, delta = np.empty(nj), np.empty(nj, dtype=np.bool_), np.empty(nj)
+    fault, frhs = np.zeros(nj), np.empty(nj)
+    fmass, ffactor = np.empty((nj, nj)), np.empty((nj, nj))
+    tau, raw, sat = np.zeros(nj), np.zeros(nj), np.zeros(nj, dtype=np.bool_)
+    cm, ch, cv, cref = np.empty((nj, nj)), np.empty(nj), np.empty(nj), np.empty((3, nj))
+    o_x1, o_x2, o_delta = at(obs.O_X1, nj), at(obs.O_X2, nj), at(obs.O_DELTA, nj)
+    o_fault, o_zeq, o_status = at(obs.O_FAULT, nj), at(obs.O_ZEQ, nj), at(obs.O_STATUS, nj)
+    o_learning, o_torque = at(obs.O_LEARNING, nj), at(obs.O_TORQUE, nj)
+    o_astatus = at(obs.O_ASTATUS, nj)
+    r_q, r_qd, r_y, r_x1, r_x2 = at(Q, nj), at(QD, nj), at(Y, nj), at(X1, nj), at(X2, nj)
+    r_dh, r_delta, r_fh, r_zeq = at(DELTA_HAT, nj), at(DELTA, nj), at(FAULT_HAT, nj), at(Z_EQ, nj)
+    r_fault, r_tau, r_sat = at(FAULT, nj), at(TAU, nj), at(SATURATED, nj)
+    r_ref, r_status, r_learning = at(Q_REF, nj), at(STATUS, nj), at(LEARNING, nj)
+    r_torque, r_astatus = at(TORQUE_FAULT_HAT, nj), at(ACTUATOR_STATUS, nj)
     for k in range(n):
         t = (k * tick_ns) * 1e-9  # ftc_common.timebase.seconds
         if refs.shape[0] > 0:
-            ref = _get(refs[k], 0), _get(refs[k], 3), _get(refs[k], 6)
+            ref = refs[k]
         else:
-            ref = reference(q0, amplitude, omega_ref, t)
-        tau, _, sat = computed_torque(
-            use_nn, use_fault, kp, kv, ctrl_limits, ref, y, est[0], est[1], est[2]
-        )
-        for i in range(3):
+            ref = reference_into(cref, q0, amplitude, omega_ref, t)
+        x2_hat = out[o_x2 : o_x2 + nj]
+        delta_hat = out[o_delta : o_delta + nj]
+        fault_hat = out[o_fault : o_fault + nj]
+        computed_torque(
+            tau, raw, sat, cm, ch, cv, ctrl_model, use_nn, use_fault, kp, kv, ctrl_limits, ref,
+            y, x2_hat, delta_hat, fault_hat,
+        )  # fmt: skip
+        for i in range(nj):
             if sat[i]:
                 sat_counts[i] += 1
         if armed and has_started(t, onset):
-            for i in range(fj):
-                fq[i], ftau[i] = q[i], tau[i]
             fault_acceleration(
                 fault, fault_model, shape, incipient, on, magnitude, frequency, phase, rates,
-                t, onset, fq, ftau, fault_limits, fmass, ffactor, frhs,
+                t, onset, q, tau, fault_limits, fmass, ffactor, frhs,
             )  # fmt: skip
         else:
-            for i in range(fj):
-                fault[i] = 0.0
-        _put(rec, k, Q, q)
-        _put(rec, k, QD, qd)
-        _put(rec, k, Y, y)
-        _put(rec, k, X1, _get(out, o_x1))
-        _put(rec, k, X2, est[0])
-        _put(rec, k, DELTA_HAT, est[1])
-        _put(rec, k, FAULT_HAT, est[2])
-        _put(rec, k, Z_EQ, _get(out, o_zeq))
-        _put(rec, k, STATUS, _get(out, o_status))
-        rec[k, LEARNING] = out[o_learning]
-        _put(rec, k, TORQUE_FAULT_HAT, _get(out, o_torque))
-        _put(rec, k, ACTUATOR_STATUS, _get(out, o_astatus))
-        _put(rec, k, FAULT, fault)
-        _put(rec, k, TAU, tau)
-        _put(rec, k, SATURATED, (1.0 if sat[0] else 0.0, 1.0 if sat[1] else 0.0,
-                                 1.0 if sat[2] else 0.0))  # fmt: skip
-        _put(rec, k, Q_REF, ref[0])
-        _put(rec, k, QD_REF, ref[1])
-        _put(rec, k, QDD_REF, ref[2])
-        _put(rec, k, DELTA, true_uncertainty(delta, model, q, qd, scale, work, mwork))
+            fault[:] = 0.0
+        _put(rec, k, r_q, q)
+        _put(rec, k, r_qd, qd)
+        _put(rec, k, r_y, y)
+        _put(rec, k, r_x1, out[o_x1 : o_x1 + nj])
+        _put(rec, k, r_x2, x2_hat)
+        _put(rec, k, r_dh, delta_hat)
+        _put(rec, k, r_fh, fault_hat)
+        _put(rec, k, r_zeq, out[o_zeq : o_zeq + nj])
+        _put(rec, k, r_status, out[o_status : o_status + nj])
+        rec[k, r_learning] = out[o_learning]
+        _put(rec, k, r_torque, out[o_torque : o_torque + nj])
+        _put(rec, k, r_astatus, out[o_astatus : o_astatus + nj])
+        _put(rec, k, r_fault, fault)
+        _put(rec, k, r_tau, tau)
+        for i in range(nj):
+            rec[k, r_sat + i] = 1.0 if sat[i] else 0.0
+        for r in range(3):  # Q_REF, QD_REF, QDD_REF follow each other
+            _put(rec, k, r_ref + r * nj, ref[r])
+        _put(rec, k, r_delta, true_uncertainty(delta, model, q, qd, scale, pwork, pmwork))
         if not diverged:
             diverged = plant_tick(
                 model, q, qd, tau, fault, h, substeps, scale, plant_limits, max_speed, applied,
-                clipped, work, mwork,
+                clipped, pwork, pmwork,
             )  # fmt: skip
-        y = _get(measurement(y_now, q, noise_std, noise[k], resolution), 0)
+        measurement(y, q, noise_std, noise[k], resolution)
         observer_step(
             cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
-            obs_model, obs_mw, obs_work, _copy_into(y_obs, y), _copy_into(u_obs, tau),
-            ((k + 1) * tick_ns) * 1e-9, False, v_obs, out,
+            obs_model, obs_mw, obs_work, y, tau, ((k + 1) * tick_ns) * 1e-9, False, zero, out,
         )  # fmt: skip
-        est = _get(out, o_x2), _get(out, o_delta), _get(out, o_fault)
     return q, qd, diverged
 
 
@@ -170,27 +183,29 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
     """Run :func:`run_loop` on the cores (``puma_sim.plant.PumaPlant``,
     ``fault_injector.injector.FaultInjector``, ``ftc_observers.pipeline.ObserverPipeline``
     after ``reset(y0)``, ``ftc_controller.law.FTCController``) and leave them in the state
-    the per-tick loop would: the record (n x COLUMNS)."""
+    the per-tick loop would: the record (n x :func:`columns`)."""
     from fault_injector.faults import idle_kernel_args
     from fault_injector.injector import ACTIVE, ARMED
 
-    rec = np.empty((n, COLUMNS))
+    nj = controller.n
+    rec = np.empty((n, columns(nj)))
     noise = plant.noise_draws(n)
     armed = injector.state in (ARMED, ACTIVE)
     spec_args = injector.spec.kernel_args() if armed else idle_kernel_args(injector.n)
     onset = float(injector.onset) if armed else 0.0
     traj = controller.trajectory
     refs = reference_table(controller, n, tick_ns)
-    counts = np.zeros(3, dtype=np.int64)
+    counts = np.zeros(nj, dtype=np.int64)
     p = plant.params
     q, qd, diverged = run_loop(
         n, tick_ns, rec,
         plant.model, plant._q.copy(), plant._qd.copy(), plant._h, plant._n, plant._scale,
-        plant._limits, float(p.max_speed), plant.noise_std, noise, plant._res,
+        plant._limits, float(p.max_speed), plant.noise_std, noise, plant._res, *plant_work(nj),
         armed, onset, *spec_args, injector.torque_limits, injector.model,
         *observer.kernel_args(), observer.out,
-        controller._use_nn, controller._use_fault, controller._kp, controller._kv,
-        controller._limits, traj._q0, traj._a, traj._w, tuple(map(float, y0)), counts, refs,
+        controller.model, controller._use_nn, controller._use_fault, controller._kp,
+        controller._kv, controller._limits, traj._q0, traj._a, traj._w,
+        np.array(y0, dtype=float), counts, refs,
     )  # fmt: skip
     # The cores' Python-side state, as the per-tick loop leaves it.
     plant.q, plant.qd, plant.diverged, plant.k = q, qd, diverged, plant.k + n
@@ -199,26 +214,30 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
         controller.saturation_counts = [c + int(x) for c, x in zip(controller.saturation_counts,
                                                                  counts, strict=True)]  # fmt: skip
         controller.reference = tuple(
-            tuple(float(x) for x in last[off : off + 3]) for off in (Q_REF, QD_REF, QDD_REF)
+            tuple(last[at(off, nj) : at(off, nj) + nj].tolist())
+            for off in (Q_REF, QD_REF, QDD_REF)
         )
-        controller.saturated = tuple(bool(x) for x in last[SATURATED : SATURATED + 3])
+        o = at(SATURATED, nj)
+        controller.saturated = tuple(bool(x) for x in last[o : o + nj])
         if armed and has_started(((n - 1) * tick_ns) * 1e-9, onset):
             injector.state = ACTIVE
     return rec
 
 
 def reference_table(controller, n: int, tick_ns: int) -> np.ndarray:
-    """The controller's reference at ticks 0..n-1 (n x 9) when it follows a trajectory
-    (``controller.source``, sampled as the node samples it, advancing it as the per-tick
-    loop does), or an empty table for the built-in cosine, which :func:`run_loop` computes."""
+    """The controller's reference at ticks 0..n-1 (n x 3 x joints: q_d, qd_d, qdd_d) when it
+    follows a trajectory (``controller.source``, sampled as the node samples it, advancing
+    it as the per-tick loop does), or an empty table for the built-in cosine, which
+    :func:`run_loop` computes."""
     source = controller.source
+    nj = controller.n
     if source.builtin and not source.schedule:
-        return np.empty((0, 9))
-    refs = np.empty((n, 9))
+        return np.empty((0, 3, nj))
+    refs = np.empty((n, 3, nj))
     for k in range(n):
         ref = controller.reference_at((k * tick_ns) * 1e-9)
-        for i in range(3):
-            refs[k, i], refs[k, 3 + i], refs[k, 6 + i] = ref[0][i], ref[1][i], ref[2][i]
+        for r in range(3):
+            refs[k, r] = ref[r]
     return refs
 
 

@@ -38,6 +38,7 @@ from ftc_common.parameters import load_scenario
 from ftc_common.timebase import seconds, tick_ns
 from ftc_controller import law
 from ftc_observers import pipeline as obs
+from ftc_observers.state import at
 from ftc_recording import recorder_parameters
 from puma_sim import plant as ps
 
@@ -140,13 +141,24 @@ class Scenario:
                 raise ValueError(f"{node}.torque_limits must equal puma_sim.torque_limits")
         if list(self.controller["q0"]) != list(self.plant["q0"]):
             raise ValueError("ftc_controller.q0 (reference start) must equal puma_sim.q0")
+        for node, v in (
+            ("fault_injector", self.injector),
+            ("ftc_observers", self.observer),
+            ("ftc_controller", self.controller),
+        ):
+            if v["robot"] != self.plant["robot"]:
+                raise ValueError(
+                    f"{node}.robot {v['robot']!r} must equal puma_sim.robot "
+                    f"{self.plant['robot']!r}: every node models the same arm"
+                )
         if not self.plant["duration"] > 0.0:
             raise ValueError("puma_sim.duration must be > 0 for a headless run")
 
 
 @dataclass
 class Series:
-    """Time series of one run, sample k at t_k (numpy arrays, N x 3 unless noted).
+    """Time series of one run, sample k at t_k (numpy arrays, N x n for an arm of n joints
+    unless noted).
 
     ``tau`` is the command tau_k held over [t_k, t_{k+1}], ``fault`` the true fault applied
     over the same interval; estimates are those the controller used at t_k.
@@ -165,12 +177,12 @@ class Series:
     z_eq: np.ndarray  # raw EOI (rad/s^2)
     fault: np.ndarray  # true fault acceleration (rad/s^2)
     tau: np.ndarray  # N*m
-    saturated: np.ndarray  # (N, 3) bool
+    saturated: np.ndarray  # (N, n) bool
     q_ref: np.ndarray
     qd_ref: np.ndarray
     qdd_ref: np.ndarray
-    status: np.ndarray  # (N, 3) int: 0 normal, 1 fault detected and isolated
-    detection_time: np.ndarray  # (3,) s, nan = none (the observer's onset estimate)
+    status: np.ndarray  # (N, n) int: 0 normal, 1 fault detected and isolated
+    detection_time: np.ndarray  # (n,) s, nan = none (the observer's onset estimate)
     learning: np.ndarray  # (N,) bool
     # The actuator view: the torque-space fault estimate (N*m; M(x̂1) d̂ for the robust
     # method, M(x̂1) φ̂ for the paper's) and the robust method's per-actuator flags (0/1;
@@ -200,7 +212,8 @@ def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
     """The loop of the module docstring over the cores' Python interface, one call per core
     and tick as the nodes make them; the record of :mod:`ftc_analysis.closed_loop`."""
     cl = closed_loop
-    rec = np.empty((n, cl.COLUMNS))
+    nj = plant.n
+    rec = np.empty((n, cl.columns(nj)))
     est = observer.estimate()
     scale = plant.params.uncertainty_scale
     delta, work = np.empty(plant.n), ps.plant_work(plant.n)
@@ -229,8 +242,9 @@ def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
             (cl.QDD_REF, ctrl.reference[2]),
             (cl.DELTA, cl.true_uncertainty(delta, plant.model, plant._q, plant._qd, scale, *work)),
         ):
-            row[off : off + 3] = v
-        row[cl.LEARNING] = est.learning
+            o = at(off, nj)
+            row[o : o + nj] = v
+        row[at(cl.LEARNING, nj)] = est.learning
         plant.step(tau, fault)
         y = plant.measure()
         est = observer.update(y, tau, seconds((k + 1) * dt_ns))
@@ -302,9 +316,8 @@ def run(
     plant, inj, observer, ctrl = build(sc)
     if trajectories:
         from ftc_controller.joint_trajectory import replay_activations
-        from puma560_model.joints import JOINT_NAMES
 
-        ctrl.source.replay(replay_activations(trajectories, JOINT_NAMES, ctrl.params.limits))
+        ctrl.source.replay(replay_activations(trajectories, ctrl.names, ctrl.params.limits))
     if oracle:
         observer, compiled = OracleObserver(observer, plant), False
     if plant.engine is not None:  # MuJoCo: only through PumaPlant.step
@@ -320,9 +333,10 @@ def run(
     if save_weights:
         observer.save_weights(save_weights)
     cl = closed_loop
+    nj = plant.n
 
     def col(off):
-        return np.ascontiguousarray(rec[:, off : off + 3])
+        return cl.column(rec, off, nj)
 
     onset = inj.onset if inj.onset is not None else float("nan")
     return Series(
@@ -345,7 +359,7 @@ def run(
         qdd_ref=col(cl.QDD_REF),
         status=col(cl.STATUS).astype(int),
         detection_time=np.array(observer.estimate().detection_time, dtype=float),
-        learning=rec[:, cl.LEARNING] != 0.0,
+        learning=rec[:, at(cl.LEARNING, nj)] != 0.0,
         torque_fault_hat=col(cl.TORQUE_FAULT_HAT),
         actuator_status=col(cl.ACTUATOR_STATUS).astype(int),
         fault_onset=float(onset),
@@ -360,13 +374,13 @@ def run(
             # it was armed and the time each joint's flag was raised (s, nan = none).
             "thresholds": list(observer.diag.thresholds),
             # robust: the low-passed test's thresholds and time constant (s; 0 = none).
-            "slow_thresholds": list(getattr(observer.diag, "slow_thresholds", (NAN,) * 3)),
+            "slow_thresholds": list(getattr(observer.diag, "slow_thresholds", (NAN,) * nj)),
             "slow_time_constant": float(getattr(observer.diag, "slow_time_constant", 0.0)),
             "armed_time": float(observer.diag.armed_time),
             "flag_time": list(observer.diag.flag_time),
             # The actuator-space view of the robust method (nan for the paper method).
-            "actuator_flag_time": list(getattr(observer.diag, "actuator_flag_time", (NAN,) * 3)),
-            "actuator_onset": list(getattr(observer.diag, "actuator_onset", (NAN,) * 3)),
+            "actuator_flag_time": list(getattr(observer.diag, "actuator_flag_time", (NAN,) * nj)),
+            "actuator_onset": list(getattr(observer.diag, "actuator_onset", (NAN,) * nj)),
         },
     )
 

@@ -45,6 +45,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from arm_model import dynamics as dyn
 from ftc_common.lockstep import Horizon, StampGate
 from ftc_common.timebase import seconds
 from ftc_controller import joint_trajectory as jt
@@ -52,10 +53,7 @@ from ftc_controller.law import NODE_PARAMETERS, FTCController, SafeHold, params_
 from ftc_controller.law import warm_up as law_warm_up
 from ftc_controller.supervisor import ANSWER, HOLDING, SAFE, TRACKING, Supervisor
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
-from puma560_model import akb_model
-from puma560_model.joints import JOINT_NAMES
 
-ZERO = (0.0, 0.0, 0.0)
 #: The trajectory input, the joint_trajectory_controller's topic (``~/joint_trajectory``).
 TRAJECTORY_TOPIC = "~/joint_trajectory"
 #: The status of the trajectory input on /diagnostics: one per event.
@@ -80,7 +78,7 @@ class ControllerNode(Node):
         self.params = params_from_values(v)
         self.law = FTCController(self.params)  # raises ValueError naming a bad parameter
         self.hold = SafeHold(self.params)
-        akb_model.warm_up()  # the compiled model, before the first tick
+        dyn.warm_up(self.law.model)  # the compiled model, before the first tick
         law_warm_up(self.params)  # the compiled law and reference
         self.stale_ticks = v["stale_ticks"]
         self.stale_timeout = v["stale_timeout"]
@@ -92,10 +90,11 @@ class ControllerNode(Node):
 
         self.sup = Supervisor(self.stale_ticks, self.stale_timeout)
         # Newest measurement; newest valid estimates.
-        self.y, self.x2, self.delta, self.fault = None, ZERO, ZERO, ZERO
+        self._zero = (0.0,) * self.law.n
+        self.y, self.x2, self.delta, self.fault = None, self._zero, self._zero, self._zero
         self.horizon = Horizon()  # the controller's view of graph time
         self.meas_gate, self.vel_gate = StampGate(), StampGate()
-        self.saturated = (False, False, False)
+        self.saturated = (False,) * self.law.n
         self.last_diag_t = None
         self._diag_state = TRACKING  # the state the last diagnostics reported
         self.refused = {
@@ -264,7 +263,7 @@ class ControllerNode(Node):
             self._event("accepted", dig, "stop: hold the current reference position", start)
         else:
             try:
-                traj = jt.check(jt.from_points(names, tfs, pos, vel, acc), JOINT_NAMES,
+                traj = jt.check(jt.from_points(names, tfs, pos, vel, acc), self.law.names,
                                 self.params.limits)  # fmt: skip
             except (jt.Refused, ValueError) as err:
                 self._event("refused", dig, validation.shorten(str(err)), start)
@@ -363,7 +362,7 @@ class ControllerNode(Node):
                     f"{why} at t = {t:.3f} s: safe hold at q = {[round(x, 4) for x in self.y]} rad"
                 )
             tau = self.hold.torque(self.y)
-            ref, saturated = (self.hold.q_hold, ZERO, ZERO), self.hold.saturated
+            ref, saturated = (self.hold.q_hold, self._zero, self._zero), self.hold.saturated
         else:
             tau = self.law.torque(t, self.y, (self.x2, self.delta, self.fault))
             ref, saturated = self.law.reference, self.law.saturated
