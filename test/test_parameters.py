@@ -20,6 +20,7 @@ from puma_sim import plant as ps
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted(ROOT.glob("src/*/config/*.yaml"))
 SCENARIOS = sorted(ROOT.glob("src/ftc_analysis/scenarios/*.yaml"))
+PAPER_SCENARIO = ROOT / "src/ftc_analysis/scenarios/paper_scenario.yaml"
 #: Each core's parameter dataclass and the table it is built from.
 DATACLASSES = (
     (ps.PlantParams, ps.NODE_PARAMETERS),
@@ -166,7 +167,7 @@ def test_docs_command_rewrites_a_stale_table_and_check_reports_it(tmp_path, caps
 
 
 def test_the_paper_scenario_resolves_with_every_default_filled_in():
-    values = P.load_scenario(SCENARIOS[0], NODE_TABLES)
+    values = P.load_scenario(PAPER_SCENARIO, NODE_TABLES)
     assert set(values) == set(NODE_TABLES)
     assert values["ftc_observers"]["nn_k"] == [1.2, 1.2, 1.2]  # the file's
     assert values["ftc_observers"]["diag_floor"] == 0.1  # the table's default
@@ -316,7 +317,7 @@ def test_scenario_load_refuses_a_bad_file_naming_it(tmp_path):
 
 def test_write_scenario_writes_floats_as_floats_and_reads_back_the_same(tmp_path):
     values = validate(
-        P.read_yaml(SCENARIOS[0]),
+        P.read_yaml(PAPER_SCENARIO),
         ftc_controller={"kp": [50, 50, 50]},
         puma_sim={"uncertainty_scale": 0, "internal_step": 1e-6},
         ftc_observers={"weights_file": "10"},
