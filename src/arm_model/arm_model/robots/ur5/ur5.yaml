@@ -10,9 +10,10 @@ gravity: [0.0, 0.0, -9.81]
 armature: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 viscous_friction: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 coulomb_friction: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-# Modelling error of the paper's eq. 27 form, sized as the PUMA's: viscous and amplitude 1 %
-# of the joint's effort limit (150 N m joints 1-3, 28 N m joints 4-6), frequencies 3, 2, 1.
+# Modelling error of the paper's eq. 27 form, sized in acceleration as the PUMA preset's (as
+# the Panda's): viscous and amplitude 0.5 M_ii(q_home) per joint (the UR5's inertias at
+# q = [0, -1.571, 1.571, -1.571, -1.571, 0], 0.017-2.6 kg m^2), frequencies 3, 2, 1.
 uncertainty:
-  viscous: [1.5, 1.5, 1.5, 0.28, 0.28, 0.28]
-  amplitude: [1.5, 1.5, 1.5, 0.28, 0.28, 0.28]
+  viscous: [0.52, 1.31, 0.43, 0.12, 0.13, 0.0086]
+  amplitude: [0.52, 1.31, 0.43, 0.12, 0.13, 0.0086]
   frequency: [3.0, 2.0, 1.0, 3.0, 2.0, 1.0]

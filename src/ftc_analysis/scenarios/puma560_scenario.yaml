@@ -1,0 +1,62 @@
+# A paper-like scenario on the PUMA 560 with its wrist (6 joints, arm_model robot `puma560`): 20 s from
+# the pose q0, noise-free positions, the paper's fault shape phi = [0, 6, 4 sin t] rad/s^2 on
+# joints 2 and 3 from T_f = 10 s, the paper's method (in-run NN learning 0.2-6.2 s: no weights
+# are shipped for this arm; `robust` needs weights of its own, src/ftc_observers/README.md).
+# Torque limits are the URDF's effort limits; the reference stays within the joint limits.
+# Joints 1-3 as the paper's scenario (references, gains, bounds), the generic CRBA/RNEA model
+# on the six-joint URDF (not the AKB closed form of the 3-joint preset).
+puma_sim:
+  ros__parameters:
+    robot: puma560
+    rate: 1000.0
+    timing: lockstep
+    internal_step: 0.0001
+    uncertainty_scale: 1.0              # the sidecar's eq. 27-form uncertainty
+    torque_limits: [97.6, 186.4, 89.4, 24.2, 20.1, 21.3]   # N*m, URDF effort limits
+    q0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    qd0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    noise_std: 0.0
+    duration: 20.0
+    wait_for_fault: true
+fault_injector:
+  ros__parameters:
+    robot: puma560
+    arm_on_start: true
+    torque_limits: [97.6, 186.4, 89.4, 24.2, 20.1, 21.3]
+    fault.shape: paper
+    fault.joints: [2, 3]
+    fault.profile: abrupt
+    fault.onset: 10.0
+ftc_observers:
+  ros__parameters:
+    robot: puma560
+    rate: 1000.0
+    timing: lockstep
+    method: paper
+    scheme: implicit
+    alpha: 12.0
+    lambda: 8.0
+    filter_time_constant: 0.002
+    hidden: 20
+    rho: [5.0, 0.03, 5.0, 0.03]
+    nn_k: [1.2, 1.2, 1.2, 1.2, 1.2, 1.2]
+    nn_input_scale: [0.5, 0.5, 50.0]
+    nn_init_scale: 3.0
+    learning_start: 0.2
+    learning_duration: 6.0
+    # The robust method's residual bounds (not used by method: paper), per joint.
+    diag_model_bound: [0.8, 0.5, 0.9, 1.0, 1.0, 1.0]   # rad/s^2
+    diag_torque_bound: [2.5, 2.5, 1.0, 0.5, 0.5, 0.5]  # N*m
+ftc_controller:
+  ros__parameters:
+    robot: puma560
+    mode: ftc
+    kp: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
+    kv: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
+    torque_limits: [97.6, 186.4, 89.4, 24.2, 20.1, 21.3]
+    q0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    traj_amplitude: [0.6, 0.4, 0.3, 0.3, 0.3, 0.3]   # rad
+    traj_frequency: [0.1, 0.2, 0.3, 0.1, 0.2, 0.2]  # Hz
+    # Safe hold without fresh estimates: PD about the held pose, about 100 M(q0)_ii.
+    safe_kp: [400.0, 700.0, 120.0, 20.0, 18.0, 20.0]   # N*m/rad
+    safe_kd: [80.0, 140.0, 24.0, 4.0, 3.6, 4.0]   # N*m*s/rad
