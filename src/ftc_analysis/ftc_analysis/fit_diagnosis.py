@@ -1,0 +1,166 @@
+"""The robust method's NN weights and residual bounds for one arm, from fault-free operation.
+
+    python -m ftc_analysis.fit_diagnosis --robot panda [--runs 30] [--hold-out 10]
+        [--duration 20] [--hidden 40] [--seed 5] [--ridge 1e-3] [--margin 1.25] [--out PATH]
+
+What a practitioner does on a real arm before trusting a residual-based detector: log
+fault-free motion over varied references, identify the model error, and size the
+thresholds on runs the fit did not see.  Here, on the arm's scenario file
+(``scenarios/<robot>_scenario.yaml``, :func:`ftc_analysis.headless.scenario_for`), with the
+``robust`` method and the scenario's sensor:
+
+1. a hidden layer V̂ of ``--hidden`` units drawn as the NN's V̂(0) (``nn_init_scale``,
+   ``nn_seed``), the torque inputs off (Δ depends on the state only), Ŵ = 0;
+2. ``--runs`` fault-free compiled headless runs of ``--duration`` s, each on its own random
+   cosine reference q_d = q0 + A (1 - cos 2πft) (|A| up to 0.5 rad, both signs, within the
+   joint limits and half the velocity limits; f in 0.05-0.3 Hz), first second dropped;
+3. Ŵ by ridge regression of what the observer sees of the uncertainty, Δ̂_k + d̂_k (measured
+   positions and commanded torques only, no ground truth), on the NN's features
+   σ̄(V̂ x̄_{k-1}) (as ``bench/diagnosis_refit.py`` does for the PUMA);
+4. ``--hold-out`` further runs with the new weights: the largest |d̂| per joint (rad/s²) and
+   |M d̂| per actuator (N·m) after start-up; the bounds are ``--margin`` times these.
+
+Writes the weights (``NNUncertaintyObserver`` .npz, robot and joint count recorded) to
+``--out`` (default: the packaged ``ftc_observers/data/nn_weights_<robot>.npz``, which
+``method: robust`` loads when ``weights_file`` is empty) and prints the
+``diag_model_bound`` and ``diag_torque_bound`` lines for the scenario file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from arm_model.robot import load_robot
+from ftc_analysis import headless as hl
+from ftc_observers import pipeline as obs
+
+
+def random_reference(rng, robot, q0, amplitude=0.5, frequency=(0.05, 0.3), margin=0.1):
+    """A cosine reference within the joint limits (``margin`` rad inside) and half the
+    velocity limits: {traj_amplitude, traj_frequency} per joint."""
+    q0 = np.asarray(q0, dtype=float)
+    amp = rng.uniform(0.1, amplitude, robot.n) * rng.choice((-1.0, 1.0), robot.n)
+    room = np.where(amp > 0, robot.upper - q0, q0 - robot.lower) - margin
+    amp = np.sign(amp) * np.minimum(np.abs(amp), np.maximum(room, 0.0) / 2.0)
+    freq = rng.uniform(*frequency, robot.n)
+    vmax = 0.5 * robot.velocity_limit
+    freq = np.minimum(freq, vmax / np.maximum(2.0 * np.pi * np.abs(amp), 1e-9))
+    return {"traj_amplitude": amp.tolist(), "traj_frequency": freq.tolist()}
+
+
+def _overrides(weights, traj, duration, seed, hidden):
+    return {
+        "ftc_observers": {"method": "robust", "weights_file": str(weights), "hidden": hidden},
+        "puma_sim": {"noise_seed": seed, "duration": duration},
+        "fault_injector": {"arm_on_start": False},
+        "ftc_controller": dict(traj, mode="ftc"),
+    }
+
+
+def features(V, scale, y, x2):
+    """σ̄(V̂ x̄) with its bias column for rows x̄ = [y, x̂2, 0, 1] scaled (N x (H + 1))."""
+    n = y.shape[1]
+    xb = np.hstack([y / scale[0], x2 / scale[1], np.zeros((len(y), n)), np.ones((len(y), 1))])
+    sig = 1.0 / (1.0 + np.exp(-(xb @ V.T)))
+    return np.hstack([sig - 0.5, np.ones((len(y), 1))])
+
+
+def initial_weights(path, scenario, hidden) -> None:
+    """V̂(0) as the pipeline draws it, torque inputs off, Ŵ = 0, saved to ``path``."""
+    sc = hl.Scenario.load(
+        scenario, {"ftc_observers": {"method": "robust", "nn_pretrained": False, "hidden": hidden}}
+    )
+    pipe = obs.ObserverPipeline(obs.params_from_values(sc.observer))
+    nn = pipe.nn
+    nn.set_torque_input(False)
+    nn.W[...] = 0.0
+    nn.save(path)
+
+
+def peaks(series, t0=1.0):
+    """Largest |d̂| (rad/s²) and |M d̂| (N·m) per joint after ``t0`` s."""
+    keep = series.t >= t0
+    return (
+        np.abs(series.fault_hat[keep]).max(axis=0),
+        np.abs(series.torque_fault_hat[keep]).max(axis=0),
+    )
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="fit_diagnosis", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--robot", required=True, help="arm_model robot (a shipped name)")
+    ap.add_argument("--runs", type=int, default=30, help="fault-free runs to fit on")
+    ap.add_argument("--hold-out", type=int, default=10, help="further runs for the bounds")
+    ap.add_argument("--duration", type=float, default=20.0, help="s per run")
+    ap.add_argument("--hidden", type=int, default=40, help="hidden units")
+    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--ridge", type=float, default=1e-3)
+    ap.add_argument("--margin", type=float, default=1.25, help="bound = margin x peak")
+    ap.add_argument("--out", default=None, help="weights file (default: the packaged one)")
+    a = ap.parse_args(argv)
+    try:
+        robot = load_robot(a.robot)
+        scenario = hl.scenario_for(a.robot)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"fit_diagnosis: {err}", file=sys.stderr)
+        return 2
+    out = Path(a.out) if a.out else obs.WEIGHTS_DIR / f"nn_weights_{robot.name}.npz"
+    q0 = hl.Scenario.load(scenario).plant["q0"]
+    rng = np.random.default_rng(a.seed)
+    trajs = [random_reference(rng, robot, q0) for _ in range(a.runs + a.hold_out)]
+    t_start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        init = Path(tmp) / "init.npz"
+        initial_weights(init, scenario, a.hidden)
+        with np.load(init) as d:
+            V, scale = d["V"], d["input_scale"]
+        rows, targets, before = [], [], []
+        for i, traj in enumerate(trajs[: a.runs]):
+            s = hl.run(hl.Scenario.load(scenario, _overrides(init, traj, a.duration, i, a.hidden)))
+            keep = s.t[1:] >= 1.0
+            rows.append(features(V, scale, s.y[:-1][keep], s.x2_hat[:-1][keep]))
+            targets.append((s.delta_hat[1:] + s.z_eq[1:])[keep])
+            before.append(peaks(s)[0])
+            print(f"  fit run {i + 1}/{a.runs}: largest |d̂| with Ŵ = 0 "
+                  f"{np.round(before[-1], 3)} rad/s²", flush=True)  # fmt: skip
+        F, T = np.vstack(rows), np.vstack(targets)
+        A = F.T @ F + a.ridge * len(F) * np.eye(F.shape[1])
+        W = np.linalg.solve(A, F.T @ T).T  # n x (H + 1)
+        with np.load(init) as d:
+            saved = {k: d[k] for k in d.files}
+        saved["W"] = W
+        out.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(out, **saved)
+    model_peak, torque_peak = np.zeros(robot.n), np.zeros(robot.n)
+    for j, traj in enumerate(trajs[a.runs :]):
+        s = hl.run(
+            hl.Scenario.load(scenario, _overrides(out, traj, a.duration, 1000 + j, a.hidden))
+        )
+        d, m = peaks(s)
+        model_peak, torque_peak = np.maximum(model_peak, d), np.maximum(torque_peak, m)
+        print(f"  hold-out run {j + 1}/{a.hold_out}: largest |d̂| {np.round(d, 3)} rad/s²",
+              flush=True)  # fmt: skip
+
+    def fmt(v):
+        return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
+
+    print(f"wrote {out} ({robot.name}, {robot.n} joints, {a.hidden} hidden units) in "
+          f"{time.perf_counter() - t_start:.0f} s")  # fmt: skip
+    print(f"largest |d̂| with Ŵ = 0 over the fit runs: {fmt(np.max(before, axis=0))} rad/s²")
+    print(f"largest |d̂| over the hold-out runs: {fmt(model_peak)} rad/s²; |M d̂| "
+          f"{fmt(torque_peak)} N·m")  # fmt: skip
+    print(f"for {scenario.name} (ftc_observers, margin {a.margin}):")
+    print(f"    hidden: {a.hidden}")
+    print(f"    diag_model_bound: {fmt(a.margin * model_peak)}   # rad/s^2")
+    print(f"    diag_torque_bound: {fmt(a.margin * torque_peak)}  # N*m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
