@@ -7,7 +7,7 @@ the pre-training of ``ftc_analysis.paper``) learns over ``runs`` consecutive fau
 headless runs of ``duration`` s, each with its own random reference (amplitudes 0.2-0.8 rad,
 frequencies 0.05-0.3 Hz per joint, as ``bench/diagnosis_eval.py``'s fault-free and sweep
 cases, seeded apart), under the ``puma560_encoder`` sensor, ``ftc`` mode, the weights
-carried from one run to the next.  Writes ``ftc_observers/data/nn_weights_puma560.npz``
+carried from one run to the next.  Writes ``ftc_observers/data/nn_weights_puma560_3dof.npz``
 (``ObserverPipeline.save_weights``), which ``method: robust`` loads when ``weights_file`` is
 empty and ``nn_pretrained`` is true.  Prints each run's largest fault-free |φ̂| (rad/s²).
 """

@@ -34,7 +34,7 @@ It prints, on ``--hold-out`` further runs with their own references, the RMS and
 |d̂| (the residual the diagnosis thresholds must cover, rad/s²) with the weights before and
 after, and against the true Δ of the simulator (evaluation only) the RMS of Δ − Δ̂.  Writes
 the weights (``NNUncertaintyObserver`` .npz) to ``--out`` (default: the packaged
-``ftc_observers/data/nn_weights_puma560.npz``) only when the hold-out residual got smaller.
+``ftc_observers/data/nn_weights_puma560_3dof.npz``) only when the hold-out residual got smaller.
 """
 
 from __future__ import annotations

@@ -60,3 +60,44 @@ def test_the_paper_fault_on_joint_2_is_flagged_within_50_ms(arm_run):
     # The fault estimate follows the true fault on joint 2 once flagged.
     after = s.t > ONSET + 0.1
     assert np.abs(s.fault_hat[after, 1] - s.fault[after, 1]).max() < 1.0  # rad/s^2; 0.1-0.56
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_every_shipped_arm_has_robust_weights_and_bounds_of_its_own(robot):
+    """The robust method on the arm's scenario loads its packaged weights (made for it)."""
+    from ftc_observers import pipeline as obs
+
+    sc = hl.Scenario.load(SCENARIOS / f"{robot}_scenario.yaml", ROBUST)
+    pipe = obs.ObserverPipeline(obs.params_from_values(sc.observer))
+    assert obs.pretrained_weights(robot).name == f"nn_weights_{robot}.npz"
+    assert pipe.nn.robot == robot and pipe.n == load_robot(robot).n
+    assert len(sc.observer["diag_model_bound"]) == pipe.n
+
+
+ROBUST = {"ftc_observers": {"method": "robust"}}
+
+
+def test_fit_diagnosis_writes_weights_the_robust_method_takes(tmp_path, capsys):
+    from ftc_analysis import fit_diagnosis
+
+    out = tmp_path / "w.npz"
+    argv = ["--robot", "ur5", "--runs", "2", "--hold-out", "1", "--duration", "3",
+            "--hidden", "12", "--out", str(out)]  # fmt: skip
+    assert fit_diagnosis.main(argv) == 0
+    text = capsys.readouterr().out
+    bound = [ln for ln in text.splitlines() if "diag_model_bound:" in ln][0]
+    values = [float(x) for x in bound.split("[")[1].split("]")[0].split(",")]
+    assert len(values) == 6 and all(v > 0.0 for v in values)
+    ov = {"ftc_observers": {"method": "robust", "weights_file": str(out)}}
+    s = hl.run(hl.Scenario.load(SCENARIOS / "ur5_scenario.yaml", ov), 0.5)
+    assert s.delta_hat.shape == (500, 6) and np.all(np.isfinite(s.delta_hat))
+    # a file for this arm is refused on another
+    with pytest.raises(ValueError, match="ur5"):
+        hl.run(hl.Scenario.load(SCENARIOS / "panda_scenario.yaml", ov), 0.1)
+
+
+def test_fit_diagnosis_names_the_shipped_scenarios_for_an_arm_without_one(capsys):
+    from ftc_analysis import fit_diagnosis
+
+    assert fit_diagnosis.main(["--robot", "no_such_arm"]) == 2
+    assert "no_such_arm" in capsys.readouterr().err

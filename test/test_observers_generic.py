@@ -20,6 +20,7 @@ from arm_model import kernels as kn
 from ftc_common.parameters import robot_joints
 from ftc_observers import diagnosis as dg
 from ftc_observers import eso as es
+from ftc_observers import pipeline as pipeline_module
 from ftc_observers import super_twisting as st
 from ftc_observers.diagnosis import FaultDiagnoser, NoiseModelDiagnoser
 from ftc_observers.eso import ExtendedStateObserver
@@ -228,7 +229,7 @@ def test_ur5_parts_take_six_joints_and_refuse_other_lengths():
         nd.update(1.1, np.zeros(6), np.eye(3))
 
 
-def test_per_joint_parameters_follow_the_robot():
+def test_per_joint_parameters_follow_the_robot(monkeypatch, tmp_path):
     # a uniform default is repeated for the arm, a non-uniform PUMA default must be given
     pipe = ObserverPipeline(ObserverParams(robot="ur5", method="paper"))
     assert pipe.nn.k == (3.0,) * 6
@@ -238,10 +239,16 @@ def test_per_joint_parameters_follow_the_robot():
         ObserverPipeline(ObserverParams(**{**ROBUST, "diag_model_bound": (0.75, 0.5, 0.9)}))
     with pytest.raises(ValueError, match=r"diag_model_bound must have 7 values"):
         params_from_values({"robot": "panda", "diag_model_bound": [1.0] * 3})
-    # the robust method's packaged weights are the PUMA preset's: none for the panda
-    with pytest.raises(ValueError, match=r"robot panda: no pretrained NN weights.*weights_file"):
-        ObserverPipeline(ObserverParams(robot="panda", diag_model_bound=(1.0,) * 7,
-                                        diag_torque_bound=(1.0,) * 7))  # fmt: skip
+    # the robust method loads the arm's packaged weights; an arm without them is refused
+    # with the command that makes them
+    ObserverPipeline(ObserverParams(robot="panda", diag_model_bound=(1.0,) * 7,
+                                    diag_torque_bound=(1.0,) * 7))  # fmt: skip
+    with monkeypatch.context() as m:
+        m.setattr(pipeline_module, "WEIGHTS_DIR", tmp_path)
+        with pytest.raises(ValueError, match=r"robot panda: no pretrained NN weights.*"
+                           r"fit_diagnosis --robot panda"):  # fmt: skip
+            ObserverPipeline(ObserverParams(robot="panda", diag_model_bound=(1.0,) * 7,
+                                            diag_torque_bound=(1.0,) * 7))  # fmt: skip
     # the encoder preset is the PUMA 560's
     with pytest.raises(ValueError, match="sensor_preset puma560_encoder has 3 joints"):
         ObserverPipeline(ObserverParams(**ROBUST, sensor_preset="puma560_encoder"))

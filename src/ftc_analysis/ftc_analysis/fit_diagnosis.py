@@ -1,7 +1,8 @@
 """The robust method's NN weights and residual bounds for one arm, from fault-free operation.
 
-    python -m ftc_analysis.fit_diagnosis --robot panda [--runs 30] [--hold-out 10]
-        [--duration 20] [--hidden 40] [--seed 5] [--ridge 1e-3] [--margin 1.25] [--out PATH]
+    python -m ftc_analysis.fit_diagnosis --robot panda [--runs 20] [--hold-out 6]
+        [--duration 15] [--hidden 80] [--amplitude 0.5] [--weight-std 2.0] [--seed 5]
+        [--ridge 1e-4] [--margin 1.25] [--out PATH]
 
 What a practitioner does on a real arm before trusting a residual-based detector: log
 fault-free motion over varied references, identify the model error, and size the
@@ -9,14 +10,17 @@ thresholds on runs the fit did not see.  Here, on the arm's scenario file
 (``scenarios/<robot>_scenario.yaml``, :func:`ftc_analysis.headless.scenario_for`), with the
 ``robust`` method and the scenario's sensor:
 
-1. a hidden layer V̂ of ``--hidden`` units drawn as the NN's V̂(0) (``nn_init_scale``,
-   ``nn_seed``), the torque inputs off (Δ depends on the state only), Ŵ = 0;
-2. ``--runs`` fault-free compiled headless runs of ``--duration`` s, each on its own random
-   cosine reference q_d = q0 + A (1 - cos 2πft) (|A| up to 0.5 rad, both signs, within the
-   joint limits and half the velocity limits; f in 0.05-0.3 Hz), first second dropped;
+1. ``--runs`` fault-free compiled headless runs of ``--duration`` s with Ŵ = 0 (so the
+   extended-state observer's d̂ takes all of the uncertainty), each on its own random cosine
+   reference q_d = q0 + A (1 - cos 2πft) (|A| up to ``--amplitude`` rad, both signs, within
+   the joint limits and half the velocity limits; f in 0.05-0.3 Hz), first second dropped;
+2. a hidden layer V̂ of ``--hidden`` units drawn on that data (each unit reads 1-3 of the
+   2n scaled positions and velocities with N(0, ``--weight-std``²) weights, its sigmoid's
+   midpoint at a logged state: ``bench/diagnosis_refit.py --draw``, as for the PUMA's
+   packaged weights), the torque inputs off (Δ depends on the state only);
 3. Ŵ by ridge regression of what the observer sees of the uncertainty, Δ̂_k + d̂_k (measured
    positions and commanded torques only, no ground truth), on the NN's features
-   σ̄(V̂ x̄_{k-1}) (as ``bench/diagnosis_refit.py`` does for the PUMA);
+   σ̄(V̂ x̄_{k-1});
 4. ``--hold-out`` further runs with the new weights: the largest |d̂| per joint (rad/s²) and
    |M d̂| per actuator (N·m) after start-up; the bounds are ``--margin`` times these.
 
@@ -63,6 +67,20 @@ def _overrides(weights, traj, duration, seed, hidden):
     }
 
 
+def draw_hidden(rng, y, x2, scale, units, weight_std):
+    """V̂ (units x 3n + 1) drawn on logged states: each unit reads 1-3 of the 2n scaled
+    inputs [y, x̂2], its bias puts the sigmoid's midpoint at a logged state; torque columns 0."""
+    n = y.shape[1]
+    x = np.hstack([y / scale[0], x2 / scale[1]])
+    w = rng.normal(0.0, weight_std, (units, 2 * n))
+    for row in w:
+        row[rng.permutation(2 * n)[rng.integers(1, 4) :]] = 0.0  # keep 1-3 inputs
+    V = np.zeros((units, 3 * n + 1))
+    V[:, : 2 * n] = w
+    V[:, 3 * n] = -np.einsum("ij,ij->i", w, x[rng.integers(0, len(x), units)])
+    return V
+
+
 def features(V, scale, y, x2):
     """σ̄(V̂ x̄) with its bias column for rows x̄ = [y, x̂2, 0, 1] scaled (N x (H + 1))."""
     n = y.shape[1]
@@ -95,12 +113,16 @@ def peaks(series, t0=1.0):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="fit_diagnosis", description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot", required=True, help="arm_model robot (a shipped name)")
-    ap.add_argument("--runs", type=int, default=30, help="fault-free runs to fit on")
-    ap.add_argument("--hold-out", type=int, default=10, help="further runs for the bounds")
-    ap.add_argument("--duration", type=float, default=20.0, help="s per run")
-    ap.add_argument("--hidden", type=int, default=40, help="hidden units")
+    ap.add_argument("--runs", type=int, default=20, help="fault-free runs to fit on")
+    ap.add_argument("--hold-out", type=int, default=6, help="further runs for the bounds")
+    ap.add_argument("--duration", type=float, default=15.0, help="s per run")
+    ap.add_argument("--hidden", type=int, default=80, help="hidden units")
+    ap.add_argument(
+        "--amplitude", type=float, default=0.5, help="largest reference amplitude |A| (rad)"
+    )
+    ap.add_argument("--weight-std", type=float, default=2.0, help="drawn units' weight std")
     ap.add_argument("--seed", type=int, default=5)
-    ap.add_argument("--ridge", type=float, default=1e-3)
+    ap.add_argument("--ridge", type=float, default=1e-4)
     ap.add_argument("--margin", type=float, default=1.25, help="bound = margin x peak")
     ap.add_argument("--out", default=None, help="weights file (default: the packaged one)")
     a = ap.parse_args(argv)
@@ -113,28 +135,34 @@ def main(argv=None) -> int:
     out = Path(a.out) if a.out else obs.WEIGHTS_DIR / f"nn_weights_{robot.name}.npz"
     q0 = hl.Scenario.load(scenario).plant["q0"]
     rng = np.random.default_rng(a.seed)
-    trajs = [random_reference(rng, robot, q0) for _ in range(a.runs + a.hold_out)]
+    trajs = [random_reference(rng, robot, q0, a.amplitude) for _ in range(a.runs + a.hold_out)]
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         init = Path(tmp) / "init.npz"
         initial_weights(init, scenario, a.hidden)
         with np.load(init) as d:
-            V, scale = d["V"], d["input_scale"]
-        rows, targets, before = [], [], []
+            scale = d["input_scale"]
+        ys, x2s, targets, before = [], [], [], []
         for i, traj in enumerate(trajs[: a.runs]):
             s = hl.run(hl.Scenario.load(scenario, _overrides(init, traj, a.duration, i, a.hidden)))
             keep = s.t[1:] >= 1.0
-            rows.append(features(V, scale, s.y[:-1][keep], s.x2_hat[:-1][keep]))
+            ys.append(s.y[:-1][keep])
+            x2s.append(s.x2_hat[:-1][keep])
             targets.append((s.delta_hat[1:] + s.z_eq[1:])[keep])
             before.append(peaks(s)[0])
             print(f"  fit run {i + 1}/{a.runs}: largest |d̂| with Ŵ = 0 "
                   f"{np.round(before[-1], 3)} rad/s²", flush=True)  # fmt: skip
-        F, T = np.vstack(rows), np.vstack(targets)
+        y, x2, T = np.vstack(ys), np.vstack(x2s), np.vstack(targets)
+        V = draw_hidden(rng, y, x2, scale, a.hidden, a.weight_std)
+        F = features(V, scale, y, x2)
         A = F.T @ F + a.ridge * len(F) * np.eye(F.shape[1])
         W = np.linalg.solve(A, F.T @ T).T  # n x (H + 1)
+        rms_t, rms_e = (np.round(np.sqrt(np.mean(v**2, axis=0)), 3) for v in (T, F @ W.T - T))
+        print(f"  fit: {len(F)} ticks, {F.shape[1]} regressors; RMS of the target {rms_t}, "
+              f"of the fit's error {rms_e} rad/s²", flush=True)  # fmt: skip
         with np.load(init) as d:
             saved = {k: d[k] for k in d.files}
-        saved["W"] = W
+        saved["W"], saved["V"] = W, V
         out.parent.mkdir(parents=True, exist_ok=True)
         np.savez(out, **saved)
     model_peak, torque_peak = np.zeros(robot.n), np.zeros(robot.n)

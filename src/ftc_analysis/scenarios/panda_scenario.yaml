@@ -1,7 +1,7 @@
 # A paper-like scenario on the Franka Emika Panda (7 joints, arm_model robot `panda`): 20 s from
 # the ready pose, noise-free positions, the paper's fault shape phi = [0, 6, 4 sin t] rad/s^2 on
-# joints 2 and 3 from T_f = 10 s, the paper's method (in-run NN learning 0.2-6.2 s: no weights are
-# shipped for this arm; `robust` needs weights of its own, src/ftc_observers/README.md).
+# joints 2 and 3 from T_f = 10 s, the paper's method (in-run NN learning 0.2-6.2 s); the robust
+# method with --set ftc_observers.method=robust (its weights and bounds fitted for this arm).
 # Torque limits are the URDF's effort limits; the reference stays within the joint limits.
 puma_sim:
   ros__parameters:
@@ -42,9 +42,13 @@ ftc_observers:
     nn_init_scale: 3.0
     learning_start: 0.2
     learning_duration: 6.0
-    # The robust method's residual bounds (not used by method: paper), per joint.
-    diag_model_bound: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]       # rad/s^2
-    diag_torque_bound: [2.5, 2.5, 2.5, 2.5, 0.5, 0.5, 0.5]      # N*m
+    # The robust method's residual bounds (method robust; not used by the paper's method), from
+    # python -m ftc_analysis.fit_diagnosis --robot panda --amplitude 0.3 (with the packaged NN
+    # weights it wrote).  References of up to 0.5 rad (the default) take joint 2 through 0,
+    # where joints 1 and 3 are coaxial: their difference mode has little inertia, the
+    # uncertainty drives it hard, and the bounds of joints 1 and 3 grew to 16 rad/s^2.
+    diag_model_bound: [3.4, 0.409, 3.22, 0.484, 0.874, 1.32, 1.34]   # rad/s^2
+    diag_torque_bound: [1.04, 0.538, 0.757, 0.419, 0.0373, 0.0495, 0.00746]  # N*m
 ftc_controller:
   ros__parameters:
     robot: panda
@@ -53,7 +57,7 @@ ftc_controller:
     kv: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0]
     torque_limits: [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]
     q0: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
-    traj_amplitude: [0.4, 0.3, 0.3, 0.3, 0.4, 0.3, 0.4]        # rad
+    traj_amplitude: [0.3, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]        # rad, within the fit_diagnosis range
     traj_frequency: [0.1, 0.2, 0.3, 0.15, 0.25, 0.2, 0.3]      # Hz
     # Safe hold without fresh estimates: PD about the held pose, about 100 M(q0)_ii.
     safe_kp: [50.0, 150.0, 90.0, 80.0, 5.0, 5.0, 2.0]          # N*m/rad

@@ -1,7 +1,7 @@
 # A paper-like scenario on the PUMA 560 with its wrist (6 joints, arm_model robot `puma560`): 20 s from
 # the pose q0, noise-free positions, the paper's fault shape phi = [0, 6, 4 sin t] rad/s^2 on
-# joints 2 and 3 from T_f = 10 s, the paper's method (in-run NN learning 0.2-6.2 s: no weights
-# are shipped for this arm; `robust` needs weights of its own, src/ftc_observers/README.md).
+# joints 2 and 3 from T_f = 10 s, the paper's method (in-run NN learning 0.2-6.2 s); the robust
+# method with --set ftc_observers.method=robust (its weights and bounds fitted for this arm).
 # Torque limits are the URDF's effort limits; the reference stays within the joint limits.
 # Joints 1-3 as the paper's scenario (references, gains, bounds), the generic CRBA/RNEA model
 # on the six-joint URDF (not the AKB closed form of the 3-joint preset).
@@ -44,9 +44,10 @@ ftc_observers:
     nn_init_scale: 3.0
     learning_start: 0.2
     learning_duration: 6.0
-    # The robust method's residual bounds (not used by method: paper), per joint.
-    diag_model_bound: [0.8, 0.5, 0.9, 1.0, 1.0, 1.0]   # rad/s^2
-    diag_torque_bound: [2.5, 2.5, 1.0, 0.5, 0.5, 0.5]  # N*m
+    # The robust method's residual bounds (method robust; not used by the paper's method), from
+    # python -m ftc_analysis.fit_diagnosis --robot puma560 (with the packaged NN weights it wrote).
+    diag_model_bound: [0.138, 0.0728, 0.112, 0.667, 0.276, 0.154]   # rad/s^2
+    diag_torque_bound: [0.442, 0.46, 0.132, 0.136, 0.0501, 0.0318]  # N*m
 ftc_controller:
   ros__parameters:
     robot: puma560

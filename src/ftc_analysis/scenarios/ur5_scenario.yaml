@@ -1,7 +1,7 @@
 # A paper-like scenario on the Universal Robots UR5 (6 joints, arm_model robot `ur5`): 20 s from
 # the pose q0, noise-free positions, the paper's fault shape phi = [0, 6, 4 sin t] rad/s^2 on
-# joints 2 and 3 from T_f = 10 s, the paper's method (in-run NN learning 0.2-6.2 s: no weights
-# are shipped for this arm; `robust` needs weights of its own, src/ftc_observers/README.md).
+# joints 2 and 3 from T_f = 10 s, the paper's method (in-run NN learning 0.2-6.2 s); the robust
+# method with --set ftc_observers.method=robust (its weights and bounds fitted for this arm).
 # Torque limits are the URDF's effort limits; the reference stays within the joint limits.
 puma_sim:
   ros__parameters:
@@ -42,9 +42,10 @@ ftc_observers:
     nn_init_scale: 3.0
     learning_start: 0.2
     learning_duration: 6.0
-    # The robust method's residual bounds (not used by method: paper), per joint.
-    diag_model_bound: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]   # rad/s^2
-    diag_torque_bound: [2.5, 2.5, 2.5, 0.5, 0.5, 0.5]  # N*m
+    # The robust method's residual bounds (method robust; not used by the paper's method), from
+    # python -m ftc_analysis.fit_diagnosis --robot ur5 (with the packaged NN weights it wrote).
+    diag_model_bound: [0.592, 0.521, 1.33, 1.17, 1.18, 0.823]   # rad/s^2
+    diag_torque_bound: [1.53, 0.808, 0.683, 0.173, 0.265, 0.00771]  # N*m
 ftc_controller:
   ros__parameters:
     robot: ur5

@@ -62,18 +62,16 @@ METHODS = ("robust", "paper")
 #: NN weights trained once on fault-free operation of the simulated PUMA 560 (robot
 #: puma560_3dof, 3 joints) over varied trajectories (bench/diagnosis_pretrain.py); the
 #: robust method loads them by default.
-PRETRAINED_WEIGHTS = Path(__file__).resolve().parent / "data" / "nn_weights_puma560.npz"
-#: Where the packaged weights of another robot would be: data/nn_weights_<robot>.npz.
+PRETRAINED_WEIGHTS = Path(__file__).resolve().parent / "data" / "nn_weights_puma560_3dof.npz"
+#: The packaged weights of every robot: data/nn_weights_<robot>.npz (the other shipped arms'
+#: made by ``python -m ftc_analysis.fit_diagnosis --robot <robot>``).
 WEIGHTS_DIR = PRETRAINED_WEIGHTS.parent
 
 
 def pretrained_weights(robot: str) -> Path | None:
     """The packaged NN weights of ``robot`` (its name as ``arm_model`` gives it), or None
     when none ship for it."""
-    name = robot_name(robot)
-    if name == ROBOT.default:
-        return PRETRAINED_WEIGHTS
-    path = WEIGHTS_DIR / f"nn_weights_{name}.npz"
+    path = WEIGHTS_DIR / f"nn_weights_{robot_name(robot)}.npz"
     return path if path.is_file() else None
 
 
@@ -765,13 +763,12 @@ class ObserverPipeline:
         pretrained = pretrained_weights(p.robot) if packaged else None
         if packaged and pretrained is None:
             raise ValueError(
-                f"robot {robot_name(p.robot)}: no pretrained NN weights ship for it (the "
-                f"packaged file {PRETRAINED_WEIGHTS.name} is for {ROBOT.default}), and the "
-                "robust method with nn_pretrained true loads them. Make weights for this "
-                "robot: run it with nn_pretrained false (or method paper) and a learning "
-                "phase on fault-free operation, save them (ObserverPipeline.save_weights; "
-                "the node's save_weights_file; headless run save_weights) and pass the file "
-                "as weights_file; or set nn_pretrained false to learn in the run"
+                f"robot {robot_name(p.robot)}: no pretrained NN weights ship for it "
+                f"({WEIGHTS_DIR.name}/nn_weights_{robot_name(p.robot)}.npz), and the robust "
+                "method with nn_pretrained true loads them. Make them from fault-free "
+                f"operation: python -m ftc_analysis.fit_diagnosis --robot {p.robot} (it also "
+                "prints the diag_model_bound and diag_torque_bound to use), or pass a file as "
+                "weights_file, or set nn_pretrained false to learn in the run"
             )
         nn_k = p.joint_values("nn_k", n)
         self.sto = SuperTwistingObserver(p.alpha, p.lam, p.filter_time_constant, p.scheme, model)
