@@ -1,6 +1,7 @@
 """Helpers for node tests: spin until a condition holds, collect messages."""
 
 import time
+from pathlib import Path
 
 
 def spin_until(executor, predicate, timeout: float = 10.0, what: str = "condition") -> None:
@@ -30,9 +31,17 @@ class Collector:
 
 
 def record_run(
-    tmp, name: str, duration: float, onset: float, args=(), timeout: float = 240, **plant
+    tmp,
+    name: str,
+    duration: float,
+    onset: float,
+    args=(),
+    timeout: float = 240,
+    base=None,
+    **plant,
 ):
-    """Run the graph with ``run_scenario`` on the paper scenario with the NN's in-run learning
+    """Run the graph with ``run_scenario`` on the paper scenario (or the scenario file
+    ``base``) with the NN's in-run learning
     off (the diagnosis then calibrates on [0.5 s, 2.5 s)), the controller in pure lockstep
     (``stale_timeout`` 0), the fault at ``onset`` s and the plant parameters ``plant``
     changed; bag ``tmp/bags/<name>``, results ``tmp/results/<name>``.  Returns ``(scenario
@@ -46,7 +55,7 @@ def record_run(
 
     from ftc_analysis.headless import scenario_file
 
-    sc = yaml.safe_load(scenario_file().read_text())
+    sc = yaml.safe_load((scenario_file() if base is None else Path(base)).read_text())
     sc["ftc_observers"]["ros__parameters"]["learning_duration"] = 0.0
     # Pure lockstep: a measurement waits for its estimates however long a loaded machine
     # takes (with a wall-clock stale_timeout a slow tick is answered without them, and the

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>puma560_model</exec_depend>
+  <exec_depend>arm_model</exec_depend>
   <exec_depend>ftc_common</exec_depend>
   <exec_depend>ftc_ros</exec_depend>
   <exec_depend>puma_sim</exec_depend>
@@ -15,6 +16,7 @@
   <exec_depend>ftc_observers</exec_depend>
   <exec_depend>ftc_controller</exec_depend>
   <exec_depend>ftc_recording</exec_depend>
+  <exec_depend>puma560_description</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -15,6 +15,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>puma560_model</exec_depend>
+  <exec_depend>arm_model</exec_depend>
   <exec_depend>ftc_common</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

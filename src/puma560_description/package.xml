@@ -17,6 +17,7 @@
   <exec_depend>ftc_ros</exec_depend>
   <exec_depend>ftc_common</exec_depend>
   <exec_depend>puma560_model</exec_depend>
+  <exec_depend>arm_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -63,6 +63,7 @@ class FaultInjectorNode(Node):
         self.core = FaultInjector(v["torque_limits"], v["max_fault"], v["robot"])
         dyn.warm_up(self.core.model)  # the compiled model (torque faults), before the first tick
         faults_warm_up(self.core.robot)  # the compiled fault evaluation
+        self.names = validation.robot_joint_names(self.core.robot)  # what JointStates name
         # The fault description must be settable at run time, so it is declared here and not
         # with declare_table (read-only).  Dynamic typing: `ros2 param set ... fault.onset 10`
         # (an integer) is accepted and converted; check_field refuses what is not a number.
@@ -176,7 +177,7 @@ class FaultInjectorNode(Node):
     # --- lockstep inputs -------------------------------------------------------------------
     def on_torque(self, msg: JointState) -> None:
         try:
-            tau = validation.joint_vector(msg, "effort")
+            tau = validation.joint_vector(msg, "effort", names=self.names)
         except validation.BadMessage as err:
             self.refused_torque.refuse(err)
             return
@@ -189,8 +190,8 @@ class FaultInjectorNode(Node):
 
     def on_truth(self, msg: JointState) -> None:
         try:
-            q = validation.joint_vector(msg, "position")
-            qd = validation.joint_vector(msg, "velocity")
+            q = validation.joint_vector(msg, "position", names=self.names)
+            qd = validation.joint_vector(msg, "velocity", names=self.names)
         except validation.BadMessage as err:
             self.refused_truth.refuse(err)
             return

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from arm_model import dynamics as dyn
 from ftc_analysis.metrics import fault_onset
 from ftc_common.senders import filter_senders
 from ftc_common.timebase import seconds, tick_ns
@@ -441,25 +442,23 @@ def pair_by_publication_order(
     return out, unpaired
 
 
-def _status_steps(diag_msgs, n: int = 3):
+def _status_steps(diag_msgs, n=3):
     """[(stamp_ns, (s1, ..., sn), onsets)] from the observer's per-joint diagnostics of an
-    n-joint arm, in stamp order."""
+    n-joint arm, in stamp order.  ``n``: the joint count (joints named ``joint_1..joint_n``,
+    the PUMA's) or the tuple of the arm's joint names (:func:`joint_names`)."""
+    names = tuple(f"joint_{i}" for i in range(1, n + 1)) if isinstance(n, int) else tuple(n)
+    keys = [f"ftc_observers: {j} fault" for j in names]
+    wanted = set(keys)
     steps = []
     for _, m in diag_msgs:
-        joints = {s.name: s for s in m.status if s.name.startswith("ftc_observers: joint_")}
-        if len(joints) != n:
+        joints = {s.name: s for s in m.status if s.name in wanted}
+        if len(joints) != len(keys):
             continue
         try:
-            levels = tuple(
-                int(joints[f"ftc_observers: joint_{i} fault"].level == 2) for i in range(1, n + 1)
-            )
+            levels = tuple(int(joints[k].level == 2) for k in keys)
             onsets = tuple(
-                float(
-                    {
-                        kv.key: kv.value for kv in joints[f"ftc_observers: joint_{i} fault"].values
-                    }.get("onset_s", "nan")
-                )
-                for i in range(1, n + 1)
+                float({kv.key: kv.value for kv in joints[k].values}.get("onset_s", "nan"))
+                for k in keys
             )
         except (KeyError, ValueError):
             continue
@@ -508,6 +507,15 @@ def joint_count(joint_states: list) -> int:
     lengths = Counter(len(r.msg.name) or len(r.msg.position) for r in joint_states)
     lengths.pop(0, None)
     return lengths.most_common(1)[0][0] if lengths else 3
+
+
+def joint_names(joint_states: list, n: int) -> tuple:
+    """The arm's joint names: the most common name list of the recorded measurement
+    ``JointState`` messages of ``n`` names; ``joint_1..joint_n`` (the PUMA's) without any."""
+    names = Counter(tuple(r.msg.name) for r in joint_states if len(r.msg.name) == n)
+    if names:
+        return names.most_common(1)[0][0]
+    return tuple(f"joint_{i}" for i in range(1, n + 1))
 
 
 def actuator_view(diag_msgs, n: int = 3):
@@ -673,7 +681,7 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         return np.array([tuple(getattr(d[k].msg, name)) for k in ticks], dtype=float)
 
     diag = read_diag(by_topic)
-    steps = _status_steps(diag, n)
+    steps = _status_steps(diag, joint_names(by_topic[topics.JOINT_STATES], n))
     status = _step_function(ticks, [(ns, levels) for ns, levels, _ in steps], (0,) * n)
     learning = _step_function(ticks, _learning_steps(diag), False)
     detection = steps[-1][2] if steps else (math.nan,) * n
@@ -684,8 +692,17 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         a_onset = recorded_onset if recorded_onset is not None else a_onset
     injected = injected_fault(by_topic.get(topics.FAULT_STATE, []))
     qa, qda = arr(topics.GROUND_TRUTH, "position"), arr(topics.GROUND_TRUTH, "velocity")
+    model = dyn.load(scenario.plant["robot"])  # the run's arm: its true uncertainty
+    if int(model.chain.mass.shape[0]) != n:
+        raise BagError(
+            f"{path}: the bag's JointStates carry {n} joints, the scenario's robot "
+            f"{scenario.plant['robot']} has {int(model.chain.mass.shape[0])} ({source})"
+        )
     delta = np.array(
-        [uncertainty_acceleration(a, b, uncertainty_scale) for a, b in zip(qa, qda, strict=False)]
+        [
+            uncertainty_acceleration(a, b, uncertainty_scale, model)
+            for a, b in zip(qa, qda, strict=False)
+        ]
     )
     blank = np.full((len(ticks), n), math.nan)
     t = np.array([seconds(k) for k in ticks])

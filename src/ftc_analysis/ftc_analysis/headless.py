@@ -40,10 +40,14 @@ from ftc_controller import law
 from ftc_observers import pipeline as obs
 from ftc_observers.state import at
 from ftc_recording import recorder_parameters
+from puma560_description import state_publisher
 from puma_sim import plant as ps
 
 #: The scenario file of the paper (installed as share/ftc_analysis/scenarios/paper_scenario.yaml).
 PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper_scenario.yaml"
+#: The robot the paper's scenario runs (:func:`scenario_for`); any other robot NAME has
+#: ``scenarios/NAME_scenario.yaml``.
+PAPER_ROBOT = "puma560_3dof"
 NAN = float("nan")
 NODES = ("puma_sim", "fault_injector", "ftc_observers", "ftc_controller")
 
@@ -56,7 +60,11 @@ NODE_TABLES = {
     "ftc_observers": obs.NODE_PARAMETERS,
     "ftc_controller": law.NODE_PARAMETERS,
     "recorder": recorder_parameters.NODE_PARAMETERS,
+    "puma560_state_publisher": state_publisher.NODE_PARAMETERS,
 }
+
+#: The node that draws the arm (/tf, /robot_description): it draws the plant's robot.
+STATE_PUBLISHER = "puma560_state_publisher"
 
 
 #: The observer's sensor design (``method: robust``), and the plant's sensor it follows.
@@ -93,13 +101,73 @@ def follow_plant_sensor(values: dict, path, overrides: dict | None = None) -> di
     return values
 
 
-def scenario_file() -> Path:
-    """The paper scenario YAML: the source tree's, or the installed copy."""
+def follow_plant_robot(values: dict, path, overrides: dict | None = None) -> dict:
+    """The state publisher draws the plant's robot unless the scenario file at ``path`` or
+    ``overrides`` name its ``robot``; one that names another robot than the plant's is
+    refused (ValueError).  ``values``: the resolved {node: {name: value}}, changed in place
+    and returned."""
+    from ftc_common.parameters import load_node_parameters
+
+    if STATE_PUBLISHER not in values or "puma_sim" not in values:
+        return values
+    robot = values["puma_sim"]["robot"]
+    given = "robot" in load_node_parameters(path, STATE_PUBLISHER)
+    given |= "robot" in (overrides or {}).get(STATE_PUBLISHER, {})
+    if not given:
+        values[STATE_PUBLISHER]["robot"] = robot
+    elif values[STATE_PUBLISHER]["robot"] != robot:
+        raise ValueError(
+            f"{STATE_PUBLISHER}.robot {values[STATE_PUBLISHER]['robot']!r} must equal "
+            f"puma_sim.robot {robot!r}: it draws the plant's arm"
+        )
+    return values
+
+
+def scenarios_dir() -> Path:
+    """The folder of the shipped scenario files: the source tree's, or the installed one."""
     if PAPER_SCENARIO.is_file():
-        return PAPER_SCENARIO
+        return PAPER_SCENARIO.parent
     from ament_index_python.packages import get_package_share_directory
 
-    return Path(get_package_share_directory("ftc_analysis")) / "scenarios" / "paper_scenario.yaml"
+    return Path(get_package_share_directory("ftc_analysis")) / "scenarios"
+
+
+def scenario_file() -> Path:
+    """The paper scenario YAML: the source tree's, or the installed copy."""
+    return scenarios_dir() / PAPER_SCENARIO.name
+
+
+def shipped_scenarios() -> dict:
+    """{robot: its shipped scenario file}: the paper's for :data:`PAPER_ROBOT`, and every
+    ``scenarios/NAME_scenario.yaml`` for robot NAME."""
+    folder = scenarios_dir()
+    out = {PAPER_ROBOT: folder / PAPER_SCENARIO.name}
+    for f in sorted(folder.glob("*_scenario.yaml")):
+        if f.name != PAPER_SCENARIO.name:
+            out[f.name[: -len("_scenario.yaml")]] = f
+    return out
+
+
+def scenario_for(robot: str) -> Path:
+    """The shipped scenario file of the arm_model robot ``robot``: the paper's
+    (``paper_scenario.yaml``) for :data:`PAPER_ROBOT`, else ``scenarios/<robot>_scenario.yaml``.
+    ValueError, listing the shipped ones, for an unknown robot or a robot without one."""
+    from arm_model.robot import shipped_robots
+
+    shipped = shipped_scenarios()
+    listing = ", ".join(f"{r} ({f.name})" for r, f in shipped.items())
+    if robot not in shipped_robots():
+        raise ValueError(
+            f"--robot {robot!r}: not a shipped robot ({', '.join(shipped_robots())}); "
+            f"the shipped scenarios: {listing}"
+        )
+    path = shipped.get(robot, scenarios_dir() / f"{robot}_scenario.yaml")
+    if not path.is_file():
+        raise ValueError(
+            f"--robot {robot}: no scenario file {path.name} ships for it; the shipped "
+            f"scenarios: {listing} (or give a scenario file with --scenario)"
+        )
+    return path
 
 
 @dataclass
@@ -122,6 +190,7 @@ class Scenario:
         """
         path = Path(path) if path else scenario_file()
         vals = follow_plant_sensor(load_scenario(path, NODE_TABLES, overrides), path, overrides)
+        follow_plant_robot(vals, path, overrides)
         return cls(
             vals["puma_sim"],
             vals["fault_injector"],

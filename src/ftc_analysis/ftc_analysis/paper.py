@@ -1,6 +1,7 @@
 """The paper's scenario headless, in each mode, with its results table, figures and report.
 
-    python -m ftc_analysis.paper [--out results/paper] [--scenario FILE] [--modes ctc ctc_nn ftc]
+    python -m ftc_analysis.paper [--out results/paper] [--scenario FILE | --robot NAME]
+                                [--modes ctc ctc_nn ftc]
                                 [--pretrain SECONDS [--pretrain-k K]] [--set NODE.NAME=VALUE ...]
 
 Runs the scenario file's loop (:mod:`ftc_analysis.headless`) once per controller mode,
@@ -15,6 +16,10 @@ runs again with ``ftc_observers.weights_file`` set to that file (frozen from the
 the diagnosis calibrates on [0.5 s, 2.5 s)).  The report puts both variants side by side;
 its figures go to ``<out>/pretrained/``.  The graph runs the same file with the observer
 parameter override ``weights_file:=<out>/nn_weights.npz``.
+
+``--robot NAME`` runs the shipped scenario of the arm_model robot NAME
+(``scenarios/NAME_scenario.yaml``, the paper's for puma560_3dof:
+:func:`ftc_analysis.headless.scenario_for`).
 
 ``--set ftc_observers.nn_k=[3,3,3]`` overrides a scenario parameter (the value is read as
 YAML) in every run, to measure a configuration with the same command.
@@ -39,6 +44,12 @@ def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="paper_report", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="results/paper", help="output directory")
     ap.add_argument("--scenario", default=None, help="scenario YAML (default: the paper's)")
+    ap.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="the shipped scenario of the arm_model robot NAME: scenarios/NAME_scenario.yaml "
+        "(the paper's for puma560_3dof); not with --scenario",
+    )
     ap.add_argument("--modes", nargs="+", default=list(report.MODES), choices=report.MODES)
     ap.add_argument(
         "--duration",
@@ -74,7 +85,15 @@ def parse_args(argv=None):
         metavar="NODE.NAME=VALUE",
         help="override a scenario parameter in every run (value read as YAML)",
     )
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if args.robot is not None:
+        if args.scenario is not None:
+            ap.error("give --robot or --scenario, not both")
+        try:
+            args.scenario = str(headless.scenario_for(args.robot))
+        except ValueError as err:
+            ap.error(str(err))
+    return args
 
 
 def parse_sets(items) -> dict:

@@ -173,6 +173,12 @@ def parse_args(argv=None):
         help="scenario parameter file (default: share/ftc_analysis/scenarios/paper_scenario.yaml)",
     )
     ap.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="run the shipped scenario of the arm_model robot NAME: scenarios/NAME_scenario.yaml "
+        "(the paper's for puma560_3dof); not with --scenario",
+    )
+    ap.add_argument(
         "--fault-onset",
         default=None,
         help="onset of the scenario's fault in s, 'none' for no fault "
@@ -277,6 +283,15 @@ def parse_args(argv=None):
         help="s to wait for the graph to connect (default %(default)s)",
     )
     args = ap.parse_args(argv)
+    if args.robot is not None:
+        if args.scenario is not None:
+            ap.error("give --robot or --scenario, not both")
+        from ftc_analysis.headless import scenario_for
+
+        try:
+            args.scenario = scenario_for(args.robot)
+        except ValueError as err:
+            ap.error(str(err))
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         ap.error(f"--duration must be a finite number of seconds > 0, got {args.duration!r}")
     if args.rt_priority is None:
@@ -631,12 +646,18 @@ def resolve_scenario(path: Path, overrides: dict) -> dict:
     The result is a ROS 2 parameter file, ``{node: {"ros__parameters": {name: value}}}``,
     with every parameter of every node, typed.
     """
-    from ftc_analysis.headless import NODE_TABLES, Scenario, follow_plant_sensor
+    from ftc_analysis.headless import (
+        NODE_TABLES,
+        Scenario,
+        follow_plant_robot,
+        follow_plant_sensor,
+    )
     from ftc_common.parameters import read_yaml, validate_scenario
 
     values = follow_plant_sensor(
         validate_scenario(read_yaml(path), NODE_TABLES, overrides), path, overrides
     )
+    follow_plant_robot(values, path, overrides)
     graph = {
         n: values[n] for n in ("puma_sim", "fault_injector", "ftc_observers", "ftc_controller")
     }

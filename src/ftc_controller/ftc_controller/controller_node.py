@@ -91,6 +91,7 @@ class ControllerNode(Node):
         self.sup = Supervisor(self.stale_ticks, self.stale_timeout)
         # Newest measurement; newest valid estimates.
         self._zero = (0.0,) * self.law.n
+        self.names = validation.joint_names(self.law.names)  # what JointStates name
         self.y, self.x2, self.delta, self.fault = None, self._zero, self._zero, self._zero
         self.horizon = Horizon()  # the controller's view of graph time
         self.meas_gate, self.vel_gate = StampGate(), StampGate()
@@ -178,7 +179,7 @@ class ControllerNode(Node):
 
     def on_measurement(self, msg: JointState) -> None:
         try:
-            y = validation.joint_vector(msg, "position")
+            y = validation.joint_vector(msg, "position", names=self.names)
         except validation.BadMessage as err:
             self.refused[topics.JOINT_STATES].refuse(err)
             return
@@ -223,8 +224,9 @@ class ControllerNode(Node):
 
     def on_velocity(self, msg: JointState) -> None:
         try:
-            validation.joint_vector(msg, "position", limit=self.max_estimate)
-            x2 = validation.joint_vector(msg, "velocity", limit=self.max_estimate)
+            lim, names = self.max_estimate, self.names
+            validation.joint_vector(msg, "position", limit=lim, names=names)
+            x2 = validation.joint_vector(msg, "velocity", limit=lim, names=names)
         except validation.BadMessage as err:
             self.refused[topics.VELOCITY_ESTIMATE].refuse(err)
             return
@@ -236,7 +238,7 @@ class ControllerNode(Node):
 
     def on_uncertainty(self, msg: Float64MultiArray) -> None:
         try:
-            self.delta = validation.array_vector(msg, limit=self.max_estimate)
+            self.delta = validation.array_vector(msg, limit=self.max_estimate, n=self.law.n)
         except validation.BadMessage as err:
             self.refused[topics.UNCERTAINTY_ESTIMATE].refuse(err)
             return
@@ -244,7 +246,7 @@ class ControllerNode(Node):
 
     def on_fault(self, msg: Float64MultiArray) -> None:
         try:
-            self.fault = validation.array_vector(msg, limit=self.max_estimate)
+            self.fault = validation.array_vector(msg, limit=self.max_estimate, n=self.law.n)
         except validation.BadMessage as err:
             self.refused[topics.FAULT_ESTIMATE].refuse(err)
             return
@@ -367,8 +369,8 @@ class ControllerNode(Node):
             tau = self.law.torque(t, self.y, (self.x2, self.delta, self.fault))
             ref, saturated = self.law.reference, self.law.saturated
         # The torque first: the plant (and the injector) wait for it.
-        messages.publish_joint_state(self.pub_tau, self.y_ns, effort=tau)
-        messages.publish_joint_state(self.pub_ref, self.y_ns, *ref)
+        messages.publish_joint_state(self.pub_tau, self.y_ns, effort=tau, names=self.names)
+        messages.publish_joint_state(self.pub_ref, self.y_ns, *ref, names=self.names)
         if self.law.source.events:
             self._report_events(self.y_ns)
         changed = self._diag_state != self.state

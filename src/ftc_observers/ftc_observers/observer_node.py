@@ -51,6 +51,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from arm_model import dynamics as dyn
 from ftc_common.lockstep import Horizon, StampGate, TickMatcher
 from ftc_common.timebase import seconds, tick_ns
 from ftc_observers.pipeline import (
@@ -63,8 +64,6 @@ from ftc_observers.pipeline import (
     warm_up as pipeline_warm_up,
 )
 from ftc_ros import instrumentation, messages, params, runtime, topics, validation
-from puma560_model import akb_model
-from puma560_model.akb_model import JOINT_NAMES
 
 DIAG_PERIOD = 0.1  # s of simulation time between /diagnostics messages
 MAX_TORQUE = 1e6  # N*m: finite but absurd commands are refused
@@ -85,13 +84,14 @@ class ObserverNode(Node):
         self.save_on_exit = v["save_weights_on_exit"]
         self.params = params_from_values(v)
         self.pipe = ObserverPipeline(self.params)  # ValueError/OSError on bad values or file
-        akb_model.warm_up()  # the compiled model, before the first tick
+        dyn.warm_up(self.pipe.model)  # the compiled model, before the first tick
         pipeline_warm_up(self.params)  # the compiled observer tick
         self.tick_ns = tick_ns(v["rate"])
 
         self.last_ns = None  # stamp of the measurement of the last step
         self.horizon = Horizon()  # newest measurement seen: the observer's view of graph time
-        self.torque, self.torque_ns = (0.0, 0.0, 0.0), -1
+        self.names = validation.robot_joint_names(self.params.robot)  # what JointStates name
+        self.torque, self.torque_ns = (0.0,) * self.pipe.n, -1
         self.ignored = 0  # messages with non-newer stamps
         self.missed = 0  # lockstep ticks given up: an input never came (or was refused)
         self.meas_gate = StampGate()
@@ -196,7 +196,7 @@ class ObserverNode(Node):
     # --- inputs --------------------------------------------------------------------
     def on_measurement(self, msg: JointState) -> None:
         try:
-            y = validation.joint_vector(msg, "position", limit=MAX_POSITION)
+            y = validation.joint_vector(msg, "position", limit=MAX_POSITION, names=self.names)
         except validation.BadMessage as err:
             self.refused_meas.refuse(err)
             return
@@ -219,7 +219,7 @@ class ObserverNode(Node):
 
     def on_torque(self, msg: JointState) -> None:
         try:
-            tau = validation.joint_vector(msg, "effort", limit=MAX_TORQUE)
+            tau = validation.joint_vector(msg, "effort", limit=MAX_TORQUE, names=self.names)
         except validation.BadMessage as err:
             self.refused_torque.refuse(err)
             return
@@ -307,7 +307,7 @@ class ObserverNode(Node):
             self.publish_diagnosis(est, ns)
             self.last_diag_key, self.last_diag_t = key, t
         # The velocity goes last: the controller steps on it.
-        messages.publish_joint_state(self.pub_vel, ns, est.x1_hat, est.x2_hat)
+        messages.publish_joint_state(self.pub_vel, ns, est.x1_hat, est.x2_hat, names=self.names)
 
     def publish_latched(self, pub, values) -> None:
         """Publish ``values`` on a latched topic if they differ from what it last said."""
@@ -325,7 +325,7 @@ class ObserverNode(Node):
         self.publish_latched(self.pub_actuator_status, a_status)
         self.publish_latched(self.pub_actuator_onset, a_onset)
         statuses = []
-        for i, joint in enumerate(JOINT_NAMES):
+        for i, joint in enumerate(self.names):
             if est.status[i]:
                 level = DiagnosticStatus.ERROR
                 text = (

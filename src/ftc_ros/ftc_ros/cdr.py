@@ -25,8 +25,7 @@ import struct
 from functools import lru_cache
 from typing import NamedTuple
 
-from ftc_ros.validation import BadMessage
-from puma560_model.joints import JOINT_NAMES
+from ftc_ros.validation import BadMessage, canonical
 
 #: Encapsulation identifiers (first two bytes, big-endian): plain CDR, big or little endian.
 CDR_BE, CDR_LE = b"\x00\x00", b"\x00\x01"
@@ -145,6 +144,14 @@ _fast_layouts: dict = {}
 _FAST_LENGTHS, _FAST_PER_LENGTH = 64, 8
 
 
+def forget_layouts() -> None:
+    """Empty the decoders' caches (:data:`_fast_layouts`, :data:`_names_seen`): what
+    :func:`ftc_ros.validation.joint_names` does when a node registers new names."""
+    global _names_seen
+    _fast_layouts.clear()
+    _names_seen = (b"", ())
+
+
 def decode_joint_state(data: bytes) -> JointStateView:
     """A serialized sensor_msgs/JointState (as a ``raw=True`` subscription gets it)."""
     layouts = _fast_layouts.get(len(data))
@@ -185,8 +192,7 @@ def _remember_layout(data, end: int, counts: tuple, frame_id: str, names: tuple)
             pos += pad + 8 * n
     if pos > len(data):
         return
-    if names == JOINT_NAMES:
-        names = JOINT_NAMES  # one object: validation.joint_vector knows it by identity
+    names = canonical(names)  # one object: validation.joint_vector knows it by identity
     layouts.append((end, bytes(data[12:end]), struct.Struct(fmt), counts, frame_id, names))
 
 
@@ -213,8 +219,7 @@ def _decode_joint_state_full(data: bytes) -> JointStateView:
         end = r.pos
         (position, velocity, effort), r.pos = _doubles_le(data, r.pos, 3, "JointState")
         _remember_layout(data, end, (len(position), len(velocity), len(effort)), frame_id, names)
-        if names == JOINT_NAMES:
-            names = JOINT_NAMES
+        names = canonical(names)
     else:
         position, velocity, effort = (r.doubles(f) for f in ("position", "velocity", "effort"))
     return JointStateView(Header(stamp, frame_id), names, position, velocity, effort)

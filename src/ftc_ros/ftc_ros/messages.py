@@ -123,9 +123,13 @@ def subscribe(node, msg_type, topic: str, callback, refusals: Refusals, qos=DATA
     )
 
 
-def publish_joint_state(publisher, stamp_ns: int, position=(), velocity=(), effort=()) -> None:
-    """Publish a JointState of the three joints, serialized by :mod:`ftc_ros.cdr`."""
-    publisher.publish(cdr.encode_joint_state(stamp_ns, JOINT_NAMES, position, velocity, effort))
+def publish_joint_state(
+    publisher, stamp_ns: int, position=(), velocity=(), effort=(), names: tuple = JOINT_NAMES
+) -> None:
+    """Publish a JointState of the joints ``names`` (the node's robot's,
+    :func:`ftc_ros.validation.joint_names`; default the PUMA preset's), serialized by
+    :mod:`ftc_ros.cdr`."""
+    publisher.publish(cdr.encode_joint_state(stamp_ns, names, position, velocity, effort))
 
 
 def publish_array(publisher, values) -> None:

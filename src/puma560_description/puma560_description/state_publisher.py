@@ -1,7 +1,9 @@
 """state_publisher: the arm's URDF on ``/robot_description`` and its link frames on ``/tf``.
 
 What ``robot_state_publisher`` does for a ROS arm, for the graph's three arms at once, so that
-a bag (or Foxglove, live) shows the robot moving:
+a bag (or Foxglove, live) shows the robot moving.  The arm is the ``robot`` parameter's (an
+arm_model robot; the graph runner sets it to the plant's).  For the paper preset
+``puma560_3dof``:
 
 * ``/robot_description`` (std_msgs/String, latched): ``urdf/puma560_3dof.urdf``.
 * ``/tf_static`` (tf2_msgs/TFMessage, latched): ``world`` -> ``<arm>/base_link`` for each arm,
@@ -10,12 +12,17 @@ a bag (or Foxglove, live) shows the robot moving:
   from the joint positions, stamped with their message's stamp (simulation time), at most
   ``tf_rate`` times per simulated second.
 
+For any other robot (:class:`RobotFrames`): ``/robot_description`` is its URDF
+(``Robot.urdf_xml``), ``/tf_static`` carries ``world`` -> ``<arm>/<base link>`` and every
+link fixed to its URDF parent, ``/tf`` every other link of ``Robot.link_names`` relative to
+its URDF parent, from ``arm_model.kernels.forward_kinematics``.
+
 The arms (frame prefixes): ``measured/`` from ``/joint_states`` (what the observers see),
 ``true/`` from ``/puma_sim/ground_truth`` (the plant's state) and ``reference/`` from
 ``/ftc_controller/reference`` (q_d): a fault shows as the true arm leaving the reference.
 The frames are the AKB model's (``puma560_model.kinematics``, checked against the URDF in
 ``test/test_description.py``).  Only positions are read; messages that do not decode or
-carry no three positions are ignored and counted.
+carry not one position per joint are ignored and counted.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ import struct
 import sys
 from pathlib import Path
 
-from ftc_common.parameters import Param
+from ftc_common.parameters import ROBOT, Param
 
 #: (frame prefix, topic) of each arm drawn.
 ARMS = (
@@ -36,7 +43,11 @@ TF, TF_STATIC, ROBOT_DESCRIPTION = "/tf", "/tf_static", "/robot_description"
 #: A header stamp (int32 sec, uint32 nanosec) after the 4-byte CDR encapsulation header.
 _STAMP_LE, _STAMP_BE = struct.Struct("<iI"), struct.Struct(">iI")
 
+#: The paper preset: its frames are the AKB model's (:func:`arm_matrices`).
+PRESET = "puma560_3dof"
+
 NODE_PARAMETERS = (
+    ROBOT,
     Param(
         "tf_rate",
         50.0,
@@ -50,7 +61,8 @@ NODE_PARAMETERS = (
     Param(
         "urdf_file",
         "",
-        "URDF published on /robot_description; empty = the package's puma560_3dof.urdf.",
+        "URDF published on /robot_description; empty = the robot's (for puma560_3dof the "
+        "package's puma560_3dof.urdf).",
     ),
 )
 
@@ -143,6 +155,74 @@ def static_transforms(world: str, stamp) -> list:
     return out
 
 
+def _urdf_parents(urdf_xml: str) -> dict:
+    """{child link: parent link} of the URDF's joints."""
+    import xml.etree.ElementTree as ET
+
+    out = {}
+    for joint in ET.fromstring(urdf_xml).iter("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is not None and child is not None:
+            out[child.get("link")] = parent.get("link")
+    return out
+
+
+class RobotFrames:
+    """The link frames of an arm_model robot (any n): each link of ``Robot.link_names``
+    but the base relative to its URDF parent (the nearest modelled ancestor; the base if
+    none).  Links fixed to their parent (the same merged body) go to ``/tf_static``, the
+    others to ``/tf``."""
+
+    def __init__(self, robot):
+        import numpy as np
+
+        self.robot = robot
+        self.n = robot.n
+        names = robot.link_names
+        index = {name: i for i, name in enumerate(names)}
+        parents = _urdf_parents(robot.urdf_xml)
+        body = robot.model.frame_body
+        self.base = names[0]
+        self.links = []  # (parent index, child index, fixed)
+        for i, name in enumerate(names[1:], start=1):
+            parent = parents.get(name)
+            while parent is not None and parent not in index:
+                parent = parents.get(parent)
+            p = index.get(parent, 0)
+            self.links.append((p, i, bool(body[p] == body[i])))
+        self._q = np.zeros(self.n)
+
+    def matrices(self, prefix: str, q, fixed: bool = False) -> list:
+        """(parent, child, T) of the moving links (``fixed``: of the fixed ones) at ``q``."""
+        import numpy as np
+
+        from arm_model.kernels import forward_kinematics
+
+        self._q[:] = q
+        fk = forward_kinematics(self.robot.model, self._q)
+        names, out = self.robot.link_names, []
+        for p, i, is_fixed in self.links:
+            if is_fixed != fixed:
+                continue
+            rot, pos = fk[p, :3, :3], fk[p, :3, 3]
+            inv = np.eye(4)
+            inv[:3, :3] = rot.T
+            inv[:3, 3] = -(rot.T @ pos)
+            out.append((prefix + names[p], prefix + names[i], inv @ fk[i]))
+        return out
+
+    def static_transforms(self, world: str, stamp) -> list:
+        """world -> <arm>/<base link> and each arm's fixed links."""
+        import numpy as np
+
+        out = []
+        for prefix, _ in ARMS:
+            out.append(_transform(world, prefix + self.base, np.eye(4), stamp))
+            for parent, child, m in self.matrices(prefix, self._q, fixed=True):
+                out.append(_transform(parent, child, m, stamp))
+        return out
+
+
 def make_node(**kwargs):
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -158,8 +238,17 @@ def make_node(**kwargs):
         def __init__(self):
             super().__init__("puma560_state_publisher", **kwargs)
             v = params.declare_table(self, NODE_PARAMETERS)
-            path = Path(v["urdf_file"]) if v["urdf_file"] else urdf_path()
-            urdf = path.read_text()  # OSError: exits with the reason (run_node)
+            if v["robot"] == PRESET:
+                self.frames, self.n = None, 3  # the AKB model's frames (arm_matrices)
+                path = Path(v["urdf_file"]) if v["urdf_file"] else urdf_path()
+                urdf = path.read_text()  # OSError: exits with the reason (run_node)
+            else:
+                from arm_model.robot import load_robot
+
+                robot = load_robot(v["robot"])  # RobotDescriptionError: exits with the reason
+                self.frames, self.n = RobotFrames(robot), robot.n
+                path = Path(v["urdf_file"]) if v["urdf_file"] else robot.urdf_path
+                urdf = path.read_text() if v["urdf_file"] else robot.urdf_xml
             self.period_ns = int(1e9 / v["tf_rate"]) if v["tf_rate"] > 0 else 0
             latched = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
@@ -180,9 +269,8 @@ def make_node(**kwargs):
                 ),
             )
             self.pub_desc.publish(String(data=urdf))
-            self.pub_static.publish(
-                TFMessage(transforms=static_transforms(v["world_frame"], make_stamp(0)))
-            )
+            statics = static_transforms if self.frames is None else self.frames.static_transforms
+            self.pub_static.publish(TFMessage(transforms=statics(v["world_frame"], make_stamp(0))))
             self.last_ns = {prefix: None for prefix, _ in ARMS}
             self.ignored = 0
             for prefix, topic in ARMS:
@@ -218,17 +306,17 @@ def make_node(**kwargs):
             except self._bad:
                 self.ignored += 1
                 return
-            if len(msg.position) != 3:
+            if len(msg.position) != self.n:
                 self.ignored += 1
                 return
             self.last_ns[prefix] = ns
+            moving = (
+                arm_matrices(prefix, msg.position)
+                if self.frames is None
+                else self.frames.matrices(prefix, msg.position)
+            )
             self.pub_tf.publish(
-                encode_tf_message(
-                    [
-                        (ns, parent, child, m)
-                        for parent, child, m in arm_matrices(prefix, msg.position)
-                    ]
-                )
+                encode_tf_message([(ns, parent, child, m) for parent, child, m in moving])
             )
 
     return StatePublisher()

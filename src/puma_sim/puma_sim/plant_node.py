@@ -44,8 +44,6 @@ from ftc_common.timebase import seconds, tick_ns
 from ftc_ros import cdr, instrumentation, messages, params, runtime, topics, validation
 from puma_sim.plant import NODE_PARAMETERS, PumaPlant, params_from_values, warm_up
 
-ZERO = (0.0, 0.0, 0.0)
-
 
 class PlantNode(Node):
     def __init__(self, **kwargs):
@@ -69,8 +67,10 @@ class PlantNode(Node):
         self.tick_ns = tick_ns(rate)
         self.max_torque = 1e6  # finite but absurd commands are refused, not clipped
 
-        self.torque = ZERO  # last valid command (held when one is refused)
-        self.fault = ZERO
+        self.names = validation.robot_joint_names(plant_params.robot)  # JointState names
+        self.n = len(self.names)
+        self.torque = (0.0,) * self.n  # last valid command (held when one is refused)
+        self.fault = (0.0,) * self.n
         self.torque_stamp_ns = -1
         self.published_ns = -1  # stamp of the last step published
         self.stepped = False  # integrated past it, not yet published
@@ -142,7 +142,7 @@ class PlantNode(Node):
     # --- inputs --------------------------------------------------------------------
     def on_torque(self, msg: JointState) -> None:
         try:
-            tau = validation.joint_vector(msg, "effort", limit=self.max_torque)
+            tau = validation.joint_vector(msg, "effort", limit=self.max_torque, names=self.names)
         except validation.BadMessage as err:
             self.refused_torque.refuse(err)
             return
@@ -165,7 +165,7 @@ class PlantNode(Node):
 
     def on_fault(self, msg: Float64MultiArray) -> None:
         try:
-            self.fault = validation.array_vector(msg, limit=self.max_fault)
+            self.fault = validation.array_vector(msg, limit=self.max_fault, n=self.n)
         except validation.BadMessage as err:
             # The fault of this step came, but is refused: the last valid one is applied
             # and the refusal counted, the tick is not held up.
@@ -349,7 +349,7 @@ class PlantNode(Node):
         self.published_ns, self.stepped, self.faults_since_clock = ns, False, 0
         # The measurement first: it starts the observers and the controller.
         self.sent_ns = time.perf_counter_ns()
-        messages.publish_joint_state(self.pub_meas, ns, p.measure())
+        messages.publish_joint_state(self.pub_meas, ns, p.measure(), names=self.names)
         self.truth_sent = False
         if self.duration and p.time >= self.duration - 0.5 * p.params.tick:
             self.finished = True
@@ -368,7 +368,7 @@ class PlantNode(Node):
         self.truth_sent = True
         p = self.plant
         messages.publish_joint_state(
-            self.pub_truth, self.published_ns, p.q, p.qd, p.applied_torque
+            self.pub_truth, self.published_ns, p.q, p.qd, p.applied_torque, names=self.names
         )
         self.pub_clock.publish(cdr.encode_clock(self.published_ns))
 
