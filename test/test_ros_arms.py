@@ -104,3 +104,15 @@ def test_robot_option_picks_the_robot_s_shipped_scenario(tool, capsys):
 
 def scenario_name(p) -> str:
     return Path(p).name
+
+
+def test_the_state_publisher_draws_the_plant_s_robot_and_no_other():
+    from ftc_analysis.headless import STATE_PUBLISHER, scenario_for
+    from ftc_bringup.run_scenario import resolve_scenario
+
+    panda = resolve_scenario(scenario_for("panda"), {})
+    assert panda[STATE_PUBLISHER]["ros__parameters"]["robot"] == "panda"
+    paper = resolve_scenario(scenario_for("puma560_3dof"), {})
+    assert paper[STATE_PUBLISHER]["ros__parameters"]["robot"] == "puma560_3dof"
+    with pytest.raises(ValueError, match="puma560_state_publisher.robot 'ur5' must equal"):
+        resolve_scenario(scenario_for("panda"), {STATE_PUBLISHER: {"robot": "ur5"}})
