@@ -170,25 +170,6 @@ def scenario_for(robot: str) -> Path:
     return path
 
 
-def scenario_for(robot: str) -> Path:
-    """The shipped scenario file of an arm_model robot: the paper's for the preset
-    ``puma560_3dof``, ``scenarios/<robot>_scenario.yaml`` otherwise.  FileNotFoundError
-    naming the robots that have one."""
-    paper = scenario_file()
-    if robot == "puma560_3dof":
-        return paper
-    path = paper.parent / f"{robot}_scenario.yaml"
-    if not path.is_file():
-        have = sorted(
-            p.name[: -len("_scenario.yaml")] for p in paper.parent.glob("*_scenario.yaml")
-        )
-        have = ["puma560_3dof" if r == "paper" else r for r in have]
-        raise FileNotFoundError(
-            f"no scenario file for robot {robot!r} ({path.name}); shipped: {', '.join(have)}"
-        )
-    return path
-
-
 @dataclass
 class Scenario:
     """Resolved parameter values per node (the nodes' view of the scenario file)."""
