@@ -91,13 +91,13 @@ def test_robot_option_picks_the_robot_s_shipped_scenario(tool, capsys):
     parse = importlib.import_module(tool).parse_args
     assert scenario_name(parse(["--robot", "panda"]).scenario) == "panda_scenario.yaml"
     assert scenario_name(parse(["--robot", "puma560_3dof"]).scenario) == "paper_scenario.yaml"
-    for robot, why in (("r2d2", "not a shipped robot"), ("ur5", "no scenario file")):
-        with pytest.raises(SystemExit) as exit_:
-            parse(["--robot", robot])
-        assert exit_.value.code == 2
-        err = capsys.readouterr().err
-        assert why in err and "panda (panda_scenario.yaml)" in err, err
-        assert "puma560_3dof (paper_scenario.yaml)" in err
+    assert scenario_name(parse(["--robot", "ur5"]).scenario) == "ur5_scenario.yaml"
+    with pytest.raises(SystemExit) as exit_:
+        parse(["--robot", "r2d2"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "not a shipped robot" in err and "panda (panda_scenario.yaml)" in err, err
+    assert "puma560_3dof (paper_scenario.yaml)" in err
     with pytest.raises(SystemExit):
         parse(["--robot", "panda", "--scenario", "x.yaml"])
 

@@ -8,7 +8,7 @@ puma_sim:
     robot: panda
     rate: 1000.0
     timing: lockstep
-    internal_step: 0.0001
+    internal_step: 0.001               # s: one RK4 step per tick; 1e-14 rad from 0.1 ms over 12 s
     uncertainty_scale: 1.0              # the panda sidecar's eq. 27-form uncertainty
     torque_limits: [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]   # N*m, URDF effort limits
     q0: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]           # rad, the ready pose

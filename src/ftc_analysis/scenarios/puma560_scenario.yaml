@@ -10,7 +10,7 @@ puma_sim:
     robot: puma560
     rate: 1000.0
     timing: lockstep
-    internal_step: 0.0001
+    internal_step: 0.001               # s: one RK4 step per tick; 1e-14 rad from 0.1 ms over 12 s
     uncertainty_scale: 1.0              # the sidecar's eq. 27-form uncertainty
     torque_limits: [97.6, 186.4, 89.4, 24.2, 20.1, 21.3]   # N*m, URDF effort limits
     q0: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
