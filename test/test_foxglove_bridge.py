@@ -318,12 +318,16 @@ def test_json_fields_become_the_ros_message():
         from_json(JointState, {"positions": [1.0]})
 
 
+THREE_D = {"puma560_3dof": "3D!puma560"}  # the preset's panel id
+LAYOUTS = sorted((Path(__file__).resolve().parents[1] / "docs" / "foxglove").glob("ftc_*.json"))
+
+
 @pytest.mark.unit
-def test_layout_file_names_only_channels_of_the_graph():
-    """The Foxglove layout's panels read topics the graph's bags and the bridge carry."""
-    layout = json.loads(
-        (Path(__file__).resolve().parents[1] / "docs/foxglove/ftc_puma560.json").read_text()
-    )
+@pytest.mark.parametrize("path", LAYOUTS, ids=lambda p: p.name)
+def test_layout_file_names_only_channels_of_the_graph(path):
+    """Each Foxglove layout's panels read topics the graph's bags and the bridge carry."""
+    layout = json.loads(path.read_text())
+    robot = path.stem[len("ftc_") :]
     from ftc_ros import topics
 
     graph = {v for k, v in vars(topics).items() if k.isupper() and isinstance(v, str)} | {
@@ -345,9 +349,27 @@ def test_layout_file_names_only_channels_of_the_graph():
     assert "/studio_script/tracking_error" in script
     prefixes = {
         layer["framePrefix"]
-        for layer in layout["configById"]["3D!puma560"]["layers"].values()
+        for layer in layout["configById"][THREE_D.get(robot, f"3D!{robot}")]["layers"].values()
         if layer.get("layerId") == "foxglove.Urdf"
     }
     from puma560_description.state_publisher import ARMS
 
     assert prefixes == {prefix for prefix, _ in ARMS}
+
+
+@pytest.mark.unit
+def test_a_layout_per_shipped_arm_generated_from_the_preset_s(tmp_path):
+    """``python -m ftc_recording.layout --check`` holds for every shipped arm; an arm's
+    layout has one path per joint in its per-joint panels."""
+    from arm_model.robot import load_robot, shipped_robots
+    from ftc_recording import layout as lay
+
+    assert {p.stem[len("ftc_") :] for p in LAYOUTS} == set(shipped_robots())
+    for robot in shipped_robots():
+        assert lay.main(["--robot", robot, "--check"]) == 0, robot
+    panda = json.loads((lay.LAYOUTS / "ftc_panda.json").read_text())
+    torque = [p["value"] for p in panda["configById"]["Plot!torque"]["paths"]]
+    assert torque == [f"/ftc_controller/torque.effort[{i}]" for i in range(load_robot("panda").n)]
+    out = tmp_path / "x.json"
+    assert lay.main(["--robot", "ur5", "--fault-joints", "7", "--out", str(out)]) == 2
+    assert not out.exists()

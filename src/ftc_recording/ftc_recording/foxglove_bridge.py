@@ -4,8 +4,9 @@
     python -m ftc_bringup.run_scenario --foxglove 8765      # the runner starts it
 
 then in Foxglove: "Open connection", Foxglove WebSocket, ``ws://localhost:8765``, and the
-layout ``docs/foxglove/ftc_puma560.json``: the same channels as a bag of the graph, so the same
-layout.  Off unless started.
+arm's layout ``docs/foxglove/ftc_<robot>.json`` (the paper preset's: ``ftc_puma560_3dof.json``;
+``ftc_recording.layout`` makes the others): the same channels as a bag of the graph, so the
+same layout.  Off unless started.
 
 The server is the Foxglove SDK's (``foxglove-sdk``): it speaks the Foxglove WebSocket protocol
 under the subprotocol name ``foxglove.sdk.v1`` only, as the official foxglove_bridge 3.x does,
