@@ -170,9 +170,12 @@ def test_campaign_set_checks_follow_the_number_of_joints():
         "trajectories": {"paper": {"amplitude": [0.6, 0.4, 0.3], "frequency": [0.1, 0.2, 0.3]}},
         "groups": [{"name": "g"}],
     }
-    with pytest.raises(sets.SetError, match="x.yaml: robot: .*puma560_3dof only, got 'panda'"):
+    # a cosine of 3 joints does not size the Panda's reference
+    with pytest.raises(sets.SetError, match="trajectories.paper.amplitude: .*list of 7 numbers"):
         sets.parse(doc, "x.yaml")
     assert sets.parse({**doc, "robot": "puma560_3dof"}, "x.yaml").robot == "puma560_3dof"
+    with pytest.raises(sets.SetError, match="x.yaml: robot: no scenario file for robot 'kuka'"):
+        sets.parse({**doc, "robot": "kuka"}, "x.yaml")
 
 
 def test_bag_joint_count_from_the_joint_state_names():

@@ -85,15 +85,20 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     summary = report.write(rows, out, sset.name, sset.description, thr)
     print(f"{sset.name}: {len(rows)} runs in {out} ({wall:.1f} s wall this invocation)")
-    for m, per in summary["methods"].items():
-        s = per["all"]
-        d = s["flag_delay_s"]
-        print(
-            f"  {m:15s} detection {s['detection_rate']:.3f}  false alarms/h "
-            f"{s['false_alarms_per_hour']:.3g} over {s['fault_free_hours']:.3g} h  "
-            f"flag delay p50 {d['p50']:.3g} s p95 {d['p95']:.3g} s  isolation "
-            f"{s['isolation_accuracy']:.3f}"
-        )
+    blocks = [("", summary["methods"])] + [
+        (f"{r}: ", per) for r, per in summary.get("robots", {}).items()
+    ]
+    w = 28 if len(blocks) > 1 else 15
+    for label, ms in blocks:
+        for m, per in ms.items():
+            s = per["all"]
+            d = s["flag_delay_s"]
+            print(
+                f"  {label + m:{w}s} detection {s['detection_rate']:.3f}  false alarms/h "
+                f"{s['false_alarms_per_hour']:.3g} over {s['fault_free_hours']:.3g} h  "
+                f"flag delay p50 {d['p50']:.3g} s p95 {d['p95']:.3g} s  isolation "
+                f"{s['isolation_accuracy']:.3f}"
+            )
     print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
     return 0
 
@@ -112,12 +117,14 @@ def _series(sset, run_id, out) -> int:
     if spec is None:
         print(f"error: no run {run_id!r} in {sset.name}", file=sys.stderr)
         return 2
-    sc = headless.Scenario.load(None, methods.overrides_for(spec))
+    sc = methods.scenario(spec, methods.overrides_for(spec))
     s = headless.run(sc)
     fh, x2, flag_p, _, thr_p, armed_p = methods.replay(
         sc, s, methods.METHODS["paper"]["overrides"]
     )
-    r = momentum.residual(s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"])
+    r = momentum.residual(
+        s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"], model=methods.model_of(spec)
+    )
     out = out or Path(f"{run_id}.npz")
     np.savez(
         out,

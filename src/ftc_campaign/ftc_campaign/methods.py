@@ -34,6 +34,11 @@ measurements, but not the run in which its own estimates would have been compens
 The numbers for ``paper`` are therefore those of its diagnosis on identical sensor data,
 not of its closed loop.
 
+Every run is of its spec's arm (``spec.robot``): its base is that arm's shipped scenario
+file (:func:`ftc_analysis.headless.scenario_for`), per-joint overrides have its n values,
+and the momentum residual uses its model.  ``robust`` on an arm other than the PUMA
+preset needs that arm's packaged NN weights (:func:`robust_weights_missing`).
+
 A new diagnosis drops in as another entry here (its ``ftc_observers`` overrides).
 """
 
@@ -44,8 +49,10 @@ import time
 
 import numpy as np
 
+from arm_model import dynamics as dyn
 from ftc_analysis import closed_loop, headless
 from ftc_campaign import metrics, momentum
+from ftc_campaign.sets import PRESET_ROBOT
 from ftc_observers import pipeline as obs
 
 #: name -> how the method is obtained (see the module docstring).
@@ -69,11 +76,27 @@ METHODS = {
 METHOD_NAMES = tuple(METHODS)
 
 
+def joints_of(spec) -> int:
+    """n, the joint count of the run's arm."""
+    return int(model_of(spec).chain.mass.shape[0])
+
+
+def model_of(spec):
+    """The run's arm's ``arm_model.dynamics.Dynamics`` (loaded once per process)."""
+    return dyn.load(spec.robot)
+
+
+def scenario(spec, overrides=None) -> headless.Scenario:
+    """The run's arm's scenario file (:func:`headless.scenario_for`) with ``overrides``."""
+    return headless.Scenario.load(headless.scenario_for(spec.robot), overrides)
+
+
 def overrides_for(spec) -> dict:
-    """Per-node parameter overrides of the paper scenario file for one run."""
+    """Per-node parameter overrides of the run's arm's scenario file for one run."""
     fault = {"arm_on_start": spec.faulty}
+    n = joints_of(spec)
     if spec.faulty:
-        mag = [0.0, 0.0, 0.0]
+        mag = [0.0] * n
         for j in spec.joints:
             mag[j - 1] = spec.magnitude
         fault.update(
@@ -81,10 +104,10 @@ def overrides_for(spec) -> dict:
                 "fault.shape": spec.fault_class,
                 "fault.joints": list(spec.joints),
                 "fault.magnitude": mag,
-                "fault.frequency": [spec.frequency] * 3,
-                "fault.phase": [0.0, 0.0, 0.0],
+                "fault.frequency": [spec.frequency] * n,
+                "fault.phase": [0.0] * n,
                 "fault.profile": spec.profile,
-                "fault.evolution_rate": [spec.evolution_rate] * 3,
+                "fault.evolution_rate": [spec.evolution_rate] * n,
                 "fault.onset": spec.onset,
             }
         )
@@ -109,7 +132,7 @@ def overrides_for(spec) -> dict:
 def replay(sc: headless.Scenario, series, overrides: dict):
     """The observer pipeline with ``overrides`` stepped over the series' y and τ (open loop).
 
-    Returns (fault_hat N x 3, x2_hat N x 3, flag_time, onset_estimate, thresholds, armed).
+    Returns (fault_hat N x n, x2_hat N x n, flag_time, onset_estimate, thresholds, armed).
     """
     values = dict(sc.observer)
     values.update(overrides)
@@ -121,9 +144,9 @@ def replay(sc: headless.Scenario, series, overrides: dict):
     return fh, x2, list(d.flag_time), list(d.onset), list(d.thresholds), float(d.armed_time)
 
 
-def _true_torque_fault(series):
+def _true_torque_fault(series, model=None):
     return momentum.acceleration_to_torque(
-        np.ascontiguousarray(series.q), np.ascontiguousarray(series.fault)
+        np.ascontiguousarray(series.q), np.ascontiguousarray(series.fault), model
     )
 
 
@@ -135,8 +158,33 @@ def robust_overrides(spec) -> dict:
     return {
         **METHODS["robust"]["overrides"],
         "sensor_noise_std": spec.noise_std,
-        "sensor_resolution": [spec.quantization] * 3,
+        "sensor_resolution": [spec.quantization] * joints_of(spec),
     }
+
+
+def robust_weights_missing(robot: str) -> str:
+    """Why the ``robust`` method cannot run on ``robot`` ("" if it can): it loads the
+    arm's packaged NN weights ``ftc_observers/data/nn_weights_<robot>.npz`` (the PUMA
+    preset's ship), which must exist and be made for that arm."""
+    if robot == PRESET_ROBOT:
+        return ""
+    path = obs.pretrained_weights(robot)
+    made_for = None
+    if path is not None:
+        try:
+            with np.load(path) as d:
+                made_for = str(d["robot"]) if "robot" in d else None
+        except (OSError, ValueError):
+            made_for = None
+    if path is not None and made_for == robot:
+        return ""
+    have = f"{path.name} is for {made_for}" if path is not None else "none ship"
+    return (
+        f"the robust method on robot {robot} needs its packaged NN weights "
+        f"ftc_observers/data/nn_weights_{robot}.npz ({have}), and the residual bounds in "
+        f"its scenario file: make them with `python -m ftc_analysis.fit_diagnosis --robot "
+        f"{robot}`, or run without robust (--methods paper,paper_implicit,momentum)"
+    )
 
 
 def _earliest(a, b) -> list:
@@ -144,17 +192,30 @@ def _earliest(a, b) -> list:
 
 
 def _method_row(
-    prefix, spec, series, fault_est, flag, onset_est, thr, armed, persistence, isolated=None
+    prefix,
+    spec,
+    series,
+    fault_est,
+    flag,
+    onset_est,
+    thr,
+    armed,
+    persistence,
+    isolated=None,
+    width=None,
 ):
+    """One method's columns; per-joint columns for ``width`` joints (default the arm's n;
+    NaN beyond it, so the rows of a set of several arms share one header)."""
     t = series.t
     truth = metrics.true_joints(spec)
     t_end = float(t[-1]) + (t[1] - t[0])
     row = metrics.score_alarms(flag, onset_est, spec.onset, truth, armed, t_end, isolated)
     pre, post = metrics.peaks(t, fault_est, thr, persistence, armed, spec.onset)
-    for i in range(3):
-        row[f"peak_pre_j{i + 1}"] = pre[i]
-        row[f"peak_post_j{i + 1}"] = post[i]
-        row[f"threshold_j{i + 1}"] = float(thr[i])
+    n = len(thr)
+    for i in range(n if width is None else max(n, width)):
+        row[f"peak_pre_j{i + 1}"] = pre[i] if i < n else math.nan
+        row[f"peak_post_j{i + 1}"] = post[i] if i < n else math.nan
+        row[f"threshold_j{i + 1}"] = float(thr[i]) if i < n else math.nan
     if spec.faulty:
         on = t >= spec.onset - 1e-9
         row["fault_rmse"] = metrics.rms(fault_est[on] - series.fault[on])
@@ -163,10 +224,15 @@ def _method_row(
     return {f"{prefix}_{k}": v for k, v in row.items()}
 
 
-def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD_NAMES) -> dict:
-    """Run ``spec`` closed loop (mode ftc) and score every method on it: one row."""
+def run_one(
+    spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD_NAMES, width=None
+) -> dict:
+    """Run ``spec`` closed loop (mode ftc) on its arm and score every method on it: one row
+    (per-joint columns for ``width`` joints, default the arm's n)."""
     wall0 = time.perf_counter()
-    sc = headless.Scenario.load(None, overrides_for(spec))
+    sc = scenario(spec, overrides_for(spec))
+    model = model_of(spec)
+    n = joints_of(spec)
     s = headless.run(sc)
     wall_loop = time.perf_counter() - wall0
     t = s.t
@@ -199,33 +265,50 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
                 s.info["thresholds"],
                 armed,
                 persistence,
+                width=width,
             )
         )
     if "paper" in methods:
         fh, x2, flag, onset_est, thr, armed_p = replay(sc, s, METHODS["paper"]["overrides"])
-        row.update(_method_row("paper", spec, s, fh, flag, onset_est, thr, armed_p, persistence))
+        row.update(
+            _method_row(
+                "paper", spec, s, fh, flag, onset_est, thr, armed_p, persistence, width=width
+            )
+        )
         row["velocity_rmse_paper"] = metrics.rms((x2 - s.qd)[settled])
     m = METHODS["momentum"]
-    r = momentum.residual(s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"], m["gain"])
+    r = momentum.residual(s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"], m["gain"], model)
     row["momentum_calibration_peak"] = " ".join(
-        f"{v!r}"
-        for v in metrics.peaks(t, r, (1.0, 1.0, 1.0), m["persistence"], armed, math.nan)[0]
+        f"{v!r}" for v in metrics.peaks(t, r, (1.0,) * n, m["persistence"], armed, math.nan)[0]
     )
     if "momentum" in methods and momentum_thresholds is not None:
         thr = list(momentum_thresholds)
         flag, onset_est = metrics.first_alarm_fast(t, r, thr, m["persistence"], armed)
         # Identification in rad/s^2 like the others: M(y)^-1 r against the true fault.
-        r_acc = momentum.torque_to_acceleration(np.ascontiguousarray(s.y), r)
+        r_acc = momentum.torque_to_acceleration(np.ascontiguousarray(s.y), r, model)
         row.update(
-            _method_row("momentum", spec, s, r, flag, onset_est, thr, armed, m["persistence"])
+            _method_row(
+                "momentum",
+                spec,
+                s,
+                r,
+                flag,
+                onset_est,
+                thr,
+                armed,
+                m["persistence"],
+                width=width,
+            )  # fmt: skip
         )
         on = t >= spec.onset - 1e-9 if spec.faulty else t >= armed
         row["momentum_fault_rmse"] = metrics.rms(r_acc[on] - s.fault[on])
-        row["momentum_fault_torque_rmse_nm"] = metrics.rms(r[on] - _true_torque_fault(s)[on])
+        row["momentum_fault_torque_rmse_nm"] = metrics.rms(
+            r[on] - _true_torque_fault(s, model)[on]
+        )
     if "robust" in methods:
         ov = overrides_for(spec)
         ov["ftc_observers"].update(robust_overrides(spec))
-        sc_r = headless.Scenario.load(None, ov)
+        sc_r = scenario(spec, ov)
         rs = headless.run(sc_r)
         i = rs.info
         flag = _earliest(i["flag_time"], i["actuator_flag_time"])
@@ -243,10 +326,11 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
                 float(i["armed_time"]),
                 int(sc_r.observer["diag_confirm_ticks"]),
                 i["actuator_flag_time"] if torque else i["flag_time"],
+                width,
             )  # fmt: skip
         )
         row["robust_flagged_actuators"] = " ".join(
-            str(j + 1) for j in range(3) if math.isfinite(i["actuator_flag_time"][j])
+            str(j + 1) for j in range(n) if math.isfinite(i["actuator_flag_time"][j])
         )
         row["tracking_rms_robust_rad"] = metrics.rms((rs.q_ref - rs.q)[after])
         # the fault as the robust loop applied it (a loss of effectiveness scales its τ)
@@ -256,21 +340,29 @@ def run_one(spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD
     if ctc_nn:
         ov = overrides_for(spec)
         ov["ftc_controller"]["mode"] = "ctc_nn"
-        b = headless.run(headless.Scenario.load(None, ov))
+        b = headless.run(scenario(spec, ov))
         row["tracking_rms_ctc_nn_rad"] = metrics.rms((b.q_ref - b.q)[after])
     row["wall_loop_s"] = wall_loop
     row["wall_s"] = time.perf_counter() - wall0
     return row
 
 
+def threshold_key(robot: str, sensor: str) -> str:
+    """The key of an arm's sensor in :func:`momentum_thresholds`: the sensor's name on the
+    PUMA preset, ``<robot>/<sensor>`` on another arm."""
+    return sensor if robot in ("", PRESET_ROBOT) else f"{robot}/{sensor}"
+
+
 def momentum_thresholds(calibration_rows, factor=None, floor=None) -> dict:
-    """Per sensor: factor * max persistent peak of |r| over its calibration runs + floor (N·m)."""
+    """Per arm and sensor (:func:`threshold_key`): factor * max persistent peak of |r| over
+    its calibration runs + floor (N·m), one per joint of the arm."""
     m = METHODS["momentum"]
     factor = m["factor"] if factor is None else factor
     floor = m["floor"] if floor is None else floor
     peaks = {}
     for row in calibration_rows:
         p = [float(x) for x in str(row["momentum_calibration_peak"]).split()]
-        old = peaks.get(row["sensor"], [0.0, 0.0, 0.0])
-        peaks[row["sensor"]] = [max(a, b) for a, b in zip(old, p, strict=True)]
+        key = threshold_key(row.get("robot", PRESET_ROBOT), row["sensor"])
+        old = peaks.get(key, [0.0] * len(p))
+        peaks[key] = [max(a, b) for a, b in zip(old, p, strict=True)]
     return {k: [factor * v + floor for v in p] for k, p in peaks.items()}

@@ -9,7 +9,13 @@
             "flag_delay_s": {"p50", "p95", "max", "n"}, "onset_error_s": {...},
             "isolation_accuracy", "fault_rmse", "per_class": {class: {runs,
             detection_rate, isolation_accuracy}}, "confusion": {true: {pred: count}}}}},
+      "robots": {"<robot>": {"<method>": {"<sensor class>" | "all": {...}}}},
       "velocity_rmse", "tracking_rms_rad", "saturated_runs", "diverged_runs", ...}
+
+``methods`` pools every run of the set; ``robots`` (only for a set with an arm other than
+the PUMA preset, so a set of the preset alone reads as before) has the same figures per
+arm (the ``robot`` column of ``runs.csv``; rows without one are of the preset), and
+``report.md`` a table per arm.
 
 Units: s, hours, rad/s² (``fault_rmse``: RMS of the fault estimate against the true fault
 acceleration from the onset on; for ``momentum`` its residual mapped through M(y)⁻¹).
@@ -26,7 +32,7 @@ import numpy as np
 
 from ftc_campaign import metrics
 from ftc_campaign.methods import METHOD_NAMES
-from ftc_campaign.sets import FAULT_CLASSES, SENSOR_CLASSES
+from ftc_campaign.sets import FAULT_CLASSES, PRESET_ROBOT, SENSOR_CLASSES
 
 NAN = float("nan")
 
@@ -58,6 +64,17 @@ def joint_count(rows, default: int = 3) -> int:
         return max(idx)
     named = [j for r in rows for j in _truth(r)]
     return max(default, *named) if named else default
+
+
+def robot_of(r) -> str:
+    """The arm of a row (rows written before the column existed are of the preset)."""
+    return r.get("robot") or PRESET_ROBOT
+
+
+def robots_of(rows) -> list[str]:
+    """The arms of ``rows``: the preset first, then by name."""
+    got = {robot_of(r) for r in rows}
+    return sorted(got, key=lambda rb: (rb != PRESET_ROBOT, rb))
 
 
 def has_method(rows, m) -> bool:
@@ -98,13 +115,15 @@ def by_fault_size(faulty, m) -> list[dict]:
     return out
 
 
-def method_summary(rows, m) -> dict:
+def method_summary(rows, m, n=None) -> dict:
+    """Method m's figures over ``rows`` (confusion axes of an arm of ``n`` joints, default
+    :func:`joint_count`)."""
     faulty = [r for r in rows if r["fault_class"] != "none"]
     ff = [r for r in rows if r["fault_class"] == "none"]
     det = [_b(r[f"{m}_detected"]) for r in faulty]
     fa = sum(int(_f(r[f"{m}_false_alarms"])) for r in rows)
     hours = sum(_f(r[f"{m}_monitored_fault_free_s"]) for r in rows) / 3600.0
-    c_true, c_pred = metrics.confusion_axes(joint_count(rows))
+    c_true, c_pred = metrics.confusion_axes(joint_count(rows) if n is None else n)
     conf = {t: dict.fromkeys(c_pred, 0) for t in c_true}
     for r in rows:
         lab = metrics.confusion_labels(_truth(r), r[f"{m}_flagged"])
@@ -161,18 +180,31 @@ def _big_abrupt(faulty, m) -> dict:
     }
 
 
-def summarize(rows, set_name="", thresholds=None) -> dict:
-    out = {"set": set_name, "runs": len(rows), "momentum_thresholds_nm": thresholds or {}}
+def _per_method(rows, n=None) -> dict:
+    """{method: {"all" | sensor class: :func:`method_summary`}} of the methods in rows."""
     ms = {}
     for m in METHOD_NAMES:
         if not has_method(rows, m):
             continue
-        ms[m] = {"all": method_summary(rows, m)}
+        ms[m] = {"all": method_summary(rows, m, n)}
         for sc in SENSOR_CLASSES:
             sr = [r for r in rows if r["sensor_class"] == sc]
             if sr:
-                ms[m][sc] = method_summary(sr, m)
-    out["methods"] = ms
+                ms[m][sc] = method_summary(sr, m, n)
+    return ms
+
+
+def summarize(rows, set_name="", thresholds=None) -> dict:
+    out = {"set": set_name, "runs": len(rows), "momentum_thresholds_nm": thresholds or {}}
+    out["methods"] = _per_method(rows)
+    robots = robots_of(rows)
+    if robots and robots != [PRESET_ROBOT]:
+        from arm_model.robot import load_robot
+
+        out["robots"] = {
+            rb: _per_method([r for r in rows if robot_of(r) == rb], load_robot(rb).n)
+            for rb in robots
+        }
     vel = {"loop": [_f(r["velocity_rmse_loop"]) for r in rows]}
     if rows and "velocity_rmse_paper" in rows[0]:
         vel["paper_replay"] = [_f(r["velocity_rmse_paper"]) for r in rows]
@@ -432,6 +464,7 @@ def markdown(summary, figs, set_name, description="") -> str:
             f"{_fmt(d['p50'])} / {_fmt(d['p95'])}"
         )
     lines.append("| ≥ 2, delay of abrupt | " + " | ".join(cells) + " |")
+    lines += _robot_tables(summary)
     t = summary["tracking_rms_rad"]
     lines += [
         "",
@@ -448,6 +481,58 @@ def markdown(summary, figs, set_name, description="") -> str:
     for f in figs:
         lines += [f"![{f}](figures/{f})", ""]
     return "\n".join(lines)
+
+
+def _robot_tables(summary) -> list[str]:
+    """Per arm (a set with an arm other than the preset): the table of the methods per
+    sensor class, and detection / isolation per fault class."""
+    robots = summary.get("robots")
+    if not robots:
+        return []
+    lines = [
+        "",
+        "Per arm: every method per sensor class (the same columns as the first table).",
+        "",
+        "| robot | method | sensor | runs | faulty | detection rate | missed | false alarms / h "
+        "(95 % upper bound; h at risk) | flag delay p50 / p95 / max (s) | isolation accuracy "
+        "| fault RMSE (rad/s², median) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for rb, ms in robots.items():
+        for m, per in ms.items():
+            for sc, s in per.items():
+                d = s["flag_delay_s"]
+                lines.append(
+                    f"| {rb} | {m} | {sc} | {s['runs']} | {s['faulty_runs']} "
+                    f"| {_fmt(s['detection_rate'])} | {s['missed_detections']} "
+                    f"| {_fmt(s['false_alarms_per_hour'])} "
+                    f"({_fmt(s['false_alarms_per_hour_upper95'])}; "
+                    f"{_fmt(s['fault_free_hours'])}) "
+                    f"| {_fmt(d['p50'])} / {_fmt(d['p95'])} / {_fmt(d['max'])} "
+                    f"| {_fmt(s['isolation_accuracy'])} | {_fmt(s['fault_rmse'])} |"
+                )
+    meths = list(summary["methods"])
+    lines += [
+        "",
+        "Per arm: detection rate / isolation accuracy (runs) per fault class (all sensors):",
+        "",
+        "| robot | class | " + " | ".join(meths) + " |",
+        "|---|---|" + "---|" * len(meths),
+    ]
+    for rb, ms in robots.items():
+        classes = [c for c in FAULT_CLASSES if any(c in ms[m]["all"]["per_class"] for m in ms)]
+        for c in classes:
+            cells = []
+            for m in meths:
+                x = ms.get(m, {}).get("all", {}).get("per_class", {}).get(c)
+                cells.append(
+                    "–"
+                    if x is None
+                    else f"{_fmt(x['detection_rate'])} / {_fmt(x['isolation_accuracy'])} "
+                    f"({x['runs']})"
+                )
+            lines.append(f"| {rb} | {c} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _finite(x):

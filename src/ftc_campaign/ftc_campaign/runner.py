@@ -17,6 +17,12 @@ rerun whose inputs differ is refused rather than mixing rows of two configuratio
 (``fresh`` starts over).  Each run's random stream (sensor noise, sampled values) comes
 from its own ``SeedSequence`` child (:mod:`ftc_campaign.sets`), so rows do not depend on
 the order, the batching or the worker that ran them.
+
+A set may hold runs of several arms (its ``robot`` axis): each run is of its own arm, the
+calibration runs are per arm and sensor, and the per-joint columns of ``runs.csv`` span
+the set's largest arm (NaN beyond a run's n).  The ``robust`` method on an arm other than
+the PUMA preset needs that arm's packaged NN weights; a set with such an arm and no
+weights for it is refused before anything runs (:func:`check_methods`).
 """
 
 from __future__ import annotations
@@ -35,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ftc_analysis import headless
-from ftc_campaign import methods
+from ftc_campaign import methods, sets
 from ftc_observers import pipeline as obs
 
 #: Columns that measure the machine, not the run (left out when rows are compared).
@@ -65,17 +71,23 @@ def inputs(sset) -> dict:
     """sha256 of what a campaign's rows depend on: ``set`` (its runs and calibration runs as
     parsed, not the YAML's layout), ``code`` (the .py files of :data:`INPUT_PACKAGES` and
     :data:`INPUT_MODULES`), ``nn_weights`` (the packaged network the robust method loads)
-    and ``scenario`` (the scenario file every run starts from)."""
+    and ``scenario`` (the scenario files the runs start from: the arms' files and weights
+    after the preset's, for a set of other arms)."""
     files = []
     for pkg in INPUT_PACKAGES:
         root = Path(importlib.util.find_spec(pkg).submodule_search_locations[0])
         files += sorted(root.rglob("*.py"))
     files += [Path(importlib.util.find_spec(m).origin) for m in INPUT_MODULES]
+    others = [r for r in getattr(sset, "robots", ()) if r != sets.PRESET_ROBOT]
+    weights = [obs.PRETRAINED_WEIGHTS] + [
+        w for w in (obs.pretrained_weights(r) for r in others) if w is not None
+    ]
+    scenarios = [headless.scenario_file()] + [headless.scenario_for(r) for r in others]
     return {
         "set": _sha256([repr((sset.runs, sset.calibration)).encode()]),
         "code": _sha256(f.name.encode() + f.read_bytes() for f in files),
-        "nn_weights": _sha256([obs.PRETRAINED_WEIGHTS.read_bytes()]),
-        "scenario": _sha256([headless.scenario_file().read_bytes()]),
+        "nn_weights": _sha256(w.read_bytes() for w in weights),
+        "scenario": _sha256(f.read_bytes() for f in scenarios),
     }
 
 
@@ -106,14 +118,53 @@ def check_inputs(out_dir: Path, current: dict, fresh: bool = False) -> None:
     record.write_text(json.dumps(current, indent=1) + "\n")
 
 
-def run_batch(specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES):
-    """Run and score a batch (a Dask task) with the methods ``names``: a list of rows.
-    ``thresholds``: per sensor."""
+def run_batch(specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES, width=None):
+    """Run and score a batch (a Dask task) with the methods ``names``: a list of rows
+    (per-joint columns for ``width`` joints, default each run's n).  ``thresholds``: per
+    arm and sensor (:func:`ftc_campaign.methods.threshold_key`)."""
     out = []
     for s in specs:
-        thr = None if thresholds is None else thresholds.get(s.sensor)
-        out.append(methods.run_one(s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names))
+        key = methods.threshold_key(s.robot, s.sensor)
+        thr = None if thresholds is None else thresholds.get(key)
+        out.append(
+            methods.run_one(s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names, width=width)
+        )
     return out
+
+
+def set_width(sset) -> int:
+    """The most joints of the set's arms (the per-joint columns of its rows)."""
+    from arm_model.robot import load_robot
+
+    return max(load_robot(r).n for r in getattr(sset, "robots", (sets.PRESET_ROBOT,)))
+
+
+def check_methods(sset, names) -> None:
+    """ValueError if a method asked for cannot run on one of the set's arms (``robust``
+    without the arm's packaged NN weights), naming how to make what is missing; or if a
+    run's fault is one its arm's injector refuses (e.g. a torque bias that would
+    accelerate the arm's lightest link beyond the plant's ``max_fault``), naming the run."""
+    if "robust" in names:
+        why = [w for w in (methods.robust_weights_missing(r) for r in sset.robots) if w]
+        if why:
+            raise ValueError(f"set {sset.name}: " + "; ".join(why))
+    from fault_injector import injector
+
+    base = {}
+    for s in sset.runs:
+        if not s.faulty:
+            continue
+        if s.robot not in base:
+            base[s.robot] = methods.scenario(s).injector
+        v = dict(base[s.robot])
+        v.update(methods.overrides_for(s)["fault_injector"])
+        try:
+            injector.spec_from_values(v).validate(v["max_fault"], v["torque_limits"], v["robot"])
+        except ValueError as err:
+            raise ValueError(
+                f"set {sset.name}: run {s.run_id} (robot {s.robot}, {s.fault_class} on "
+                f"joints {list(s.joints)}, magnitude {s.magnitude:g}): {err}"
+            ) from None
 
 
 def _format(v):
@@ -202,7 +253,9 @@ def batches(items, size):
     return [items[i : i + size] for i in range(0, len(items), size)]
 
 
-def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, quiet, names):
+def _execute(
+    client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, quiet, names, width=None
+):
     """Run ``specs`` (serially if client is None), writing rows as batches finish."""
     prog = None if quiet else Progress(label, len(specs))
     rows = []
@@ -210,7 +263,7 @@ def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, q
         return rows
     if client is None:
         for b in batches(specs, batch_size):
-            got = run_batch(b, thresholds, ctc_nn_ids, names)
+            got = run_batch(b, thresholds, ctc_nn_ids, names, width)
             writer.write(got)
             rows += got
             if prog:
@@ -220,7 +273,7 @@ def _execute(client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, q
 
         thr = client.scatter(thresholds, broadcast=True) if thresholds is not None else None
         futs = [
-            client.submit(run_batch, b, thr, ctc_nn_ids, names, pure=False)
+            client.submit(run_batch, b, thr, ctc_nn_ids, names, width, pure=False)
             for b in batches(specs, batch_size)
         ]
         for fut in as_completed(futs):
@@ -275,6 +328,8 @@ def run_campaign(
         raise ValueError(
             f"methods must be among {', '.join(methods.METHOD_NAMES)}, got {', '.join(names)}"
         )
+    check_methods(sset, names)
+    width = set_width(sset)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     check_inputs(out_dir, inputs(sset), fresh)
@@ -294,7 +349,7 @@ def run_campaign(
         todo = [s for s in sset.calibration if s.run_id not in have]
         w = RowWriter(cal_path)
         try:
-            cal_rows += _execute(client, todo, None, (), w, "calibration", 1, quiet, names)
+            cal_rows += _execute(client, todo, None, (), w, "calibration", 1, quiet, names, width)
         finally:
             w.close()
         thresholds = methods.momentum_thresholds(cal_rows)
@@ -318,7 +373,7 @@ def run_campaign(
         w = RowWriter(run_path)
         try:
             rows += _execute(
-                client, todo, thresholds, ctc_ids, w, "runs", batch_size, quiet, names
+                client, todo, thresholds, ctc_ids, w, "runs", batch_size, quiet, names, width
             )
         finally:
             w.close()

@@ -5,8 +5,10 @@ Schema (every field is checked; an error names the file and the field, e.g.
 
     name: smoke                    # set name (results/campaign/<name>/)
     description: "..."             # free text
-    robot: puma560_3dof            # the arm (arm_model robot), default the PUMA preset;
-                                   # per-joint lists and joint indices follow its joints
+    robot: puma560_3dof            # the arm (arm_model robot with a shipped scenario file),
+                                   # or a list of arms: the default of every group's robot
+                                   # axis; default the PUMA preset.  Per-joint lists and
+                                   # joint indices follow each run's arm
     seed: 2013                     # root of numpy.random.SeedSequence (sampling, noise)
     duration: 12.0                 # s of simulated time per run (default for groups)
     calibration_runs: 2            # fault-free runs per sensor, held out: momentum thresholds
@@ -20,7 +22,11 @@ Schema (every field is checked; an error names the file and the field, e.g.
       p2p: {family: point_to_point, seed: 3, moves: 4, move_time: 2.0, rest: 0.5}
                                    # or a family of ftc_controller.families (cosine,
                                    # point_to_point, pick_and_place, spline) and its
-                                   # parameters, seed included
+                                   # parameters, seed included: generated from each arm's
+                                   # start within its limits, for an arm of any n
+      own: {from_scenario: true}   # the cosine of each arm's scenario file
+                                   # (headless.scenario_for); a cosine of k numbers only
+                                   # serves arms of k joints
     groups:                        # each a grid (default) or a random sample
       - name: bias                 # a label for the rows
         mode: grid                 # grid: cartesian product of the lists below
@@ -39,6 +45,8 @@ Schema (every field is checked; an error names the file and the field, e.g.
         trajectory: [paper]                    # names from ``trajectories``
         nn_seed: [0]
         duration: [12.0]                       # optional, default the set's
+        robot: [puma560_3dof, ur5]             # optional, default the set's robot(s);
+                                               # a joint beyond an arm's n is refused
       - name: random_accel
         mode: random
         samples: 100               # random: this many runs, each axis drawn independently
@@ -47,7 +55,10 @@ Schema (every field is checked; an error names the file and the field, e.g.
         onset: {uniform: [9.0, 10.5]}
         ...
 
-An axis left out takes its default (:data:`DEFAULTS`).  Every run gets its own random
+An axis left out takes its default (:data:`DEFAULTS`); a group without ``trajectory`` runs
+each arm on the file's first trajectory that fits it.  The ``paper`` class is on joints 2
+and 3 for every arm (n >= 3).  Sensors are scalars (noise std, resolution per count), the
+same on every joint of any arm.  Every run gets its own random
 stream: ``SeedSequence(seed).spawn`` gives one child per group, and each group's child is
 spawned into one per run; a run's noise seed and (random mode) its sampled values come
 from its own child, so a run is the same whatever other groups the file holds.
@@ -90,12 +101,11 @@ DEFAULTS = {
     "trajectory": None,  # the first trajectory of the file
     "nn_seed": [0],
     "duration": None,  # the set's duration
+    "robot": None,  # the set's robot(s); last, so a single robot draws nothing new
 }
 AXES = tuple(DEFAULTS)
 #: The robot of a set that names none: the paper's PUMA 560 preset (3 joints).
 PRESET_ROBOT = "puma560_3dof"
-#: The robots the campaign's runs can be of (its methods and closed loops run the preset).
-RUNNABLE_ROBOTS = (PRESET_ROBOT,)
 TOP_FIELDS = {
     "name",
     "description",
@@ -142,6 +152,8 @@ class RunSpec:
     #: A family of ftc_controller.families as the controller's ``trajectory`` parameter
     #: (a YAML flow mapping); "" = the cosine of ``amplitude`` and ``traj_frequency``.
     trajectory_spec: str = ""
+    #: The arm (arm_model robot): its scenario file is the run's base, n its joint count.
+    robot: str = PRESET_ROBOT
 
     @property
     def faulty(self) -> bool:
@@ -164,7 +176,9 @@ class ScenarioSet:
     runs: list
     calibration: list
     path: str = ""
-    robot: str = PRESET_ROBOT
+    robot: str = PRESET_ROBOT  # the first of ``robots``
+    #: Every arm the set's runs are of (the set's robot(s) first, then the groups').
+    robots: tuple = (PRESET_ROBOT,)
 
 
 def set_path(name_or_path) -> Path:
@@ -202,28 +216,67 @@ def _triple(where, v, lo=None, hi=None, n: int = 3):
     return tuple(_number(f"{where}[{i}]", x, lo, hi) for i, x in enumerate(v))
 
 
-def _robot(label, doc) -> dict:
-    """The set's robot as the checks take it: {"robot", "n", "joint_names", "q0", "limits"}
-    (the joint names, start and limits a reference family is checked against)."""
-    name = doc.get("robot", PRESET_ROBOT)
-    if not isinstance(name, str) or not name:
-        raise SetError(f"{label}: robot: must be a robot name, got {name!r}")
-    if name not in RUNNABLE_ROBOTS:
-        raise SetError(
-            f"{label}: robot: the campaign's runs are of {', '.join(RUNNABLE_ROBOTS)} only, "
-            f"got {name!r}"
-        )
-    from ftc_controller.law import ControllerParams
-    from puma560_model.joints import JOINT_NAMES
+_ROBOTS: dict = {}
 
-    p = ControllerParams()
-    return {
+
+def robot_info(where, name) -> dict:
+    """An arm as the checks take it: {"robot", "n", "joint_names", "q0", "limits"} (the
+    joint names, start and limits a reference family is checked against: the controller's
+    defaults on the preset, its scenario file's controller section on another arm).
+    SetError naming ``where`` for a name with no scenario file."""
+    if not isinstance(name, str) or not name:
+        raise SetError(f"{where}: must be a robot name, got {name!r}")
+    if name in _ROBOTS:
+        return _ROBOTS[name]
+    from ftc_controller.law import ControllerParams, params_from_values
+
+    if name == PRESET_ROBOT:
+        from puma560_model.joints import JOINT_NAMES
+
+        p, names = ControllerParams(), tuple(JOINT_NAMES)
+    else:
+        from ftc_analysis import headless
+
+        try:
+            path = headless.scenario_for(name)
+        except FileNotFoundError as err:
+            raise SetError(f"{where}: {err}") from None
+        p = params_from_values(headless.Scenario.load(path).controller)
+        names = p.joint_names
+    _ROBOTS[name] = info = {
         "robot": name,
-        "n": len(JOINT_NAMES),
-        "joint_names": JOINT_NAMES,
+        "n": len(names),
+        "joint_names": names,
         "q0": p.trajectory.q0,
         "limits": p.limits,
     }
+    return info
+
+
+def _scenario_reference(name) -> dict:
+    """The cosine of the arm's scenario file (its controller's amplitude and frequency)."""
+    from ftc_analysis import headless
+    from ftc_controller.law import params_from_values
+
+    p = params_from_values(headless.Scenario.load(headless.scenario_for(name)).controller)
+    return {"amplitude": tuple(float(a) for a in p.trajectory.amplitude),
+            "traj_frequency": tuple(float(f) for f in p.trajectory.frequency),
+            "trajectory_spec": ""}  # fmt: skip
+
+
+def _robots(where, v) -> list:
+    """The set's robot field: a name or a non-empty list of names."""
+    names = v if isinstance(v, list) else [v]
+    if not names:
+        raise SetError(f"{where}: must be a robot name or a non-empty list of them")
+    out = []
+    for i, r in enumerate(names):
+        w = f"{where}[{i}]" if isinstance(v, list) else where
+        robot_info(w, r)
+        if r in out:
+            raise SetError(f"{w}: lists robot {r!r} twice")
+        out.append(r)
+    return out
 
 
 def _sensor(where, d) -> dict:
@@ -255,8 +308,8 @@ def _sensor(where, d) -> dict:
 
 def _family(where, d, robot) -> dict:
     """A reference family (``ftc_controller.families``), checked by generating it from the
-    set's robot's start (the paper scenario's q0 on the preset) against its limits (the
-    controller's default limits); ``robot`` as :func:`_robot` gives it."""
+    arm's start (the paper scenario's q0 on the preset) against its limits (the
+    controller's default limits); ``robot`` as :func:`robot_info` gives it."""
     import json
 
     from ftc_controller import families
@@ -266,7 +319,8 @@ def _family(where, d, robot) -> dict:
     try:
         got = families.generate(dict(d), robot["q0"], robot["joint_names"], robot["limits"])
     except (Refused, TypeError, ValueError) as err:
-        raise SetError(f"{where}: {err}") from None
+        extra = "" if robot["robot"] == PRESET_ROBOT else f" (robot {robot['robot']})"
+        raise SetError(f"{where}: {err}{extra}") from None
     if isinstance(got, dict):  # the cosine
         return {"amplitude": tuple(got["amplitude"]), "traj_frequency": tuple(got["frequency"]),
                 "trajectory_spec": ""}  # fmt: skip
@@ -274,19 +328,53 @@ def _family(where, d, robot) -> dict:
             "trajectory_spec": json.dumps(d, sort_keys=True)}  # fmt: skip
 
 
-def _trajectory(where, d, robot) -> dict:
+class _Cosine:
+    """A cosine of a fixed joint count k (it serves the arms of k joints)."""
+
+    def __init__(self, values):
+        self.values = values
+        self.n = len(values["amplitude"])
+
+
+def _trajectory(where, d, robots) -> object:
+    """A trajectory entry, checked against the set's arms ``robots`` (:func:`robot_info`
+    dicts): a :class:`_Cosine`, a family mapping or ``"from_scenario"`` (resolved per arm
+    by :func:`_resolve`)."""
     if isinstance(d, dict) and "family" in d:
-        return _family(where, d, robot)
+        for r in robots:
+            _family(where, d, r)
+        return dict(d)
+    if isinstance(d, dict) and "from_scenario" in d:
+        if set(d) != {"from_scenario"} or d["from_scenario"] is not True:
+            raise SetError(f"{where}: from_scenario takes true and no other field, got {d!r}")
+        return "from_scenario"
     if not isinstance(d, dict) or set(d) - {"amplitude", "frequency"}:
         raise SetError(f"{where}: must be a mapping with amplitude and frequency, got {d!r}")
     for k in ("amplitude", "frequency"):
         if k not in d:
             raise SetError(f"{where}.{k}: required")
-    return {
-        "amplitude": _triple(f"{where}.amplitude", d["amplitude"], -5.0, 5.0, robot["n"]),
-        "traj_frequency": _triple(f"{where}.frequency", d["frequency"], 0.0, 10.0, robot["n"]),
-        "trajectory_spec": "",
-    }
+    # sized by the first arm of the set of its length (message: the set's first arm's n)
+    a = d["amplitude"]
+    k = len(a) if isinstance(a, (list, tuple)) else -1
+    n = next((r["n"] for r in robots if r["n"] == k), robots[0]["n"])
+    return _Cosine(
+        {
+            "amplitude": _triple(f"{where}.amplitude", d["amplitude"], -5.0, 5.0, n),
+            "traj_frequency": _triple(f"{where}.frequency", d["frequency"], 0.0, 10.0, n),
+            "trajectory_spec": "",
+        }
+    )
+
+
+def _resolve(where, name, entry, robot) -> dict | None:
+    """The trajectory ``entry`` on the arm ``robot`` (:func:`robot_info`): the spec fields
+    {amplitude, traj_frequency, trajectory_spec}, or None when it cannot serve the arm (a
+    cosine of another joint count)."""
+    if isinstance(entry, _Cosine):
+        return entry.values if entry.n == robot["n"] else None
+    if entry == "from_scenario":
+        return _scenario_reference(robot["robot"])
+    return _family(where, entry, robot)
 
 
 def _check_value(where, axis, v, ctx):
@@ -302,11 +390,21 @@ def _check_value(where, axis, v, ctx):
     if axis == "joints":
         if not isinstance(v, (list, tuple)) or not v:
             raise SetError(f"{where}: must be a non-empty list of joint indices, got {v!r}")
-        n = ctx.get("n", 3)  # the set's robot's joints
+        n = ctx.get("n", 3)  # the most joints of the group's arms
         js = tuple(_number(f"{where}[{i}]", j, 1, n, integer=True) for i, j in enumerate(v))
         if len(set(js)) != len(js):
             raise SetError(f"{where}: lists a joint twice: {list(v)!r}")
+        for r in ctx.get("robots", ()):
+            if max(js) > r["n"]:
+                raise SetError(
+                    f"{where}: joint {max(js)} is beyond robot {r['robot']}'s {r['n']} "
+                    f"joints; put the arms of fewer joints in a group of their own"
+                )
         return tuple(sorted(js))
+    if axis == "robot":
+        return robot_info(where, v)["robot"]
+    if axis == "trajectory" and v is None:  # the default: the first that fits each arm
+        return v
     if axis in ("sensor", "trajectory"):
         table = ctx["sensors" if axis == "sensor" else "trajectories"]
         if v not in table:
@@ -361,7 +459,9 @@ def _noise_seed(ss: np.random.SeedSequence) -> int:
 
 
 def _spec(run_id, group, v, ctx, ss, calibration=False) -> RunSpec:
-    sensor, traj = ctx["sensors"][v["sensor"]], ctx["trajectories"][v["trajectory"]]
+    robot = v["robot"]
+    tname = v["trajectory"] if v["trajectory"] is not None else ctx["first_fit"](robot)
+    sensor, traj = ctx["sensors"][v["sensor"]], ctx["fit"](tname, robot)
     cls = v["fault_class"]
     joints = v["joints"]
     if cls == "paper":
@@ -379,7 +479,8 @@ def _spec(run_id, group, v, ctx, ss, calibration=False) -> RunSpec:
         profile=v["profile"],
         evolution_rate=float(v["evolution_rate"]),
         sensor=v["sensor"],
-        trajectory=v["trajectory"],
+        trajectory=tname,
+        robot=robot,
         nn_seed=int(v["nn_seed"]),
         duration=float(v["duration"]),
         noise_seed=_noise_seed(ss),
@@ -433,15 +534,39 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
     for k in ("sensors", "trajectories"):
         if not isinstance(doc[k], dict) or not doc[k]:
             raise SetError(f"{label}: {k}: must be a non-empty mapping of names")
-    robot = _robot(label, doc)
+    set_robots = _robots(f"{label}: robot", doc.get("robot", PRESET_ROBOT))
+    infos = [robot_info(label, r) for r in set_robots]
     ctx = {
-        "n": robot["n"],
+        "n": max(r["n"] for r in infos),
         "sensors": {n: _sensor(f"{label}: sensors.{n}", d) for n, d in doc["sensors"].items()},
         "trajectories": {
-            n: _trajectory(f"{label}: trajectories.{n}", d, robot)
+            n: _trajectory(f"{label}: trajectories.{n}", d, infos)
             for n, d in doc["trajectories"].items()
         },
     }
+    fits = {}
+
+    def fit(tname, rname):
+        """The trajectory ``tname`` on the arm ``rname`` (None: it cannot serve it)."""
+        if (tname, rname) not in fits:
+            where = f"{label}: trajectories.{tname}"
+            fits[tname, rname] = _resolve(
+                where, tname, ctx["trajectories"][tname], robot_info(where, rname)
+            )
+        return fits[tname, rname]
+
+    def first_fit(rname):
+        for t in ctx["trajectories"]:
+            if fit(t, rname) is not None:
+                return t
+        n = robot_info(label, rname)["n"]
+        raise SetError(
+            f"{label}: trajectories: none serves robot {rname} ({n} joints); add a family "
+            f"or {{from_scenario: true}}"
+        )
+
+    ctx["fit"], ctx["first_fit"] = fit, first_fit
+    all_robots = list(set_robots)
     groups = doc["groups"]
     if not isinstance(groups, list) or not groups:
         raise SetError(f"{label}: groups: must be a non-empty list")
@@ -465,9 +590,31 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
             raise SetError(f"{gw}.mode: must be grid or random, got {mode!r}")
         defaults = dict(DEFAULTS)
         defaults["sensor"] = [next(iter(ctx["sensors"]))]
-        defaults["trajectory"] = [next(iter(ctx["trajectories"]))]
+        defaults["trajectory"] = [None]  # per arm, the file's first that serves it
         defaults["duration"] = [duration]
-        axes = {a: _axis(f"{gw}.{a}", a, g.get(a, defaults[a]), mode, ctx) for a in AXES}
+        defaults["robot"] = list(set_robots)
+        _, g_robots = _axis(f"{gw}.robot", "robot", g.get("robot", defaults["robot"]), mode, ctx)
+        g_infos = [robot_info(f"{gw}.robot", r) for r in dict.fromkeys(g_robots)]
+        gctx = dict(ctx, n=max(r["n"] for r in g_infos), robots=g_infos)
+        axes = {a: _axis(f"{gw}.{a}", a, g.get(a, defaults[a]), mode, gctx) for a in AXES}
+        for r in g_infos:
+            if r["robot"] not in all_robots:
+                all_robots.append(r["robot"])
+            if "paper" in axes["fault_class"][1] and r["n"] < 3:
+                raise SetError(
+                    f"{gw}.fault_class: paper is on joints 2 and 3; robot {r['robot']} has "
+                    f"{r['n']} joints"
+                )
+            for t in axes["trajectory"][1]:
+                if t is None:
+                    first_fit(r["robot"])
+                elif fit(t, r["robot"]) is None:
+                    k = ctx["trajectories"][t].n
+                    raise SetError(
+                        f"{gw}.trajectory: {t!r} is a cosine of {k} joints, robot "
+                        f"{r['robot']} has {r['n']}; give a family or {{from_scenario: "
+                        f"true}} for it, or put the arm in a group of its own"
+                    )
         if mode == "grid":
             if "samples" in g:
                 raise SetError(f"{gw}.samples: only for mode: random (a grid has repeat)")
@@ -494,17 +641,27 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise SetError(f"{label}: groups: two groups share a name")
-    # Held-out fault-free runs per sensor (the momentum thresholds are taken from these).
-    cal, cal_seeds = [], g_seeds[-1].spawn(max(1, ncal * len(ctx["sensors"])))
-    trajs = list(ctx["trajectories"])
-    for si, sname in enumerate(ctx["sensors"]):
-        for c in range(ncal):
-            ss = cal_seeds[si * ncal + c]
-            v = copy.deepcopy({a: defaults[a][0] for a in AXES})
-            tr = trajs[c % len(trajs)]
-            v.update(fault_class="none", sensor=sname, trajectory=tr, nn_seed=1000 + c)
-            cal.append(_spec(f"calibration-{sname}-{c:03d}", "calibration", v, ctx, ss, True))
+    # Held-out fault-free runs per arm and sensor (the momentum thresholds are taken from
+    # these); the preset's first, as a set of that arm alone has them.
+    nsens = len(ctx["sensors"])
+    cal = []
+    cal_seeds = g_seeds[-1].spawn(max(1, ncal * nsens * len(all_robots)))
+    for ri, rname in enumerate(all_robots):
+        trajs = [t for t in ctx["trajectories"] if fit(t, rname) is not None]
+        tag = "" if rname == PRESET_ROBOT else f"{rname}-"
+        for si, sname in enumerate(ctx["sensors"]):
+            for c in range(ncal):
+                ss = cal_seeds[(ri * nsens + si) * ncal + c]
+                v = copy.deepcopy({a: defaults[a][0] for a in AXES})
+                tr = trajs[c % len(trajs)]
+                v.update(
+                    fault_class="none", sensor=sname, trajectory=tr, nn_seed=1000 + c,
+                    robot=rname,
+                )  # fmt: skip
+                rid = f"calibration-{tag}{sname}-{c:03d}"
+                cal.append(_spec(rid, "calibration", v, ctx, ss, True))
     return ScenarioSet(
         name, str(doc.get("description", "")), seed, duration, ncal, every,
-        ctx["sensors"], ctx["trajectories"], runs, cal, path, robot["robot"],
+        ctx["sensors"], {t: fit(t, all_robots[0]) for t in ctx["trajectories"]}, runs, cal,
+        path, all_robots[0], tuple(all_robots),
     )  # fmt: skip
