@@ -11,7 +11,7 @@ Schema (every field is checked; an error names the file and the field, e.g.
                                    # joint indices follow each run's arm
     seed: 2013                     # root of numpy.random.SeedSequence (sampling, noise)
     duration: 12.0                 # s of simulated time per run (default for groups)
-    calibration_runs: 2            # fault-free runs per sensor, held out: momentum thresholds
+    calibration_runs: 2            # held-out fault-free runs per arm and sensor (momentum)
     ctc_nn_every: 0                # also run ctc_nn on every n-th faulty run (0 = never)
     sensors:                       # named sensor models
       ideal: {class: noise_free}
