@@ -174,7 +174,9 @@ def test_campaign_set_checks_follow_the_number_of_joints():
     with pytest.raises(sets.SetError, match="trajectories.paper.amplitude: .*list of 7 numbers"):
         sets.parse(doc, "x.yaml")
     assert sets.parse({**doc, "robot": "puma560_3dof"}, "x.yaml").robot == "puma560_3dof"
-    with pytest.raises(sets.SetError, match="x.yaml: robot: no scenario file for robot 'kuka'"):
+    with pytest.raises(
+        sets.SetError, match="x.yaml: robot: robot 'kuka' has no shipped scenario file"
+    ):
         sets.parse({**doc, "robot": "kuka"}, "x.yaml")
 
 

@@ -85,7 +85,9 @@ def test_a_cosine_of_another_joint_count_is_refused_for_an_arm():
     with pytest.raises(sets.SetError, match="none serves robot ur5"):
         sets.parse(group_robot)
     group_robot["groups"][0]["robot"] = ["puma560_3dof", "kuka"]
-    with pytest.raises(sets.SetError, match=r"groups\[0\].robot\[1\]: no scenario file"):
+    with pytest.raises(
+        sets.SetError, match=r"groups\[0\].robot\[1\]: robot 'kuka' has no shipped scenario"
+    ):
         sets.parse(group_robot)
 
 

@@ -239,8 +239,10 @@ def robot_info(where, name) -> dict:
 
         try:
             path = headless.scenario_for(name)
-        except FileNotFoundError as err:
-            raise SetError(f"{where}: {err}") from None
+        except (FileNotFoundError, ValueError) as err:
+            raise SetError(
+                f"{where}: robot {name!r} has no shipped scenario file: {err}"
+            ) from None
         p = params_from_values(headless.Scenario.load(path).controller)
         names = p.joint_names
     _ROBOTS[name] = info = {
