@@ -1,6 +1,6 @@
 """``python -m ftc_campaign run SET [--scheduler ADDR] [--workers N] [--out DIR] [--fresh]``.
 
-SET is a set shipped in sets/ (paper, smoke, standard) or a path to a YAML file of the
+SET is a set shipped in sets/ (paper, smoke, standard, arms, ...) or a path to a YAML file of the
 schema in :mod:`ftc_campaign.sets`.  Results go to ``results/campaign/<set>/``:
 ``runs.csv`` (one row per run), ``calibration.csv``, ``summary.json``, ``report.md`` and
 ``figures/``.  A rerun with the same output directory resumes, if the rows there were made
