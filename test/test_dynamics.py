@@ -87,3 +87,51 @@ def test_closed_form_needs_three_joints():
     panda = load_robot("panda")
     with pytest.raises(ValueError, match="closed_form akb needs 3 joints"):
         dy.of(panda.__class__(**{**panda.__dict__, "closed_form": "akb"}))
+
+
+def _plain(model):
+    """The same model as a plain Dynamics: compiled code then branches at run time."""
+    return dy.Dynamics(*model)
+
+
+@pytest.mark.parametrize("name", ["puma560_3dof", "panda"])
+def test_model_classes_give_the_run_time_branch_floats(name):
+    """of() gives a ClosedFormDynamics or ChainDynamics (compiled with one branch only, by
+    the model's type); every function gives, on it, the floats of a plain Dynamics."""
+    m = dy.load(name)
+    want = dy.ClosedFormDynamics if m.closed_form == dy.AKB else dy.ChainDynamics
+    assert type(m) is want and isinstance(m, dy.Dynamics)
+    p = _plain(m)
+    n = m.chain.mass.shape[0]
+    for q, qd, tau in _states(n, 50, seed=4):
+        for fn, args in (
+            (dy.mass_matrix_into, (np.empty((n, n)), q)),
+            (dy.bias_into, (np.empty(n), q, qd)),
+            (dy.gravity_into, (np.empty(n), q)),
+            (dy.nominal_acceleration_into, (np.empty(n), q, qd, tau)),
+        ):
+            out, rest = args[0], args[1:]
+            a = fn(out.copy(), m, *rest)
+            b = fn(out.copy(), p, *rest)
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", ["puma560_3dof", "panda", "ur5"])
+def test_acceleration_is_the_solve_of_the_torque_minus_bias_and_extra(name):
+    """acceleration_into = solve_into(M, tau - h - extra), bit for bit (the closed form's
+    3 x 3 solve on the preset, the Cholesky otherwise), on the model and on a plain
+    Dynamics of it."""
+    m = dy.load(name)
+    n = m.chain.mass.shape[0]
+    rng = np.random.default_rng(5)
+    for q, qd, tau in _states(n, 100, seed=5):
+        extra = rng.uniform(-5, 5, n)
+        mm, h = dy.mass_and_bias_into(np.empty((n, n)), np.empty(n), m, q, qd)
+        want = dy.solve_into(np.empty(n), mm, tau - h - extra, np.empty((n, n)))
+        for model in (m, _plain(m)):
+            got = dy.acceleration_into(
+                np.empty(n), model, q, qd, tau, extra, np.empty((n, n)), np.empty(n),
+                np.empty((n, n)),
+            )  # fmt: skip
+            np.testing.assert_array_equal(got, want)
+        np.testing.assert_allclose(mm @ want, tau - h - extra, rtol=1e-9, atol=1e-9)

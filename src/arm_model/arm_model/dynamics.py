@@ -10,7 +10,12 @@ its uncertainty of the paper's eq. 27 form, and ``closed_form``:
   ones the project computed before it took any arm, bit for bit.
 
 Every function works on numpy arrays of length n (and n x n), writes into its first
-argument and returns it.  :func:`solve_into` is the Cholesky solve of
+argument and returns it.  :func:`of` gives a :class:`ClosedFormDynamics` or a
+:class:`ChainDynamics`: numba compiles each function apart for each, with the one branch of
+``closed_form`` it takes (:func:`is_closed_form`), and the small functions here inline into
+their callers, so that a core's per-tick compiled code pays neither a branch nor numba's
+reference counting of the model's arrays (in a plant tick's 40 RK4 stages, that counting
+cost more than the closed form).  :func:`solve_into` is the Cholesky solve of
 ``kernels._cholesky_solve``; on a 3 x 3 matrix its operations are those of the AKB module's
 ``_solve_sym3`` in the same order, so the generic code path gives the preset's floats
 (``test/test_dynamics.py`` checks both against each other and against the closed form).
@@ -25,6 +30,7 @@ from math import sin
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from arm_model import kernels as kn
 from puma560_model import akb_model as akb
@@ -38,7 +44,44 @@ GENERIC, AKB = 0, 1
 Dynamics = namedtuple("Dynamics", ("closed_form", "chain", "unc"))
 
 
-@njit(cache=True)
+class ClosedFormDynamics(Dynamics):
+    """A :class:`Dynamics` with ``closed_form`` AKB, as :func:`of` gives it: numba types it
+    apart, so that the compiled code for it has the closed form's branch only (see
+    :func:`is_closed_form`)."""
+
+    __slots__ = ()
+
+
+class ChainDynamics(Dynamics):
+    """A :class:`Dynamics` with ``closed_form`` GENERIC, as :func:`of` gives it (the
+    compiled code for it has the chain's branch only)."""
+
+    __slots__ = ()
+
+
+def is_closed_form(model) -> bool:
+    """Whether ``model`` takes the AKB closed form (``model.closed_form == AKB``).
+
+    In compiled code a constant of the model's type for :class:`ClosedFormDynamics` and
+    :class:`ChainDynamics`, so that the branch not taken is not compiled in: a compiled
+    function whose body calls the chain's kernels cannot drop the reference counting of
+    its array arguments (numba counts every array of the model at each call, some 40
+    atomic operations, more than the closed form itself costs).  A plain Dynamics: the
+    value, at run time."""
+    return model.closed_form == AKB
+
+
+@overload(is_closed_form)
+def _is_closed_form(model):
+    cls = getattr(model, "instance_class", None)
+    if cls is ClosedFormDynamics:
+        return lambda model: True
+    if cls is ChainDynamics:
+        return lambda model: False
+    return lambda model: model.closed_form == AKB
+
+
+@njit(cache=True, inline="always")
 def _akb_fill(m, out):
     """The AKB upper-triangle tuple as a symmetric 3 x 3 array."""
     m11, m12, m13, m22, m23, m33 = m
@@ -48,43 +91,106 @@ def _akb_fill(m, out):
     return out
 
 
-@njit(cache=True)
+# Each function below is a small dispatch on ``closed_form`` (so that LLVM inlines it into
+# its caller) to a body that takes only what it needs: the closed form's on q, qd (no model),
+# the generic one's on the chain.  A namedtuple argument is passed as its every array's
+# fields, and a call that is not inlined copies them all.
+
+
+@njit(cache=True, inline="always")
+def _akb_mass_matrix_into(out, q):
+    return _akb_fill(akb.inertia_terms((q[0], q[1], q[2])), out)
+
+
+@njit(cache=True, inline="always")
 def mass_matrix_into(out, model, q):
     """M(q) (kg m^2), armature on the diagonal, into ``out`` (n x n)."""
-    if model.closed_form == AKB:
-        return _akb_fill(akb.inertia_terms((q[0], q[1], q[2])), out)
+    if is_closed_form(model):
+        return _akb_mass_matrix_into(out, q)
     return kn.crba_into(out, model.chain, q)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def _akb_bias_into(out, q, qd):
+    out[0], out[1], out[2] = akb.bias_torque((q[0], q[1], q[2]), (qd[0], qd[1], qd[2]))
+    return out
+
+
+@njit(cache=True, inline="always")
 def bias_into(out, model, q, qd):
     """h(q, qd) = C(q, qd) qd + g(q) (N m) into ``out`` (n)."""
-    if model.closed_form == AKB:
-        out[0], out[1], out[2] = akb.bias_torque((q[0], q[1], q[2]), (qd[0], qd[1], qd[2]))
-        return out
+    if is_closed_form(model):
+        return _akb_bias_into(out, q, qd)
     return kn.nonlinear_effects_into(out, model.chain, q, qd)
 
 
-@njit(cache=True)
-def mass_and_bias_into(m, h, model, q, qd):
-    """M(q) into ``m`` and h(q, qd) into ``h`` (one trigonometry for the closed form)."""
-    if model.closed_form == AKB:
-        mt, ht = akb.mass_and_bias((q[0], q[1], q[2]), (qd[0], qd[1], qd[2]))
-        _akb_fill(mt, m)
-        h[0], h[1], h[2] = ht
-        return m, h
-    kn.crba_into(m, model.chain, q)
-    kn.nonlinear_effects_into(h, model.chain, q, qd)
+@njit(cache=True, inline="always")
+def _akb_mass_and_bias_into(m, h, q, qd):
+    mt, ht = akb.mass_and_bias((q[0], q[1], q[2]), (qd[0], qd[1], qd[2]))
+    _akb_fill(mt, m)
+    h[0], h[1], h[2] = ht
     return m, h
 
 
 @njit(cache=True)
+def _generic_mass_and_bias_into(m, h, chain, q, qd):
+    kn.crba_into(m, chain, q)
+    kn.nonlinear_effects_into(h, chain, q, qd)
+    return m, h
+
+
+@njit(cache=True, inline="always")
+def mass_and_bias_into(m, h, model, q, qd):
+    """M(q) into ``m`` and h(q, qd) into ``h`` (one trigonometry for the closed form)."""
+    if is_closed_form(model):
+        return _akb_mass_and_bias_into(m, h, q, qd)
+    return _generic_mass_and_bias_into(m, h, model.chain, q, qd)
+
+
+@njit(cache=True, inline="always")
+def _akb_acceleration(q, qd, tau, extra):
+    mt, ht = akb.mass_and_bias(q, qd)
+    b = (tau[0] - ht[0] - extra[0], tau[1] - ht[1] - extra[1], tau[2] - ht[2] - extra[2])
+    return akb._solve_sym3(mt, b)
+
+
+@njit(cache=True)
+def _generic_acceleration_into(out, chain, q, qd, tau, extra, m, h, work):
+    kn.crba_into(m, chain, q)
+    kn.nonlinear_effects_into(h, chain, q, qd)
+    for i in range(q.shape[0]):
+        h[i] = tau[i] - h[i] - extra[i]
+    return solve_into(out, m, h, work)
+
+
+@njit(cache=True, inline="always")
+def acceleration_into(out, model, q, qd, tau, extra, m, h, work):
+    """M(q)^-1 (tau - h(q, qd) - extra) (rad/s^2; ``extra``: a torque beside h, N m) into
+    ``out``: what a forward-dynamics step needs, M, h and the solve in one call (on the
+    closed form's values, with its own 3 x 3 solve, which :func:`solve_into` equals bit for
+    bit).  ``m`` (n x n), ``h`` (n) and ``work`` (n x n) are scratch of the generic path
+    (the closed form leaves them as they are)."""
+    if is_closed_form(model):
+        out[0], out[1], out[2] = _akb_acceleration(
+            (q[0], q[1], q[2]), (qd[0], qd[1], qd[2]), (tau[0], tau[1], tau[2]),
+            (extra[0], extra[1], extra[2]),
+        )  # fmt: skip
+        return out
+    return _generic_acceleration_into(out, model.chain, q, qd, tau, extra, m, h, work)
+
+
+@njit(cache=True, inline="always")
+def _akb_gravity_into(out, q):
+    z = (0.0, 0.0, 0.0)
+    out[0], out[1], out[2] = akb.bias_torque((q[0], q[1], q[2]), z)
+    return out
+
+
+@njit(cache=True, inline="always")
 def gravity_into(out, model, q):
     """g(q) (N m): the torque that holds the arm still at q, into ``out``."""
-    if model.closed_form == AKB:
-        z = (0.0, 0.0, 0.0)
-        out[0], out[1], out[2] = akb.bias_torque((q[0], q[1], q[2]), z)
-        return out
+    if is_closed_form(model):
+        return _akb_gravity_into(out, q)
     return kn.gravity_into(out, model.chain, q)
 
 
@@ -92,11 +198,7 @@ def gravity_into(out, model, q):
 def solve_into(x, m, b, work):
     """x = M^-1 b for a symmetric positive definite M (Cholesky); ``m`` is kept, ``work``
     (n x n) receives its factor.  Returns ``x``."""
-    n = b.shape[0]
-    for i in range(n):
-        for j in range(n):
-            work[i, j] = m[i, j]
-    return kn._cholesky_solve(work, b, x)
+    return kn._cholesky_solve_from(m, work, b, x)
 
 
 @njit(cache=True)
@@ -130,7 +232,7 @@ def nominal_acceleration_into(out, model, q, qd, tau):
     return kn._cholesky_solve(m, h, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def uncertainty_torque_into(out, model, q, qd, scale):
     """Delta'(q, qd) times ``scale`` (N m; paper eq. 27 for the PUMA preset) into ``out``:
     ``scale (viscous_i qd_i + amplitude_i sin(frequency_i q_i))``."""
@@ -146,7 +248,8 @@ def of(robot) -> Dynamics:
     closed = AKB if robot.closed_form == "akb" else GENERIC
     if closed == AKB and robot.n != 3:
         raise ValueError(f"{robot.name}: closed_form akb needs 3 joints, the URDF has {robot.n}")
-    return Dynamics(np.int64(closed), robot.model, robot.uncertainty)
+    cls = ClosedFormDynamics if closed == AKB else ChainDynamics
+    return cls(np.int64(closed), robot.model, robot.uncertainty)
 
 
 _CACHE: dict = {}
@@ -170,6 +273,7 @@ def warm_up(model: Dynamics) -> None:
     mass_matrix_into(np.empty((n, n)), model, z)
     bias_into(np.empty(n), model, z, z)
     mass_and_bias_into(np.empty((n, n)), np.empty(n), model, z, z)
+    acceleration_into(np.empty(n), model, z, z, z, z, np.empty((n, n)), np.empty(n), m.copy())
     gravity_into(np.empty(n), model, z)
     solve_into(np.empty(n), m, z, np.empty((n, n)))
     mass_times_into(np.empty(n), m, z)

@@ -369,17 +369,18 @@ def crba(model, q):
 
 
 @njit(cache=True)
-def _cholesky_solve(m, b, x):
-    """x = m^-1 b for a symmetric positive definite m; m is overwritten by its factor."""
+def _cholesky_solve_from(a, m, b, x):
+    """x = a^-1 b for a symmetric positive definite a; ``m`` receives the factor (``m`` may
+    be ``a``: then a is overwritten by its factor)."""
     n = b.shape[0]
     for j in range(n):
-        s = m[j, j]
+        s = a[j, j]
         for k in range(j):
             s -= m[j, k] * m[j, k]
         d = sqrt(s)
         m[j, j] = d
         for i in range(j + 1, n):
-            s = m[i, j]
+            s = a[i, j]
             for k in range(j):
                 s -= m[i, k] * m[j, k]
             m[i, j] = s / d
@@ -394,6 +395,12 @@ def _cholesky_solve(m, b, x):
             s -= m[k, i] * x[k]
         x[i] = s / m[i, i]
     return x
+
+
+@njit(cache=True)
+def _cholesky_solve(m, b, x):
+    """x = m^-1 b for a symmetric positive definite m; m is overwritten by its factor."""
+    return _cholesky_solve_from(m, m, b, x)
 
 
 @njit(cache=True)

@@ -19,6 +19,9 @@ section 2).  Compiled and interpreted code give the same floats bit for bit
 (``test/test_jit.py``; ``NUMBA_DISABLE_JIT=1`` runs this source as plain
 Python).  Tuples and numpy arrays are accepted as inputs (indexed element by
 element); the tuple interface returns tuples, the array interface arrays.
+The tuple functions are inlined into their callers by numba (``inline="always"``): a call
+that is not inlined keeps a status check whose error path stops numba from dropping the
+reference counting of the caller's array arguments (``arm_model.dynamics``).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ IM1, IM2, IM3 = 1.14, 4.71, 0.827
 G1, G2, G3, G4, G5 = -37.2, -8.44, 1.02, 0.249, -0.0282
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _trig(q):
     q2, q3 = q[1], q[2]
     s2, c2 = sin(q2), cos(q2)
@@ -51,7 +54,7 @@ def _trig(q):
     return s2, c2, s3, c3, s23, c23, s223, c223
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _inertia(t):
     s2, c2, s3, c3, s23, c23, _, _ = t
     m11 = (
@@ -73,7 +76,7 @@ def _inertia(t):
     return m11, m12, m13, m22, m23, m33
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bc_terms(t):
     """The independent entries (b112, b113, b123, b223, c12) of B(q) and C(q)."""
     s2, c2, s3, c3, s23, c23, s223, c223 = t
@@ -113,7 +116,7 @@ def _bc_terms(t):
     return b112, b113, b123, b223, c12
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _velocity_torque(t, qd):
     """B(q)[qd1 qd2, qd1 qd3, qd2 qd3] + C(q)[qd1^2, qd2^2, qd3^2]."""
     b112, b113, b123, b223, c12 = _bc_terms(t)
@@ -126,14 +129,14 @@ def _velocity_torque(t, qd):
     return v1, v2, v3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gravity(t):
     s2, c2, _, _, s23, c23, _, _ = t
     g3 = G2 * s23 + G4 * c23 + G5 * s23
     return 0.0, G1 * c2 + G3 * s2 + g3, g3
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve_sym3(m, b):
     """Solve M x = b for a symmetric positive definite 3x3 M (Cholesky)."""
     m11, m12, m13, m22, m23, m33 = m
@@ -155,13 +158,13 @@ def _solve_sym3(m, b):
 # --- scalar-tuple interface used on the hot paths (tuples or numpy arrays in) -------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def inertia_terms(q):
     """Upper triangle (m11, m12, m13, m22, m23, m33) of M(q) in kg*m^2."""
     return _inertia(_trig(q))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bias_torque(q, qd):
     """H(q, qd) = V_m(q, qd) qd + G(q) in N*m, as a 3-tuple."""
     t = _trig(q)
@@ -170,7 +173,7 @@ def bias_torque(q, qd):
     return v[0] + g[0], v[1] + g[1], v[2] + g[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mass_and_bias(q, qd):
     """(M upper-triangle tuple, H tuple) sharing one evaluation of the trigonometry."""
     t = _trig(q)

@@ -35,7 +35,7 @@ from numba import njit
 
 from arm_model import dynamics as dyn
 from arm_model.dynamics import (
-    mass_and_bias_into,
+    acceleration_into,
     mass_matrix_into,
     solve_into,
     uncertainty_torque_into,
@@ -93,18 +93,14 @@ def uncertainty_acceleration(q, qd, scale: float = 1.0, model=None) -> np.ndarra
     return uncertainty_acceleration_into(np.empty(n), model, q, qd, float(scale), *plant_work(n))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork):
     """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)
     into ``out`` (not a row of ``work`` other than the RK4 stages')."""
-    m, h, d, b = mwork[0], work[_H], work[_D], work[_RHS]
-    mass_and_bias_into(m, h, model, q, qd)
+    d = work[_D]
     uncertainty_torque_into(d, model, q, qd, scale)
-    n = q.shape[0]
-    for i in range(n):
-        b[i] = tau[i] - h[i] - d[i]
-    solve_into(out, m, b, mwork[1])
-    for i in range(n):
+    acceleration_into(out, model, q, qd, tau, d, mwork[0], work[_H], mwork[1])
+    for i in range(q.shape[0]):
         out[i] = out[i] + fault[i]
     return out
 
