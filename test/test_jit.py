@@ -120,3 +120,23 @@ def test_numba_cache_is_stale_without_refresh_and_fresh_with_it(tmp_path):
         _edit_dep(tmp_path, 2)
         # numba alone keeps the cached caller's old callee (101); refresh() compiles anew
         assert _call_g(tmp_path) == edited
+
+
+def test_entry_is_the_compiled_code_for_the_arguments_types():
+    """puma560_model.jit.entry: the machine code the dispatcher runs for these argument
+    types (the closed form's model and a chain model: two entries), same floats."""
+    from arm_model import dynamics as dyn
+    from puma560_model.jit import entry
+
+    rng = np.random.default_rng(3)
+    for robot in ("puma560_3dof", "panda"):
+        model = dyn.load(robot)
+        n = model.chain.mass.shape[0]
+        q, qd = rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)
+        m, h = np.empty((n, n)), np.empty(n)
+        fast = entry(dyn.mass_and_bias_into, m, h, model, q, qd)
+        assert fast is not dyn.mass_and_bias_into
+        fast(m, h, model, q, qd)
+        want_m, want_h = dyn.mass_and_bias_into(np.empty((n, n)), np.empty(n), model, q, qd)
+        np.testing.assert_array_equal(m, want_m)
+        np.testing.assert_array_equal(h, want_h)

@@ -31,6 +31,7 @@ from fault_injector.faults import (
 from fault_injector.profiles import ONSET_TOLERANCE, PROFILES, has_started
 from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import JOINTS, NODE_ONLY, ROBOT, Param, build, joint_default
+from puma560_model.jit import entry
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 IDLE, ARMED, ACTIVE, CLEARED = "idle", "armed", "active", "cleared"
@@ -103,6 +104,12 @@ class FaultInjector:
         self.spec, self.onset, self.cleared_at = spec, onset, None
         self._kernel_args = spec.kernel_args()
         self._torque_shape = spec.shape in TORQUE_SHAPES
+        # The compiled entry of this shape's evaluation for its arguments' types: a per-tick
+        # call without numba's typing of every argument (puma560_model.jit.entry).
+        if self._torque_shape:
+            self._eval = entry(fault_acceleration, *self._torque_args(0.0))
+        else:
+            self._eval = entry(shape_acceleration, *self._shape_args(0.0))
         self.state = ACTIVE if has_started(now, onset) else ARMED
         return ("replaced the previous fault; " if replaced else "") + self.summary()
 
@@ -131,24 +138,24 @@ class FaultInjector:
         if self.state != ACTIVE:
             return self.zero
         if not self._torque_shape:
-            shape_acceleration(self._out, *self._kernel_args, float(t), self.onset)
+            self._eval(*self._shape_args(float(t)))
             return tuple(self._out.tolist())
         self._q[:] = q
         self._tau[:] = tau
-        fault_acceleration(
-            self._out,
-            self.model,
-            *self._kernel_args,
-            float(t),
-            self.onset,
-            self._q,
-            self._tau,
-            self.torque_limits,
-            self._mass,
-            self._factor,
-            self._rhs,
-        )
+        self._eval(*self._torque_args(float(t)))
         return tuple(self._out.tolist())
+
+    def _shape_args(self, t: float) -> tuple:
+        """The arguments of :func:`shape_acceleration` at ``t`` (s)."""
+        return (self._out, *self._kernel_args, t, float(self.onset))
+
+    def _torque_args(self, t: float) -> tuple:
+        """The arguments of :func:`fault_acceleration` at ``t`` (s), with the injector's q
+        and tau arrays."""
+        return (
+            self._out, self.model, *self._kernel_args, t, float(self.onset), self._q,
+            self._tau, self.torque_limits, self._mass, self._factor, self._rhs,
+        )  # fmt: skip
 
     def summary(self) -> str:
         if self.spec is None:

@@ -48,7 +48,7 @@ from ftc_controller.trajectory import (
     Trajectory,
     TrajectoryParams,
 )
-from puma560_model.jit import refresh
+from puma560_model.jit import entry, refresh
 from puma560_model.limits import PUMA560_TORQUE_LIMITS
 
 MODES = ("ctc", "ctc_nn", "ftc")
@@ -455,10 +455,22 @@ class FTCController:
         self._m, self._h, self._v = np.empty((n, n)), np.empty(n), np.empty(n)
         self._ref = np.empty((3, n))
         self._y, self._x2, self._dh, self._fh = (np.empty(n) for _ in range(4))
+        # computed_torque's compiled entry for these arguments' types: a per-tick call
+        # without numba's typing of the model's arrays (puma560_model.jit.entry).
+        self._law = entry(computed_torque, *self._law_args())
         self.reference = self.trajectory.sample(0.0)
         self.raw_torque = (0.0,) * n
         self.saturated = (False,) * n
         self.saturation_counts = [0] * n
+
+    def _law_args(self) -> tuple:
+        """The arguments of :func:`computed_torque` (the controller's own arrays; the
+        measurement and the estimates copied into ``_y``, ``_x2``, ``_dh``, ``_fh``)."""
+        return (
+            self._tau, self._raw, self._sat, self._m, self._h, self._v, self.model,
+            bool(self._use_nn), bool(self._use_fault), self._kp, self._kv, self._limits,
+            self._ref, self._y, self._x2, self._dh, self._fh,
+        )  # fmt: skip
 
     def reference_at(self, t: float):
         """(q_d, qd_d, qdd_d) at t (s), including a resume blend if one is running."""
@@ -482,25 +494,11 @@ class FTCController:
         self.reference = ref
         for k in range(3):
             self._ref[k] = ref[k]
-        computed_torque(
-            self._tau,
-            self._raw,
-            self._sat,
-            self._m,
-            self._h,
-            self._v,
-            self.model,
-            self._use_nn,
-            self._use_fault,
-            self._kp,
-            self._kv,
-            self._limits,
-            self._ref,
-            _into(self._y, y, "the measurement"),
-            _into(self._x2, x2, "x2_hat"),
-            _into(self._dh, dh, "delta_hat"),
-            _into(self._fh, fh, "fault_hat"),
-        )
+        _into(self._y, y, "the measurement")
+        _into(self._x2, x2, "x2_hat")
+        _into(self._dh, dh, "delta_hat")
+        _into(self._fh, fh, "fault_hat")
+        self._law(*self._law_args())
         self.raw_torque = tuple(self._raw.tolist())
         self.saturated = tuple(self._sat.tolist())
         for i in range(self.n):

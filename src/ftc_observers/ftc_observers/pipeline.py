@@ -51,7 +51,7 @@ from ftc_observers.nn_observer import (
 )
 from ftc_observers.state import PER_JOINT, Layout, at, floats, model_work
 from ftc_observers.super_twisting import SCHEMES, SuperTwistingObserver
-from puma560_model.jit import refresh
+from puma560_model.jit import entry, refresh
 from puma560_model.sensors import SENSOR_PRESET_NAMES, measurement_error_std, resolve_sensor
 
 #: Diagnosis methods: ``robust`` (extended-state observer tuned to the sensor noise,
@@ -852,6 +852,11 @@ class ObserverPipeline:
             self.load_weights(p.weights_file)
         elif pretrained is not None:
             self.load_weights(pretrained)
+        # observer_step's compiled entry for its arguments' types (the arrays above keep
+        # their types): a per-tick call without numba's typing of the model's and the
+        # state's arrays (puma560_model.jit.entry).
+        z = np.zeros(n)
+        self._step = entry(observer_step, *self.kernel_args(), z, z, 0.0, False, z, self.out)
         self.reset(zero)
 
     # --- weights ----------------------------------------------------------------------
@@ -929,7 +934,7 @@ class ObserverPipeline:
         if self.robust:
             self.eso.set_step(step_length(dt, self.tick))
         v = np.zeros(n) if nn_velocity is None else floats(nn_velocity, n, "nn_velocity")
-        observer_step(*self.kernel_args(), y, u, t, nn_velocity is not None, v, self.out)
+        self._step(*self.kernel_args(), y, u, t, nn_velocity is not None, v, self.out)
         return estimate_from(self.out, n)
 
 

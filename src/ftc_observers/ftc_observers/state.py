@@ -72,9 +72,9 @@ def values(a, off, n: int, cast=float) -> tuple:
 
 
 def floats(v, n: int, name: str = "value") -> np.ndarray:
-    """Any sequence of n numbers as a float array (the compiled ticks take arrays);
-    ValueError naming ``name`` for another length."""
-    a = np.asarray(v, dtype=float)
+    """Any sequence of n numbers as a contiguous float array (the compiled ticks take
+    arrays of that type); ValueError naming ``name`` for another length."""
+    a = np.ascontiguousarray(v, dtype=float)
     if a.shape != (n,):
         raise ValueError(f"{name} must have {n} values (one per joint), got shape {a.shape}")
     return a

@@ -62,3 +62,22 @@ def refresh(namespace: dict) -> list[str]:
             cache.flush()
             dropped.append(key)
     return dropped
+
+
+def entry(dispatcher, *args):
+    """The compiled entry of ``dispatcher`` (an ``njit`` function) for the numba types of
+    ``args``, compiled or loaded from numba's cache now: a callable that runs the machine
+    code on arguments of those types without the dispatcher's typing of every argument at
+    each call (from Python, numba types each argument anew: about 0.1 µs per array, some
+    8 µs for an ``arm_model.dynamics`` model, a namedtuple of 15 arrays).
+
+    The entry does not check its arguments: a per-tick caller passes at every call
+    arguments of the types of ``args`` (its own work arrays, the same model; floats where
+    ``args`` has floats, bools where bools).  With ``NUMBA_DISABLE_JIT=1`` it is the Python
+    function itself."""
+    if not hasattr(dispatcher, "compile"):
+        return dispatcher
+    from numba import typeof
+    from numba.core.typing.typeof import Purpose
+
+    return dispatcher.compile(tuple(typeof(a, Purpose.argument) for a in args))

@@ -42,7 +42,7 @@ from arm_model.dynamics import (
 )
 from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import JOINTS, NODE_ONLY, ROBOT, Param, build, period
-from puma560_model.jit import refresh
+from puma560_model.jit import entry, refresh
 from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate_into
 from puma560_model.sensors import SENSOR_PRESET_NAMES, resolve_sensor
 
@@ -367,9 +367,9 @@ class PumaPlant:
         p = self.params
         self.model = p.model()
         n = self.n = joints_of(self.model)
-        self._h = p.internal_step
-        self._n = p.substeps
-        self._scale = p.uncertainty_scale
+        self._h = float(p.internal_step)
+        self._n = int(p.substeps)
+        self._scale = float(p.uncertainty_scale)
         self._limits = np.array(p.torque_limits, dtype=float)
         self._q = np.array(p.q0, dtype=float)
         self._qd = np.array(p.qd0, dtype=float)
@@ -381,6 +381,9 @@ class PumaPlant:
         self._no_noise = np.zeros(n)
         self.k = 0  # graph ticks taken
         self.diverged = False
+        # plant_tick's compiled entry for these arguments' types: a per-tick call without
+        # numba's typing of the model's arrays (puma560_model.jit.entry).
+        self._tick = entry(plant_tick, *self._tick_args(self._tau, self._fault))
         self._rng = np.random.default_rng(p.noise_seed)
         res, sd = p.sensor()
         self.resolution, self.noise_std = tuple(float(r) for r in res), float(sd)
@@ -464,22 +467,15 @@ class PumaPlant:
             return
         # A diverged step keeps the last finite state rather than integrate garbage; the
         # node reports it.
-        self.diverged = plant_tick(
-            self.model,
-            self._q,
-            self._qd,
-            tau,
-            fault,
-            self._h,
-            self._n,
-            self._scale,
-            self._limits,
-            float(self.params.max_speed),
-            self._applied,
-            self._sat,
-            *self._work,
-        )
+        self.diverged = bool(self._tick(*self._tick_args(tau, fault)))
         self.k += 1
+
+    def _tick_args(self, tau, fault) -> tuple:
+        """The arguments of :func:`plant_tick` for one tick (the plant's own arrays)."""
+        return (
+            self.model, self._q, self._qd, tau, fault, self._h, self._n, self._scale,
+            self._limits, float(self.params.max_speed), self._applied, self._sat, *self._work,
+        )  # fmt: skip
 
     def measure(self):
         """The measurement y = x1 (rad): positions, with the sensor's noise, then quantization.
