@@ -783,6 +783,10 @@ FILES = [
     "* `bench/recorder_stall.py` — section 5 (`--stalls`, `--duration`, `--rss-stalls`, `--out`).",
     "* `bench/model_costs.py` — section 9 (`--calls`, `--repeats`, `--out`).",
     "* `bench/mujoco_costs.py` — section 10 (`--ticks`, `--repeats`, `--out`).",
+    "* `bench/core_speed.py` — other results (`--ticks`, `--repeats`, `--loop-repeats`, "
+    "`--compare`,",
+    "  `--rounds`, `--label`, `--out`): the cores' speed on the PUMA preset against another "
+    "checkout.",
     "* `scripts/soak.py` — section 5 (`--minutes`, `--rate`, `--timing`, `--out`, and the "
     "runner's",
     "  options).",

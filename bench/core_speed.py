@@ -16,7 +16,9 @@ What is measured (one process, no ROS; the paper scenario, robot ``puma560_3dof`
   (the scenario's observer, fault present, t = 12 s), ``FTCController.torque`` (ftc) and
   ``FaultInjector.acceleration`` (fault active), µs per call, and their sum.
 
-Each figure is the median over ``--repeats`` windows (per-call time = window time / calls).
+Each figure is the least over ``--repeats`` windows of the per-call time (window time /
+calls): on a shared machine the least is the cost without interruptions (core_costs.py
+reports medians).
 
 ``--compare DIR`` measures another checkout of the project (a built colcon workspace, e.g.
 a git worktree of an earlier commit) in the same sitting: ``--rounds`` rounds, each running
@@ -59,13 +61,13 @@ FIGURES = (
 
 
 def _timed(fn, repeats: int, calls: int) -> float:
-    """Median over ``repeats`` of fn()'s time / calls, in s."""
+    """The least over ``repeats`` of fn()'s time / calls, in s."""
     per = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         per.append((time.perf_counter() - t0) / calls)
-    return median(per)
+    return min(per)
 
 
 def compiled_figures(sc, rec, repeats: int) -> dict:
@@ -209,7 +211,7 @@ def closed_loop_figures(repeats: int) -> dict:
         s = headless.run(headless.Scenario.load(), 20.0)
         walls.append(s.wall_time)
         ticks = s.info["ticks"]
-    w = median(walls)
+    w = min(walls)
     return {"closed_loop_tick": w / ticks * 1e6, "closed_loop_ticks_per_s": ticks / w}
 
 
@@ -226,7 +228,7 @@ def python_figures(sc, rec, ticks: int, repeats: int) -> dict:
         "controller_torque": cc.bench_controller(sc, rec, "ftc", 12.0, ticks, repeats),
         "injector_acceleration": cc.bench_injector(sc, rec, 12.0, ticks, repeats),
     }
-    out = {k: v["median_us"] for k, v in r.items()}
+    out = {k: v["min_us"] for k, v in r.items()}
     out["python_tick_sum"] = sum(out.values())
     return out
 
@@ -288,6 +290,12 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--compare", type=Path, help="another built checkout to measure too")
     ap.add_argument("--rounds", type=int, default=3, help="with --compare: rounds (%(default)s)")
+    ap.add_argument(
+        "--label",
+        default="other",
+        help="with --compare: what the other checkout is (e.g. its commit), recorded instead "
+        "of its path",
+    )
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, help="JSON output (default bench/results/core_speed.json)")
     args = ap.parse_args(argv)
@@ -300,7 +308,7 @@ def main(argv=None) -> int:
     this = HERE.parent
     trees = {"this": this}
     if args.compare:
-        trees = {"other": args.compare.resolve(), "this": this}
+        trees = {args.label: args.compare.resolve(), "this": this}
     rounds = {name: [] for name in trees}
     for r in range(args.rounds if args.compare else 1):
         for name, tree in trees.items():
@@ -323,7 +331,7 @@ def main(argv=None) -> int:
             figures["results"][f"{key}_{unit}.{name}"] = results[name][key]
         if len(names) == 2:
             figures["results"][f"{key}_{unit}.ratio"] = (
-                results["this"][key] / results["other"][key]
+                results["this"][key] / results[names[0]][key]
             )
     figures["rounds"] = rounds
     figures["settings"] = {
@@ -332,8 +340,12 @@ def main(argv=None) -> int:
         "loop_repeats": args.loop_repeats,
         "rounds": args.rounds if args.compare else 1,
     }
-    cmd = "python bench/core_speed.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    figures["command"] = cmd
+    words = list(argv if argv is not None else sys.argv[1:])
+    if args.compare:  # the other checkout's path is this machine's: record its label
+        words = [f"<checkout of {args.label}>" if w == str(args.compare) else w for w in words]
+        words = [w.replace(f"={args.compare}", f"=<checkout of {args.label}>") for w in words]
+        figures["other"] = args.label
+    figures["command"] = "python bench/core_speed.py " + " ".join(words)
     path = write_results("core_speed", figures, machine, args.out)
     print(f"wrote {path}")
     return 0

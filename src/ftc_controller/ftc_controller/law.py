@@ -567,6 +567,7 @@ class SafeHold:
         self._vel = np.zeros(n)
         self._g, self._raw = np.empty(n), np.empty(n)
         self._yb = np.empty(n)
+        self._gravity = entry(dyn.gravity_into, self._g, self.model, self._yb)
         self.velocity = (0.0,) * n  # low-passed finite difference of y (rad/s)
         self.q_hold = None
         self._y, self._t = None, None
@@ -605,7 +606,7 @@ class SafeHold:
         if self.q_hold is None:
             self.engage(y)
         yb = _into(self._yb, y, "the measurement")
-        g = dyn.gravity_into(self._g, self.model, yb)  # H(y, 0) = G(y)
+        g = self._gravity(self._g, self.model, yb)  # H(y, 0) = G(y)
         raw, v = self._raw, self._vel
         for i in range(self.n):
             raw[i] = g[i] + self._kp[i] * (self.q_hold[i] - yb[i]) - self._kd[i] * v[i]

@@ -94,15 +94,22 @@ def uncertainty_acceleration(q, qd, scale: float = 1.0, model=None) -> np.ndarra
 
 
 @njit(cache=True, inline="always")
-def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork):
-    """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)
-    into ``out`` (not a row of ``work`` other than the RK4 stages')."""
-    d = work[_D]
+def _acceleration(out, model, q, qd, tau, fault, scale, d, h, m, factor):
+    """:func:`true_acceleration` on the rows it uses (``d``, ``h``: n; ``m``, ``factor``:
+    n x n), taken by the caller once per tick rather than per RK4 stage."""
     uncertainty_torque_into(d, model, q, qd, scale)
-    acceleration_into(out, model, q, qd, tau, d, mwork[0], work[_H], mwork[1])
+    acceleration_into(out, model, q, qd, tau, d, m, h, factor)
     for i in range(q.shape[0]):
         out[i] = out[i] + fault[i]
     return out
+
+
+@njit(cache=True)
+def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork):
+    """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)
+    into ``out`` (not a row of ``work`` other than the RK4 stages')."""
+    return _acceleration(out, model, q, qd, tau, fault, scale, work[_D], work[_H], mwork[0],
+                         mwork[1])  # fmt: skip
 
 
 @njit(cache=True)
@@ -113,21 +120,22 @@ def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork):
     n = q.shape[0]
     a1, a2, a3, a4 = work[_A1], work[_A2], work[_A3], work[_A4]
     b1, b2, b3, qs = work[_B1], work[_B2], work[_B3], work[_QS]
+    d, bias, m, factor = work[_D], work[_H], mwork[0], mwork[1]
     hh, h6 = 0.5 * h, h / 6.0
     for _ in range(substeps):
-        true_acceleration(a1, model, q, qd, tau, fault, scale, work, mwork)
+        _acceleration(a1, model, q, qd, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             b1[i] = qd[i] + hh * a1[i]
             qs[i] = q[i] + hh * qd[i]
-        true_acceleration(a2, model, qs, b1, tau, fault, scale, work, mwork)
+        _acceleration(a2, model, qs, b1, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             b2[i] = qd[i] + hh * a2[i]
             qs[i] = q[i] + hh * b1[i]
-        true_acceleration(a3, model, qs, b2, tau, fault, scale, work, mwork)
+        _acceleration(a3, model, qs, b2, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             b3[i] = qd[i] + h * a3[i]
             qs[i] = q[i] + h * b2[i]
-        true_acceleration(a4, model, qs, b3, tau, fault, scale, work, mwork)
+        _acceleration(a4, model, qs, b3, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             q[i] += h6 * (qd[i] + 2.0 * (b1[i] + b2[i]) + b3[i])
             qd[i] += h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i])
