@@ -4,7 +4,8 @@
 What is measured (one process, no ROS; the paper scenario, robot ``puma560_3dof``):
 
 * ``plant_tick_compiled``: one plant tick (10 RK4 substeps, saturation, divergence check)
-  called inside a compiled loop over the recorded states of the scenario (what the
+  called inside a compiled loop over recorded states of the scenario (windows of 250
+  ticks from t = 1 s, ten times ``--repeats`` of them) (what the
   compiled closed loop and a campaign pay per tick for the plant), µs per tick;
 * ``mass_and_bias_compiled`` and ``solve_compiled``: M(q) and h(q, qd) in one call, and the
   3 x 3 solve, inside a compiled loop over the same states (the model calls of one RK4
@@ -23,7 +24,8 @@ reports medians).
 ``--compare DIR`` measures another checkout of the project (a built colcon workspace, e.g.
 a git worktree of an earlier commit) in the same sitting: ``--rounds`` rounds, each running
 this script once in a fresh process on that checkout and once on this one, alternately;
-per figure the median over the rounds of each, and the ratio this / other.  The script
+per figure the best over the rounds of each (the least time: the machine's load varies
+from round to round), and the ratio this / other.  The script
 works on both interfaces of the cores: the 3-tuple one (``akb_model`` on tuples) and the
 n-joint one (``arm_model.dynamics`` on arrays).
 
@@ -43,7 +45,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from benchinfo import machine_info, median, write_results  # noqa: E402
+from benchinfo import machine_info, write_results  # noqa: E402
 
 #: Figures in print order: key, label, unit.
 FIGURES = (
@@ -79,7 +81,9 @@ def compiled_figures(sc, rec, repeats: int) -> dict:
 
     q, qd = np.array(rec.q[:-1]), np.array(rec.qd[:-1])
     tau, fault = np.array(rec.tau[:-1]), np.array(rec.fault[:-1])
-    k0, k1 = rec.index(1.0), rec.index(3.0)
+    # Short windows (0.25 s of the run from t = 1 s), many of them: the least is then one
+    # without an interruption on a shared machine.
+    k0, k1 = rec.index(1.0), rec.index(1.25)
     q, qd, tau, fault = q[k0:k1], qd[k0:k1], tau[k0:k1], fault[k0:k1]
     ticks = q.shape[0]
     p = pl.params_from_values(dict(sc.plant))
@@ -194,10 +198,10 @@ def compiled_figures(sc, rec, repeats: int) -> dict:
     tick()
     mb(1)
     sv(1)
-    reps = 20
-    out["plant_tick_compiled"] = _timed(tick, repeats, ticks) * 1e6
-    out["mass_and_bias_compiled"] = _timed(lambda: mb(reps), repeats, reps * ticks) * 1e9
-    out["solve_compiled"] = _timed(lambda: sv(reps), repeats, reps * ticks) * 1e9
+    reps, windows = 4, 10 * repeats
+    out["plant_tick_compiled"] = _timed(tick, windows, ticks) * 1e6
+    out["mass_and_bias_compiled"] = _timed(lambda: mb(reps), windows, reps * ticks) * 1e9
+    out["solve_compiled"] = _timed(lambda: sv(reps), windows, reps * ticks) * 1e9
     return out
 
 
@@ -245,6 +249,11 @@ def measure(ticks: int, repeats: int, loop_repeats: int) -> dict:
     out.update(closed_loop_figures(loop_repeats))
     out.update(python_figures(sc, rec, ticks, repeats))
     return out
+
+
+def best(key: str, values: list) -> float:
+    """The best of the rounds' figures: the least time (the most ticks per second)."""
+    return max(values) if key.endswith("_per_s") else min(values)
 
 
 def worker_command(tree: Path, argv: list[str]) -> list[str]:
@@ -320,7 +329,7 @@ def main(argv=None) -> int:
             print(f"round {r + 1}: {name} measured in {time.perf_counter() - t0:.0f} s",
                   flush=True)  # fmt: skip
     results = {
-        name: {key: median([x[key] for x in runs]) for key, _, _ in FIGURES}
+        name: {key: best(key, [x[key] for x in runs]) for key, _, _ in FIGURES}
         for name, runs in rounds.items()
     }
     names = list(trees)

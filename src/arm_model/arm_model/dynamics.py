@@ -220,16 +220,40 @@ def mass_times_into(out, m, v):
     return out
 
 
+@njit(cache=True, inline="always")
+def _akb_forward(q, qd, tau):
+    mt, ht = akb.mass_and_bias(q, qd)
+    return akb._solve_sym3(mt, (tau[0] - ht[0], tau[1] - ht[1], tau[2] - ht[2]))
+
+
+@njit(cache=True)
+def _generic_forward_into(out, chain, q, qd, tau, m, h, work):
+    kn.crba_into(m, chain, q)
+    kn.nonlinear_effects_into(h, chain, q, qd)
+    for i in range(q.shape[0]):
+        h[i] = tau[i] - h[i]
+    return solve_into(out, m, h, work)
+
+
+@njit(cache=True, inline="always")
+def forward_into(out, model, q, qd, tau, m, h, work):
+    """f(q, qd, tau) = M(q)^-1 (tau - h(q, qd)) (rad/s^2, paper eq. 6) into ``out``, M, h
+    and the solve in one call as :func:`acceleration_into`; ``m`` (n x n), ``h`` (n) and
+    ``work`` (n x n) are scratch of the generic path."""
+    if is_closed_form(model):
+        out[0], out[1], out[2] = _akb_forward(
+            (q[0], q[1], q[2]), (qd[0], qd[1], qd[2]), (tau[0], tau[1], tau[2])
+        )
+        return out
+    return _generic_forward_into(out, model.chain, q, qd, tau, m, h, work)
+
+
 @njit(cache=True)
 def nominal_acceleration_into(out, model, q, qd, tau):
-    """f(q, qd, tau) = M(q)^-1 (tau - h(q, qd)) (rad/s^2, paper eq. 6) into ``out``."""
+    """f(q, qd, tau) = M(q)^-1 (tau - h(q, qd)) (rad/s^2, paper eq. 6) into ``out``
+    (allocating its scratch; :func:`forward_into` takes it)."""
     n = q.shape[0]
-    m = np.empty((n, n))
-    h = np.empty(n)
-    mass_and_bias_into(m, h, model, q, qd)
-    for i in range(n):
-        h[i] = tau[i] - h[i]
-    return kn._cholesky_solve(m, h, out)
+    return forward_into(out, model, q, qd, tau, np.empty((n, n)), np.empty(n), np.empty((n, n)))
 
 
 @njit(cache=True, inline="always")
@@ -278,6 +302,7 @@ def warm_up(model: Dynamics) -> None:
     solve_into(np.empty(n), m, z, np.empty((n, n)))
     mass_times_into(np.empty(n), m, z)
     nominal_acceleration_into(np.empty(n), model, z, z, z)
+    forward_into(np.empty(n), model, z, z, z, np.empty((n, n)), np.empty(n), m.copy())
     uncertainty_torque_into(np.empty(n), model, z, z, 1.0)
 
 

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from puma560_model.jit import entry
+
 #: Defaults of the trajectory (also the node parameters' defaults): the PUMA preset's.
 DEFAULT_AMPLITUDE = (0.6, 0.4, 0.3)  # rad
 DEFAULT_FREQUENCY = (0.1, 0.2, 0.3)  # Hz
@@ -68,10 +70,13 @@ class Trajectory:
         self._a = np.array([float(x) for x in p.amplitude])
         self._w = np.array([2.0 * math.pi * float(f) for f in p.frequency])
         self._out = np.empty((3, n))
+        # reference_into's compiled entry for these arrays (puma560_model.jit.entry)
+        self._reference = entry(reference_into, self._out, self._q0, self._a, self._w, 0.0)
 
     def sample(self, t: float):
         """(q_d, qd_d, qdd_d) at time t (s), each an n-tuple (rad, rad/s, rad/s^2)."""
-        out = reference_into(self._out, self._q0, self._a, self._w, float(t))
+        out = self._out
+        self._reference(out, self._q0, self._a, self._w, float(t))
         return tuple(out[0].tolist()), tuple(out[1].tolist()), tuple(out[2].tolist())
 
 

@@ -101,12 +101,7 @@ def model_work(n: int) -> np.ndarray:
 def nominal_into(out, model, q, qd, u, mw, b):
     """f(q, qd, u) = M(q)^-1 (u - h(q, qd)) (rad/s², paper eq. 6) into ``out`` (n); ``mw``
     (2 x n x n, :func:`model_work`) and ``b`` (n) are scratch."""
-    n = out.shape[0]
-    m = mw[0]
-    dyn.mass_and_bias_into(m, b, model, q, qd)
-    for i in range(n):
-        b[i] = u[i] - b[i]
-    return dyn.solve_into(out, m, b, mw[1])
+    return dyn.forward_into(out, model, q, qd, u, mw[0], b, mw[1])
 
 
 class VelocityObserverState:
