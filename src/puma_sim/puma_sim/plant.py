@@ -35,14 +35,14 @@ from numba import njit
 
 from arm_model import dynamics as dyn
 from arm_model.dynamics import (
-    mass_and_bias_into,
+    acceleration_into,
     mass_matrix_into,
     solve_into,
     uncertainty_torque_into,
 )
 from ftc_common.lockstep import WAIT_REPORT_AFTER
 from ftc_common.parameters import JOINTS, NODE_ONLY, ROBOT, Param, build, period
-from puma560_model.jit import refresh
+from puma560_model.jit import entry, refresh
 from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate_into
 from puma560_model.sensors import SENSOR_PRESET_NAMES, resolve_sensor
 
@@ -93,20 +93,23 @@ def uncertainty_acceleration(q, qd, scale: float = 1.0, model=None) -> np.ndarra
     return uncertainty_acceleration_into(np.empty(n), model, q, qd, float(scale), *plant_work(n))
 
 
+@njit(cache=True, inline="always")
+def _acceleration(out, model, q, qd, tau, fault, scale, d, h, m, factor):
+    """:func:`true_acceleration` on the rows it uses (``d``, ``h``: n; ``m``, ``factor``:
+    n x n), taken by the caller once per tick rather than per RK4 stage."""
+    uncertainty_torque_into(d, model, q, qd, scale)
+    acceleration_into(out, model, q, qd, tau, d, m, h, factor)
+    for i in range(q.shape[0]):
+        out[i] = out[i] + fault[i]
+    return out
+
+
 @njit(cache=True)
 def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork):
     """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)
     into ``out`` (not a row of ``work`` other than the RK4 stages')."""
-    m, h, d, b = mwork[0], work[_H], work[_D], work[_RHS]
-    mass_and_bias_into(m, h, model, q, qd)
-    uncertainty_torque_into(d, model, q, qd, scale)
-    n = q.shape[0]
-    for i in range(n):
-        b[i] = tau[i] - h[i] - d[i]
-    solve_into(out, m, b, mwork[1])
-    for i in range(n):
-        out[i] = out[i] + fault[i]
-    return out
+    return _acceleration(out, model, q, qd, tau, fault, scale, work[_D], work[_H], mwork[0],
+                         mwork[1])  # fmt: skip
 
 
 @njit(cache=True)
@@ -117,21 +120,22 @@ def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork):
     n = q.shape[0]
     a1, a2, a3, a4 = work[_A1], work[_A2], work[_A3], work[_A4]
     b1, b2, b3, qs = work[_B1], work[_B2], work[_B3], work[_QS]
+    d, bias, m, factor = work[_D], work[_H], mwork[0], mwork[1]
     hh, h6 = 0.5 * h, h / 6.0
     for _ in range(substeps):
-        true_acceleration(a1, model, q, qd, tau, fault, scale, work, mwork)
+        _acceleration(a1, model, q, qd, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             b1[i] = qd[i] + hh * a1[i]
             qs[i] = q[i] + hh * qd[i]
-        true_acceleration(a2, model, qs, b1, tau, fault, scale, work, mwork)
+        _acceleration(a2, model, qs, b1, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             b2[i] = qd[i] + hh * a2[i]
             qs[i] = q[i] + hh * b1[i]
-        true_acceleration(a3, model, qs, b2, tau, fault, scale, work, mwork)
+        _acceleration(a3, model, qs, b2, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             b3[i] = qd[i] + h * a3[i]
             qs[i] = q[i] + h * b2[i]
-        true_acceleration(a4, model, qs, b3, tau, fault, scale, work, mwork)
+        _acceleration(a4, model, qs, b3, tau, fault, scale, d, bias, m, factor)
         for i in range(n):
             q[i] += h6 * (qd[i] + 2.0 * (b1[i] + b2[i]) + b3[i])
             qd[i] += h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i])
@@ -371,9 +375,9 @@ class PumaPlant:
         p = self.params
         self.model = p.model()
         n = self.n = joints_of(self.model)
-        self._h = p.internal_step
-        self._n = p.substeps
-        self._scale = p.uncertainty_scale
+        self._h = float(p.internal_step)
+        self._n = int(p.substeps)
+        self._scale = float(p.uncertainty_scale)
         self._limits = np.array(p.torque_limits, dtype=float)
         self._q = np.array(p.q0, dtype=float)
         self._qd = np.array(p.qd0, dtype=float)
@@ -385,6 +389,9 @@ class PumaPlant:
         self._no_noise = np.zeros(n)
         self.k = 0  # graph ticks taken
         self.diverged = False
+        # plant_tick's compiled entry for these arguments' types: a per-tick call without
+        # numba's typing of the model's arrays (puma560_model.jit.entry).
+        self._tick = entry(plant_tick, *self._tick_args(self._tau, self._fault))
         self._rng = np.random.default_rng(p.noise_seed)
         res, sd = p.sensor()
         self.resolution, self.noise_std = tuple(float(r) for r in res), float(sd)
@@ -468,22 +475,15 @@ class PumaPlant:
             return
         # A diverged step keeps the last finite state rather than integrate garbage; the
         # node reports it.
-        self.diverged = plant_tick(
-            self.model,
-            self._q,
-            self._qd,
-            tau,
-            fault,
-            self._h,
-            self._n,
-            self._scale,
-            self._limits,
-            float(self.params.max_speed),
-            self._applied,
-            self._sat,
-            *self._work,
-        )
+        self.diverged = bool(self._tick(*self._tick_args(tau, fault)))
         self.k += 1
+
+    def _tick_args(self, tau, fault) -> tuple:
+        """The arguments of :func:`plant_tick` for one tick (the plant's own arrays)."""
+        return (
+            self.model, self._q, self._qd, tau, fault, self._h, self._n, self._scale,
+            self._limits, float(self.params.max_speed), self._applied, self._sat, *self._work,
+        )  # fmt: skip
 
     def measure(self):
         """The measurement y = x1 (rad): positions, with the sensor's noise, then quantization.
