@@ -177,6 +177,8 @@ def run_graph(args, timing: str, base: Path) -> tuple:
     ]
     if timing == "realtime":  # a gap of the plant's timer is a finding here, not a failure
         cmd.append("--tolerate-timer-gaps")
+    if args.robot:
+        cmd += ["--robot", args.robot]
     if args.layout:
         cmd += ["--layout", args.layout]
     if args.executor:
@@ -283,6 +285,9 @@ def add_graph_arguments(ap) -> None:
         default=[],
         metavar="NODE.NAME=VALUE",
         help="run_scenario --set: node parameter overrides",
+    )
+    ap.add_argument(
+        "--robot", default=None, help="run_scenario --robot: the arm's shipped scenario"
     )
     ap.add_argument("--keep", type=Path, help="keep the bag under this folder")
     ap.add_argument("--out", type=Path, help="JSON output (default bench/results/<script>.json)")
