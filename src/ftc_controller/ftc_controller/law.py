@@ -49,7 +49,7 @@ from ftc_controller.trajectory import (
     TrajectoryParams,
 )
 from puma560_model.jit import entry, refresh
-from puma560_model.limits import PUMA560_TORQUE_LIMITS
+from puma560_model.limits import PUMA560_TORQUE_LIMITS, saturate, saturate_into
 
 MODES = ("ctc", "ctc_nn", "ftc")
 #: The PUMA preset's number of joints (the defaults below are its values).
@@ -400,9 +400,7 @@ def computed_torque(
     dyn.mass_times_into(raw, m, v)
     for i in range(n):
         raw[i] = raw[i] + h[i]
-        c = min(max(raw[i], -limits[i]), limits[i])
-        tau[i] = c
-        sat[i] = c != raw[i]
+    saturate_into(tau, sat, raw, limits)
     return tau
 
 
@@ -610,8 +608,8 @@ class SafeHold:
         raw, v = self._raw, self._vel
         for i in range(self.n):
             raw[i] = g[i] + self._kp[i] * (self.q_hold[i] - yb[i]) - self._kd[i] * v[i]
-        tau = np.minimum(np.maximum(raw, -self._limits), self._limits)
-        self.saturated = tuple((tau != raw).tolist())
+        tau, sat = saturate(raw, self._limits)
+        self.saturated = tuple(sat.tolist())
         return tuple(tau.tolist())
 
 
