@@ -394,6 +394,19 @@ def _fmt(x, spec=".3g"):
     return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
 
+def _summary_cells(s: dict) -> str:
+    """The cells of one summary row from ``runs`` on (runs, faulty, detection rate, missed,
+    false alarms per hour with bound and hours, flag delays, isolation, fault RMSE)."""
+    d = s["flag_delay_s"]
+    return (
+        f"{s['runs']} | {s['faulty_runs']} | {_fmt(s['detection_rate'])} "
+        f"| {s['missed_detections']} | {_fmt(s['false_alarms_per_hour'])} "
+        f"({_fmt(s['false_alarms_per_hour_upper95'])}; {_fmt(s['fault_free_hours'])}) "
+        f"| {_fmt(d['p50'])} / {_fmt(d['p95'])} / {_fmt(d['max'])} "
+        f"| {_fmt(s['isolation_accuracy'])} | {_fmt(s['fault_rmse'])} |"
+    )
+
+
 def markdown(summary, figs, set_name, description="") -> str:
     lines = [f"# Fault-diagnosis campaign `{set_name}`", ""]
     if description:
@@ -414,14 +427,7 @@ def markdown(summary, figs, set_name, description="") -> str:
     ]
     for m, per in summary["methods"].items():
         for sc, s in per.items():
-            d = s["flag_delay_s"]
-            lines.append(
-                f"| {m} | {sc} | {s['runs']} | {s['faulty_runs']} | {_fmt(s['detection_rate'])} "
-                f"| {s['missed_detections']} | {_fmt(s['false_alarms_per_hour'])} "
-                f"({_fmt(s['false_alarms_per_hour_upper95'])}; {_fmt(s['fault_free_hours'])}) "
-                f"| {_fmt(d['p50'])} / {_fmt(d['p95'])} / {_fmt(d['max'])} "
-                f"| {_fmt(s['isolation_accuracy'])} | {_fmt(s['fault_rmse'])} |"
-            )
+            lines.append(f"| {m} | {sc} | {_summary_cells(s)}")
     lines += ["", "Detection rate and isolation accuracy per fault class (all sensors):", ""]
     lines += ["| class | " + " | ".join(summary["methods"]) + " |"]
     lines += ["|---|" + "---|" * len(summary["methods"])]
@@ -501,16 +507,7 @@ def _robot_tables(summary) -> list[str]:
     for rb, ms in robots.items():
         for m, per in ms.items():
             for sc, s in per.items():
-                d = s["flag_delay_s"]
-                lines.append(
-                    f"| {rb} | {m} | {sc} | {s['runs']} | {s['faulty_runs']} "
-                    f"| {_fmt(s['detection_rate'])} | {s['missed_detections']} "
-                    f"| {_fmt(s['false_alarms_per_hour'])} "
-                    f"({_fmt(s['false_alarms_per_hour_upper95'])}; "
-                    f"{_fmt(s['fault_free_hours'])}) "
-                    f"| {_fmt(d['p50'])} / {_fmt(d['p95'])} / {_fmt(d['max'])} "
-                    f"| {_fmt(s['isolation_accuracy'])} | {_fmt(s['fault_rmse'])} |"
-                )
+                lines.append(f"| {rb} | {m} | {sc} | {_summary_cells(s)}")
     meths = list(summary["methods"])
     lines += [
         "",
