@@ -672,7 +672,7 @@ def stall_section(d: dict) -> list[str]:
     rows = []
     for r in d["results"]:
         js = r["missing_per_stamped_topic"]["/joint_states"]
-        worst = max(v["count"] for v in r["missing_per_stamped_topic"].values())
+        worst = max(r["short_per_topic"].values())
         span = f" (ticks {js['first']}–{js['last']})" if js["count"] else ""
         says = r["runner_says"].split(":")[1].strip() if r["runner_exit"] else ""
         runner = f"exit {r['runner_exit']}" + (f": \"{says}\"" if says else "")
@@ -684,12 +684,20 @@ def stall_section(d: dict) -> list[str]:
         "(`--layout processes`: in the default layout the recorder shares the graph's process,",
         "which a SIGSTOP would stop as a whole); at the first progress line the recorder",
         "process is stopped with SIGSTOP for the given time, then continued, and the bag is",
-        f"read back ({date(d)}).  The publishers keep the last 2,000 samples of each data",
-        "topic for a subscriber that has not acknowledged them; the runner fails a run whose",
-        "bag misses a tick.",
+        f"read back ({date(d)}).  The publishers keep the last 10,000 samples of each data",
+        "topic for a subscriber that has not acknowledged them, and the recorder's",
+        "subscriptions as many until it takes them; the runner fails a run whose bag misses",
+        "a tick.  Worst per-tick topic: the most ticks any per-tick topic (`/clock` and the",
+        "unstamped arrays too) is short of.",
         "",
     ] + table(
-        ["recorder stopped for", "ticks missing (`/joint_states`)", "worst topic", "runner"], rows
+        [
+            "recorder stopped for",
+            "ticks missing (`/joint_states`)",
+            "worst per-tick topic",
+            "runner",
+        ],
+        rows,
     )
     mem = d.get("memory")
     if mem:

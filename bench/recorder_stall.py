@@ -37,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph_lockstep import STAMPED, read_bag, scratch_as_placeholder  # noqa: E402
 
 from ftc_bringup.processes import pids_with  # noqa: E402
+from ftc_bringup.run_scenario import PER_TICK  # noqa: E402
 
 from benchinfo import machine_info, write_results  # noqa: E402
 
@@ -97,7 +98,8 @@ def one(stall_s: float, duration: float, base: Path) -> dict:
     stall(recorder, stall_s)
     lines += run.stdout.readlines()
     code = run.wait(timeout=600)
-    stamps = read_bag(bag, TICK_NS)["stamps"]
+    read = read_bag(bag, TICK_NS)
+    stamps = read["stamps"]
     ticks = round(duration * 1e9 / TICK_NS) + 1
     missing = {}
     for topic in STAMPED:
@@ -114,6 +116,9 @@ def one(stall_s: float, duration: float, base: Path) -> dict:
         "runner_exit": code,
         "runner_says": scratch_as_placeholder(complaint),
         "missing_per_stamped_topic": missing,
+        # Every per-tick topic, stamped or not (/clock, the Float64MultiArray ones): the
+        # ticks its count is short of.
+        "short_per_topic": {t: ticks - read["counts"].get(t, 0) for t in PER_TICK["lockstep"]},
     }
 
 
@@ -166,11 +171,11 @@ def main(argv=None) -> int:
             rows.append(one(s, args.duration, Path(tmp)))
         r = rows[-1]
         js = r["missing_per_stamped_topic"]["/joint_states"]
-        worst = max(m["count"] for m in r["missing_per_stamped_topic"].values())
+        worst = max(r["short_per_topic"].values())
         where = f" (ticks {js['first']}..{js['last']})" if js["count"] else ""
         print(
             f"recorder stopped {s:g} s: /joint_states {js['count']} ticks missing{where}, "
-            f"worst stamped topic {worst}; runner exit {r['runner_exit']}"
+            f"worst per-tick topic {worst}; runner exit {r['runner_exit']}"
             + (f": {r['runner_says'][:160]}" if r["runner_says"] else ""),
             flush=True,
         )

@@ -439,7 +439,7 @@ def test_qos_from_the_recorded_offers(recorded):
     state = playback_qos(bag.topics["/fault_injector/state"].qos)
     assert state.durability == DurabilityPolicy.TRANSIENT_LOCAL and state.depth == 1
     data = playback_qos(bag.topics["/joint_states"].qos)
-    assert data.durability == DurabilityPolicy.VOLATILE and data.depth == 2000
+    assert data.durability == DurabilityPolicy.VOLATILE and data.depth == 10_000
     assert data.reliability == ReliabilityPolicy.RELIABLE
     over = playback_qos(bag.topics["/joint_states"].qos, {"reliability": "best_effort"})
     assert over.reliability == ReliabilityPolicy.BEST_EFFORT

@@ -304,9 +304,10 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
 # --- 3. a recorder that stalls ---------------------------------------------------------------
 def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
     """SIGSTOP the recorder process for 0.5 s (several hundred lockstep ticks) mid-run: the
-    publishers keep the last 2,000 samples of each topic (DATA_QOS), so reliable delivery
-    catches up once it resumes.  One process per node: in the default layout the recorder
-    shares the graph's process (and its writer process only waits on its pipe)."""
+    publishers keep the last 10,000 samples of each topic (DATA_QOS), and the recorder's
+    subscriptions as many, so reliable delivery catches up once it resumes.  One process per
+    node: in the default layout the recorder shares the graph's process (and its writer
+    process only waits on its pipe)."""
     duration, ticks = 3.0, 3001
     bag = tmp_path / "bags" / "stall"
     env = {

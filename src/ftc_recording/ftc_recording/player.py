@@ -43,7 +43,7 @@ from ftc_recording.playback import TARGETS, PlaybackError, header_stamp_ns, load
 NODE_NAME = "ftc_player"
 #: Keep-last depth of a played topic whose recorded depth is unknown: the graph's data
 #: topics' (ftc_ros.topics.DATA_QOS), what a subscriber that falls behind can catch up.
-UNKNOWN_DEPTH = 2000
+UNKNOWN_DEPTH = 10_000
 CLOCK = "/clock"
 
 

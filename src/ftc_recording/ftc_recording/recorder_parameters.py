@@ -55,7 +55,7 @@ NODE_PARAMETERS = (
     ),
     Param(
         "queue_depth",
-        2000,
+        10_000,
         "Subscription queue depth per topic: what the "
         "recorder can fall behind by; as deep as the publishers' (topics.DATA_QOS).",
         1,

@@ -54,13 +54,18 @@ PUBLISHER = {
 }
 
 #: Reliable, keep-last QoS of the fixed-rate data topics: in lockstep nothing may be lost.
-#: The depth is what a publisher keeps for a subscriber that falls behind: 2000 samples, 2 s
-#: at 1 kHz, 1.3 s of lockstep at 1,500 ticks/s.  A recorder stalled for 0.5 s lost ~300
-#: ticks of every topic with 100, and up to 18 with 1000 once lockstep ran at 1,500 ticks/s
-#: (test_reliability_graph, BENCHMARKS.md section 5).
+#: The depth is what a publisher keeps for a subscriber that falls behind, and what the
+#: recorder's subscriptions keep until its executor takes them: 10,000 samples, 10 s at
+#: 1 kHz, 5 s of lockstep at 2,000 ticks/s.  A recorder stalled for 0.5 s lost ~300 ticks
+#: of every topic with 100, up to 18 with 1000 once lockstep ran at 1,500 ticks/s, and
+#: with 2,000 it lost /clock ticks while it caught up on a loaded machine (the backlog of
+#: a topic outgrew the depth); /clock is a plain type, which Fast DDS delivers by data
+#: sharing from the publisher's pool of ``depth`` samples (test_reliability_graph,
+#: BENCHMARKS.md section 5).
+DATA_DEPTH = 10_000
 DATA_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=2000,
+    depth=DATA_DEPTH,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
