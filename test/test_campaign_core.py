@@ -2,6 +2,7 @@
 known answers, and the momentum residual against a known torque fault."""
 
 import math
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -100,10 +101,20 @@ def test_quantized_sensor_counts_per_rev():
     assert r.sensor_class == "quantized" and r.quantization == pytest.approx(2 * math.pi / 4096)
 
 
-@pytest.mark.parametrize("name", ["paper", "smoke", "standard", "trajectories"])
+@pytest.mark.parametrize("name", ["paper", "smoke", "standard", "trajectories", "families"])
 def test_shipped_sets_validate(name):
     s = sets.load(name)
     classes = {r.fault_class for r in s.runs}
+    if name == "families":  # every family, faulty and fault-free, realistic sensors only
+        from ftc_campaign.report import family_of
+
+        fams = {"cosine", "point_to_point", "pick_and_place", "spline"}
+        for c in sets.FAULT_CLASSES:
+            mine = [r for r in s.runs if r.fault_class == c]
+            assert {family_of(asdict(r)) for r in mine} == fams, c
+            assert {r.sensor_class for r in mine} == {"quantized", "noisy"}, c
+        free_h = sum(r.duration - 0.5 for r in s.runs if r.fault_class == "none") / 3600
+        assert free_h >= 5.0  # monitored by the robust method, armed from 0.5 s
     if name == "trajectories":
         assert len(s.runs) == 8 and classes == {"paper", "none"}
         specs = {r.trajectory: r.trajectory_spec for r in s.runs}
@@ -347,3 +358,30 @@ def test_a_campaign_resumes_only_with_the_inputs_its_rows_were_made_with(tmp_pat
     (tmp_path / runner.INPUTS_FILE).unlink()  # rows of unknown inputs are refused too
     with pytest.raises(ValueError, match="no record of them"):
         runner.run_campaign(smoke, tmp_path, **args)
+
+
+def test_the_summary_and_report_are_per_reference_family(tmp_path):
+    """Runs of two families (the cosine fault-free, a point-to-point move with the paper's
+    fault): summary.json keys both under ``families``, and report.md has a row per family;
+    a set of one family has no such key."""
+    import dataclasses
+
+    from ftc_campaign import report, runner
+
+    full = sets.load("trajectories")
+    pick = [
+        next(r for r in full.runs if r.trajectory == "cosine" and r.fault_class == "none"),
+        next(r for r in full.runs if r.trajectory == "p2p" and r.fault_class == "paper"),
+    ]
+    sset = dataclasses.replace(full, runs=pick, calibration=[])
+    _, rows, _ = runner.run_campaign(sset, tmp_path, serial=True, quiet=True, names=("robust",))
+    summary = report.write(rows, tmp_path, sset.name)
+    per = summary["families"]
+    assert list(per) == ["cosine", "point_to_point"]
+    assert per["cosine"]["robust"]["all"]["fault_free_runs"] == 1
+    assert per["point_to_point"]["robust"]["all"]["faulty_runs"] == 1
+    assert per["point_to_point"]["robust"]["all"]["detection_rate"] == 1.0
+    md = (tmp_path / "report.md").read_text()
+    assert "| point_to_point | robust | all | 1 | 1 | 1 |" in md
+    assert "| cosine | none |" in md
+    assert "families" not in report.summarize(rows[:1], "x")

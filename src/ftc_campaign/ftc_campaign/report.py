@@ -10,12 +10,15 @@
             "isolation_accuracy", "fault_rmse", "per_class": {class: {runs,
             detection_rate, isolation_accuracy}}, "confusion": {true: {pred: count}}}}},
       "robots": {"<robot>": {"<method>": {"<sensor class>" | "all": {...}}}},
+      "families": {"<reference family>": {"<method>": {"<sensor class>" | "all": {...}}}},
       "velocity_rmse", "tracking_rms_rad", "saturated_runs", "diverged_runs", ...}
 
 ``methods`` pools every run of the set; ``robots`` (only for a set with an arm other than
 the PUMA preset, so a set of the preset alone reads as before) has the same figures per
 arm (the ``robot`` column of ``runs.csv``; rows without one are of the preset), and
-``report.md`` a table per arm.
+``report.md`` a table per arm.  ``families`` likewise, for a set whose runs follow more
+than one reference family (``ftc_controller.families``: ``cosine``, ``point_to_point``,
+``pick_and_place``, ``spline``; the built-in cosine reference is ``cosine``).
 
 Units: s, hours, rad/s² (``fault_rmse``: RMS of the fault estimate against the true fault
 acceleration from the onset on; for ``momentum`` its residual mapped through M(y)⁻¹).
@@ -75,6 +78,13 @@ def robots_of(rows) -> list[str]:
     """The arms of ``rows``: the preset first, then by name."""
     got = {robot_of(r) for r in rows}
     return sorted(got, key=lambda rb: (rb != PRESET_ROBOT, rb))
+
+
+def family_of(r) -> str:
+    """The reference family a run followed: the ``family`` of its ``trajectory_spec`` (JSON),
+    ``cosine`` for the controller's built-in reference (no spec)."""
+    spec = r.get("trajectory_spec") or ""
+    return json.loads(spec).get("family", "cosine") if spec else "cosine"
 
 
 def has_method(rows, m) -> bool:
@@ -204,6 +214,11 @@ def summarize(rows, set_name="", thresholds=None) -> dict:
         out["robots"] = {
             rb: _per_method([r for r in rows if robot_of(r) == rb], load_robot(rb).n)
             for rb in robots
+        }
+    fams = sorted({family_of(r) for r in rows})
+    if len(fams) > 1:
+        out["families"] = {
+            f: _per_method([r for r in rows if family_of(r) == f], joint_count(rows)) for f in fams
         }
     vel = {"loop": [_f(r["velocity_rmse_loop"]) for r in rows]}
     if rows and "velocity_rmse_paper" in rows[0]:
@@ -470,7 +485,8 @@ def markdown(summary, figs, set_name, description="") -> str:
             f"{_fmt(d['p50'])} / {_fmt(d['p95'])}"
         )
     lines.append("| ≥ 2, delay of abrupt | " + " | ".join(cells) + " |")
-    lines += _robot_tables(summary)
+    lines += _group_tables(summary, "robots", "arm")
+    lines += _group_tables(summary, "families", "reference family")
     t = summary["tracking_rms_rad"]
     lines += [
         "",
@@ -489,34 +505,35 @@ def markdown(summary, figs, set_name, description="") -> str:
     return "\n".join(lines)
 
 
-def _robot_tables(summary) -> list[str]:
-    """Per arm (a set with an arm other than the preset): the table of the methods per
-    sensor class, and detection / isolation per fault class."""
-    robots = summary.get("robots")
-    if not robots:
+def _group_tables(summary, key: str, label: str) -> list[str]:
+    """Per group of ``summary[key]`` (``robots``: per arm; ``families``: per reference
+    family): the table of the methods per sensor class, and detection / isolation per fault
+    class."""
+    groups = summary.get(key)
+    if not groups:
         return []
     lines = [
         "",
-        "Per arm: every method per sensor class (the same columns as the first table).",
+        f"Per {label}: every method per sensor class (the same columns as the first table).",
         "",
-        "| robot | method | sensor | runs | faulty | detection rate | missed | false alarms / h "
-        "(95 % upper bound; h at risk) | flag delay p50 / p95 / max (s) | isolation accuracy "
-        "| fault RMSE (rad/s², median) |",
+        f"| {label} | method | sensor | runs | faulty | detection rate | missed "
+        "| false alarms / h (95 % upper bound; h at risk) | flag delay p50 / p95 / max (s) "
+        "| isolation accuracy | fault RMSE (rad/s², median) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for rb, ms in robots.items():
+    for g, ms in groups.items():
         for m, per in ms.items():
             for sc, s in per.items():
-                lines.append(f"| {rb} | {m} | {sc} | {_summary_cells(s)}")
+                lines.append(f"| {g} | {m} | {sc} | {_summary_cells(s)}")
     meths = list(summary["methods"])
     lines += [
         "",
-        "Per arm: detection rate / isolation accuracy (runs) per fault class (all sensors):",
+        f"Per {label}: detection rate / isolation accuracy (runs) per fault class (all sensors):",
         "",
-        "| robot | class | " + " | ".join(meths) + " |",
+        f"| {label} | class | " + " | ".join(meths) + " |",
         "|---|---|" + "---|" * len(meths),
     ]
-    for rb, ms in robots.items():
+    for g, ms in groups.items():
         classes = [c for c in FAULT_CLASSES if any(c in ms[m]["all"]["per_class"] for m in ms)]
         for c in classes:
             cells = []
@@ -528,7 +545,7 @@ def _robot_tables(summary) -> list[str]:
                     else f"{_fmt(x['detection_rate'])} / {_fmt(x['isolation_accuracy'])} "
                     f"({x['runs']})"
                 )
-            lines.append(f"| {rb} | {c} | " + " | ".join(cells) + " |")
+            lines.append(f"| {g} | {c} | " + " | ".join(cells) + " |")
     return lines
 
 
