@@ -546,7 +546,32 @@ def _group_tables(summary, key: str, label: str) -> list[str]:
                     f"({x['runs']})"
                 )
             lines.append(f"| {g} | {c} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"Per {label}: detection rate / isolation accuracy (runs) over faults of 2 rad/s² or "
+        "more (peak true fault acceleration, all sensors):",
+        "",
+        f"| {label} | " + " | ".join(meths) + " |",
+        "|---|" + "---|" * len(meths),
+    ]
+    for g, ms in groups.items():
+        cells = []
+        for m in meths:
+            big = ms.get(m, {}).get("all", {}).get("by_fault_size", [])
+            cells.append(_pooled([b for b in big if b["peak_rad_s2"][0] >= 2.0]))
+        lines.append(f"| {g} | " + " | ".join(cells) + " |")
     return lines
+
+
+def _pooled(bins) -> str:
+    """Detection rate / isolation accuracy (runs) over the fault-size ``bins`` together."""
+    bins = [b for b in bins if b["runs"]]
+    n = sum(b["runs"] for b in bins)
+    if n == 0:
+        return "–"
+    det = sum(b["detection_rate"] * b["runs"] for b in bins) / n
+    iso = sum(b["isolation_accuracy"] * b["runs"] for b in bins) / n
+    return f"{_fmt(det)} / {_fmt(iso)} ({n})"
 
 
 def _finite(x):
