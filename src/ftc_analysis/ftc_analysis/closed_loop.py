@@ -90,7 +90,7 @@ def true_uncertainty(out, model, q, qd, scale, work, mwork):
 def run_loop(
     n, tick_ns, rec,
     model, q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
-    pwork, pmwork,
+    pwork, pmwork, friction,
     armed, onset, shape, incipient, on, magnitude, frequency, phase, rates, fault_limits,
     fault_model,
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
@@ -103,7 +103,8 @@ def run_loop(
     observer state after ``ObserverPipeline.reset(y)``.  ``model``, ``fault_model``,
     ``obs_model``, ``ctrl_model``: each core's ``arm_model.dynamics`` model (one robot);
     ``noise`` (n x joints) holds the standard normal draws of the n measurements, ``pwork``
-    and ``pmwork`` are the plant's work arrays (``puma_sim.plant.plant_work``); ``refs``:
+    and ``pmwork`` are the plant's work arrays (``puma_sim.plant.plant_work``), ``friction``
+    its model error's friction (3 x joints, or None: the nominal plant); ``refs``:
     the reference per tick (n x 3 x joints: q_d, qd_d, qdd_d) when the controller follows a
     trajectory, or 0 x 3 x joints for the built-in cosine.  Returns (q, qd, diverged)."""
     nj = q.shape[0]
@@ -169,7 +170,7 @@ def run_loop(
         if not diverged:
             diverged = plant_tick(
                 model, q, qd, tau, fault, h, substeps, scale, plant_limits, max_speed, applied,
-                clipped, pwork, pmwork,
+                clipped, pwork, pmwork, friction,
             )  # fmt: skip
         measurement(y, q, noise_std, noise[k], resolution)
         observer_step(
@@ -201,7 +202,7 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
         n, tick_ns, rec,
         plant.model, plant._q.copy(), plant._qd.copy(), plant._h, plant._n, plant._scale,
         plant._limits, float(p.max_speed), plant.noise_std, noise, plant._res, *plant_work(nj),
-        armed, onset, *spec_args, injector.torque_limits, injector.model,
+        plant.friction, armed, onset, *spec_args, injector.torque_limits, injector.model,
         *observer.kernel_args(), observer.out,
         controller.model, controller._use_nn, controller._use_fault, controller._kp,
         controller._kv, controller._limits, traj._q0, traj._a, traj._w,

@@ -23,6 +23,18 @@ so this implementation reads it as::
 viscous friction plus a position-dependent disturbance (for another robot: the same form
 with its sidecar's ``uncertainty`` block).  ``uncertainty_scale`` multiplies it (1 = the
 paper, 0 = the nominal model).
+
+Model error (``model_error``, ``model_error_seed``; :mod:`arm_model.model_error`): with a
+preset other than ``ideal`` the plant integrates another arm than the nominal model the
+controller and the observers use: the robot's chain with perturbed masses, centres of mass,
+inertias and armature, a payload at the last link (for ``puma560_3dof`` the generic chain of
+its URDF instead of the AKB closed form), and joint friction added to Delta'::
+
+    Delta'_i + Fv_i qd_i + Fc_i tanh(qd_i / v_s)      (v_s = 0.01 rad/s)
+
+The friction is not scaled by ``uncertainty_scale``.  ``ideal`` (the default) is the
+nominal model and no friction: the compiled tick is the same code and gives the same floats
+as without the option (the friction argument is None, a branch numba compiles out).
 """
 
 from __future__ import annotations
@@ -31,9 +43,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from arm_model import dynamics as dyn
+from arm_model import model_error as me
 from arm_model.dynamics import (
     acceleration_into,
     mass_matrix_into,
@@ -93,11 +107,42 @@ def uncertainty_acceleration(q, qd, scale: float = 1.0, model=None) -> np.ndarra
     return uncertainty_acceleration_into(np.empty(n), model, q, qd, float(scale), *plant_work(n))
 
 
+def add_friction(d, qd, friction):
+    """d_i += Fv_i qd_i + Fc_i tanh(qd_i / v_s) (N m; ``friction`` rows Fv, Fc, v_s: the
+    model error's, 3 x n), nothing for ``friction`` None.  In compiled code the function is
+    chosen by the argument's type, so that the ``ideal`` plant's code (``friction`` None or
+    omitted) has no friction term at all."""
+    if friction is not None:
+        for i in range(qd.shape[0]):
+            v = qd[i]
+            d[i] = d[i] + (friction[0, i] * v + friction[1, i] * math.tanh(v / friction[2, i]))
+    return d
+
+
+@overload(add_friction, inline="always")
+def _add_friction(d, qd, friction):
+    if friction is None or isinstance(friction, (types.NoneType, types.Omitted)):
+
+        def none(d, qd, friction):
+            return d
+
+        return none
+
+    def viscous_and_coulomb(d, qd, friction):
+        for i in range(qd.shape[0]):
+            v = qd[i]
+            d[i] = d[i] + (friction[0, i] * v + friction[1, i] * math.tanh(v / friction[2, i]))
+        return d
+
+    return viscous_and_coulomb
+
+
 @njit(cache=True, inline="always")
-def _acceleration(out, model, q, qd, tau, fault, scale, d, h, m, factor):
+def _acceleration(out, model, q, qd, tau, fault, scale, d, h, m, factor, friction):
     """:func:`true_acceleration` on the rows it uses (``d``, ``h``: n; ``m``, ``factor``:
     n x n), taken by the caller once per tick rather than per RK4 stage."""
     uncertainty_torque_into(d, model, q, qd, scale)
+    add_friction(d, qd, friction)
     acceleration_into(out, model, q, qd, tau, d, m, h, factor)
     for i in range(q.shape[0]):
         out[i] = out[i] + fault[i]
@@ -105,37 +150,39 @@ def _acceleration(out, model, q, qd, tau, fault, scale, d, h, m, factor):
 
 
 @njit(cache=True)
-def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork):
+def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork, friction=None):
     """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)
-    into ``out`` (not a row of ``work`` other than the RK4 stages')."""
+    into ``out`` (not a row of ``work`` other than the RK4 stages'); ``friction``: the
+    model error's (3 x n, :func:`arm_model.model_error.true_dynamics`) or None."""
     return _acceleration(out, model, q, qd, tau, fault, scale, work[_D], work[_H], mwork[0],
-                         mwork[1])  # fmt: skip
+                         mwork[1], friction)  # fmt: skip
 
 
 @njit(cache=True)
-def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork):
+def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork, friction=None):
     """``substeps`` fixed RK4 steps of ``h`` s with ``tau`` and ``fault`` held: ``q`` and
     ``qd`` (arrays of n) advanced in place to the state one tick later.  The textbook RK4,
-    per joint in the order of the operations of the paper preset's unrolled code."""
+    per joint in the order of the operations of the paper preset's unrolled code.
+    ``friction``: the model error's friction (3 x n) or None (none)."""
     n = q.shape[0]
     a1, a2, a3, a4 = work[_A1], work[_A2], work[_A3], work[_A4]
     b1, b2, b3, qs = work[_B1], work[_B2], work[_B3], work[_QS]
     d, bias, m, factor = work[_D], work[_H], mwork[0], mwork[1]
     hh, h6 = 0.5 * h, h / 6.0
     for _ in range(substeps):
-        _acceleration(a1, model, q, qd, tau, fault, scale, d, bias, m, factor)
+        _acceleration(a1, model, q, qd, tau, fault, scale, d, bias, m, factor, friction)
         for i in range(n):
             b1[i] = qd[i] + hh * a1[i]
             qs[i] = q[i] + hh * qd[i]
-        _acceleration(a2, model, qs, b1, tau, fault, scale, d, bias, m, factor)
+        _acceleration(a2, model, qs, b1, tau, fault, scale, d, bias, m, factor, friction)
         for i in range(n):
             b2[i] = qd[i] + hh * a2[i]
             qs[i] = q[i] + hh * b1[i]
-        _acceleration(a3, model, qs, b2, tau, fault, scale, d, bias, m, factor)
+        _acceleration(a3, model, qs, b2, tau, fault, scale, d, bias, m, factor, friction)
         for i in range(n):
             b3[i] = qd[i] + h * a3[i]
             qs[i] = q[i] + h * b2[i]
-        _acceleration(a4, model, qs, b3, tau, fault, scale, d, bias, m, factor)
+        _acceleration(a4, model, qs, b3, tau, fault, scale, d, bias, m, factor, friction)
         for i in range(n):
             q[i] += h6 * (qd[i] + 2.0 * (b1[i] + b2[i]) + b3[i])
             qd[i] += h6 * (a1[i] + 2.0 * (a2[i] + a3[i]) + a4[i])
@@ -145,19 +192,19 @@ def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork):
 @njit(cache=True)
 def plant_tick(
     model, q, qd, tau, fault, h, substeps, scale, torque_limits, max_speed, applied, sat,
-    work, mwork,
+    work, mwork, friction=None,
 ):  # fmt: skip
     """One graph tick of :class:`PumaPlant`: the command clipped to ``torque_limits`` (N*m)
     into ``applied`` (clipped flags into ``sat``), :func:`rk4_tick` on ``q``, ``qd`` in
     place, and the divergence check over all n joints (a non-finite state or a speed above
     ``max_speed`` rad/s).  Returns True if the step diverged; it then leaves the state it
-    started from."""
+    started from.  ``friction``: as :func:`rk4_tick`'s."""
     n = q.shape[0]
     saturate_into(applied, sat, tau, torque_limits)
     q0, v0 = work[_Q0], work[_V0]
     for i in range(n):
         q0[i], v0[i] = q[i], qd[i]
-    rk4_tick(model, q, qd, applied, fault, h, substeps, scale, work, mwork)
+    rk4_tick(model, q, qd, applied, fault, h, substeps, scale, work, mwork, friction)
     ok = True
     for i in range(n):
         if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
@@ -220,6 +267,10 @@ class PlantParams:
     internal_step: float = 1e-4
     #: Scale of the eq. 27 uncertainty (1 = paper, 0 = off).
     uncertainty_scale: float = 1.0
+    #: Model error of the built-in plant (arm_model.model_error.PRESETS: ideal = the
+    #: nominal model, typical, hard) and the seed of its draws.
+    model_error: str = "ideal"
+    model_error_seed: int = 0
     #: Symmetric torque limits per joint (N*m); commands beyond are saturated.
     torque_limits: tuple = PUMA560_TORQUE_LIMITS
     #: Initial joint positions (rad) and velocities (rad/s).
@@ -318,6 +369,31 @@ class PlantParams:
             if len(v) != n or not all(math.isfinite(x) and x >= 0.0 for x in v):
                 raise ValueError(f"{name} must be {n} finite numbers >= 0, got {list(v)!r}")
         self.sensor()  # a preset made for another arm is refused
+        me.preset(self.model_error)  # one line naming model_error and the known presets
+        me.check_seed(self.model_error_seed)
+        if self.model_error != "ideal":
+            if self.plant != "builtin":
+                raise ValueError(
+                    f"model_error {self.model_error!r} needs plant builtin, got {self.plant!r} "
+                    "(the MuJoCo plant has its mujoco_* terms)"
+                )
+            true = self.true_dynamics()
+            r = me.stiffness(true, self.robot, self.internal_step)
+            if not r < 2.0:
+                raise ValueError(
+                    f"model_error {self.model_error!r}: the friction is too stiff for "
+                    f"internal_step {self.internal_step} s (h (Fv + Fc / v_s) / M_ii = {r:.3g}, "
+                    "must be < 2): take a smaller internal_step"
+                )
+
+    def true_dynamics(self):
+        """The plant's true dynamics (:func:`arm_model.model_error.true_dynamics` of
+        ``robot``, ``model_error``, ``model_error_seed``): the model it integrates and the
+        friction (None for ``ideal``)."""
+        key = (self.robot, self.model_error, self.model_error_seed)
+        if key not in _TRUE:
+            _TRUE[key] = me.true_dynamics(self.robot, self.model_error, self.model_error_seed)
+        return _TRUE[key]
 
     def sensor(self):
         """(resolution per joint (rad), noise std (rad)) of the position sensor."""
@@ -333,6 +409,8 @@ class PlantParams:
 
 #: Choices of ``PlantParams.plant``.
 PLANTS = ("builtin", "mujoco")
+#: The true dynamics per (robot, model_error, seed), drawn once per process.
+_TRUE: dict = {}
 
 
 def mujoco_engine(p: PlantParams):
@@ -373,7 +451,11 @@ class PumaPlant:
         self.params = params or PlantParams()
         self.params.validate()
         p = self.params
-        self.model = p.model()
+        # The model the plant integrates: the nominal one for model_error ideal, else the
+        # perturbed chain, with its friction (None: none).
+        self.true = p.true_dynamics()
+        self.model = self.true.model
+        self.friction = self.true.friction
         n = self.n = joints_of(self.model)
         self._h = float(p.internal_step)
         self._n = int(p.substeps)
@@ -453,7 +535,9 @@ class PumaPlant:
             self._per_joint(name, v, np.empty(n))
             for name, v in (("q", q), ("qd", qd), ("tau", tau), ("fault", fault))
         ]
-        out = true_acceleration(np.empty(n), self.model, *args, self._scale, *self._work)
+        out = true_acceleration(
+            np.empty(n), self.model, *args, self._scale, *self._work, self.friction
+        )
         return tuple(out.tolist())
 
     def step(self, tau, fault=None) -> None:
@@ -483,6 +567,7 @@ class PumaPlant:
         return (
             self.model, self._q, self._qd, tau, fault, self._h, self._n, self._scale,
             self._limits, float(self.params.max_speed), self._applied, self._sat, *self._work,
+            self.friction,
         )  # fmt: skip
 
     def measure(self):
@@ -533,6 +618,24 @@ NODE_PARAMETERS = (
         "Scale of the eq. 27 uncertainty (1 = paper, 0 = off).",
         0.0,
         100.0,
+        units="1",
+    ),
+    Param(
+        "model_error",
+        "ideal",
+        "Model error of the builtin plant (arm_model.model_error): ideal (the nominal model "
+        "the controller and observers use), typical (±5 % mass, ±1 cm COM, ±10 % inertia "
+        "and armature, armature added 0-10 % of M_ii, viscous and Coulomb friction 0-2 % of "
+        "the effort limit, payload 0-5 % of the arm's mass) or hard (±15 %, ±3 cm, ±30 %, "
+        "±25 %, 0-30 %, 0-5 %, 0-15 %); drawn with model_error_seed.",
+        choices=me.PRESET_NAMES,
+    ),
+    Param(
+        "model_error_seed",
+        0,
+        "Seed of the model error's draws (the same seed, the same plant).",
+        0,
+        me.MAX_SEED,
         units="1",
     ),
     Param(
