@@ -9,14 +9,19 @@ a perturbed :class:`arm_model.kernels.Chain` and the friction terms, per joint::
 
     tau_friction_i = Fv_i qd_i + Fc_i tanh(qd_i / v_s)      (N m; N for a prismatic joint)
 
-``v_s`` = :data:`SMOOTHING_SPEED` (0.01 rad/s) smooths the Coulomb step so that the plant's
-fixed-step RK4 can integrate it: near rest it acts as a damping Fc / v_s, and the RK4 step
-h = 1e-4 s stays stable while h (Fv + Fc / v_s) / M_ii < 2.78 (the RK4 stability bound on
-the real axis).  At the presets' upper bounds below, with the nominal M_ii at the reference
-pose, that ratio is at most 0.49 (``typical``) and 1.23 (``hard``), both on the Panda's
-joint 7 (PUMA: 0.016 and 0.039; UR5: 0.33 and 0.83); :func:`stiffness` gives it for a
-drawn plant, and the plant refuses a draw whose ratio reaches 2.  The friction is
-dissipative for any draw: qd_i tau_friction_i >= 0.
+``v_s`` smooths the Coulomb step so that the plant's fixed-step RK4 can integrate it: near
+rest the term acts as a damping Fc / v_s, and an RK4 step h stays stable while
+h (Fv + Fc / v_s) / M_ii < 2.78 (the RK4 stability bound on the real axis).  v_s is
+:data:`SMOOTHING_SPEED` (0.01 rad/s), raised per joint to Fc_i h_ref / M_ii (M_ii of the
+true model at the reference pose, h_ref = :data:`REFERENCE_STEP` = 1 ms, the coarsest RK4
+step of the shipped scenarios) where that is larger, so that the Coulomb part of the ratio
+is at most 1 at a 1 ms step.  At 0.01 rad/s the ratio at the presets' upper bounds would
+reach 12 on the Panda's joint 7 at 1 ms (``hard``; 1.2 at 0.1 ms).  Over the seeds 0-49 of
+both presets on the shipped arms the ratio at 1 ms is then at most 1.08 (Panda, ``hard``),
+v_s at most 0.073 rad/s (UR5, ``hard``), and the PUMA's joints keep 0.01 rad/s (ratio at
+most 0.29 for ``puma560_3dof`` at 1 ms, 0.03 at 0.1 ms).  :func:`stiffness` gives the
+ratio of a drawn plant for a step, and the plant refuses a draw whose ratio reaches 2.
+The friction is dissipative for any draw: qd_i tau_friction_i >= 0.
 
 Presets (``PRESETS``; each number a bound, each draw uniform within it, seeded):
 
@@ -82,8 +87,10 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 #: Smoothing speed of the Coulomb friction, Fc tanh(qd / v_s) (rad/s; m/s for a prismatic
-#: joint).
+#: joint), the least; raised per joint for the RK4 step (:data:`REFERENCE_STEP`).
 SMOOTHING_SPEED = 0.01
+#: The RK4 step the smoothing is sized for (s): v_s_i >= Fc_i REFERENCE_STEP / M_ii.
+REFERENCE_STEP = 1e-3
 #: Largest seed (the plant node's integer parameter range).
 MAX_SEED = 2**31 - 1
 
@@ -265,13 +272,16 @@ def perturbed_chain(robot, bounds: ModelErrorPreset, seed: int):
     mc[last] += payload_mass * p
     inertia[last] += _point_inertia(payload_mass, p)
     effort = np.asarray(robot.effort_limit, float)
-    friction = np.vstack([f_viscous * effort, f_coulomb * effort, np.full(n, SMOOTHING_SPEED)])
     true_chain = chain._replace(
         mass=mass,
         mc=np.ascontiguousarray(mc),
         inertia=np.ascontiguousarray(inertia),
         armature=armature,
     )
+    fc = f_coulomb * effort
+    m_true = np.diag(kn.crba(true_chain, reference_pose(robot)))
+    v_s = np.maximum(SMOOTHING_SPEED, fc * REFERENCE_STEP / m_true)
+    friction = np.vstack([f_viscous * effort, fc, v_s])
     draws = {
         "mass": d_mass,
         "com": d_com,

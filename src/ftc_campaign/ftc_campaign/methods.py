@@ -117,6 +117,8 @@ def overrides_for(spec) -> dict:
             "noise_std": spec.noise_std,
             "quantization": spec.quantization,
             "noise_seed": spec.noise_seed,
+            "model_error": spec.model_error,
+            "model_error_seed": spec.model_error_seed,
         },
         "fault_injector": fault,
         "ftc_observers": {"nn_seed": spec.nn_seed, **LOOP_OBSERVER},

@@ -56,6 +56,7 @@ INPUT_PACKAGES = (
 INPUT_MODULES = (
     "ftc_analysis.headless", "ftc_analysis.closed_loop", "ftc_campaign.methods",
     "ftc_campaign.momentum", "ftc_campaign.metrics", "ftc_campaign.sets", "ftc_campaign.runner",
+    "arm_model.model_error",
 )  # fmt: skip
 INPUTS_FILE = "inputs.json"
 

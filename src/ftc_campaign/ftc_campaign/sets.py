@@ -47,6 +47,10 @@ Schema (every field is checked; an error names the file and the field, e.g.
         duration: [12.0]                       # optional, default the set's
         robot: [puma560_3dof, ur5]             # optional, default the set's robot(s);
                                                # a joint beyond an arm's n is refused
+        model_error: [ideal, typical]          # optional, default [ideal]: the plant's
+                                               # model error (arm_model.model_error
+                                               # presets: ideal, typical, hard), drawn
+                                               # per run from the run's own seed
       - name: random_accel
         mode: random
         samples: 100               # random: this many runs, each axis drawn independently
@@ -102,6 +106,9 @@ DEFAULTS = {
     "nn_seed": [0],
     "duration": None,  # the set's duration
     "robot": None,  # the set's robot(s); last, so a single robot draws nothing new
+    # The plant's model error (arm_model.model_error presets); after every other axis, so
+    # that a set without it expands to the runs and draws it had before the axis.
+    "model_error": ["ideal"],
 }
 AXES = tuple(DEFAULTS)
 #: The robot of a set that names none: the paper's PUMA 560 preset (3 joints).
@@ -154,6 +161,10 @@ class RunSpec:
     trajectory_spec: str = ""
     #: The arm (arm_model robot): its scenario file is the run's base, n its joint count.
     robot: str = PRESET_ROBOT
+    #: The plant's model error (arm_model.model_error preset) and the seed of its draws
+    #: (0 for ideal; else from the run's own seed, beside the noise seed).
+    model_error: str = "ideal"
+    model_error_seed: int = 0
 
     @property
     def faulty(self) -> bool:
@@ -405,6 +416,12 @@ def _check_value(where, axis, v, ctx):
         return tuple(sorted(js))
     if axis == "robot":
         return robot_info(where, v)["robot"]
+    if axis == "model_error":
+        from arm_model.model_error import PRESET_NAMES
+
+        if v not in PRESET_NAMES:
+            raise SetError(f"{where}: must be one of {', '.join(PRESET_NAMES)}, got {v!r}")
+        return v
     if axis == "trajectory" and v is None:  # the default: the first that fits each arm
         return v
     if axis in ("sensor", "trajectory"):
@@ -460,6 +477,12 @@ def _noise_seed(ss: np.random.SeedSequence) -> int:
     return int(ss.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
 
 
+def _model_error_seed(ss: np.random.SeedSequence) -> int:
+    """The run's model-error seed: the second word of its seed's state (the noise seed is
+    the first)."""
+    return int(ss.generate_state(2, dtype=np.uint32)[1] & 0x7FFFFFFF)
+
+
 def _spec(run_id, group, v, ctx, ss, calibration=False) -> RunSpec:
     robot = v["robot"]
     tname = v["trajectory"] if v["trajectory"] is not None else ctx["first_fit"](robot)
@@ -487,6 +510,8 @@ def _spec(run_id, group, v, ctx, ss, calibration=False) -> RunSpec:
         duration=float(v["duration"]),
         noise_seed=_noise_seed(ss),
         calibration=calibration,
+        model_error=v["model_error"],
+        model_error_seed=0 if v["model_error"] == "ideal" else _model_error_seed(ss),
         **sensor,
         **traj,
     )
