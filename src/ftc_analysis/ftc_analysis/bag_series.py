@@ -52,7 +52,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from arm_model import dynamics as dyn
+from arm_model import model_error
 from ftc_analysis.metrics import fault_onset
 from ftc_common.senders import filter_senders
 from ftc_common.timebase import seconds, tick_ns
@@ -692,7 +692,13 @@ def series_from_bag(path, uncertainty_scale: float | None = None, mode=None, sce
         a_onset = recorded_onset if recorded_onset is not None else a_onset
     injected = injected_fault(by_topic.get(topics.FAULT_STATE, []))
     qa, qda = arr(topics.GROUND_TRUTH, "position"), arr(topics.GROUND_TRUTH, "velocity")
-    model = dyn.load(scenario.plant["robot"])  # the run's arm: its true uncertainty
+    # The run's arm as the plant integrated it (its model error's, the nominal model for
+    # ideal): its true uncertainty.
+    model = model_error.true_dynamics(
+        scenario.plant["robot"],
+        scenario.plant.get("model_error", "ideal"),
+        scenario.plant.get("model_error_seed", 0),
+    ).model
     if int(model.chain.mass.shape[0]) != n:
         raise BagError(
             f"{path}: the bag's JointStates carry {n} joints, the scenario's robot "
