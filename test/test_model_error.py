@@ -6,6 +6,8 @@ times its lever arm; friction makes a released arm lose energy while the ideal o
 it; a Panda with ``typical`` runs closed loop; the compiled loop passes the friction as the
 per-tick loop does; bad names and seeds are refused with one line."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -263,3 +265,43 @@ def test_campaign_axis_model_error():
     doc["groups"][0]["model_error"] = ["worst"]
     with pytest.raises(sets.SetError, match=r"groups\[0\].model_error\[0\]: must be one of ideal"):
         sets.parse(doc)
+
+
+def test_fit_diagnosis_over_a_preset_writes_a_design_with_step_units(tmp_path, capsys):
+    """``--model-error typical``: each run's plant another draw; the design file beside the
+    weights names them, the hidden units (one step unit per joint added) and the bounds."""
+    import yaml
+
+    from ftc_analysis import fit_diagnosis
+
+    out = tmp_path / "w.npz"
+    argv = ["--robot", "puma560_3dof", "--model-error", "typical", "--runs", "2",
+            "--hold-out", "1", "--duration", "2", "--hidden", "10", "--step-speed", "0.01",
+            "--out", str(out)]  # fmt: skip
+    assert fit_diagnosis.main(argv) == 0
+    design = yaml.safe_load(out.with_suffix(".yaml").read_text())
+    assert design["weights_file"] == "w.npz" and design["hidden"] == 13
+    assert len(design["diag_model_bound"]) == 3 and min(design["diag_model_bound"]) > 0.0
+    with np.load(out) as w:
+        V = w["V"]
+    assert V.shape == (13, 10)
+    # the step units: one per joint, on its velocity input alone, no bias
+    assert np.count_nonzero(V[10:]) == 3 and np.all(np.diag(V[10:, 3:6]) > 0.0)
+    assert fit_diagnosis.main(["--robot", "puma560_3dof", "--model-error", "nope"]) == 2
+    assert "ideal, typical, hard" in capsys.readouterr().err
+
+
+def test_campaign_robust_takes_the_shipped_design_for_its_preset_only():
+    from ftc_analysis.fit_diagnosis import load_design
+    from ftc_campaign import methods
+
+    design = load_design("puma560_3dof", "typical")
+    assert design is not None and Path(design["weights_file"]).is_file()
+    s = sets.load("model_error")
+    typ = next(r for r in s.runs if r.model_error == "typical")
+    ideal = next(r for r in s.runs if r.model_error == "ideal")
+    ov = methods.robust_overrides(typ)
+    assert ov["weights_file"] == design["weights_file"]
+    assert ov["diag_model_bound"] == design["diag_model_bound"]
+    assert "weights_file" not in methods.robust_overrides(ideal)
+    assert load_design("puma560_3dof", "hard") is None  # none ships: the nominal design

@@ -2,7 +2,7 @@
 
     python -m ftc_analysis.fit_diagnosis --robot panda [--runs 20] [--hold-out 6]
         [--duration 15] [--hidden 80] [--amplitude 0.5] [--weight-std 2.0] [--seed 5]
-        [--ridge 1e-4] [--margin 1.25] [--out PATH]
+        [--ridge 1e-4] [--margin 1.25] [--model-error typical] [--out PATH]
 
 What a practitioner does on a real arm before trusting a residual-based detector: log
 fault-free motion over varied references, identify the model error, and size the
@@ -17,7 +17,10 @@ thresholds on runs the fit did not see.  Here, on the arm's scenario file
 2. a hidden layer V̂ of ``--hidden`` units drawn on that data (each unit reads 1-3 of the
    2n scaled positions and velocities with N(0, ``--weight-std``²) weights, its sigmoid's
    midpoint at a logged state: ``bench/diagnosis_refit.py --draw``, as for the PUMA's
-   packaged weights), the torque inputs off (Δ depends on the state only);
+   packaged weights), the torque inputs off (Δ depends on the state only); with
+   ``--step-speed v`` one more unit per joint, σ(2 x̂2_j / v), whose output weight and the
+   bias give a Coulomb friction step Fc tanh(x̂2_j / v) at each velocity reversal, which
+   smooth units drawn on the data cannot follow;
 3. Ŵ by ridge regression of what the observer sees of the uncertainty, Δ̂_k + d̂_k (measured
    positions and commanded torques only, no ground truth), on the NN's features
    σ̄(V̂ x̄_{k-1});
@@ -28,6 +31,14 @@ Writes the weights (``NNUncertaintyObserver`` .npz, robot and joint count record
 ``--out`` (default: the packaged ``ftc_observers/data/nn_weights_<robot>.npz``, which
 ``method: robust`` loads when ``weights_file`` is empty) and prints the
 ``diag_model_bound`` and ``diag_torque_bound`` lines for the scenario file.
+
+With ``--model-error NAME`` (an :mod:`arm_model.model_error` preset other than ``ideal``)
+every run's plant is another draw of that preset (``model_error_seed`` = the run's index;
+the hold-out runs' draws are others, from 1000 on), so the weights and the bounds are
+those of the preset's population of arms, not of one: the design the campaign's
+``robust`` method takes for runs of that preset (:func:`design_path`).  The default
+``--out`` is then ``ftc_observers/data/nn_weights_<robot>_<preset>.npz``, and beside it
+``robust_<robot>_<preset>.yaml`` holds the design (weights file, hidden units, bounds).
 """
 
 from __future__ import annotations
@@ -58,13 +69,50 @@ def random_reference(rng, robot, q0, amplitude=0.5, frequency=(0.05, 0.3), margi
     return {"traj_amplitude": amp.tolist(), "traj_frequency": freq.tolist()}
 
 
-def _overrides(weights, traj, duration, seed, hidden):
+def design_path(robot: str, model_error: str) -> Path:
+    """The robust method's design for ``robot``'s plants of the preset ``model_error``
+    (written by ``--model-error``): ``ftc_observers/data/robust_<robot>_<preset>.yaml``."""
+    return obs.WEIGHTS_DIR / f"robust_{robot}_{model_error}.yaml"
+
+
+def load_design(robot: str, model_error: str) -> dict | None:
+    """``ftc_observers`` overrides of the design :func:`design_path` (``weights_file``
+    resolved beside it, ``hidden``, ``diag_model_bound``, ``diag_torque_bound``), or None
+    when none ships."""
+    import yaml
+
+    path = design_path(robot, model_error)
+    if not path.is_file():
+        return None
+    d = yaml.safe_load(path.read_text())
+    return {
+        "weights_file": str(path.parent / d["weights_file"]),
+        "hidden": int(d["hidden"]),
+        "diag_model_bound": [float(x) for x in d["diag_model_bound"]],
+        "diag_torque_bound": [float(x) for x in d["diag_torque_bound"]],
+    }
+
+
+def _overrides(weights, traj, duration, seed, hidden, model_error="ideal"):
+    plant = {"noise_seed": seed, "duration": duration}
+    if model_error != "ideal":
+        plant.update(model_error=model_error, model_error_seed=seed)
     return {
         "ftc_observers": {"method": "robust", "weights_file": str(weights), "hidden": hidden},
-        "puma_sim": {"noise_seed": seed, "duration": duration},
+        "puma_sim": plant,
         "fault_injector": {"arm_on_start": False},
         "ftc_controller": dict(traj, mode="ftc"),
     }
+
+
+def step_units(n, scale, step_speed):
+    """V̂ rows of one unit per joint, σ(2 x̂2_j / v) with v = ``step_speed`` (rad/s): with its
+    output weight and the bias column, Fc tanh(x̂2_j / v) = Fc (2 σ(2 x̂2_j / v) - 1), a
+    Coulomb friction's step at each velocity reversal (n x 3n + 1)."""
+    V = np.zeros((n, 3 * n + 1))
+    for j in range(n):
+        V[j, n + j] = 2.0 * scale[1] / step_speed
+    return V
 
 
 def draw_hidden(rng, y, x2, scale, units, weight_std):
@@ -124,27 +172,47 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--ridge", type=float, default=1e-4)
     ap.add_argument("--margin", type=float, default=1.25, help="bound = margin x peak")
+    ap.add_argument(
+        "--model-error",
+        default="ideal",
+        help="plants drawn from this arm_model.model_error preset, one per run (default ideal)",
+    )
+    ap.add_argument(
+        "--step-speed",
+        type=float,
+        default=0.0,
+        help="rad/s: one more hidden unit per joint, σ(2 x̂2_j / v), for a Coulomb friction "
+        "step at velocity reversals (default 0: none)",
+    )
     ap.add_argument("--out", default=None, help="weights file (default: the packaged one)")
     a = ap.parse_args(argv)
     try:
+        from arm_model.model_error import preset
+
+        preset(a.model_error)
         robot = load_robot(a.robot)
         scenario = hl.scenario_for(a.robot)
     except (ValueError, FileNotFoundError) as err:
         print(f"fit_diagnosis: {err}", file=sys.stderr)
         return 2
-    out = Path(a.out) if a.out else obs.WEIGHTS_DIR / f"nn_weights_{robot.name}.npz"
+    me = a.model_error
+    stem = f"nn_weights_{robot.name}" + ("" if me == "ideal" else f"_{me}")
+    out = Path(a.out) if a.out else obs.WEIGHTS_DIR / f"{stem}.npz"
     q0 = hl.Scenario.load(scenario).plant["q0"]
     rng = np.random.default_rng(a.seed)
+    units = a.hidden + (robot.n if a.step_speed > 0 else 0)
     trajs = [random_reference(rng, robot, q0, a.amplitude) for _ in range(a.runs + a.hold_out)]
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         init = Path(tmp) / "init.npz"
-        initial_weights(init, scenario, a.hidden)
+        initial_weights(init, scenario, units)
         with np.load(init) as d:
             scale = d["input_scale"]
         ys, x2s, targets, before = [], [], [], []
         for i, traj in enumerate(trajs[: a.runs]):
-            s = hl.run(hl.Scenario.load(scenario, _overrides(init, traj, a.duration, i, a.hidden)))
+            s = hl.run(
+                hl.Scenario.load(scenario, _overrides(init, traj, a.duration, i, units, me))
+            )
             keep = s.t[1:] >= 1.0
             ys.append(s.y[:-1][keep])
             x2s.append(s.x2_hat[:-1][keep])
@@ -154,6 +222,8 @@ def main(argv=None) -> int:
                   f"{np.round(before[-1], 3)} rad/s²", flush=True)  # fmt: skip
         y, x2, T = np.vstack(ys), np.vstack(x2s), np.vstack(targets)
         V = draw_hidden(rng, y, x2, scale, a.hidden, a.weight_std)
+        if a.step_speed > 0:
+            V = np.vstack([V, step_units(robot.n, scale, a.step_speed)])
         F = features(V, scale, y, x2)
         A = F.T @ F + a.ridge * len(F) * np.eye(F.shape[1])
         W = np.linalg.solve(A, F.T @ T).T  # n x (H + 1)
@@ -168,7 +238,7 @@ def main(argv=None) -> int:
     model_peak, torque_peak = np.zeros(robot.n), np.zeros(robot.n)
     for j, traj in enumerate(trajs[a.runs :]):
         s = hl.run(
-            hl.Scenario.load(scenario, _overrides(out, traj, a.duration, 1000 + j, a.hidden))
+            hl.Scenario.load(scenario, _overrides(out, traj, a.duration, 1000 + j, units, me))
         )
         d, m = peaks(s)
         model_peak, torque_peak = np.maximum(model_peak, d), np.maximum(torque_peak, m)
@@ -178,15 +248,29 @@ def main(argv=None) -> int:
     def fmt(v):
         return "[" + ", ".join(f"{x:.3g}" for x in v) + "]"
 
-    print(f"wrote {out} ({robot.name}, {robot.n} joints, {a.hidden} hidden units) in "
+    print(f"wrote {out} ({robot.name}, {robot.n} joints, {units} hidden units) in "
           f"{time.perf_counter() - t_start:.0f} s")  # fmt: skip
     print(f"largest |d̂| with Ŵ = 0 over the fit runs: {fmt(np.max(before, axis=0))} rad/s²")
     print(f"largest |d̂| over the hold-out runs: {fmt(model_peak)} rad/s²; |M d̂| "
           f"{fmt(torque_peak)} N·m")  # fmt: skip
     print(f"for {scenario.name} (ftc_observers, margin {a.margin}):")
-    print(f"    hidden: {a.hidden}")
+    print(f"    hidden: {units}")
     print(f"    diag_model_bound: {fmt(a.margin * model_peak)}   # rad/s^2")
     print(f"    diag_torque_bound: {fmt(a.margin * torque_peak)}  # N*m")
+    if me != "ideal":
+        design = design_path(robot.name, me) if not a.out else out.with_suffix(".yaml")
+        design.write_text(
+            f"# The robust method's design for {robot.name} plants of the model error preset\n"
+            f"# {me}: python -m ftc_analysis.fit_diagnosis --robot {robot.name} "
+            f"--model-error {me} --runs {a.runs} --hold-out {a.hold_out} --duration "
+            f"{a.duration:g} --hidden {a.hidden} --amplitude {a.amplitude:g} --seed {a.seed}"
+            + (f" --step-speed {a.step_speed:g}" if a.step_speed > 0 else "")
+            + f"\nweights_file: {out.name}\n"
+            f"hidden: {units}\n"
+            f"diag_model_bound: {fmt(a.margin * model_peak)}   # rad/s^2\n"
+            f"diag_torque_bound: {fmt(a.margin * torque_peak)}   # N*m\n"
+        )
+        print(f"wrote {design}")
     return 0
 
 

@@ -161,6 +161,16 @@ def parse_args(argv=None):
         "default: the scenario's, builtin)",
     )
     ap.add_argument(
+        "--model-error",
+        help="the built-in plant's model error preset (arm_model.model_error: ideal, typical, "
+        "hard; puma_sim's `model_error` parameter; default: the scenario's, ideal)",
+    )
+    ap.add_argument(
+        "--model-error-seed",
+        type=int,
+        help="seed of the model error's draws (puma_sim's `model_error_seed`)",
+    )
+    ap.add_argument(
         "--timing",
         choices=("lockstep", "realtime"),
         default="lockstep",
@@ -879,6 +889,12 @@ class GraphRun:
             # at the next tick).
             "puma_sim": {
                 **({"plant": a.plant} if a.plant else {}),
+                **({"model_error": a.model_error} if a.model_error else {}),
+                **(
+                    {"model_error_seed": a.model_error_seed}
+                    if a.model_error_seed is not None
+                    else {}
+                ),
                 "timing": a.timing,
                 "duration": duration,
                 "autostart": False,
@@ -993,9 +1009,13 @@ class GraphRun:
         )
 
     def plant_name(self) -> str:
-        return str(
-            self.params.get("puma_sim", {}).get("ros__parameters", {}).get("plant", "builtin")
-        )
+        """The plant's physics, and its model error where it has one (``builtin, model error
+        typical seed 3``)."""
+        p = self.params.get("puma_sim", {}).get("ros__parameters", {})
+        name = str(p.get("plant", "builtin"))
+        if p.get("model_error", "ideal") != "ideal":
+            name += f", model error {p['model_error']} seed {p.get('model_error_seed', 0)}"
+        return name
 
     # -- phase 2
     def start(self) -> None:

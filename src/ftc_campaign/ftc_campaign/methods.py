@@ -156,9 +156,16 @@ TORQUE_FAULTS = ("torque_bias", "loss_of_effectiveness")
 
 
 def robust_overrides(spec) -> dict:
-    """``ftc_observers`` overrides of the ``robust`` method, designed for the run's sensor."""
+    """``ftc_observers`` overrides of the ``robust`` method, designed for the run's sensor,
+    and for a plant with model error, for the preset's population of plants where a design
+    ships (``ftc_analysis.fit_diagnosis --model-error``: its weights and bounds); without
+    one the nominal design runs."""
+    from ftc_analysis.fit_diagnosis import load_design
+
+    design = load_design(spec.robot, spec.model_error) if spec.model_error != "ideal" else None
     return {
         **METHODS["robust"]["overrides"],
+        **(design or {}),
         "sensor_noise_std": spec.noise_std,
         "sensor_resolution": [spec.quantization] * joints_of(spec),
     }

@@ -11,6 +11,7 @@
             detection_rate, isolation_accuracy}}, "confusion": {true: {pred: count}}}}},
       "robots": {"<robot>": {"<method>": {"<sensor class>" | "all": {...}}}},
       "families": {"<reference family>": {"<method>": {"<sensor class>" | "all": {...}}}},
+      "model_errors": {"<model error preset>": {"<method>": {...}}},
       "velocity_rmse", "tracking_rms_rad", "saturated_runs", "diverged_runs", ...}
 
 ``methods`` pools every run of the set; ``robots`` (only for a set with an arm other than
@@ -18,7 +19,9 @@ the PUMA preset, so a set of the preset alone reads as before) has the same figu
 arm (the ``robot`` column of ``runs.csv``; rows without one are of the preset), and
 ``report.md`` a table per arm.  ``families`` likewise, for a set whose runs follow more
 than one reference family (``ftc_controller.families``: ``cosine``, ``point_to_point``,
-``pick_and_place``, ``spline``; the built-in cosine reference is ``cosine``).
+``pick_and_place``, ``spline``; the built-in cosine reference is ``cosine``), and
+``model_errors`` for a set whose plants have more than one model error preset
+(``arm_model.model_error``).
 
 Units: s, hours, rad/s² (``fault_rmse``: RMS of the fault estimate against the true fault
 acceleration from the onset on; for ``momentum`` its residual mapped through M(y)⁻¹).
@@ -85,6 +88,20 @@ def family_of(r) -> str:
     ``cosine`` for the controller's built-in reference (no spec)."""
     spec = r.get("trajectory_spec") or ""
     return json.loads(spec).get("family", "cosine") if spec else "cosine"
+
+
+def model_error_of(r) -> str:
+    """The plant's model error preset of a run (rows written before the column existed:
+    ``ideal``)."""
+    return r.get("model_error") or "ideal"
+
+
+#: Groupings of the rows with a summary key and a report table each, when the rows hold
+#: more than one group: (key, the group of a row, label).
+GROUPINGS = (
+    ("families", family_of, "reference family"),
+    ("model_errors", model_error_of, "model error"),
+)
 
 
 def has_method(rows, m) -> bool:
@@ -215,11 +232,13 @@ def summarize(rows, set_name="", thresholds=None) -> dict:
             rb: _per_method([r for r in rows if robot_of(r) == rb], load_robot(rb).n)
             for rb in robots
         }
-    fams = sorted({family_of(r) for r in rows})
-    if len(fams) > 1:
-        out["families"] = {
-            f: _per_method([r for r in rows if family_of(r) == f], joint_count(rows)) for f in fams
-        }
+    for key, group_of, _ in GROUPINGS:
+        groups = sorted({group_of(r) for r in rows})
+        if len(groups) > 1:
+            out[key] = {
+                g: _per_method([r for r in rows if group_of(r) == g], joint_count(rows))
+                for g in groups
+            }
     vel = {"loop": [_f(r["velocity_rmse_loop"]) for r in rows]}
     if rows and "velocity_rmse_paper" in rows[0]:
         vel["paper_replay"] = [_f(r["velocity_rmse_paper"]) for r in rows]
@@ -486,7 +505,8 @@ def markdown(summary, figs, set_name, description="") -> str:
         )
     lines.append("| ≥ 2, delay of abrupt | " + " | ".join(cells) + " |")
     lines += _group_tables(summary, "robots", "arm")
-    lines += _group_tables(summary, "families", "reference family")
+    for key, _, label in GROUPINGS:
+        lines += _group_tables(summary, key, label)
     t = summary["tracking_rms_rad"]
     lines += [
         "",
@@ -560,6 +580,24 @@ def _group_tables(summary, key: str, label: str) -> list[str]:
             big = ms.get(m, {}).get("all", {}).get("by_fault_size", [])
             cells.append(_pooled([b for b in big if b["peak_rad_s2"][0] >= 2.0]))
         lines.append(f"| {g} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"Per {label}: detection rate / isolation accuracy (runs) by the true fault's peak "
+        "acceleration (rad/s², all sensors):",
+        "",
+        f"| {label} | peak (rad/s²) | " + " | ".join(meths) + " |",
+        "|---|---|" + "---|" * len(meths),
+    ]
+    for g, ms in groups.items():
+        first = next(iter(ms.values()))["all"]["by_fault_size"]
+        for i, b in enumerate(first):
+            lo, hi = b["peak_rad_s2"]
+            size = f"[{lo:g}, {hi:g})" if hi is not None else f"≥ {lo:g}"
+            cells = []
+            for m in meths:
+                x = ms.get(m, {}).get("all", {}).get("by_fault_size", [])
+                cells.append(_pooled([x[i]]) if i < len(x) else "–")
+            lines.append(f"| {g} | {size} | " + " | ".join(cells) + " |")
     return lines
 
 

@@ -83,6 +83,13 @@ def inputs(sset) -> dict:
     weights = [obs.PRETRAINED_WEIGHTS] + [
         w for w in (obs.pretrained_weights(r) for r in others) if w is not None
     ]
+    # the robust method's designs for plants with model error (fit_diagnosis --model-error)
+    from ftc_analysis.fit_diagnosis import design_path, load_design
+
+    errors = {(r.robot, r.model_error) for r in sset.runs if r.model_error != "ideal"}
+    for rb, me in sorted(errors):
+        if (design := load_design(rb, me)) is not None:
+            weights += [design_path(rb, me), Path(design["weights_file"])]
     scenarios = [headless.scenario_file()] + [headless.scenario_for(r) for r in others]
     return {
         "set": _sha256([repr((sset.runs, sset.calibration)).encode()]),
