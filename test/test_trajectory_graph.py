@@ -50,9 +50,12 @@ def test_trajectory_sent_mid_run_is_the_headless_run(ros_env, tmp_path):
     assert act["message"] is not None and 0 < act["tick_ns"] < 7 * 10**9
     k = int(np.searchsorted(s.t, act["tick_ns"] * 1e-9))
     assert s.t[k] == act["tick_ns"] * 1e-9
-    # from that tick on the reference is the move's (at rest at the target 1 s later)
-    assert (s.q_ref[k + 1000 :] == [float(x) for x in TARGET]).all()
-    assert (s.qd_ref[k + 1000 :] == 0.0).all()
+    # from that tick on the reference is the move's: at rest at the target after 1 s (the
+    # tick 1 s after the start may fall a rounding of the start's seconds short of the end)
+    target = np.array([float(x) for x in TARGET])
+    assert np.abs(s.q_ref[k + 1000] - target).max() < 1e-12
+    assert (s.q_ref[k + 1001 :] == target).all()
+    assert (s.qd_ref[k + 1001 :] == 0.0).all()
 
     recorded = tmp_path / "recorded.yaml"
     recorded.write_text(scenario_of_bag(r.bag)[0])
