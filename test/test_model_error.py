@@ -16,7 +16,7 @@ from arm_model import kernels as kn
 from arm_model import model_error as me
 from arm_model.robot import load_robot
 from ftc_analysis import headless
-from ftc_campaign import sets
+from ftc_campaign import methods, sets
 from puma_sim.plant import PlantParams, PumaPlant, params_from_values, plant_work, rk4_tick
 
 G = 9.81
@@ -258,10 +258,19 @@ def test_campaign_axis_model_error():
         s.runs[0].model_error_seed == 0
         and s.runs[1].model_error_seed != s.runs[2].model_error_seed
     )
-    assert all(r.model_error == "ideal" for r in s.calibration)
+    # calibration runs per model error (the momentum thresholds of each), ideal's first and
+    # as a set without the axis has them; a preset's runs each their own draw
+    cal = {e: [r for r in s.calibration if r.model_error == e] for e in me.PRESET_NAMES}
+    assert [len(c) for c in cal.values()] == [s.calibration_runs] * 3
+    assert [r.run_id for r in cal["hard"]] == [f"calibration-hard-ideal-{c:03d}" for c in range(2)]
+    assert len({r.model_error_seed for r in cal["typical"] + cal["hard"]}) == 4
     del doc["groups"][0]["model_error"]
-    plain = sets.parse(doc).runs[0]
+    plain_set = sets.parse(doc)
+    plain = plain_set.runs[0]
     assert plain.model_error == "ideal" and plain.noise_seed == s.runs[0].noise_seed
+    assert [r.run_id for r in plain_set.calibration] == [r.run_id for r in cal["ideal"]]
+    assert methods.threshold_key("puma560_3dof", "enc18", "typical") == "enc18@typical"
+    assert methods.threshold_key("ur5", "enc18", "ideal") == "ur5/enc18"
     doc["groups"][0]["model_error"] = ["worst"]
     with pytest.raises(sets.SetError, match=r"groups\[0\].model_error\[0\]: must be one of ideal"):
         sets.parse(doc)

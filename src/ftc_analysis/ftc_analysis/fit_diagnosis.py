@@ -1,8 +1,10 @@
 """The robust method's NN weights and residual bounds for one arm, from fault-free operation.
 
     python -m ftc_analysis.fit_diagnosis --robot panda [--runs 20] [--hold-out 6]
-        [--duration 15] [--hidden 80] [--amplitude 0.5] [--weight-std 2.0] [--seed 5]
-        [--ridge 1e-4] [--margin 1.25] [--model-error typical] [--out PATH]
+        [--duration 15] [--hidden 80] [--amplitude 0.5] [--frequency 0.05,0.3]
+        [--weight-std 2.0] [--seed 5]
+        [--ridge 1e-4] [--margin 1.25] [--model-error typical] [--step-speed 0.01]
+        [--out PATH]
 
 What a practitioner does on a real arm before trusting a residual-based detector: log
 fault-free motion over varied references, identify the model error, and size the
@@ -168,6 +170,11 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--amplitude", type=float, default=0.5, help="largest reference amplitude |A| (rad)"
     )
+    ap.add_argument(
+        "--frequency",
+        default="0.05,0.3",
+        help="range LO,HI (Hz) of the references' frequencies (default 0.05,0.3)",
+    )
     ap.add_argument("--weight-std", type=float, default=2.0, help="drawn units' weight std")
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--ridge", type=float, default=1e-4)
@@ -190,6 +197,9 @@ def main(argv=None) -> int:
         from arm_model.model_error import preset
 
         preset(a.model_error)
+        freq = tuple(float(x) for x in a.frequency.split(","))
+        if len(freq) != 2 or not 0 < freq[0] <= freq[1]:
+            raise ValueError(f"--frequency {a.frequency}: give LO,HI with 0 < LO <= HI (Hz)")
         robot = load_robot(a.robot)
         scenario = hl.scenario_for(a.robot)
     except (ValueError, FileNotFoundError) as err:
@@ -201,7 +211,9 @@ def main(argv=None) -> int:
     q0 = hl.Scenario.load(scenario).plant["q0"]
     rng = np.random.default_rng(a.seed)
     units = a.hidden + (robot.n if a.step_speed > 0 else 0)
-    trajs = [random_reference(rng, robot, q0, a.amplitude) for _ in range(a.runs + a.hold_out)]
+    trajs = [
+        random_reference(rng, robot, q0, a.amplitude, freq) for _ in range(a.runs + a.hold_out)
+    ]
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         init = Path(tmp) / "init.npz"
@@ -263,7 +275,8 @@ def main(argv=None) -> int:
             f"# The robust method's design for {robot.name} plants of the model error preset\n"
             f"# {me}: python -m ftc_analysis.fit_diagnosis --robot {robot.name} "
             f"--model-error {me} --runs {a.runs} --hold-out {a.hold_out} --duration "
-            f"{a.duration:g} --hidden {a.hidden} --amplitude {a.amplitude:g} --seed {a.seed}"
+            f"{a.duration:g} --hidden {a.hidden} --amplitude {a.amplitude:g} --frequency "
+            f"{a.frequency} --seed {a.seed} --margin {a.margin:g}"
             + (f" --step-speed {a.step_speed:g}" if a.step_speed > 0 else "")
             + f"\nweights_file: {out.name}\n"
             f"hidden: {units}\n"

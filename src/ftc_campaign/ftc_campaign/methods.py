@@ -356,22 +356,26 @@ def run_one(
     return row
 
 
-def threshold_key(robot: str, sensor: str) -> str:
+def threshold_key(robot: str, sensor: str, model_error: str = "ideal") -> str:
     """The key of an arm's sensor in :func:`momentum_thresholds`: the sensor's name on the
-    PUMA preset, ``<robot>/<sensor>`` on another arm."""
-    return sensor if robot in ("", PRESET_ROBOT) else f"{robot}/{sensor}"
+    PUMA preset, ``<robot>/<sensor>`` on another arm; ``@<preset>`` after it for plants of a
+    model error preset other than ideal (``enc18@typical``)."""
+    key = sensor if robot in ("", PRESET_ROBOT) else f"{robot}/{sensor}"
+    return key if model_error in ("", "ideal") else f"{key}@{model_error}"
 
 
 def momentum_thresholds(calibration_rows, factor=None, floor=None) -> dict:
-    """Per arm and sensor (:func:`threshold_key`): factor * max persistent peak of |r| over
-    its calibration runs + floor (N·m), one per joint of the arm."""
+    """Per arm, sensor and model error (:func:`threshold_key`): factor * max persistent peak
+    of |r| over its calibration runs + floor (N·m), one per joint of the arm."""
     m = METHODS["momentum"]
     factor = m["factor"] if factor is None else factor
     floor = m["floor"] if floor is None else floor
     peaks = {}
     for row in calibration_rows:
         p = [float(x) for x in str(row["momentum_calibration_peak"]).split()]
-        key = threshold_key(row.get("robot", PRESET_ROBOT), row["sensor"])
+        key = threshold_key(
+            row.get("robot", PRESET_ROBOT), row["sensor"], row.get("model_error") or "ideal"
+        )
         old = peaks.get(key, [0.0] * len(p))
         peaks[key] = [max(a, b) for a, b in zip(old, p, strict=True)]
     return {k: [factor * v + floor for v in p] for k, p in peaks.items()}

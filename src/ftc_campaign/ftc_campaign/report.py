@@ -343,29 +343,35 @@ def figures(rows, out_dir: Path) -> list[str]:
                 ax.set_ylim(-0.05, 1.05)
         axes[0][0].legend(fontsize=7)
         save(fig, "detection_vs_magnitude.png", dpi=100)
-    # 1b. detection rate against the true fault's peak acceleration, all classes together.
+    # 1b. detection rate against the true fault's peak acceleration, all classes together;
+    # with more than one model error preset, a line per method and preset (ideal solid).
     faulty = [r for r in rows if r["fault_class"] != "none"]
     peak = np.array([fault_size(r, "paper_implicit") for r in faulty])
     ok = np.isfinite(peak) & (peak > 0)
     if ok.sum() >= 4:
         edges = np.geomspace(peak[ok].min(), peak[ok].max() * 1.0001, 9)
+        errors = sorted({model_error_of(r) for r in faulty}, key=lambda e: (e != "ideal", e))
+        styles = ["o-", "s--", "^:", "d-."]
         fig, ax = plt.subplots(figsize=(5, 3.2))
-        for m in meths:
-            det = np.array([_b(r[f"{m}_detected"]) for r in faulty])
-            peak = np.array([fault_size(r, m) for r in faulty])
-            ok = np.isfinite(peak) & (peak > 0)
-            xs, ys = [], []
-            for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-                sel = ok & (peak >= lo) & (peak < hi)
-                if sel.any():
-                    xs.append(np.sqrt(lo * hi))
-                    ys.append(det[sel].mean())
-            ax.plot(xs, ys, "o-", label=m)
+        for mi, m in enumerate(meths):
+            for ei, me in enumerate(errors):
+                sub = [r for r in faulty if model_error_of(r) == me]
+                det = np.array([_b(r[f"{m}_detected"]) for r in sub])
+                peak = np.array([fault_size(r, m) for r in sub])
+                ok = np.isfinite(peak) & (peak > 0)
+                xs, ys = [], []
+                for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+                    sel = ok & (peak >= lo) & (peak < hi)
+                    if sel.any():
+                        xs.append(np.sqrt(lo * hi))
+                        ys.append(det[sel].mean())
+                label = m if len(errors) == 1 else f"{m}, {me}"
+                ax.plot(xs, ys, styles[ei % len(styles)], color=f"C{mi}", label=label)
         ax.set_xscale("log")
         ax.set_xlabel("peak true fault acceleration (rad/s², every class)")
         ax.set_ylabel("detection rate")
         ax.set_ylim(-0.05, 1.05)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7 if len(errors) > 1 else 8)
         save(fig, "detection_vs_fault_size.png")
     # 2. flag-delay CDFs per method (none for a set without a detected fault).
     nf = sum(1 for r in rows if r["fault_class"] != "none")

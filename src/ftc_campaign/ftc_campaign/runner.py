@@ -2,8 +2,9 @@
 
 Two stages, each a list of batches of runs submitted to Dask (``dask.distributed``):
 
-1. the set's held-out fault-free **calibration** runs (per sensor), from which the momentum
-   thresholds are taken (:func:`ftc_campaign.methods.momentum_thresholds`);
+1. the set's held-out fault-free **calibration** runs (per arm, sensor and model error
+   preset), from which the momentum thresholds are taken
+   (:func:`ftc_campaign.methods.momentum_thresholds`);
 2. the set's **runs**, each scored by every method.
 
 Runs are submitted in a seeded random order, so the rows of a campaign stopped early are a
@@ -19,10 +20,10 @@ from its own ``SeedSequence`` child (:mod:`ftc_campaign.sets`), so rows do not d
 the order, the batching or the worker that ran them.
 
 A set may hold runs of several arms (its ``robot`` axis): each run is of its own arm, the
-calibration runs are per arm and sensor, and the per-joint columns of ``runs.csv`` span
-the set's largest arm (NaN beyond a run's n).  The ``robust`` method on an arm other than
-the PUMA preset needs that arm's packaged NN weights; a set with such an arm and no
-weights for it is refused before anything runs (:func:`check_methods`).
+calibration runs are per arm, sensor and model error, and the per-joint columns of
+``runs.csv`` span the set's largest arm (NaN beyond a run's n).  The ``robust`` method on
+an arm other than the PUMA preset needs that arm's packaged NN weights; a set with such an
+arm and no weights for it is refused before anything runs (:func:`check_methods`).
 """
 
 from __future__ import annotations
@@ -129,10 +130,10 @@ def check_inputs(out_dir: Path, current: dict, fresh: bool = False) -> None:
 def run_batch(specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES, width=None):
     """Run and score a batch (a Dask task) with the methods ``names``: a list of rows
     (per-joint columns for ``width`` joints, default each run's n).  ``thresholds``: per
-    arm and sensor (:func:`ftc_campaign.methods.threshold_key`)."""
+    arm, sensor and model error (:func:`ftc_campaign.methods.threshold_key`)."""
     out = []
     for s in specs:
-        key = methods.threshold_key(s.robot, s.sensor)
+        key = methods.threshold_key(s.robot, s.sensor, s.model_error)
         thr = None if thresholds is None else thresholds.get(key)
         out.append(
             methods.run_one(s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names, width=width)

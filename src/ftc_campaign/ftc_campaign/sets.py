@@ -11,7 +11,7 @@ Schema (every field is checked; an error names the file and the field, e.g.
                                    # joint indices follow each run's arm
     seed: 2013                     # root of numpy.random.SeedSequence (sampling, noise)
     duration: 12.0                 # s of simulated time per run (default for groups)
-    calibration_runs: 2            # held-out fault-free runs per arm and sensor (momentum)
+    calibration_runs: 2            # fault-free runs per arm, sensor, model error (momentum)
     ctc_nn_every: 0                # also run ctc_nn on every n-th faulty run (0 = never)
     sensors:                       # named sensor models
       ideal: {class: noise_free}
@@ -668,25 +668,36 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise SetError(f"{label}: groups: two groups share a name")
-    # Held-out fault-free runs per arm and sensor (the momentum thresholds are taken from
-    # these); the preset's first, as a set of that arm alone has them.
+    # Held-out fault-free runs per arm, sensor and model error preset (the momentum
+    # thresholds are taken from these; a preset other than ideal: each run its own draw);
+    # the preset's first, as a set of that arm alone has them.  The ideal runs take the
+    # first seeds, so a set of the nominal plant alone has the runs it had before the
+    # model error axis.
     nsens = len(ctx["sensors"])
+    errors = {rname: ["ideal"] for rname in all_robots}
+    for r in runs:
+        if r.model_error not in errors[r.robot]:
+            errors[r.robot].append(r.model_error)
+    names = ["ideal"] + sorted({e for es in errors.values() for e in es} - {"ideal"})
+    block = ncal * nsens * len(all_robots)
     cal = []
-    cal_seeds = g_seeds[-1].spawn(max(1, ncal * nsens * len(all_robots)))
+    cal_seeds = g_seeds[-1].spawn(max(1, block * len(names)))
     for ri, rname in enumerate(all_robots):
         trajs = [t for t in ctx["trajectories"] if fit(t, rname) is not None]
         tag = "" if rname == PRESET_ROBOT else f"{rname}-"
-        for si, sname in enumerate(ctx["sensors"]):
-            for c in range(ncal):
-                ss = cal_seeds[(ri * nsens + si) * ncal + c]
-                v = copy.deepcopy({a: defaults[a][0] for a in AXES})
-                tr = trajs[c % len(trajs)]
-                v.update(
-                    fault_class="none", sensor=sname, trajectory=tr, nn_seed=1000 + c,
-                    robot=rname,
-                )  # fmt: skip
-                rid = f"calibration-{tag}{sname}-{c:03d}"
-                cal.append(_spec(rid, "calibration", v, ctx, ss, True))
+        for me in sorted(errors[rname], key=names.index):
+            etag = "" if me == "ideal" else f"{me}-"
+            for si, sname in enumerate(ctx["sensors"]):
+                for c in range(ncal):
+                    ss = cal_seeds[names.index(me) * block + (ri * nsens + si) * ncal + c]
+                    v = copy.deepcopy({a: defaults[a][0] for a in AXES})
+                    tr = trajs[c % len(trajs)]
+                    v.update(
+                        fault_class="none", sensor=sname, trajectory=tr, nn_seed=1000 + c,
+                        robot=rname, model_error=me,
+                    )  # fmt: skip
+                    rid = f"calibration-{tag}{etag}{sname}-{c:03d}"
+                    cal.append(_spec(rid, "calibration", v, ctx, ss, True))
     return ScenarioSet(
         name, str(doc.get("description", "")), seed, duration, ncal, every,
         ctx["sensors"], {t: fit(t, all_robots[0]) for t in ctx["trajectories"]}, runs, cal,
