@@ -314,3 +314,20 @@ def test_campaign_robust_takes_the_shipped_design_for_its_preset_only():
     assert ov["diag_model_bound"] == design["diag_model_bound"]
     assert "weights_file" not in methods.robust_overrides(ideal)
     assert load_design("puma560_3dof", "hard") is None  # none ships: the nominal design
+
+
+def test_run_scenario_takes_the_preset_s_design_for_the_robust_method(tmp_path):
+    """``run_scenario --model-error typical``: the observers get the shipped design of the
+    preset (its weights and bounds); not with ``--set ftc_observers.method=paper`` nor for
+    the nominal plant."""
+    from ftc_analysis.fit_diagnosis import load_design
+    from ftc_bringup import run_scenario as rs
+
+    def design(*argv):
+        run = rs.GraphRun(rs.parse_args(["--results", str(tmp_path), *argv]))
+        return run.design_for({})
+
+    shipped = load_design("puma560_3dof", "typical")
+    assert shipped is not None and design("--model-error", "typical") == shipped
+    assert design("--model-error", "typical", "--set", "ftc_observers.method=paper") == {}
+    assert design("--model-error", "ideal") == {} and design() == {}

@@ -903,6 +903,21 @@ class GraphRun:
             },
         }
 
+    def design_for(self, plant_cfg: dict) -> dict:
+        """For a plant with model error (``--model-error``), the robust method's design for
+        the robot's plants of that preset where one ships (``ftc_analysis.fit_diagnosis
+        --model-error``: its weights and bounds); the scenario's observers otherwise, and
+        ``--set ftc_observers.*`` over either."""
+        from ftc_analysis.fit_diagnosis import load_design
+        from ftc_common.parameters import load_node_parameters
+
+        preset = self.args.model_error or plant_cfg.get("model_error", "ideal")
+        obs_cfg = load_node_parameters(self.scenario_in, "ftc_observers")
+        obs_cfg.update(self.args.overrides.get("ftc_observers", {}))
+        if preset == "ideal" or obs_cfg.get("method", "robust") != "robust":
+            return {}
+        return load_design(str(plant_cfg.get("robot", "puma560_3dof")), preset) or {}
+
     def prepare(self) -> None:
         """Validate the scenario and the overrides in full, claim the run name and a ROS
         domain, write the resolved scenario; nothing is created before it is valid."""
@@ -931,6 +946,7 @@ class GraphRun:
 
                 limit = next(p.default for p in NODE_PARAMETERS if p.name == "timer_gap_limit")
                 overrides["ftc_controller"]["gap_limit"] = plant_cfg.get("timer_gap_limit", limit)
+            overrides["ftc_observers"].update(self.design_for(plant_cfg))
             for node, values in a.overrides.items():  # --set, on top of the runner's own
                 overrides.setdefault(node, {}).update(values)
             overrides["puma_sim"]["duration"] = float(duration)
