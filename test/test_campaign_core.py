@@ -385,4 +385,5 @@ def test_the_summary_and_report_are_per_reference_family(tmp_path):
     assert "| point_to_point | robust | all | 1 | 1 | 1 |" in md
     assert "| cosine | none |" in md
     assert "families" not in report.summarize(rows[:1], "x")
-    assert "| point_to_point | 1 / 1 (1) |" in md  # the paper fault: 2 rad/s² or more
+    # the paper fault: 2 rad/s² or more, abrupt (its flag delay after the semicolon)
+    assert "| point_to_point | 1 / 1 (1); 0.0" in md

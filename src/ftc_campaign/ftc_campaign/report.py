@@ -575,7 +575,8 @@ def _group_tables(summary, key: str, label: str) -> list[str]:
     lines += [
         "",
         f"Per {label}: detection rate / isolation accuracy (runs) over faults of 2 rad/s² or "
-        "more (peak true fault acceleration, all sensors):",
+        "more (peak true fault acceleration, all sensors), and the flag delay of the abrupt "
+        "ones (p50 / p95 s):",
         "",
         f"| {label} | " + " | ".join(meths) + " |",
         "|---|" + "---|" * len(meths),
@@ -584,7 +585,16 @@ def _group_tables(summary, key: str, label: str) -> list[str]:
         cells = []
         for m in meths:
             big = ms.get(m, {}).get("all", {}).get("by_fault_size", [])
-            cells.append(_pooled([b for b in big if b["peak_rad_s2"][0] >= 2.0]))
+            d = (
+                ms.get(m, {})
+                .get("all", {})
+                .get("abrupt_faults_of_2_rad_s2_or_more", {})
+                .get("abrupt_flag_delay_s", {})
+            )
+            cells.append(
+                _pooled([b for b in big if b["peak_rad_s2"][0] >= 2.0])
+                + f"; {_fmt(d.get('p50'))} / {_fmt(d.get('p95'))}"
+            )
         lines.append(f"| {g} | " + " | ".join(cells) + " |")
     lines += [
         "",
