@@ -7,7 +7,8 @@ Once the graph has run ``--after`` ticks (its ``/clock``), it answers each tick 
 message on the topic stamped one tick ahead, t_k + 1 ms (the 1 kHz tick), for ``--ticks``
 ticks, then exits: on ``/joint_states`` and ``/ftc_observers/velocity`` the true positions
 (from the ground truth) 0.05 rad off, on ``/ftc_controller/torque`` 1 N·m per joint.  It
-prints ``rogue: publishing`` when its publisher is created and ``rogue: sent N`` at the end.
+prints ``rogue: subscribed`` once it listens (it may start before the graph), ``rogue:
+publishing`` when its publisher is created and ``rogue: sent N`` at the end.
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def main(argv=None) -> int:
 
     node.create_subscription(JointState, topics.GROUND_TRUTH, on_truth, topics.DATA_QOS)
     node.create_subscription(Clock, topics.CLOCK, on_clock, topics.DATA_QOS)
+    print("rogue: subscribed", flush=True)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

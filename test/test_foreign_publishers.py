@@ -50,6 +50,26 @@ def _rogue(topic, ticks=800, after=300):
     )
 
 
+def _rogue_listening(topic, timeout=120.0):
+    """The rogue of :func:`_rogue`, started before the graph and returned once it listens to
+    /clock (the run's domain is the test session's own): it then sees every tick from the
+    first, so neither its start-up nor its lag on a loaded machine can push its messages
+    past the run's end."""
+    import select
+
+    proc = _rogue(topic)
+    deadline = time.monotonic() + timeout
+    line = ""
+    while "rogue: subscribed" not in line:
+        left = deadline - time.monotonic()
+        if left <= 0 or proc.poll() is not None:
+            proc.kill()
+            raise AssertionError(f"the rogue did not start listening: {_finish(proc)}")
+        if select.select([proc.stdout], [], [], min(left, 1.0))[0]:
+            line = proc.stdout.readline()
+    return proc
+
+
 def _finish(proc, timeout=60):
     try:
         return proc.communicate(timeout=timeout)[0]
@@ -72,18 +92,19 @@ def test_rogue_told_apart_the_run_is_the_headless_run(ros_env, tmp_path, topic, 
     from ftc_analysis.analyze import COMPARED, compare_headless
     from ftc_analysis.bag_series import scenario_of_bag, series_from_bag
 
-    r = _runner(
-        tmp_path, "--duration", "4", "--fault-onset", "1.5", "--executor", "single",
-        "--set", "ftc_controller.stale_timeout=0",
-    )  # fmt: skip
-    rogue = None
+    rogue = _rogue_listening(topic)
     try:
-        r.wait_for("graph connected")
-        rogue = _rogue(topic)
-        code = r.finish(timeout=240)
+        r = _runner(
+            tmp_path, "--duration", "4", "--fault-onset", "1.5", "--executor", "single",
+            "--set", "ftc_controller.stale_timeout=0",
+        )  # fmt: skip
+        try:
+            r.wait_for("graph connected")
+            code = r.finish(timeout=240)
+        finally:
+            r.kill()
     finally:
-        r.kill()
-    said = _finish(rogue)
+        said = _finish(rogue)
     out, err = "".join(r.out), "".join(r.err)
     assert "rogue: sent 800" in said, said
     assert code == rs.EXIT_REFUSED, r.text()
