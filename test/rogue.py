@@ -7,8 +7,9 @@ Once the graph has run ``--after`` ticks (its ``/clock``), it answers each tick 
 message on the topic stamped one tick ahead, t_k + 1 ms (the 1 kHz tick), for ``--ticks``
 ticks, then exits: on ``/joint_states`` and ``/ftc_observers/velocity`` the true positions
 (from the ground truth) 0.05 rad off, on ``/ftc_controller/torque`` 1 N·m per joint.  It
-prints ``rogue: subscribed`` once it listens (it may start before the graph), ``rogue:
-publishing`` when its publisher is created and ``rogue: sent N`` at the end.
+prints ``rogue: publishing`` when its publisher is created and ``rogue: sent N`` at the end.
+With ``--on-stdin`` it loads first and joins the ROS graph only on a line on stdin (a test
+starts it before the graph, so that its start-up is not paid during the run).
 """
 
 from __future__ import annotations
@@ -36,7 +37,15 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--ticks", type=int, default=2000)
     ap.add_argument("--after", type=int, default=500, help="ticks of the run before it starts")
+    ap.add_argument(
+        "--on-stdin",
+        action="store_true",
+        help="load, print `rogue: loaded`, and join the graph only on a line on stdin",
+    )
     a = ap.parse_args(argv)
+    if a.on_stdin:
+        print("rogue: loaded", flush=True)
+        sys.stdin.readline()
     rclpy.init()
     node = rclpy.create_node("rogue")
     q = [0.0, 0.0, 0.0]
@@ -74,7 +83,6 @@ def main(argv=None) -> int:
 
     node.create_subscription(JointState, topics.GROUND_TRUTH, on_truth, topics.DATA_QOS)
     node.create_subscription(Clock, topics.CLOCK, on_clock, topics.DATA_QOS)
-    print("rogue: subscribed", flush=True)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -50,32 +50,46 @@ def _rogue(topic, ticks=800, after=300):
     )
 
 
-def _rogue_listening(topic, timeout=120.0):
-    """The rogue of :func:`_rogue`, started before the graph and returned once it listens to
-    /clock (the run's domain is the test session's own): it then sees every tick from the
-    first, so neither its start-up nor its lag on a loaded machine can push its messages
-    past the run's end."""
+def _rogue_loaded(topic, timeout=120.0):
+    """The rogue of :func:`_rogue`, started before the graph and loaded (its imports done)
+    but not yet in the ROS graph (a run refuses a domain with nodes in it): :func:`_go`
+    joins it in well under a second, so its start-up on a loaded machine cannot push its
+    messages past the run's end.  What it printed until then is in ``proc.said_before``."""
     import select
 
-    proc = _rogue(topic)
+    proc = subprocess.Popen(
+        [sys.executable, str(ROGUE), topic, "--ticks", "800", "--after", "300", "--on-stdin"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    fd = proc.stdout.fileno()  # read unbuffered: no line can wait in a buffer select ignores
+    said = b""
     deadline = time.monotonic() + timeout
-    line = ""
-    while "rogue: subscribed" not in line:
+    while b"rogue: loaded" not in said:
         left = deadline - time.monotonic()
         if left <= 0 or proc.poll() is not None:
             proc.kill()
-            raise AssertionError(f"the rogue did not start listening: {_finish(proc)}")
-        if select.select([proc.stdout], [], [], min(left, 1.0))[0]:
-            line = proc.stdout.readline()
+            raise AssertionError(f"the rogue did not load: {said.decode()}")
+        if select.select([fd], [], [], min(left, 1.0))[0]:
+            said += os.read(fd, 65536)
+    proc.said_before = said.decode()
     return proc
+
+
+def _go(proc) -> None:
+    """The loaded rogue of :func:`_rogue_loaded` joins the graph."""
+    proc.stdin.write(b"go\n")
+    proc.stdin.flush()
 
 
 def _finish(proc, timeout=60):
     try:
-        return proc.communicate(timeout=timeout)[0]
+        out = proc.communicate(timeout=timeout)[0]
     except subprocess.TimeoutExpired:
         proc.kill()
-        return proc.communicate()[0]
+        out = proc.communicate()[0]
+    return out.decode() if isinstance(out, bytes) else out
 
 
 @pytest.mark.parametrize(
@@ -92,7 +106,7 @@ def test_rogue_told_apart_the_run_is_the_headless_run(ros_env, tmp_path, topic, 
     from ftc_analysis.analyze import COMPARED, compare_headless
     from ftc_analysis.bag_series import scenario_of_bag, series_from_bag
 
-    rogue = _rogue_listening(topic)
+    rogue = _rogue_loaded(topic)
     try:
         r = _runner(
             tmp_path, "--duration", "4", "--fault-onset", "1.5", "--executor", "single",
@@ -100,11 +114,12 @@ def test_rogue_told_apart_the_run_is_the_headless_run(ros_env, tmp_path, topic, 
         )  # fmt: skip
         try:
             r.wait_for("graph connected")
+            _go(rogue)
             code = r.finish(timeout=240)
         finally:
             r.kill()
     finally:
-        said = _finish(rogue)
+        said = rogue.said_before + _finish(rogue)
     out, err = "".join(r.out), "".join(r.err)
     assert "rogue: sent 800" in said, said
     assert code == rs.EXIT_REFUSED, r.text()
