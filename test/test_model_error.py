@@ -302,7 +302,6 @@ def test_fit_diagnosis_over_a_preset_writes_a_design_with_step_units(tmp_path, c
 
 def test_campaign_robust_takes_the_shipped_design_for_its_preset_only():
     from ftc_analysis.fit_diagnosis import load_design
-    from ftc_campaign import methods
 
     design = load_design("puma560_3dof", "typical")
     assert design is not None and Path(design["weights_file"]).is_file()
