@@ -330,3 +330,33 @@ def test_run_scenario_takes_the_preset_s_design_for_the_robust_method(tmp_path):
     assert shipped is not None and design("--model-error", "typical") == shipped
     assert design("--model-error", "typical", "--set", "ftc_observers.method=paper") == {}
     assert design("--model-error", "ideal") == {} and design() == {}
+
+
+def test_fit_diagnosis_identifies_one_arm_on_its_own_with_amplitudes_per_joint(
+    tmp_path, monkeypatch, capsys
+):
+    """``--model-error-seed S``: every fit and hold-out run on the one draw S (an arm
+    identified on its own); ``--amplitude A1,A2,A3``: each joint's references within its own."""
+    from ftc_analysis import fit_diagnosis
+
+    seen = []
+    real_run = fit_diagnosis.hl.run
+
+    def spy(sc, *args, **kw):
+        seen.append((sc.plant["model_error_seed"], sc.controller["traj_amplitude"]))
+        return real_run(sc, *args, **kw)
+
+    monkeypatch.setattr(fit_diagnosis.hl, "run", spy)
+    argv = ["--robot", "puma560_3dof", "--model-error", "typical", "--model-error-seed", "4",
+            "--runs", "2", "--hold-out", "2", "--duration", "1.5", "--hidden", "10",
+            "--amplitude", "0.8,0.3,0.2", "--out", str(tmp_path / "w.npz")]  # fmt: skip
+    assert fit_diagnosis.main(argv) == 0
+    assert [s for s, _ in seen] == [4, 4, 4, 4]
+    amps = np.abs([a for _, a in seen])
+    assert np.all(amps <= [0.8, 0.3, 0.2]) and np.all(amps >= 0.1 - 1e-12)
+    assert "--model-error-seed 4" in (tmp_path / "w.yaml").read_text()
+    capsys.readouterr()
+    assert fit_diagnosis.main(["--robot", "puma560_3dof", "--model-error-seed", "4"]) == 2
+    assert "needs --model-error" in capsys.readouterr().err
+    assert fit_diagnosis.main(["--robot", "puma560_3dof", "--amplitude", "0.5,0.5"]) == 2
+    assert "give one value or 3" in capsys.readouterr().err

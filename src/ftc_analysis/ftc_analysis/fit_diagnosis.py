@@ -3,8 +3,8 @@
     python -m ftc_analysis.fit_diagnosis --robot panda [--runs 20] [--hold-out 6]
         [--duration 15] [--hidden 80] [--amplitude 0.5] [--frequency 0.05,0.3]
         [--weight-std 2.0] [--seed 5]
-        [--ridge 1e-4] [--margin 1.25] [--model-error typical] [--step-speed 0.01]
-        [--out PATH]
+        [--ridge 1e-4] [--margin 1.25] [--model-error typical [--model-error-seed S]]
+        [--step-speed 0.01] [--out PATH]
 
 What a practitioner does on a real arm before trusting a residual-based detector: log
 fault-free motion over varied references, identify the model error, and size the
@@ -14,7 +14,8 @@ thresholds on runs the fit did not see.  Here, on the arm's scenario file
 
 1. ``--runs`` fault-free compiled headless runs of ``--duration`` s with Ŵ = 0 (so the
    extended-state observer's d̂ takes all of the uncertainty), each on its own random cosine
-   reference q_d = q0 + A (1 - cos 2πft) (|A| up to ``--amplitude`` rad, both signs, within
+   reference q_d = q0 + A (1 - cos 2πft) (|A| up to ``--amplitude`` rad, one value for every
+   joint or one per joint, both signs, within
    the joint limits and half the velocity limits; f in 0.05-0.3 Hz), first second dropped;
 2. a hidden layer V̂ of ``--hidden`` units drawn on that data (each unit reads 1-3 of the
    2n scaled positions and velocities with N(0, ``--weight-std``²) weights, its sigmoid's
@@ -41,6 +42,12 @@ those of the preset's population of arms, not of one: the design the campaign's
 ``robust`` method takes for runs of that preset (:func:`design_path`).  The default
 ``--out`` is then ``ftc_observers/data/nn_weights_<robot>_<preset>.npz``, and beside it
 ``robust_<robot>_<preset>.yaml`` holds the design (weights file, hidden units, bounds).
+With ``--model-error-seed S`` as well, every run is on the one draw S: one arm identified
+on its own, as a user identifies the arm in front of them.  On ``puma560_3dof`` typical
+(``--amplitude 0.8,0.5,0.5 --frequency 0.05,0.4 --step-speed 0.01 --runs 10
+--hold-out 10``) the bounds of draws 7 and 11 came out [0.806, 0.971, 2.12] and
+[0.915, 0.634, 1.75] rad/s², against [0.991, 1.4, 4.14] for the population of draws
+(30 + 20 runs) and the nominal plant's (0.75, 0.5, 0.9).
 """
 
 from __future__ import annotations
@@ -60,9 +67,11 @@ from ftc_observers import pipeline as obs
 
 def random_reference(rng, robot, q0, amplitude=0.5, frequency=(0.05, 0.3), margin=0.1):
     """A cosine reference within the joint limits (``margin`` rad inside) and half the
-    velocity limits: {traj_amplitude, traj_frequency} per joint."""
+    velocity limits: {traj_amplitude, traj_frequency} per joint; ``amplitude`` (rad) the
+    largest |A|, one for every joint or one per joint."""
     q0 = np.asarray(q0, dtype=float)
-    amp = rng.uniform(0.1, amplitude, robot.n) * rng.choice((-1.0, 1.0), robot.n)
+    top = np.broadcast_to(np.asarray(amplitude, dtype=float), robot.n)
+    amp = rng.uniform(0.1, top) * rng.choice((-1.0, 1.0), robot.n)
     room = np.where(amp > 0, robot.upper - q0, q0 - robot.lower) - margin
     amp = np.sign(amp) * np.minimum(np.abs(amp), np.maximum(room, 0.0) / 2.0)
     freq = rng.uniform(*frequency, robot.n)
@@ -95,10 +104,12 @@ def load_design(robot: str, model_error: str) -> dict | None:
     }
 
 
-def _overrides(weights, traj, duration, seed, hidden, model_error="ideal"):
+def _overrides(weights, traj, duration, seed, hidden, model_error="ideal", plant_seed=None):
     plant = {"noise_seed": seed, "duration": duration}
     if model_error != "ideal":
-        plant.update(model_error=model_error, model_error_seed=seed)
+        plant.update(
+            model_error=model_error, model_error_seed=seed if plant_seed is None else plant_seed
+        )
     return {
         "ftc_observers": {"method": "robust", "weights_file": str(weights), "hidden": hidden},
         "puma_sim": plant,
@@ -168,7 +179,9 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=15.0, help="s per run")
     ap.add_argument("--hidden", type=int, default=80, help="hidden units")
     ap.add_argument(
-        "--amplitude", type=float, default=0.5, help="largest reference amplitude |A| (rad)"
+        "--amplitude",
+        default="0.5",
+        help="largest reference amplitude |A| (rad): one for every joint, or A1,...,An",
     )
     ap.add_argument(
         "--frequency",
@@ -183,6 +196,12 @@ def main(argv=None) -> int:
         "--model-error",
         default="ideal",
         help="plants drawn from this arm_model.model_error preset, one per run (default ideal)",
+    )
+    ap.add_argument(
+        "--model-error-seed",
+        type=int,
+        default=None,
+        help="with --model-error: every run on this one draw (one arm identified on its own)",
     )
     ap.add_argument(
         "--step-speed",
@@ -202,6 +221,13 @@ def main(argv=None) -> int:
             raise ValueError(f"--frequency {a.frequency}: give LO,HI with 0 < LO <= HI (Hz)")
         robot = load_robot(a.robot)
         scenario = hl.scenario_for(a.robot)
+        amplitude = [float(x) for x in a.amplitude.split(",")]
+        if len(amplitude) not in (1, robot.n) or min(amplitude) <= 0.1:
+            raise ValueError(
+                f"--amplitude {a.amplitude}: give one value or {robot.n}, each above 0.1 rad"
+            )
+        if a.model_error_seed is not None and a.model_error == "ideal":
+            raise ValueError("--model-error-seed needs --model-error (a preset other than ideal)")
     except (ValueError, FileNotFoundError) as err:
         print(f"fit_diagnosis: {err}", file=sys.stderr)
         return 2
@@ -212,7 +238,7 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(a.seed)
     units = a.hidden + (robot.n if a.step_speed > 0 else 0)
     trajs = [
-        random_reference(rng, robot, q0, a.amplitude, freq) for _ in range(a.runs + a.hold_out)
+        random_reference(rng, robot, q0, amplitude, freq) for _ in range(a.runs + a.hold_out)
     ]
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
@@ -222,9 +248,8 @@ def main(argv=None) -> int:
             scale = d["input_scale"]
         ys, x2s, targets, before = [], [], [], []
         for i, traj in enumerate(trajs[: a.runs]):
-            s = hl.run(
-                hl.Scenario.load(scenario, _overrides(init, traj, a.duration, i, units, me))
-            )
+            ov = _overrides(init, traj, a.duration, i, units, me, a.model_error_seed)
+            s = hl.run(hl.Scenario.load(scenario, ov))
             keep = s.t[1:] >= 1.0
             ys.append(s.y[:-1][keep])
             x2s.append(s.x2_hat[:-1][keep])
@@ -249,9 +274,8 @@ def main(argv=None) -> int:
         np.savez(out, **saved)
     model_peak, torque_peak = np.zeros(robot.n), np.zeros(robot.n)
     for j, traj in enumerate(trajs[a.runs :]):
-        s = hl.run(
-            hl.Scenario.load(scenario, _overrides(out, traj, a.duration, 1000 + j, units, me))
-        )
+        ov = _overrides(out, traj, a.duration, 1000 + j, units, me, a.model_error_seed)
+        s = hl.run(hl.Scenario.load(scenario, ov))
         d, m = peaks(s)
         model_peak, torque_peak = np.maximum(model_peak, d), np.maximum(torque_peak, m)
         print(f"  hold-out run {j + 1}/{a.hold_out}: largest |d̂| {np.round(d, 3)} rad/s²",
@@ -274,8 +298,10 @@ def main(argv=None) -> int:
         design.write_text(
             f"# The robust method's design for {robot.name} plants of the model error preset\n"
             f"# {me}: python -m ftc_analysis.fit_diagnosis --robot {robot.name} "
-            f"--model-error {me} --runs {a.runs} --hold-out {a.hold_out} --duration "
-            f"{a.duration:g} --hidden {a.hidden} --amplitude {a.amplitude:g} --frequency "
+            f"--model-error {me}"
+            + ("" if a.model_error_seed is None else f" --model-error-seed {a.model_error_seed}")
+            + f" --runs {a.runs} --hold-out {a.hold_out} --duration "
+            f"{a.duration:g} --hidden {a.hidden} --amplitude {a.amplitude} --frequency "
             f"{a.frequency} --seed {a.seed} --margin {a.margin:g}"
             + (f" --step-speed {a.step_speed:g}" if a.step_speed > 0 else "")
             + f"\nweights_file: {out.name}\n"
