@@ -237,9 +237,7 @@ def main(argv=None) -> int:
     q0 = hl.Scenario.load(scenario).plant["q0"]
     rng = np.random.default_rng(a.seed)
     units = a.hidden + (robot.n if a.step_speed > 0 else 0)
-    trajs = [
-        random_reference(rng, robot, q0, amplitude, freq) for _ in range(a.runs + a.hold_out)
-    ]
+    trajs = [random_reference(rng, robot, q0, amplitude, freq) for _ in range(a.runs + a.hold_out)]
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         init = Path(tmp) / "init.npz"
