@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from ftc_campaign import report, runner, sets
+from ftc_campaign import methods, report, runner, sets
 
 
 def main(argv=None) -> int:
@@ -68,14 +68,12 @@ def main(argv=None) -> int:
     if a.cmd == "report":
         rows = runner.read_rows(out / "runs.csv")
         cal = runner.read_rows(out / "calibration.csv")
-        from ftc_campaign import methods
-
-        report.write(rows, out, sset.name, sset.description, methods.momentum_thresholds(cal))
+        report.write(rows, out, sset.name, sset.description, methods.calibrate(cal))
         print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
         return 0
     t0 = time.perf_counter()
     try:
-        _, rows, thr = runner.run_campaign(
+        cal, rows, _ = runner.run_campaign(
             sset, out, a.scheduler, a.workers, a.serial, a.batch, a.limit, a.quiet,
             tuple(m for m in a.methods.split(",") if m), a.fresh,
         )  # fmt: skip
@@ -83,7 +81,7 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     wall = time.perf_counter() - t0
-    summary = report.write(rows, out, sset.name, sset.description, thr)
+    summary = report.write(rows, out, sset.name, sset.description, methods.calibrate(cal))
     print(f"{sset.name}: {len(rows)} runs in {out} ({wall:.1f} s wall this invocation)")
     blocks = [("", summary["methods"])] + [
         (f"{r}: ", per) for r, per in summary.get("robots", {}).items()
@@ -111,7 +109,7 @@ def _series(sset, run_id, out) -> int:
     import numpy as np
 
     from ftc_analysis import headless
-    from ftc_campaign import methods, momentum
+    from ftc_campaign import momentum
 
     spec = {s.run_id: s for s in sset.runs + sset.calibration}.get(run_id)
     if spec is None:

@@ -23,6 +23,15 @@
 * ``momentum``: the generalized-momentum residual (:mod:`ftc_campaign.momentum`) fed by
   the ``paper_implicit`` loop's y, x̂2 and τ, with thresholds from held-out fault-free
   runs of the same sensor: the method a practitioner picks without a dynamic observer.
+* ``momentum_tuned``: the same residual given what the robust method has, as a
+  practitioner would set it up: the robust loop's velocity x̂2 (its extended-state
+  observer tuned to the sensor: the best velocity the project has for it, see
+  ``velocity_rmse_robust`` beside ``velocity_rmse_loop`` in the rows), the robust
+  method's learnt uncertainty M(y) Δ̂ in its nominal model (its NN: the friction-like
+  term of eq. 27, and a model error's, where the robust design identified one), and its
+  gain K_I chosen per arm, sensor, model error and plant from :data:`TUNED_GAINS` on the
+  held-out fault-free calibration runs (:func:`tuned_momentum`), with thresholds from the
+  same runs and the same rule as ``momentum``.  It scores the robust method's loop.
 
 Same runs, and where that holds: in mode ``ftc`` the controller applies φ̂ of the *loop's*
 observer whatever any diagnosis says, so a diagnoser that only reads the loop's series
@@ -72,7 +81,13 @@ METHODS = {
         "floor": 0.5,  # N*m
         "persistence": 5,  # ticks
     },
+    "momentum_tuned": {"kind": "momentum", "loop": "robust"},  # gain: tuned_momentum
 }
+#: The gains K_I (1/s) ``momentum_tuned`` chooses from (residual bandwidths 0.8-16 Hz).
+TUNED_GAINS = (5.0, 10.0, 20.0, 50.0, 100.0)
+#: The fault size ``momentum_tuned``'s gain is chosen for: a step of this joint
+#: acceleration (rad/s²) on one joint at the arm's start, as torque M_jj(q0) x it.
+TUNED_FOR_FAULT = 2.0
 METHOD_NAMES = tuple(METHODS)
 
 
@@ -119,6 +134,7 @@ def overrides_for(spec) -> dict:
             "noise_seed": spec.noise_seed,
             "model_error": spec.model_error,
             "model_error_seed": spec.model_error_seed,
+            **dict(spec.plant_overrides),  # the set's plants entry (MuJoCo and its terms)
         },
         "fault_injector": fault,
         "ftc_observers": {"nn_seed": spec.nn_seed, **LOOP_OBSERVER},
@@ -144,6 +160,112 @@ def replay(sc: headless.Scenario, series, overrides: dict):
     fh, x2 = closed_loop.observe(pipe, y, tau, t)
     d = pipe.diag
     return fh, x2, list(d.flag_time), list(d.onset), list(d.thresholds), float(d.armed_time)
+
+
+def tuned_residual(rs, gain, model):
+    """``momentum_tuned``'s residual (N·m) over the robust loop's series ``rs``: y, its x̂2,
+    and τ + M(y) Δ̂ (the robust method's learnt uncertainty as a torque)."""
+    y = np.ascontiguousarray(rs.y)
+    learnt = momentum.acceleration_to_torque(y, np.ascontiguousarray(rs.delta_hat), model)
+    h = float(rs.t[1] - rs.t[0]) if len(rs.t) > 1 else 1e-3
+    return momentum.residual(y, rs.x2_hat, np.asarray(rs.tau) + learnt, h, gain, model)
+
+
+def _tuned_row(spec, rs, tuned, model, n, width):
+    """The ``momentum_tuned`` columns of a run: on a calibration run its persistent peaks
+    per gain of :data:`TUNED_GAINS` (``momentum_tuned_calibration_peak_<K>``); with
+    ``tuned`` ({gain, thresholds}) its scores."""
+    m = METHODS["momentum"]
+    t, armed = rs.t, float(rs.info["armed_time"])
+    row = {}
+    if spec.calibration:
+        for k in TUNED_GAINS:
+            r = tuned_residual(rs, k, model)
+            pk = metrics.peaks(t, r, (1.0,) * n, m["persistence"], armed, math.nan)[0]
+            row[f"momentum_tuned_calibration_peak_{k:g}"] = " ".join(f"{v!r}" for v in pk)
+    if tuned is None:
+        return row
+    r = tuned_residual(rs, tuned["gain"], model)
+    thr = list(tuned["thresholds"])
+    flag, onset_est = metrics.first_alarm_fast(t, r, thr, m["persistence"], armed)
+    row.update(
+        _method_row(
+            "momentum_tuned",
+            spec,
+            rs,
+            r,
+            flag,
+            onset_est,
+            thr,
+            armed,
+            m["persistence"],
+            width=width,
+        )  # fmt: skip
+    )
+    row["momentum_tuned_gain"] = float(tuned["gain"])
+    on = t >= spec.onset - 1e-9 if spec.faulty else t >= armed
+    r_acc = momentum.torque_to_acceleration(np.ascontiguousarray(rs.y), r, model)
+    row["momentum_tuned_fault_rmse"] = metrics.rms(r_acc[on] - rs.fault[on])
+    row["momentum_tuned_true_fault_peak_rad_s2"] = float(np.abs(rs.fault).max())
+    return row
+
+
+def tuned_momentum(calibration_rows, factor=None, floor=None) -> dict:
+    """``momentum_tuned`` per arm, sensor, model error and plant (:func:`threshold_key`):
+    {"gain", "thresholds"}.  For each gain K of :data:`TUNED_GAINS` the thresholds are
+    factor x the largest persistent peak of its calibration runs + floor (N·m, as
+    ``momentum``'s); the gain taken is the one that flags a step fault of
+    :data:`TUNED_FOR_FAULT` rad/s² on each joint soonest at those thresholds, by the
+    residual's first-order response r = F (1 - e^(-K t)) (F = M_jj(q0) x the step):
+    least max_j -ln(1 - T_j / F_j) / K; where no gain has every T_j < F_j, the least
+    max_j T_j / F_j."""
+    m = METHODS["momentum"]
+    factor = m["factor"] if factor is None else factor
+    floor = m["floor"] if floor is None else floor
+    peaks, robots = {}, {}
+    for row in calibration_rows:
+        if not row.get(f"momentum_tuned_calibration_peak_{TUNED_GAINS[0]:g}"):
+            continue
+        robot = row.get("robot", PRESET_ROBOT)
+        key = threshold_key(
+            robot, row["sensor"], row.get("model_error") or "ideal", row.get("plant") or ""
+        )
+        robots[key] = robot
+        for k in TUNED_GAINS:
+            p = [float(x) for x in str(row[f"momentum_tuned_calibration_peak_{k:g}"]).split()]
+            old = peaks.setdefault(key, {}).get(k, [0.0] * len(p))
+            peaks[key][k] = [max(a, b) for a, b in zip(old, p, strict=True)]
+    out = {}
+    for key, per_gain in peaks.items():
+        f = _step_torque(robots[key])
+        best = None
+        for k, p in per_gain.items():
+            thr = np.array([factor * v + floor for v in p])
+            ratio = thr / f
+            delay = np.max(-np.log1p(-ratio) / k) if np.all(ratio < 1.0) else math.inf
+            score = (delay, float(ratio.max()))
+            if best is None or score < best[0]:
+                best = (score, k, thr)
+        out[key] = {"gain": best[1], "thresholds": [float(x) for x in best[2]]}
+    return out
+
+
+def calibrate(calibration_rows) -> dict:
+    """What the calibration runs give the momentum methods, per :func:`threshold_key`:
+    {"momentum": thresholds, "momentum_tuned": {gain, thresholds}}."""
+    return {
+        "momentum": momentum_thresholds(calibration_rows),
+        "momentum_tuned": tuned_momentum(calibration_rows),
+    }
+
+
+def _step_torque(robot) -> np.ndarray:
+    """M_jj(q0) x :data:`TUNED_FOR_FAULT` per joint (N·m), q0 the arm's scenario start."""
+    model = dyn.load(robot)
+    q0 = np.asarray(headless.Scenario.load(headless.scenario_for(robot)).plant["q0"], float)
+    n = len(q0)
+    acc = TUNED_FOR_FAULT * np.eye(n)
+    return np.diag(momentum.acceleration_to_torque(np.tile(q0, (n, 1)), acc, model)).copy()
 
 
 def _true_torque_fault(series, model=None):
@@ -234,10 +356,16 @@ def _method_row(
 
 
 def run_one(
-    spec, momentum_thresholds=None, ctc_nn: bool = False, methods=METHOD_NAMES, width=None
+    spec,
+    momentum_thresholds=None,
+    ctc_nn: bool = False,
+    methods=METHOD_NAMES,
+    width=None,
+    tuned=None,
 ) -> dict:
     """Run ``spec`` closed loop (mode ftc) on its arm and score every method on it: one row
-    (per-joint columns for ``width`` joints, default the arm's n)."""
+    (per-joint columns for ``width`` joints, default the arm's n).  ``tuned``: the
+    ``momentum_tuned`` gain and thresholds of the run's key (:func:`tuned_momentum`)."""
     wall0 = time.perf_counter()
     sc = scenario(spec, overrides_for(spec))
     model = model_of(spec)
@@ -246,6 +374,7 @@ def run_one(
     wall_loop = time.perf_counter() - wall0
     t = s.t
     row = spec.as_dict()
+    del row["plant_overrides"]  # the set file's plants entry; the plant's name is a column
     row["joints"] = " ".join(str(j) for j in spec.joints)
     row["amplitude"] = " ".join(f"{a:g}" for a in spec.amplitude)
     row["traj_frequency"] = " ".join(f"{f:g}" for f in spec.traj_frequency)
@@ -314,12 +443,15 @@ def run_one(
         row["momentum_fault_torque_rmse_nm"] = metrics.rms(
             r[on] - _true_torque_fault(s, model)[on]
         )
-    if "robust" in methods:
+    if "robust" in methods or "momentum_tuned" in methods:
         ov = overrides_for(spec)
         ov["ftc_observers"].update(robust_overrides(spec))
         sc_r = scenario(spec, ov)
         rs = headless.run(sc_r)
         i = rs.info
+        if "momentum_tuned" in methods:
+            row.update(_tuned_row(spec, rs, tuned, model, n, width))
+    if "robust" in methods:
         flag = _earliest(i["flag_time"], i["actuator_flag_time"])
         onset_est = _earliest(list(rs.detection_time), i["actuator_onset"])
         torque = spec.fault_class in TORQUE_FAULTS
@@ -356,16 +488,20 @@ def run_one(
     return row
 
 
-def threshold_key(robot: str, sensor: str, model_error: str = "ideal") -> str:
+def threshold_key(
+    robot: str, sensor: str, model_error: str = "ideal", plant: str = "builtin"
+) -> str:
     """The key of an arm's sensor in :func:`momentum_thresholds`: the sensor's name on the
     PUMA preset, ``<robot>/<sensor>`` on another arm; ``@<preset>`` after it for plants of a
-    model error preset other than ideal (``enc18@typical``)."""
+    model error preset other than ideal (``enc18@typical``), ``:<plant>`` for a plant of
+    the set's ``plants`` other than ``builtin`` (``enc18:mujoco``)."""
     key = sensor if robot in ("", PRESET_ROBOT) else f"{robot}/{sensor}"
-    return key if model_error in ("", "ideal") else f"{key}@{model_error}"
+    key = key if model_error in ("", "ideal") else f"{key}@{model_error}"
+    return key if plant in ("", "builtin") else f"{key}:{plant}"
 
 
 def momentum_thresholds(calibration_rows, factor=None, floor=None) -> dict:
-    """Per arm, sensor and model error (:func:`threshold_key`): factor * max persistent peak
+    """Per arm, sensor, model error and plant (:func:`threshold_key`): factor * max persistent peak
     of |r| over its calibration runs + floor (N·m), one per joint of the arm."""
     m = METHODS["momentum"]
     factor = m["factor"] if factor is None else factor
@@ -374,7 +510,10 @@ def momentum_thresholds(calibration_rows, factor=None, floor=None) -> dict:
     for row in calibration_rows:
         p = [float(x) for x in str(row["momentum_calibration_peak"]).split()]
         key = threshold_key(
-            row.get("robot", PRESET_ROBOT), row["sensor"], row.get("model_error") or "ideal"
+            row.get("robot", PRESET_ROBOT),
+            row["sensor"],
+            row.get("model_error") or "ideal",
+            row.get("plant") or "builtin",
         )
         old = peaks.get(key, [0.0] * len(p))
         peaks[key] = [max(a, b) for a, b in zip(old, p, strict=True)]

@@ -12,6 +12,7 @@
       "robots": {"<robot>": {"<method>": {"<sensor class>" | "all": {...}}}},
       "families": {"<reference family>": {"<method>": {"<sensor class>" | "all": {...}}}},
       "model_errors": {"<model error preset>": {"<method>": {...}}},
+      "plants": {"<plant of the set's plants>": {"<method>": {...}}},
       "velocity_rmse", "tracking_rms_rad", "saturated_runs", "diverged_runs", ...}
 
 ``methods`` pools every run of the set; ``robots`` (only for a set with an arm other than
@@ -21,7 +22,8 @@ arm (the ``robot`` column of ``runs.csv``; rows without one are of the preset), 
 than one reference family (``ftc_controller.families``: ``cosine``, ``point_to_point``,
 ``pick_and_place``, ``spline``; the built-in cosine reference is ``cosine``), and
 ``model_errors`` for a set whose plants have more than one model error preset
-(``arm_model.model_error``).
+(``arm_model.model_error``), ``plants`` for a set of more than one plant (its ``plants``:
+the built-in and the MuJoCo plant, the ``plant`` column).
 
 Units: s, hours, rad/s² (``fault_rmse``: RMS of the fault estimate against the true fault
 acceleration from the onset on; for ``momentum`` its residual mapped through M(y)⁻¹).
@@ -96,11 +98,32 @@ def model_error_of(r) -> str:
     return r.get("model_error") or "ideal"
 
 
+def plant_of(r) -> str:
+    """The plant a run was on (a name of its set's ``plants``; rows written before the
+    column existed: ``builtin``)."""
+    return r.get("plant") or "builtin"
+
+
+def condition_of(rows):
+    """The plant and model error of a row as one label, for the groups the rows hold more
+    than one of (``mujoco``, ``typical``, ``builtin, ideal``; "" if one of each): a
+    function of a row."""
+    plants = len({plant_of(r) for r in rows}) > 1
+    errors = len({model_error_of(r) for r in rows}) > 1
+
+    def label(r):
+        parts = [plant_of(r)] * plants + [model_error_of(r)] * errors
+        return ", ".join(parts)
+
+    return label
+
+
 #: Groupings of the rows with a summary key and a report table each, when the rows hold
 #: more than one group: (key, the group of a row, label).
 GROUPINGS = (
     ("families", family_of, "reference family"),
     ("model_errors", model_error_of, "model error"),
+    ("plants", plant_of, "plant"),
 )
 
 
@@ -222,7 +245,15 @@ def _per_method(rows, n=None) -> dict:
 
 
 def summarize(rows, set_name="", thresholds=None) -> dict:
-    out = {"set": set_name, "runs": len(rows), "momentum_thresholds_nm": thresholds or {}}
+    """The summary of a campaign's rows; ``thresholds``: what its calibration gave the
+    momentum methods (:func:`ftc_campaign.methods.calibrate`)."""
+    thresholds = thresholds or {}
+    out = {
+        "set": set_name,
+        "runs": len(rows),
+        "momentum_thresholds_nm": thresholds.get("momentum", {}),
+        "momentum_tuned": thresholds.get("momentum_tuned", {}),
+    }
     out["methods"] = _per_method(rows)
     robots = robots_of(rows)
     if robots and robots != [PRESET_ROBOT]:
@@ -344,18 +375,23 @@ def figures(rows, out_dir: Path) -> list[str]:
         axes[0][0].legend(fontsize=7)
         save(fig, "detection_vs_magnitude.png", dpi=100)
     # 1b. detection rate against the true fault's peak acceleration, all classes together;
-    # with more than one model error preset, a line per method and preset (ideal solid).
+    # with more than one plant or model error preset, a line per method and each (the
+    # first, builtin and ideal, solid).
     faulty = [r for r in rows if r["fault_class"] != "none"]
+    cond = condition_of(faulty)
     peak = np.array([fault_size(r, "paper_implicit") for r in faulty])
     ok = np.isfinite(peak) & (peak > 0)
     if ok.sum() >= 4:
         edges = np.geomspace(peak[ok].min(), peak[ok].max() * 1.0001, 9)
-        errors = sorted({model_error_of(r) for r in faulty}, key=lambda e: (e != "ideal", e))
+        errors = sorted(  # builtin and ideal first
+            {cond(r) for r in faulty},
+            key=lambda c: ([p not in ("builtin", "ideal") for p in c.split(", ")], c),
+        )
         styles = ["o-", "s--", "^:", "d-."]
         fig, ax = plt.subplots(figsize=(5, 3.2))
         for mi, m in enumerate(meths):
             for ei, me in enumerate(errors):
-                sub = [r for r in faulty if model_error_of(r) == me]
+                sub = [r for r in faulty if cond(r) == me]
                 det = np.array([_b(r[f"{m}_detected"]) for r in sub])
                 peak = np.array([fault_size(r, m) for r in sub])
                 ok = np.isfinite(peak) & (peak > 0)
@@ -458,7 +494,9 @@ def markdown(summary, figs, set_name, description="") -> str:
         "loop), `robust` (the project's default, designed for the run's sensor, in a closed "
         "loop of its own; torque faults isolated in actuator space), `momentum` "
         "(generalized-momentum residual on y, x̂2, τ; thresholds from held-out fault-free "
-        "runs of the same sensor).",
+        "runs of the same sensor), `momentum_tuned` (the same residual on the robust loop's "
+        "y and x̂2, with the robust method's learnt uncertainty in its model, its gain and "
+        "thresholds from the held-out runs).",
         "",
         "| method | sensor | runs | faulty | detection rate | missed | false alarms / h "
         "(95 % upper bound; h at risk) | flag delay p50 / p95 / max (s) | isolation accuracy "

@@ -130,13 +130,17 @@ def check_inputs(out_dir: Path, current: dict, fresh: bool = False) -> None:
 def run_batch(specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES, width=None):
     """Run and score a batch (a Dask task) with the methods ``names``: a list of rows
     (per-joint columns for ``width`` joints, default each run's n).  ``thresholds``: per
-    arm, sensor and model error (:func:`ftc_campaign.methods.threshold_key`)."""
+    arm, sensor, model error and plant (:func:`ftc_campaign.methods.threshold_key`), of
+    ``momentum`` and of ``momentum_tuned`` ({"momentum": ..., "momentum_tuned": ...})."""
     out = []
     for s in specs:
-        key = methods.threshold_key(s.robot, s.sensor, s.model_error)
-        thr = None if thresholds is None else thresholds.get(key)
+        key = methods.threshold_key(s.robot, s.sensor, s.model_error, s.plant)
+        thr = None if thresholds is None else thresholds["momentum"].get(key)
+        tuned = None if thresholds is None else thresholds["momentum_tuned"].get(key)
         out.append(
-            methods.run_one(s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names, width=width)
+            methods.run_one(
+                s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names, width=width, tuned=tuned
+            )
         )
     return out
 
@@ -153,7 +157,7 @@ def check_methods(sset, names) -> None:
     without the arm's packaged NN weights), naming how to make what is missing; or if a
     run's fault is one its arm's injector refuses (e.g. a torque bias that would
     accelerate the arm's lightest link beyond the plant's ``max_fault``), naming the run."""
-    if "robust" in names:
+    if "robust" in names or "momentum_tuned" in names:  # the latter reads the robust loop
         why = [w for w in (methods.robust_weights_missing(r) for r in sset.robots) if w]
         if why:
             raise ValueError(f"set {sset.name}: " + "; ".join(why))
@@ -361,7 +365,7 @@ def run_campaign(
             cal_rows += _execute(client, todo, None, (), w, "calibration", 1, quiet, names, width)
         finally:
             w.close()
-        thresholds = methods.momentum_thresholds(cal_rows)
+        thresholds = methods.calibrate(cal_rows)
         runs = sset.runs if limit is None else sset.runs[:limit]
         rows = read_rows(run_path)
         if rows:
@@ -386,7 +390,7 @@ def run_campaign(
             )
         finally:
             w.close()
-        return cal_rows, read_rows(run_path), thresholds
+        return cal_rows, read_rows(run_path), thresholds["momentum"]
     finally:
         if client is not None:
             client.close()

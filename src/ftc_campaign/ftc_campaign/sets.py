@@ -13,6 +13,16 @@ Schema (every field is checked; an error names the file and the field, e.g.
     duration: 12.0                 # s of simulated time per run (default for groups)
     calibration_runs: 2            # fault-free runs per arm, sensor, model error (momentum)
     ctc_nn_every: 0                # also run ctc_nn on every n-th faulty run (0 = never)
+    plants:                        # optional: every run (calibration runs too) on each of
+      builtin: {}                  # these plants, with the same draws and seeds; default
+      mujoco:                      # {builtin: {}} (the plant node's own model and RK4)
+        plant: mujoco              # builtin or mujoco (puma_sim.mujoco_plant)
+        armature: [0.2, 0.34, 0.06]      # MuJoCo only, per joint (or one number for
+        damping: [1.0, 1.9, 0.9]         # every joint): the plant node's mujoco_armature
+        frictionloss: [1.0, 1.9, 0.9]    # (kg m^2), mujoco_damping (N m s/rad),
+        joint_limits: true               # mujoco_frictionloss (N m), mujoco_joint_limits
+                                   # a plant after the first suffixes its run ids:
+                                   # bias-00003@mujoco
     sensors:                       # named sensor models
       ideal: {class: noise_free}
       enc12: {class: quantized, counts_per_rev: 4096}     # or resolution_rad: 0.0015
@@ -121,6 +131,7 @@ TOP_FIELDS = {
     "duration",
     "calibration_runs",
     "ctc_nn_every",
+    "plants",
     "sensors",
     "trajectories",
     "groups",
@@ -165,6 +176,10 @@ class RunSpec:
     #: (0 for ideal; else from the run's own seed, beside the noise seed).
     model_error: str = "ideal"
     model_error_seed: int = 0
+    #: The plant (a name of the set's ``plants``) and its ``puma_sim`` parameters for the
+    #: run's arm, as (name, value) pairs (none for the built-in plant's defaults).
+    plant: str = "builtin"
+    plant_overrides: tuple = ()
 
     @property
     def faulty(self) -> bool:
@@ -190,6 +205,8 @@ class ScenarioSet:
     robot: str = PRESET_ROBOT  # the first of ``robots``
     #: Every arm the set's runs are of (the set's robot(s) first, then the groups').
     robots: tuple = (PRESET_ROBOT,)
+    #: The plants every run is on (the ``plants`` field's names, the first unsuffixed).
+    plants: tuple = ("builtin",)
 
 
 def set_path(name_or_path) -> Path:
@@ -317,6 +334,75 @@ def _sensor(where, d) -> dict:
     elif len(d) > 1:
         raise SetError(f"{where}: a noise_free sensor takes no other field")
     return {"sensor_class": cls, "noise_std": noise, "quantization": quant}
+
+
+#: The ``plants`` entries' keys and the plant node's parameter each sets.
+PLANT_TERMS = {
+    "armature": "mujoco_armature",
+    "damping": "mujoco_damping",
+    "frictionloss": "mujoco_frictionloss",
+}
+PLANT_ENGINES = ("builtin", "mujoco")
+
+
+def _plants(where, v) -> dict:
+    """The ``plants`` field: name -> {plant, armature, damping, frictionloss, joint_limits}
+    checked (per-joint sizes are checked per arm, :func:`_plant_overrides`)."""
+    if v is None:
+        return {"builtin": {"plant": "builtin"}}
+    if not isinstance(v, dict) or not v:
+        raise SetError(f"{where}: must be a non-empty mapping of plant names")
+    out = {}
+    for name, d in v.items():
+        w = f"{where}.{name}"
+        if not isinstance(name, str) or not name.replace("_", "").isalnum():
+            raise SetError(f"{w}: a plant's name is a word (letters, digits and _)")
+        d = {} if d is None else d
+        if not isinstance(d, dict):
+            raise SetError(f"{w}: must be a mapping")
+        known = {"plant", "joint_limits", *PLANT_TERMS}
+        bad = sorted(set(d) - known)
+        if bad:
+            raise SetError(f"{w}.{bad[0]}: unknown field; known: {', '.join(sorted(known))}")
+        engine = d.get("plant", "builtin")
+        if engine not in PLANT_ENGINES:
+            raise SetError(f"{w}.plant: must be one of {', '.join(PLANT_ENGINES)}, got {engine!r}")
+        extra = sorted(k for k in d if k != "plant")
+        if engine == "builtin" and extra:
+            raise SetError(f"{w}.{extra[0]}: a MuJoCo term; give plant: mujoco")
+        entry = {"plant": engine}
+        for k in PLANT_TERMS:
+            if k in d:
+                x = d[k]
+                vals = x if isinstance(x, (list, tuple)) else [x]
+                if not vals:
+                    raise SetError(f"{w}.{k}: must be a number >= 0 or a list of them")
+                entry[k] = [_number(f"{w}.{k}[{i}]", y, 0.0, 1e6) for i, y in enumerate(vals)]
+        if "joint_limits" in d:
+            if not isinstance(d["joint_limits"], bool):
+                raise SetError(f"{w}.joint_limits: must be true or false")
+            entry["joint_limits"] = d["joint_limits"]
+        out[name] = entry
+    return out
+
+
+def _plant_overrides(where, entry, n) -> tuple:
+    """``puma_sim`` parameters of a ``plants`` entry for an arm of n joints, (name, value)
+    pairs; a per-joint list of another length is refused."""
+    if entry["plant"] == "builtin":
+        return ()
+    pairs = [("plant", entry["plant"])]
+    for k, param in PLANT_TERMS.items():
+        if k in entry:
+            vals = entry[k]
+            if len(vals) not in (1, n):
+                raise SetError(
+                    f"{where}.{k}: {len(vals)} numbers for an arm of {n} joints; give one or {n}"
+                )
+            pairs.append((param, tuple(vals * n if len(vals) == 1 else vals)))
+    if "joint_limits" in entry:
+        pairs.append(("mujoco_joint_limits", entry["joint_limits"]))
+    return tuple(pairs)
 
 
 def _family(where, d, robot) -> dict:
@@ -483,8 +569,11 @@ def _model_error_seed(ss: np.random.SeedSequence) -> int:
     return int(ss.generate_state(2, dtype=np.uint32)[1] & 0x7FFFFFFF)
 
 
-def _spec(run_id, group, v, ctx, ss, calibration=False) -> RunSpec:
+def _spec(run_id, group, v, ctx, ss, plant, calibration=False) -> RunSpec:
     robot = v["robot"]
+    pov = _plant_overrides(
+        f"{ctx['label']}: plants.{plant}", ctx["plants"][plant], robot_info(group, robot)["n"]
+    )
     tname = v["trajectory"] if v["trajectory"] is not None else ctx["first_fit"](robot)
     sensor, traj = ctx["sensors"][v["sensor"]], ctx["fit"](tname, robot)
     cls = v["fault_class"]
@@ -512,6 +601,8 @@ def _spec(run_id, group, v, ctx, ss, calibration=False) -> RunSpec:
         calibration=calibration,
         model_error=v["model_error"],
         model_error_seed=0 if v["model_error"] == "ideal" else _model_error_seed(ss),
+        plant=plant,
+        plant_overrides=pov,
         **sensor,
         **traj,
     )
@@ -524,6 +615,11 @@ def _check_run(where, s: RunSpec):
         raise SetError(f"{where}.magnitude: loss_of_effectiveness is a fraction in [0, 1]")
     if s.faulty and s.profile == "incipient" and not s.evolution_rate > 0.0:
         raise SetError(f"{where}.evolution_rate: must be > 0 for an incipient fault")
+    if s.model_error != "ideal" and dict(s.plant_overrides).get("plant", "builtin") != "builtin":
+        raise SetError(
+            f"{where}.model_error: {s.model_error} is a preset of the built-in plant; plant "
+            f"{s.plant} is MuJoCo (its model error is its plants entry's terms)"
+        )
 
 
 def load(name_or_path) -> ScenarioSet:
@@ -564,6 +660,8 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
     set_robots = _robots(f"{label}: robot", doc.get("robot", PRESET_ROBOT))
     infos = [robot_info(label, r) for r in set_robots]
     ctx = {
+        "label": label,
+        "plants": _plants(f"{label}: plants", doc.get("plants")),
         "n": max(r["n"] for r in infos),
         "sensors": {n: _sensor(f"{label}: sensors.{n}", d) for n, d in doc["sensors"].items()},
         "trajectories": {
@@ -662,9 +760,11 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
                 rng = np.random.default_rng(ss.spawn(1)[0])
                 values.append({a: _draw(*axes[a], rng) for a in AXES})
         for ri, (v, ss) in enumerate(zip(values, seeds, strict=True)):
-            s = _spec(f"{gname}-{ri:05d}", gname, v, ctx, ss)
-            _check_run(f"{gw} (run {ri})", s)
-            runs.append(s)
+            for pi, pname in enumerate(ctx["plants"]):
+                rid = f"{gname}-{ri:05d}" + ("" if pi == 0 else f"@{pname}")
+                s = _spec(rid, gname, v, ctx, ss, pname)
+                _check_run(f"{gw} (run {ri})", s)
+                runs.append(s)
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise SetError(f"{label}: groups: two groups share a name")
@@ -697,9 +797,17 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
                         robot=rname, model_error=me,
                     )  # fmt: skip
                     rid = f"calibration-{tag}{etag}{sname}-{c:03d}"
-                    cal.append(_spec(rid, "calibration", v, ctx, ss, True))
+                    for pi, pname in enumerate(ctx["plants"]):
+                        if me != "ideal" and _plant_engine(ctx, pname) != "builtin":
+                            continue  # a preset of the built-in plant only
+                        sfx = "" if pi == 0 else f"@{pname}"
+                        cal.append(_spec(rid + sfx, "calibration", v, ctx, ss, pname, True))
     return ScenarioSet(
         name, str(doc.get("description", "")), seed, duration, ncal, every,
         ctx["sensors"], {t: fit(t, all_robots[0]) for t in ctx["trajectories"]}, runs, cal,
-        path, all_robots[0], tuple(all_robots),
+        path, all_robots[0], tuple(all_robots), tuple(ctx["plants"]),
     )  # fmt: skip
+
+
+def _plant_engine(ctx, pname) -> str:
+    return ctx["plants"][pname]["plant"]
