@@ -817,6 +817,7 @@ KNOWN = (
     "recorder_stall",
     "soak_10min",
     "campaign_throughput",
+    "campaign_throughput_mujoco",
     "tick_breakdown",
     "model_costs",
     "mujoco_costs",
@@ -833,8 +834,9 @@ CAMPAIGN_STAGES = {
 }
 
 
-def campaign(d: dict) -> list[str]:
-    """Section 7: campaign throughput (bench/campaign_throughput.py)."""
+def campaign(d: dict, mj: dict | None = None) -> list[str]:
+    """Section 7: campaign throughput (bench/campaign_throughput.py; ``mj``: its
+    ``--plant mujoco`` run)."""
     stem = "campaign_throughput"
     c = d["per_tick_us"]
     rows = [
@@ -862,6 +864,16 @@ def campaign(d: dict) -> list[str]:
         f"{d['standard_estimate_min']:.0f} min.",
         "",
     ]
+    if mj:
+        ms, md = mj["serial"], mj["dask"]
+        out += [
+            f"The same {ms['runs']} runs on the MuJoCo plant (`{command(mj, stem + '_mujoco')}`, "
+            f"{date(mj)}; the per-tick loop): serially {ms['wall_s']:.1f} s = "
+            f"{ms['runs_per_min']:.0f} runs/min; on {md['workers']} Dask workers "
+            f"{md['runs_per_min']:.0f} runs/min ({md['in_worker_s_per_run']:.2f} s per run in "
+            f"the worker, against {dk['in_worker_s_per_run']:.2f} s on the built-in plant).",
+            "",
+        ]
     return out
 
 
@@ -995,7 +1007,7 @@ def render() -> str:
         lines += message_costs(msg)
     camp = load("campaign_throughput")
     if camp and "per_tick_us" in camp and "loop_compiled" in camp["per_tick_us"]:
-        lines += campaign(camp)
+        lines += campaign(camp, load("campaign_throughput_mujoco"))
     breakdown = load("tick_breakdown")
     if breakdown and "profiled" in breakdown:
         lines += tick_breakdown(breakdown)

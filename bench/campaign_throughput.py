@@ -22,11 +22,16 @@ What is measured, in one invocation (no ROS):
 
     python bench/campaign_throughput.py
     python bench/campaign_throughput.py --duration 10 --runs 8 --workers 2
+    python bench/campaign_throughput.py --plant mujoco   # the smoke runs on the MuJoCo plant
+
+``--plant mujoco`` runs the smoke runs (serial and Dask) on the MuJoCo plant, every extra term
+off (a set's ``plants`` entry ``{plant: mujoco}``): headless takes the per-tick loop there.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -112,6 +117,9 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--batch", type=int, default=2)
     ap.add_argument("--out", type=Path, help="JSON output (default bench/results/...)")
+    ap.add_argument(
+        "--plant", choices=("builtin", "mujoco"), default="builtin", help="the smoke runs' plant"
+    )
     a = ap.parse_args(argv)
     machine = machine_info()
     # numba caches loaded, nothing compiled inside the timings.
@@ -125,6 +133,11 @@ def main(argv=None):
 
     smoke = sets.load("smoke")
     specs = smoke.runs[: a.runs]
+    if a.plant != "builtin":
+        specs = [
+            dataclasses.replace(s, plant=a.plant, plant_overrides=(("plant", a.plant),))
+            for s in specs
+        ]
     thr = {k: (5.0, 5.0, 5.0) for k in smoke.sensors}
     t0 = time.perf_counter()
     rows = runner.run_batch(specs, thr)
@@ -132,7 +145,8 @@ def main(argv=None):
     serial_rate = len(specs) / serial_wall * 60.0
     in_run = float(np.mean([r["wall_s"] for r in rows]))
     print(
-        f"serial: {len(specs)} smoke runs of {smoke.duration:g} s in {serial_wall:.1f} s = "
+        f"serial, plant {a.plant}: {len(specs)} smoke runs of {smoke.duration:g} s in "
+        f"{serial_wall:.1f} s = "
         f"{serial_rate:.1f} runs/min ({in_run:.2f} s per run)"
     )
 
@@ -170,6 +184,7 @@ def main(argv=None):
         "ticks": ticks,
         "per_tick_us": costs,
         "paper_run_loop_s": loop20,
+        "plant": a.plant,
         "serial": {"runs": len(specs), "wall_s": serial_wall, "runs_per_min": serial_rate},
         "dask": {
             "workers": a.workers,
@@ -183,7 +198,8 @@ def main(argv=None):
         },
         "standard_estimate_min": eta,
     }
-    path = write_results("campaign_throughput", figures, machine, a.out)
+    name = "campaign_throughput" + ("" if a.plant == "builtin" else f"_{a.plant}")
+    path = write_results(name, figures, machine, a.out)
     print(f"wrote {path}")
 
 

@@ -105,3 +105,22 @@ def test_a_run_is_scored_on_each_plant_and_reported_per_plant():
     assert summary["plants"]["mj"]["robust"]["all"]["faulty_runs"] == 1
     assert "| mj | robust | all |" in report.markdown(summary, [], "t")
     assert "plants" not in report.summarize(rows[:1], "t")
+
+
+def test_a_plant_s_design_is_the_robust_method_s_on_its_runs(tmp_path):
+    """A ``plants`` entry's ``design`` (fit_diagnosis on that plant): its weights and bounds
+    are the robust method's on that plant's runs alone; a file that is no design is refused."""
+    from ftc_analysis.fit_diagnosis import read_design
+
+    s = sets.load("plants")
+    built, mj = s.runs[0], s.runs[1]
+    assert built.robust_design == "" and mj.robust_design.endswith("_mujoco_plants.yaml")
+    design = read_design(mj.robust_design)
+    got = methods.robust_overrides(mj)
+    assert got["weights_file"] == design["weights_file"]
+    assert got["diag_model_bound"] == design["diag_model_bound"]
+    assert "weights_file" not in methods.robust_overrides(built)
+    bad = tmp_path / "d.yaml"
+    bad.write_text("hidden: 3\n")
+    with pytest.raises(sets.SetError, match="plants.mj.design: .*d.yaml: not a design file"):
+        sets.parse(with_plants({"builtin": {}, "mj": dict(MJ, design=str(bad))}), "bad.yaml")

@@ -4,7 +4,7 @@
         [--duration 15] [--hidden 80] [--amplitude 0.5] [--frequency 0.05,0.3]
         [--weight-std 2.0] [--seed 5]
         [--ridge 1e-4] [--margin 1.25] [--model-error typical [--model-error-seed S]]
-        [--step-speed 0.01] [--out PATH]
+        [--step-speed 0.01] [--set puma_sim.NAME=VALUE ...] [--out PATH]
 
 What a practitioner does on a real arm before trusting a residual-based detector: log
 fault-free motion over varied references, identify the model error, and size the
@@ -42,8 +42,12 @@ those of the preset's population of arms, not of one: the design the campaign's
 ``robust`` method takes for runs of that preset (:func:`design_path`).  The default
 ``--out`` is then ``ftc_observers/data/nn_weights_<robot>_<preset>.npz``, and beside it
 ``robust_<robot>_<preset>.yaml`` holds the design (weights file, hidden units, bounds).
-With ``--model-error-seed S`` as well, every run is on the one draw S: one arm identified
-on its own, as a user identifies the arm in front of them.  On ``puma560_3dof`` typical
+With ``--set NODE.NAME=VALUE`` (as ``ftc_analysis.paper``'s, repeatable; ``--out`` then
+required) every run takes that parameter: ``--set puma_sim.plant=mujoco --set
+puma_sim.mujoco_damping=[1,2,1]`` identifies the arm on the MuJoCo plant with its terms,
+and the design file beside ``--out`` is what a campaign set's ``plants`` entry names as its
+``design``.  With ``--model-error-seed S`` as well, every run is on the one draw S: one arm
+identified on its own, as a user identifies the arm in front of them.  On ``puma560_3dof`` typical
 (``--amplitude 0.8,0.5,0.5 --frequency 0.05,0.4 --step-speed 0.01 --runs 10
 --hold-out 10``) the bounds of draws 7 and 11 came out [0.806, 0.971, 2.12] and
 [0.915, 0.634, 1.75] rad/s², against [0.991, 1.4, 4.14] for the population of draws
@@ -62,6 +66,7 @@ import numpy as np
 
 from arm_model.robot import load_robot
 from ftc_analysis import headless as hl
+from ftc_analysis.paper import _merge, parse_sets
 from ftc_observers import pipeline as obs
 
 
@@ -90,11 +95,16 @@ def load_design(robot: str, model_error: str) -> dict | None:
     """``ftc_observers`` overrides of the design :func:`design_path` (``weights_file``
     resolved beside it, ``hidden``, ``diag_model_bound``, ``diag_torque_bound``), or None
     when none ships."""
+    path = design_path(robot, model_error)
+    return read_design(path) if path.is_file() else None
+
+
+def read_design(path) -> dict:
+    """``ftc_observers`` overrides of a design file (written by this command): its
+    ``weights_file`` resolved beside it, ``hidden`` and the bounds."""
     import yaml
 
-    path = design_path(robot, model_error)
-    if not path.is_file():
-        return None
+    path = Path(path)
     d = yaml.safe_load(path.read_text())
     return {
         "weights_file": str(path.parent / d["weights_file"]),
@@ -210,6 +220,13 @@ def main(argv=None) -> int:
         help="rad/s: one more hidden unit per joint, σ(2 x̂2_j / v), for a Coulomb friction "
         "step at velocity reversals (default 0: none)",
     )
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NODE.NAME=VALUE",
+        help="a scenario parameter of every run (value read as YAML), e.g. puma_sim.plant=mujoco",
+    )
     ap.add_argument("--out", default=None, help="weights file (default: the packaged one)")
     a = ap.parse_args(argv)
     try:
@@ -226,6 +243,9 @@ def main(argv=None) -> int:
             raise ValueError(
                 f"--amplitude {a.amplitude}: give one value or {robot.n}, each above 0.1 rad"
             )
+        if a.set and not a.out:
+            raise ValueError("--set needs --out (the packaged weights are the scenario's own)")
+        extra = parse_sets(a.set)
         if a.model_error_seed is not None and a.model_error == "ideal":
             raise ValueError("--model-error-seed needs --model-error (a preset other than ideal)")
     except (ValueError, FileNotFoundError) as err:
@@ -246,7 +266,9 @@ def main(argv=None) -> int:
             scale = d["input_scale"]
         ys, x2s, targets, before = [], [], [], []
         for i, traj in enumerate(trajs[: a.runs]):
-            ov = _overrides(init, traj, a.duration, i, units, me, a.model_error_seed)
+            ov = _merge(
+                _overrides(init, traj, a.duration, i, units, me, a.model_error_seed), extra
+            )
             s = hl.run(hl.Scenario.load(scenario, ov))
             keep = s.t[1:] >= 1.0
             ys.append(s.y[:-1][keep])
@@ -272,7 +294,9 @@ def main(argv=None) -> int:
         np.savez(out, **saved)
     model_peak, torque_peak = np.zeros(robot.n), np.zeros(robot.n)
     for j, traj in enumerate(trajs[a.runs :]):
-        ov = _overrides(out, traj, a.duration, 1000 + j, units, me, a.model_error_seed)
+        ov = _merge(
+            _overrides(out, traj, a.duration, 1000 + j, units, me, a.model_error_seed), extra
+        )
         s = hl.run(hl.Scenario.load(scenario, ov))
         d, m = peaks(s)
         model_peak, torque_peak = np.maximum(model_peak, d), np.maximum(torque_peak, m)
@@ -291,17 +315,18 @@ def main(argv=None) -> int:
     print(f"    hidden: {units}")
     print(f"    diag_model_bound: {fmt(a.margin * model_peak)}   # rad/s^2")
     print(f"    diag_torque_bound: {fmt(a.margin * torque_peak)}  # N*m")
-    if me != "ideal":
+    if me != "ideal" or a.set:
         design = design_path(robot.name, me) if not a.out else out.with_suffix(".yaml")
         design.write_text(
-            f"# The robust method's design for {robot.name} plants of the model error preset\n"
-            f"# {me}: python -m ftc_analysis.fit_diagnosis --robot {robot.name} "
-            f"--model-error {me}"
+            f"# The robust method's design for {robot.name} plants of the model error preset "
+            f"{me}" + (", with " + ", ".join(a.set) if a.set else "") + ", from:\n"
+            f"# python -m ftc_analysis.fit_diagnosis --robot {robot.name} --model-error {me}"
             + ("" if a.model_error_seed is None else f" --model-error-seed {a.model_error_seed}")
             + f" --runs {a.runs} --hold-out {a.hold_out} --duration "
             f"{a.duration:g} --hidden {a.hidden} --amplitude {a.amplitude} --frequency "
             f"{a.frequency} --seed {a.seed} --margin {a.margin:g}"
             + (f" --step-speed {a.step_speed:g}" if a.step_speed > 0 else "")
+            + "".join(f" --set {s}" for s in a.set)
             + f"\nweights_file: {out.name}\n"
             f"hidden: {units}\n"
             f"diag_model_bound: {fmt(a.margin * model_peak)}   # rad/s^2\n"

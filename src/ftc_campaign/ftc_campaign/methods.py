@@ -55,6 +55,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -280,11 +281,17 @@ TORQUE_FAULTS = ("torque_bias", "loss_of_effectiveness")
 def robust_overrides(spec) -> dict:
     """``ftc_observers`` overrides of the ``robust`` method, designed for the run's sensor,
     and for a plant with model error, for the preset's population of plants where a design
-    ships (``ftc_analysis.fit_diagnosis --model-error``: its weights and bounds); without
-    one the nominal design runs."""
-    from ftc_analysis.fit_diagnosis import load_design
+    ships (``ftc_analysis.fit_diagnosis --model-error``: its weights and bounds), or the
+    design its set's ``plants`` entry names (identified on that plant); without one the
+    nominal design runs."""
+    from ftc_analysis.fit_diagnosis import load_design, read_design
 
-    design = load_design(spec.robot, spec.model_error) if spec.model_error != "ideal" else None
+    if spec.robust_design:  # identified on the run's plant (its set's plants entry)
+        design = read_design(spec.robust_design)
+    elif spec.model_error != "ideal":
+        design = load_design(spec.robot, spec.model_error)
+    else:
+        design = None
     return {
         **METHODS["robust"]["overrides"],
         **(design or {}),
@@ -375,6 +382,7 @@ def run_one(
     t = s.t
     row = spec.as_dict()
     del row["plant_overrides"]  # the set file's plants entry; the plant's name is a column
+    row["robust_design"] = Path(spec.robust_design).name
     row["joints"] = " ".join(str(j) for j in spec.joints)
     row["amplitude"] = " ".join(f"{a:g}" for a in spec.amplitude)
     row["traj_frequency"] = " ".join(f"{f:g}" for f in spec.traj_frequency)

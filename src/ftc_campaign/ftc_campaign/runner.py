@@ -91,6 +91,11 @@ def inputs(sset) -> dict:
     for rb, me in sorted(errors):
         if (design := load_design(rb, me)) is not None:
             weights += [design_path(rb, me), Path(design["weights_file"])]
+    # and the designs the set's plants name
+    from ftc_analysis.fit_diagnosis import read_design
+
+    for path in sorted({r.robust_design for r in sset.runs if r.robust_design}):
+        weights += [Path(path), Path(read_design(path)["weights_file"])]
     scenarios = [headless.scenario_file()] + [headless.scenario_for(r) for r in others]
     return {
         "set": _sha256([repr((sset.runs, sset.calibration)).encode()]),
@@ -127,19 +132,21 @@ def check_inputs(out_dir: Path, current: dict, fresh: bool = False) -> None:
     record.write_text(json.dumps(current, indent=1) + "\n")
 
 
-def run_batch(specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES, width=None):
+def run_batch(
+    specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES, width=None, tuned=None
+):
     """Run and score a batch (a Dask task) with the methods ``names``: a list of rows
     (per-joint columns for ``width`` joints, default each run's n).  ``thresholds``: per
-    arm, sensor, model error and plant (:func:`ftc_campaign.methods.threshold_key`), of
-    ``momentum`` and of ``momentum_tuned`` ({"momentum": ..., "momentum_tuned": ...})."""
+    arm, sensor, model error and plant (:func:`ftc_campaign.methods.threshold_key`) the
+    ``momentum`` thresholds, ``tuned`` the ``momentum_tuned`` gain and thresholds."""
     out = []
     for s in specs:
         key = methods.threshold_key(s.robot, s.sensor, s.model_error, s.plant)
-        thr = None if thresholds is None else thresholds["momentum"].get(key)
-        tuned = None if thresholds is None else thresholds["momentum_tuned"].get(key)
+        thr = None if thresholds is None else thresholds.get(key)
+        tun = None if tuned is None else tuned.get(key)
         out.append(
             methods.run_one(
-                s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names, width=width, tuned=tuned
+                s, thr, ctc_nn=s.run_id in ctc_nn_ids, methods=names, width=width, tuned=tun
             )
         )
     return out
@@ -267,16 +274,21 @@ def batches(items, size):
 
 
 def _execute(
-    client, specs, thresholds, ctc_nn_ids, writer, label, batch_size, quiet, names, width=None
+    client, specs, calibration, ctc_nn_ids, writer, label, batch_size, quiet, names, width=None
 ):
-    """Run ``specs`` (serially if client is None), writing rows as batches finish."""
+    """Run ``specs`` (serially if client is None), writing rows as batches finish;
+    ``calibration``: what :func:`ftc_campaign.methods.calibrate` gave (None for the
+    calibration runs themselves)."""
     prog = None if quiet else Progress(label, len(specs))
     rows = []
     if not specs:
         return rows
+    thr, tun = (None, None) if calibration is None else (
+        calibration["momentum"], calibration["momentum_tuned"]
+    )  # fmt: skip
     if client is None:
         for b in batches(specs, batch_size):
-            got = run_batch(b, thresholds, ctc_nn_ids, names, width)
+            got = run_batch(b, thr, ctc_nn_ids, names, width, tun)
             writer.write(got)
             rows += got
             if prog:
@@ -284,9 +296,10 @@ def _execute(
     else:
         from dask.distributed import as_completed
 
-        thr = client.scatter(thresholds, broadcast=True) if thresholds is not None else None
+        if thr is not None:  # each one future (a scattered dict is a future per key)
+            thr, tun = (client.scatter([x], broadcast=True)[0] for x in (thr, tun))
         futs = [
-            client.submit(run_batch, b, thr, ctc_nn_ids, names, width, pure=False)
+            client.submit(run_batch, b, thr, ctc_nn_ids, names, width, tun, pure=False)
             for b in batches(specs, batch_size)
         ]
         for fut in as_completed(futs):

@@ -21,6 +21,10 @@ Schema (every field is checked; an error names the file and the field, e.g.
         damping: [1.0, 1.9, 0.9]         # every joint): the plant node's mujoco_armature
         frictionloss: [1.0, 1.9, 0.9]    # (kg m^2), mujoco_damping (N m s/rad),
         joint_limits: true               # mujoco_frictionloss (N m), mujoco_joint_limits
+        design: nn_weights_puma560_3dof_mujoco_plants.yaml  # optional: the robust method's
+                                   # design identified on this plant (fit_diagnosis --set
+                                   # ... --out; a file of ftc_observers/data or a path);
+                                   # default the nominal one
                                    # a plant after the first suffixes its run ids:
                                    # bias-00003@mujoco
     sensors:                       # named sensor models
@@ -180,6 +184,8 @@ class RunSpec:
     #: run's arm, as (name, value) pairs (none for the built-in plant's defaults).
     plant: str = "builtin"
     plant_overrides: tuple = ()
+    #: The robust method's design file for the plant ("": the arm's nominal design).
+    robust_design: str = ""
 
     @property
     def faulty(self) -> bool:
@@ -360,14 +366,14 @@ def _plants(where, v) -> dict:
         d = {} if d is None else d
         if not isinstance(d, dict):
             raise SetError(f"{w}: must be a mapping")
-        known = {"plant", "joint_limits", *PLANT_TERMS}
+        known = {"plant", "joint_limits", "design", *PLANT_TERMS}
         bad = sorted(set(d) - known)
         if bad:
             raise SetError(f"{w}.{bad[0]}: unknown field; known: {', '.join(sorted(known))}")
         engine = d.get("plant", "builtin")
         if engine not in PLANT_ENGINES:
             raise SetError(f"{w}.plant: must be one of {', '.join(PLANT_ENGINES)}, got {engine!r}")
-        extra = sorted(k for k in d if k != "plant")
+        extra = sorted(k for k in d if k not in ("plant", "design"))
         if engine == "builtin" and extra:
             raise SetError(f"{w}.{extra[0]}: a MuJoCo term; give plant: mujoco")
         entry = {"plant": engine}
@@ -382,8 +388,26 @@ def _plants(where, v) -> dict:
             if not isinstance(d["joint_limits"], bool):
                 raise SetError(f"{w}.joint_limits: must be true or false")
             entry["joint_limits"] = d["joint_limits"]
+        if "design" in d:
+            entry["design"] = _design(f"{w}.design", d["design"])
         out[name] = entry
     return out
+
+
+def _design(where, v) -> str:
+    """A ``plants`` entry's robust design: a file name of ``ftc_observers/data`` or a path,
+    resolved and read (:func:`ftc_analysis.fit_diagnosis.read_design`)."""
+    from ftc_analysis.fit_diagnosis import read_design
+    from ftc_observers.pipeline import WEIGHTS_DIR
+
+    if not isinstance(v, str) or not v:
+        raise SetError(f"{where}: must be a design file (fit_diagnosis --out's .yaml)")
+    path = Path(v) if Path(v).is_absolute() else WEIGHTS_DIR / v
+    try:
+        read_design(path)
+    except (OSError, KeyError, TypeError, ValueError) as err:
+        raise SetError(f"{where}: {path}: not a design file ({err})") from None
+    return str(path)
 
 
 def _plant_overrides(where, entry, n) -> tuple:
@@ -603,6 +627,7 @@ def _spec(run_id, group, v, ctx, ss, plant, calibration=False) -> RunSpec:
         model_error_seed=0 if v["model_error"] == "ideal" else _model_error_seed(ss),
         plant=plant,
         plant_overrides=pov,
+        robust_design=ctx["plants"][plant].get("design", ""),
         **sensor,
         **traj,
     )

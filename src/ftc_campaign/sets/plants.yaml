@@ -4,9 +4,11 @@
 # (frictionloss, solved by MuJoCo as a constraint) of 1 % of the effort limits 97.6, 186.4,
 # 89.4 N m (per rad/s for the damping), 5 % of M_ii(0) = 3.93, 6.77, 1.16 kg m^2 of extra
 # armature, and the URDF's joint limits.  Every run has the same draws and seeds on both
-# plants; the momentum residual's thresholds come from calibration runs on each plant, the
-# robust method keeps its nominal design on both.  Realistic sensors; faulty runs of 10 s,
-# fault-free runs of 60 s.
+# plants; the momentum residuals' thresholds come from calibration runs on each plant, and
+# the robust method on MuJoCo takes the design identified on fault-free operation of that
+# plant (ftc_analysis.fit_diagnosis --set puma_sim.plant=mujoco ..., the command in the
+# design file), as a user identifies the arm in front of them.  Realistic sensors; faulty
+# runs of 10 s, fault-free runs of 60 s.
 name: plants
 description: >
   The built-in plant beside MuJoCo with unmodelled damping, Coulomb friction, armature and
@@ -24,6 +26,7 @@ plants:
     damping: [0.976, 1.864, 0.894]    # N m s/rad
     frictionloss: [0.976, 1.864, 0.894]  # N m
     joint_limits: true
+    design: nn_weights_puma560_3dof_mujoco_plants.yaml
 sensors:
   enc18: {class: quantized, counts_per_rev: 262144}   # 2.4e-5 rad per count
   noise5: {class: noisy, noise_std: 1.0e-5}           # rad
