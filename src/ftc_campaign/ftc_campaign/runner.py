@@ -1,7 +1,12 @@
 """Execution of a campaign: serial, on a local Dask cluster, or on an existing one.
 
-Two stages, each a list of batches of runs submitted to Dask (``dask.distributed``):
+Two stages, each a list of batches of runs submitted to Dask (``dask.distributed``), after
+one for a set with ``identify``:
 
+0. each **arm** of a model error preset (``model_error_arms``) identified on its own
+   fault-free operation (``ftc_analysis.fit_diagnosis --model-error-seed``, one task per
+   arm; :func:`identify_arms`): the robust method's design on that arm's runs, kept in
+   ``designs/`` of the output directory and reused by a rerun;
 1. the set's held-out fault-free **calibration** runs (per arm, sensor and model error
    preset), from which the momentum thresholds are taken
    (:func:`ftc_campaign.methods.momentum_thresholds`);
@@ -35,6 +40,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -98,11 +104,17 @@ def inputs(sset) -> dict:
         weights += [Path(path), Path(read_design(path)["weights_file"])]
     scenarios = [headless.scenario_file()] + [headless.scenario_for(r) for r in others]
     return {
-        "set": _sha256([repr((sset.runs, sset.calibration)).encode()]),
+        "set": _sha256([repr(_set_key(sset)).encode()]),
         "code": _sha256(f.name.encode() + f.read_bytes() for f in files),
         "nn_weights": _sha256(w.read_bytes() for w in weights),
         "scenario": _sha256(f.read_bytes() for f in scenarios),
     }
+
+
+def _set_key(sset) -> tuple:
+    """What of a set its rows depend on: its runs, calibration runs and ``identify``."""
+    key = (sset.runs, sset.calibration)
+    return key if sset.identify is None else (*key, sset.identify)
 
 
 def check_inputs(out_dir: Path, current: dict, fresh: bool = False) -> None:
@@ -244,6 +256,73 @@ class RowWriter:
         self.f.close()
 
 
+def arms_to_identify(sset) -> list[tuple]:
+    """(robot, model error, seed) of every arm with model error the set's runs are on."""
+    every = [*sset.calibration, *sset.runs]
+    return sorted({(s.robot, s.model_error, s.model_error_seed) for s in every
+                   if s.model_error != "ideal"})  # fmt: skip
+
+
+def design_file(out_dir: Path, robot: str, model_error: str, seed: int) -> Path:
+    """The design of one identified arm (``designs/``; its weights beside it)."""
+    return Path(out_dir) / "designs" / f"nn_weights_{robot}_{model_error}_{seed}.yaml"
+
+
+def identify_one(identify: dict, robot: str, model_error: str, seed: int, path: str) -> str:
+    """Identify one arm (a Dask task): fit_diagnosis into ``path`` (.yaml, the weights
+    beside it), its output in a .log beside it; the design's path."""
+    import contextlib
+
+    from ftc_analysis import fit_diagnosis
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    log = path.with_suffix(".log")
+    argv = sets.identify_argv(identify, robot, model_error, seed, path.with_suffix(".npz"))
+    with open(log, "w") as f, contextlib.redirect_stdout(f), contextlib.redirect_stderr(f):
+        print("python -m ftc_analysis.fit_diagnosis " + " ".join(argv), flush=True)
+        rc = fit_diagnosis.main(argv)
+    if rc != 0 or not path.is_file():
+        raise RuntimeError(f"identifying {robot} ({model_error} arm {seed}) failed; see {log}")
+    return str(path)
+
+
+def identify_arms(sset, out_dir: Path, client=None, quiet=False) -> dict:
+    """{(robot, model error, seed): design path} of every arm of :func:`arms_to_identify`,
+    identified where ``designs/`` does not hold it yet (one task per arm)."""
+    keys = arms_to_identify(sset)
+    out = {k: design_file(out_dir, *k) for k in keys}
+    todo = [k for k in keys if not out[k].is_file()]
+    prog = None if quiet or not todo else Progress("identify", len(todo))
+    if client is None:
+        for k in todo:
+            identify_one(sset.identify, *k, str(out[k]))
+            if prog:
+                prog.update(1)
+    else:
+        from dask.distributed import as_completed
+
+        futs = [client.submit(identify_one, sset.identify, *k, str(out[k])) for k in todo]
+        for fut in as_completed(futs):
+            fut.result()
+            if prog:
+                prog.update(1)
+    if prog:
+        prog.close()
+    return {k: str(v) for k, v in out.items()}
+
+
+def with_designs(specs, designs: dict) -> list:
+    """The specs with the robust design of their arm, where ``designs`` has one."""
+    import dataclasses
+
+    out = []
+    for s in specs:
+        d = designs.get((s.robot, s.model_error, s.model_error_seed))
+        out.append(dataclasses.replace(s, robust_design=d) if d else s)
+    return out
+
+
 class Progress:
     """One line on stderr: runs done, rate, time left."""
 
@@ -369,17 +448,25 @@ def run_campaign(
                 file=sys.stderr,
             )
     try:
+        calibration, all_runs = sset.calibration, sset.runs
+        robust = "robust" in names or "momentum_tuned" in names
+        if sset.identify is not None and robust:
+            if fresh:
+                shutil.rmtree(out_dir / "designs", ignore_errors=True)
+            designs = identify_arms(sset, out_dir, client, quiet)
+            calibration = with_designs(calibration, designs)
+            all_runs = with_designs(all_runs, designs)
         cal_path, run_path = out_dir / "calibration.csv", out_dir / "runs.csv"
         cal_rows = read_rows(cal_path)
         have = {r["run_id"] for r in cal_rows}
-        todo = [s for s in sset.calibration if s.run_id not in have]
+        todo = [s for s in calibration if s.run_id not in have]
         w = RowWriter(cal_path)
         try:
             cal_rows += _execute(client, todo, None, (), w, "calibration", 1, quiet, names, width)
         finally:
             w.close()
         thresholds = methods.calibrate(cal_rows)
-        runs = sset.runs if limit is None else sset.runs[:limit]
+        runs = all_runs if limit is None else all_runs[:limit]
         rows = read_rows(run_path)
         if rows:
             done = tuple(m for m in methods.METHOD_NAMES if f"{m}_detected" in rows[0])

@@ -27,6 +27,16 @@ Schema (every field is checked; an error names the file and the field, e.g.
                                    # default the nominal one
                                    # a plant after the first suffixes its run ids:
                                    # bias-00003@mujoco
+    model_error_arms: 8            # optional: the plants of a model error preset are this
+                                   # many arms (draws of the preset), each run on one of
+                                   # them; default: every run its own draw
+    identify:                      # optional: the robust method on each such arm takes a
+      runs: 10                     # design identified on fault-free operation of that arm
+      hold_out: 10                 # (ftc_analysis.fit_diagnosis --model-error-seed, these
+      duration: 15.0               # its options; made before the runs, kept in the output
+      amplitude: [0.8, 0.5, 0.5]   # directory's designs/), as a user identifies the arm
+      frequency: [0.05, 0.4]       # in front of them; needs model_error_arms
+      step_speed: 0.01
     sensors:                       # named sensor models
       ideal: {class: noise_free}
       enc12: {class: quantized, counts_per_rev: 4096}     # or resolution_rad: 0.0015
@@ -136,6 +146,8 @@ TOP_FIELDS = {
     "calibration_runs",
     "ctc_nn_every",
     "plants",
+    "model_error_arms",
+    "identify",
     "sensors",
     "trajectories",
     "groups",
@@ -213,6 +225,8 @@ class ScenarioSet:
     robots: tuple = (PRESET_ROBOT,)
     #: The plants every run is on (the ``plants`` field's names, the first unsuffixed).
     plants: tuple = ("builtin",)
+    #: ``identify``: fit_diagnosis options of each model-error arm's design (None: off).
+    identify: dict | None = None
 
 
 def set_path(name_or_path) -> Path:
@@ -587,10 +601,64 @@ def _noise_seed(ss: np.random.SeedSequence) -> int:
     return int(ss.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
 
 
-def _model_error_seed(ss: np.random.SeedSequence) -> int:
+def _model_error_seed(ss: np.random.SeedSequence, arms=None) -> int:
     """The run's model-error seed: the second word of its seed's state (the noise seed is
-    the first)."""
-    return int(ss.generate_state(2, dtype=np.uint32)[1] & 0x7FFFFFFF)
+    the first); with ``arms`` (the seeds of a set's ``model_error_arms``), the one of them
+    that word picks."""
+    word = int(ss.generate_state(2, dtype=np.uint32)[1] & 0x7FFFFFFF)
+    return word if arms is None else arms[word % len(arms)]
+
+
+#: fit_diagnosis options an ``identify`` field takes: name -> (its flag, kind, default).
+IDENTIFY = {
+    "runs": ("--runs", int, 10),
+    "hold_out": ("--hold-out", int, 10),
+    "duration": ("--duration", float, 15.0),
+    "hidden": ("--hidden", int, 80),
+    "amplitude": ("--amplitude", list, [0.5]),
+    "frequency": ("--frequency", list, [0.05, 0.3]),
+    "step_speed": ("--step-speed", float, 0.0),
+    "margin": ("--margin", float, 1.25),
+    "seed": ("--seed", int, 5),
+}
+
+
+def _identify(where, v) -> dict | None:
+    """The ``identify`` field checked, every option given its value (None if absent)."""
+    if v is None:
+        return None
+    if not isinstance(v, dict):
+        raise SetError(f"{where}: must be a mapping of fit_diagnosis options")
+    bad = sorted(set(v) - set(IDENTIFY))
+    if bad:
+        raise SetError(f"{where}.{bad[0]}: unknown field; known: {', '.join(IDENTIFY)}")
+    out = {}
+    for k, (_, kind, default) in IDENTIFY.items():
+        x = v.get(k, default)
+        w = f"{where}.{k}"
+        if kind is list:
+            xs = x if isinstance(x, (list, tuple)) else [x]
+            out[k] = [_number(f"{w}[{i}]", y, 0.0, 1e3) for i, y in enumerate(xs)]
+            if not xs or (k == "frequency" and (len(xs) != 2 or not 0 < xs[0] <= xs[1])):
+                raise SetError(f"{w}: must be [lo, hi] Hz with 0 < lo <= hi, got {x!r}")
+        else:
+            lo = 1 if kind is int else 0.0
+            out[k] = _number(w, x, lo if k != "seed" else 0, 1e6, integer=kind is int)
+    return out
+
+
+def identify_argv(identify: dict, robot: str, model_error: str, seed: int, out) -> list:
+    """``ftc_analysis.fit_diagnosis`` arguments identifying one arm of a set's ``identify``."""
+    argv = ["--robot", robot, "--model-error", model_error, "--model-error-seed", str(seed)]
+    for k, (flag, kind, _) in IDENTIFY.items():
+        x = identify[k]
+        if kind is list:
+            argv += [flag, ",".join(f"{y:g}" for y in x)]
+        elif k == "step_speed" and x == 0:
+            continue
+        else:
+            argv += [flag, f"{x:g}" if kind is float else str(x)]
+    return argv + ["--out", str(out)]
 
 
 def _spec(run_id, group, v, ctx, ss, plant, calibration=False) -> RunSpec:
@@ -624,7 +692,9 @@ def _spec(run_id, group, v, ctx, ss, plant, calibration=False) -> RunSpec:
         noise_seed=_noise_seed(ss),
         calibration=calibration,
         model_error=v["model_error"],
-        model_error_seed=0 if v["model_error"] == "ideal" else _model_error_seed(ss),
+        model_error_seed=(
+            0 if v["model_error"] == "ideal" else _model_error_seed(ss, ctx.get("arms"))
+        ),
         plant=plant,
         plant_overrides=pov,
         robust_design=ctx["plants"][plant].get("design", ""),
@@ -684,8 +754,16 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
             raise SetError(f"{label}: {k}: must be a non-empty mapping of names")
     set_robots = _robots(f"{label}: robot", doc.get("robot", PRESET_ROBOT))
     infos = [robot_info(label, r) for r in set_robots]
+    identify = _identify(f"{label}: identify", doc.get("identify"))
+    arms = None
+    if "model_error_arms" in doc:
+        k = _number(f"{label}: model_error_arms", doc["model_error_arms"], 1, 10**4, integer=True)
+        arms = [int(x) for x in np.random.default_rng(seed).integers(1, 2**31 - 1, k)]
+    elif identify is not None:
+        raise SetError(f"{label}: identify: needs model_error_arms (the arms to identify)")
     ctx = {
         "label": label,
+        "arms": arms,
         "plants": _plants(f"{label}: plants", doc.get("plants")),
         "n": max(r["n"] for r in infos),
         "sensors": {n: _sensor(f"{label}: sensors.{n}", d) for n, d in doc["sensors"].items()},
@@ -830,7 +908,7 @@ def parse(doc, label="<set>", path="") -> ScenarioSet:
     return ScenarioSet(
         name, str(doc.get("description", "")), seed, duration, ncal, every,
         ctx["sensors"], {t: fit(t, all_robots[0]) for t in ctx["trajectories"]}, runs, cal,
-        path, all_robots[0], tuple(all_robots), tuple(ctx["plants"]),
+        path, all_robots[0], tuple(all_robots), tuple(ctx["plants"]), identify,
     )  # fmt: skip
 
 
