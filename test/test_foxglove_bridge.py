@@ -80,11 +80,35 @@ def test_bridge_serves_channels_to_a_foxglove_websocket_client(ros_context, exec
                 executor.spin_once(timeout_sec=0.2)
         assert ws.subprotocol == SUBPROTOCOL
         channels, got, sent = {}, {}, []
-        subscribed = {}
+        subscribed, waiting = {}, {}  # sub id -> topic; sub id -> (channel id, when sent)
+        next_id = 0
+
+        def subscribe(channel_id, topic):
+            nonlocal next_id
+            next_id += 1
+            subscribed[next_id] = topic
+            waiting[next_id] = (channel_id, time.monotonic())
+            ws.send(
+                json.dumps(
+                    {
+                        "op": "subscribe",
+                        "subscriptions": [{"id": next_id, "channelId": channel_id}],
+                    }
+                )
+            )
+
         deadline = time.monotonic() + 60
         k = 0
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
+            # A subscription with nothing after 2 s is sent again: the Foxglove SDK's server
+            # can take one sent right after an advertise before it has registered the
+            # channel, and drop it ("attempted to subscribe to unknown channel").
+            for sid, (cid, when) in list(waiting.items()):
+                if time.monotonic() - when > 2.0:
+                    del waiting[sid]
+                    ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [sid]}))
+                    subscribe(cid, subscribed.pop(sid))
             if "/joint_states" in subscribed.values():
                 k += 1
                 data = cdr.encode_joint_state(k * 1_000_000, JOINT_NAMES, (0.1 * k, 0.2, 0.3))
@@ -100,19 +124,13 @@ def test_bridge_serves_channels_to_a_foxglove_websocket_client(ros_context, exec
                     for ch in msg["channels"]:
                         channels[ch["id"]] = ch
                         if ch["topic"] in ("/joint_states", "/robot_description"):
-                            sub_id = len(subscribed) + 1
-                            subscribed[sub_id] = ch["topic"]
-                            ws.send(
-                                json.dumps(
-                                    {
-                                        "op": "subscribe",
-                                        "subscriptions": [{"id": sub_id, "channelId": ch["id"]}],
-                                    }
-                                )
-                            )
+                            subscribe(ch["id"], ch["topic"])
                 continue
             assert frame[0] == 0x01  # message data
             sub_id, _log_time = struct.unpack_from("<IQ", frame, 1)
+            waiting.pop(sub_id, None)
+            if sub_id not in subscribed:  # one sent again: the first was not dropped after all
+                continue
             got.setdefault(subscribed[sub_id], []).append(bytes(frame[13:]))
             if len(got.get("/joint_states", ())) >= 20 and got.get("/robot_description"):
                 break

@@ -10,6 +10,10 @@
 // topics (at most --count each), {"event": "published", "topic"}, {"event": "close", "code"},
 // then {"event": "done"} once every subscribed topic has --count messages (exit 0), or exits 1
 // on a timeout, or a connection closed before its work was done (a refused handshake among them).
+// A subscription that has brought no message after 2 s is made again, {"event": "resubscribe",
+// "topic"}: the Foxglove SDK's server can receive it before it has registered the channel it
+// has just advertised to this client, and then drops it ("attempted to subscribe to unknown
+// channel", seen on a loaded machine).
 import wsProtocol from "@foxglove/ws-protocol"; // a CommonJS package: its default export
 import WebSocket from "ws";
 
@@ -83,12 +87,24 @@ client.on("serverInfo", (info) => {
     setTimeout(send, 250);
   }
 });
+const subscribe = (channelId, topic) => {
+  const id = client.subscribe(channelId);
+  subscriptions.set(id, topic);
+  setTimeout(() => {
+    if (finished || got.get(topic) > 0) return;
+    client.unsubscribe(id);
+    subscriptions.delete(id);
+    say({ event: "resubscribe", topic });
+    subscribe(channelId, topic);
+  }, 2000);
+};
 client.on("advertise", (channels) => {
   for (const ch of channels) {
     say({ event: "advertise", topic: ch.topic, schemaName: ch.schemaName, encoding: ch.encoding });
-    if (got.has(ch.topic)) subscriptions.set(client.subscribe(ch.id), ch.topic);
+    if (got.has(ch.topic)) subscribe(ch.id, ch.topic);
   }
 });
+
 client.on("message", ({ subscriptionId, data }) => {
   const topic = subscriptions.get(subscriptionId);
   if (topic === undefined || got.get(topic) >= count) return;
