@@ -187,27 +187,27 @@ def _tuned_row(spec, rs, tuned, model, n, width):
     if tuned is None:
         return row
     r = tuned_residual(rs, tuned["gain"], model)
-    thr = list(tuned["thresholds"])
-    flag, onset_est = metrics.first_alarm_fast(t, r, thr, m["persistence"], armed)
     row.update(
-        _method_row(
-            "momentum_tuned",
-            spec,
-            rs,
-            r,
-            flag,
-            onset_est,
-            thr,
-            armed,
-            m["persistence"],
-            width=width,
-        )  # fmt: skip
+        _momentum_row("momentum_tuned", spec, rs, r, tuned["thresholds"], armed, model, width)
     )
     row["momentum_tuned_gain"] = float(tuned["gain"])
-    on = t >= spec.onset - 1e-9 if spec.faulty else t >= armed
-    r_acc = momentum.torque_to_acceleration(np.ascontiguousarray(rs.y), r, model)
-    row["momentum_tuned_fault_rmse"] = metrics.rms(r_acc[on] - rs.fault[on])
     row["momentum_tuned_true_fault_peak_rad_s2"] = float(np.abs(rs.fault).max())
+    return row
+
+
+def _momentum_row(prefix, spec, series, r, thresholds, armed, model, width):
+    """A momentum residual's columns: its alarms (|r_i| over its threshold on
+    ``persistence`` ticks from ``armed``) scored, and its identification error on
+    M(y)⁻¹ r (rad/s², like the others') against the true fault (``<prefix>_fault_rmse``)."""
+    m = METHODS["momentum"]
+    t, thr = series.t, list(thresholds)
+    flag, onset_est = metrics.first_alarm_fast(t, r, thr, m["persistence"], armed)
+    row = _method_row(
+        prefix, spec, series, r, flag, onset_est, thr, armed, m["persistence"], width=width
+    )
+    on = t >= spec.onset - 1e-9 if spec.faulty else t >= armed
+    r_acc = momentum.torque_to_acceleration(np.ascontiguousarray(series.y), r, model)
+    row[f"{prefix}_fault_rmse"] = metrics.rms(r_acc[on] - series.fault[on])
     return row
 
 
@@ -428,26 +428,8 @@ def run_one(
         f"{v!r}" for v in metrics.peaks(t, r, (1.0,) * n, m["persistence"], armed, math.nan)[0]
     )
     if "momentum" in methods and momentum_thresholds is not None:
-        thr = list(momentum_thresholds)
-        flag, onset_est = metrics.first_alarm_fast(t, r, thr, m["persistence"], armed)
-        # Identification in rad/s^2 like the others: M(y)^-1 r against the true fault.
-        r_acc = momentum.torque_to_acceleration(np.ascontiguousarray(s.y), r, model)
-        row.update(
-            _method_row(
-                "momentum",
-                spec,
-                s,
-                r,
-                flag,
-                onset_est,
-                thr,
-                armed,
-                m["persistence"],
-                width=width,
-            )  # fmt: skip
-        )
+        row.update(_momentum_row("momentum", spec, s, r, momentum_thresholds, armed, model, width))
         on = t >= spec.onset - 1e-9 if spec.faulty else t >= armed
-        row["momentum_fault_rmse"] = metrics.rms(r_acc[on] - s.fault[on])
         row["momentum_fault_torque_rmse_nm"] = metrics.rms(
             r[on] - _true_torque_fault(s, model)[on]
         )
