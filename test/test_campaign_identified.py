@@ -47,6 +47,7 @@ def test_the_runs_of_a_preset_are_on_its_few_arms():
         ({"model_error_arms": 2, "identify": {"gain": 1}}, "identify.gain: unknown field"),
         ({"model_error_arms": 2, "identify": {"frequency": [0.4, 0.1]}}, "identify.frequency"),
         ({"model_error_arms": 2, "identify": {"runs": 0}}, "identify.runs: must be >= 1"),
+        ({"model_error_arms": 2, "identify": {"amplitude": 0.05}}, "identify.amplitude"),
     ],
 )
 def test_bad_identification_fields_are_refused_with_the_field_named(extra, field):

@@ -639,8 +639,10 @@ def _identify(where, v) -> dict | None:
         if kind is list:
             xs = x if isinstance(x, (list, tuple)) else [x]
             out[k] = [_number(f"{w}[{i}]", y, 0.0, 1e3) for i, y in enumerate(xs)]
-            if not xs or (k == "frequency" and (len(xs) != 2 or not 0 < xs[0] <= xs[1])):
+            if k == "frequency" and (len(xs) != 2 or not 0 < xs[0] <= xs[1]):
                 raise SetError(f"{w}: must be [lo, hi] Hz with 0 < lo <= hi, got {x!r}")
+            if k == "amplitude" and (not xs or min(xs) <= 0.1):
+                raise SetError(f"{w}: one or one per joint, each above 0.1 rad, got {x!r}")
         else:
             lo = 1 if kind is int else 0.0
             out[k] = _number(w, x, lo if k != "seed" else 0, 1e6, integer=kind is int)
