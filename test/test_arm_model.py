@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 import arm_model as am
-from arm_model.robot import ROBOTS_DIR, load_urdf, shipped_robots
+from arm_model.robot import ROBOTS_DIR, load_urdf, read_sidecar, shipped_robots
 from arm_model.urdf import RobotDescriptionError, parse_chain
 
 pytestmark = pytest.mark.unit
@@ -600,6 +600,22 @@ def test_cli_check_and_add(tmp_path):
     assert r.returncode == 2 and "exists already" in r.stderr
 
 
+def test_a_sidecar_is_parsed_once_and_read_again_when_it_changes(tmp_path):
+    """read_sidecar keeps the parsed document per file state: every call has its own copy,
+    and an edited file is read again."""
+    path = tmp_path / "arm.yaml"
+    path.write_text("armature: [0.1, 0.2]\nnotes: first\n")
+    a = read_sidecar(path)
+    a["armature"].append(9.0)
+    b = read_sidecar(path)
+    assert b == {"armature": [0.1, 0.2], "notes": "first"}
+    path.write_text("armature: [0.3, 0.4]\nnotes: second, longer\n")
+    assert read_sidecar(path) == {"armature": [0.3, 0.4], "notes": "second, longer"}
+    path.write_text("armature: [0.3\n")
+    with pytest.raises(RobotDescriptionError, match="not valid YAML"):
+        read_sidecar(path)
+
+
 # --- package layout ----------------------------------------------------------------------
 
 ALLOWED_IMPORTS = {
@@ -612,7 +628,9 @@ ALLOWED_IMPORTS = {
     "__future__",
     "argparse",
     "collections",
+    "copy",
     "dataclasses",
+    "functools",
     "math",
     "pathlib",
     "shutil",

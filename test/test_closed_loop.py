@@ -89,6 +89,21 @@ def test_compiled_loop_equals_the_per_tick_loop(name):
         assert a.fault.any()
 
 
+@pytest.mark.parametrize("compiled", (True, False))
+def test_without_the_truth_only_delta_is_left_out(compiled):
+    """``truth=False`` (a campaign run) skips the plant's true uncertainty: ``delta`` is NaN
+    and every other series is the run's with it, bit for bit."""
+    ov = CASES["robust_noisy_quantized_incipient_loe"]
+    sc = headless.Scenario.load(None, {k: dict(v) for k, v in ov.items()})
+    a = headless.run(sc, duration=0.6, compiled=compiled)
+    b = headless.run(sc, duration=0.6, compiled=compiled, truth=False)
+    assert np.isfinite(a.delta).all() and np.abs(a.delta).max() > 0.0
+    assert np.isnan(b.delta).all()
+    for f in FIELDS:
+        if f != "delta":
+            assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
+
+
 def test_cores_are_left_as_the_per_tick_loop_leaves_them():
     ov = CASES["robust_noisy_quantized_incipient_loe"]
     after = []

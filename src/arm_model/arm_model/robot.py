@@ -27,6 +27,8 @@ negative values are refused with one :class:`RobotDescriptionError` line.
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,11 +107,29 @@ def _vector(label, key, value, n, nonneg) -> np.ndarray:
     return np.array(out)
 
 
+@functools.lru_cache(maxsize=64)
+def _parse_yaml(path: str, mtime_ns: int, size: int):
+    """The YAML document of the file ``path`` as it is at (``mtime_ns``, ``size``), parsed
+    once per process: a campaign run loads its arm several times, and PyYAML's pure-Python
+    parser made that 8 % of a run.  libyaml's parser (``CSafeLoader``, when PyYAML has it)
+    reads the same documents; a document it refuses is parsed again by the pure-Python one
+    so that the error says the same."""
+    text = Path(path).read_text(encoding="utf-8")
+    try:
+        return yaml.load(text, Loader=_FAST_LOADER)
+    except yaml.YAMLError:
+        return yaml.safe_load(text)
+
+
+_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def read_sidecar(path) -> dict:
     """The sidecar YAML at ``path`` as a dict (structure checked; values by :func:`build`)."""
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        st = path.stat()
+        data = copy.deepcopy(_parse_yaml(str(path), st.st_mtime_ns, st.st_size))
     except OSError as e:
         _fail(path, "sidecar", f"cannot read the file ({e.strerror})")
     except yaml.YAMLError as e:

@@ -96,7 +96,7 @@ def run_loop(
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
     obs_model, obs_mw, obs_work, out,
     ctrl_model, use_nn, use_fault, kp, kv, ctrl_limits, q0, amplitude, omega_ref, y, sat_counts,
-    refs,
+    refs, truth,
 ):  # fmt: skip
     """``n`` ticks of the loop from the plant state (q, qd: arrays of the arm's joints,
     advanced in place), the measurement ``y`` (rad; overwritten by each tick's) and the
@@ -106,7 +106,9 @@ def run_loop(
     and ``pmwork`` are the plant's work arrays (``puma_sim.plant.plant_work``), ``friction``
     its model error's friction (3 x joints, or None: the nominal plant); ``refs``:
     the reference per tick (n x 3 x joints: q_d, qd_d, qdd_d) when the controller follows a
-    trajectory, or 0 x 3 x joints for the built-in cosine.  Returns (q, qd, diverged)."""
+    trajectory, or 0 x 3 x joints for the built-in cosine; ``truth``: record the plant's true
+    uncertainty (``delta``, evaluation only: an M(q) solve per tick), else NaN there.
+    Returns (q, qd, diverged)."""
     nj = q.shape[0]
     diverged = False
     zero = np.zeros(nj)
@@ -166,7 +168,11 @@ def run_loop(
             rec[k, r_sat + i] = 1.0 if sat[i] else 0.0
         for r in range(3):  # Q_REF, QD_REF, QDD_REF follow each other
             _put(rec, k, r_ref + r * nj, ref[r])
-        _put(rec, k, r_delta, true_uncertainty(delta, model, q, qd, scale, pwork, pmwork))
+        if truth:
+            _put(rec, k, r_delta, true_uncertainty(delta, model, q, qd, scale, pwork, pmwork))
+        else:
+            for i in range(nj):
+                rec[k, r_delta + i] = np.nan
         if not diverged:
             diverged = plant_tick(
                 model, q, qd, tau, fault, h, substeps, scale, plant_limits, max_speed, applied,
@@ -180,11 +186,14 @@ def run_loop(
     return q, qd, diverged
 
 
-def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.ndarray:
+def run(
+    plant, injector, observer, controller, y0, n: int, tick_ns: int, truth: bool = True
+) -> np.ndarray:
     """Run :func:`run_loop` on the cores (``puma_sim.plant.PumaPlant``,
     ``fault_injector.injector.FaultInjector``, ``ftc_observers.pipeline.ObserverPipeline``
     after ``reset(y0)``, ``ftc_controller.law.FTCController``) and leave them in the state
-    the per-tick loop would: the record (n x :func:`columns`)."""
+    the per-tick loop would: the record (n x :func:`columns`; its ``delta`` NaN unless
+    ``truth``)."""
     from fault_injector.faults import idle_kernel_args
     from fault_injector.injector import ACTIVE, ARMED
 
@@ -206,7 +215,7 @@ def run(plant, injector, observer, controller, y0, n: int, tick_ns: int) -> np.n
         *observer.kernel_args(), observer.out,
         controller.model, controller._use_nn, controller._use_fault, controller._kp,
         controller._kv, controller._limits, traj._q0, traj._a, traj._w,
-        np.array(y0, dtype=float), counts, refs,
+        np.array(y0, dtype=float), counts, refs, truth,
     )  # fmt: skip
     # The cores' Python-side state, as the per-tick loop leaves it.
     plant.q, plant.qd, plant.diverged, plant.k = q, qd, diverged, plant.k + n

@@ -277,15 +277,17 @@ def build(sc: Scenario):
     return plant, inj, observer, ctrl
 
 
-def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
+def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int, truth: bool = True) -> np.ndarray:
     """The loop of the module docstring over the cores' Python interface, one call per core
-    and tick as the nodes make them; the record of :mod:`ftc_analysis.closed_loop`."""
+    and tick as the nodes make them; the record of :mod:`ftc_analysis.closed_loop` (its
+    ``delta`` NaN unless ``truth``)."""
     cl = closed_loop
     nj = plant.n
     rec = np.empty((n, cl.columns(nj)))
     est = observer.estimate()
     scale = plant.params.uncertainty_scale
     delta, work = np.empty(plant.n), ps.plant_work(plant.n)
+    nan_delta = np.full(plant.n, np.nan)
     for k in range(n):
         t = seconds(k * dt_ns)
         tau = ctrl.torque(t, y, est)
@@ -309,7 +311,12 @@ def tick_loop(plant, inj, observer, ctrl, y, n: int, dt_ns: int) -> np.ndarray:
             (cl.Q_REF, ctrl.reference[0]),
             (cl.QD_REF, ctrl.reference[1]),
             (cl.QDD_REF, ctrl.reference[2]),
-            (cl.DELTA, cl.true_uncertainty(delta, plant.model, plant._q, plant._qd, scale, *work)),
+            (
+                cl.DELTA,
+                cl.true_uncertainty(delta, plant.model, plant._q, plant._qd, scale, *work)
+                if truth
+                else nan_delta,
+            ),
         ):
             o = at(off, nj)
             row[o : o + nj] = v
@@ -367,6 +374,7 @@ def run(
     compiled: bool = True,
     oracle: bool = False,
     trajectories=None,
+    truth: bool = True,
 ) -> Series:
     """Run the loop of the module docstring for ``duration`` s (default puma_sim.duration).
 
@@ -381,6 +389,8 @@ def run(
     ``trajectories``: trajectories sent to the controller during a recorded run, each taken
     at the tick it took effect there (``[{digest, start_s, tick_ns, message}]``,
     ``bag_series.trajectory_activations``; the series' ``info["trajectories"]``).
+    ``truth``: record the plant's true uncertainty Δ (``delta``), an evaluation-only M(q)
+    solve per tick; False leaves ``delta`` NaN (a campaign run, which never reads it).
     """
     plant, inj, observer, ctrl = build(sc)
     if trajectories:
@@ -397,7 +407,7 @@ def run(
     y = plant.measure()
     observer.reset(y)
     loop = closed_loop.run if compiled else tick_loop
-    rec = loop(plant, inj, observer, ctrl, y, n, dt_ns)
+    rec = loop(plant, inj, observer, ctrl, y, n, dt_ns, truth)
     wall = time.perf_counter() - wall0
     if save_weights:
         observer.save_weights(save_weights)

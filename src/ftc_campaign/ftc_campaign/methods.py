@@ -377,7 +377,7 @@ def run_one(
     sc = scenario(spec, overrides_for(spec))
     model = model_of(spec)
     n = joints_of(spec)
-    s = headless.run(sc)
+    s = headless.run(sc, truth=False)  # the true Δ: never read here
     wall_loop = time.perf_counter() - wall0
     t = s.t
     row = spec.as_dict()
@@ -437,7 +437,7 @@ def run_one(
         ov = overrides_for(spec)
         ov["ftc_observers"].update(robust_overrides(spec))
         sc_r = scenario(spec, ov)
-        rs = headless.run(sc_r)
+        rs = headless.run(sc_r, truth=False)
         i = rs.info
         if "momentum_tuned" in methods:
             row.update(_tuned_row(spec, rs, tuned, model, n, width))
@@ -471,7 +471,7 @@ def run_one(
     if ctc_nn:
         ov = overrides_for(spec)
         ov["ftc_controller"]["mode"] = "ctc_nn"
-        b = headless.run(scenario(spec, ov))
+        b = headless.run(scenario(spec, ov), truth=False)
         row["tracking_rms_ctc_nn_rad"] = metrics.rms((b.q_ref - b.q)[after])
     row["wall_loop_s"] = wall_loop
     row["wall_s"] = time.perf_counter() - wall0
