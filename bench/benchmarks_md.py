@@ -580,7 +580,35 @@ def realtime(runs: dict[str, dict]) -> list[str]:
         + ["", "Commands:", ""]
         + cmds
         + [""]
+        + bursts_lines(runs)
     )
+
+
+def bursts_lines(runs: dict[str, dict]) -> list[str]:
+    """What ran in each run's worst seconds and longest gaps (``bench/bursts.py``)."""
+    from bursts import describe as describe_window
+
+    out = []
+    for stem, d in runs.items():
+        b = d["results"].get("bursts")
+        if not b:
+            continue
+        label = options(d) or "runner defaults"
+        gc = "; ".join(
+            f"{g}: {v['collections']} collections, {v['total_ms']:.2f} ms, longest "
+            f"{v['longest_ms']:.2f} ms"
+            for g, v in b["gc"].items()
+        )
+        out += [
+            f"What ran in the worst windows of `{label}` (`{command(d, stem)}`; the garbage "
+            f"collector over the run: {gc or 'no collection'}; CPU ms from /proc, in 10 ms "
+            "clock ticks; \"others\" are processes that are not the graph's):",
+            "",
+        ]
+        for r in b["worst_seconds"] + b["longest_gaps"]:
+            out.append("* " + describe_window(r))
+        out.append("")
+    return out
 
 
 def message_costs(d: dict) -> list[str]:

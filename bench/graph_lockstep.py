@@ -61,7 +61,7 @@ def read_bag(bag: Path, tick_ns: int) -> dict:
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     counts, stamps, js_log, diag = {}, {t: set() for t in STAMPED}, [], {}
-    plant_late = []  # (simulated s, the plant's late-tick count so far)
+    plant_late = []  # (simulated s, the plant's late-tick count so far, receive time ns)
     for f in sorted(bag.glob("*.mcap")):
         with open(f, "rb") as fh:
             for schema, channel, msg in make_reader(fh).iter_messages():
@@ -79,7 +79,11 @@ def read_bag(bag: Path, tick_ns: int) -> dict:
                         diag[st.name] = {kv.key: kv.value for kv in st.values}
                         if st.name == "puma_sim: plant":
                             plant_late.append(
-                                (float(diag[st.name]["time_s"]), int(diag[st.name]["late_ticks"]))
+                                (
+                                    float(diag[st.name]["time_s"]),
+                                    int(diag[st.name]["late_ticks"]),
+                                    msg.log_time,
+                                )
                             )
     js_log.sort()
     return {

@@ -25,7 +25,12 @@ Read back from the bag:
 * command latency: the plant's own histogram (wall clock from publishing measurement k to
   receiving the torque stamped k), mean, p50, p99 (10 µs bins) and max;
 * the controller's safe-hold entries and missed ticks, the per-node callback time per tick
-  (from /diagnostics) and the CPU time of each process.
+  (from /diagnostics) and the CPU time of each process;
+* what ran in the worst seconds (most late ticks) and around the longest gaps between two
+  ``/joint_states`` (``bench/bursts.py``): the garbage collector's pauses in the node
+  processes, the CPU time of the graph's processes and of every other process on the
+  machine, the kernel's interrupts, steal and I/O wait, and a verdict per window
+  (``--no-trace``: none of it).
 
     python bench/graph_realtime.py                      # 60 s, the runner's defaults
     python bench/graph_realtime.py --duration 20 --layout processes --executor single
@@ -34,11 +39,14 @@ Read back from the bag:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bursts import ProcSampler, explain, read_gc_traces  # noqa: E402
+from bursts import describe as describe_window
 from graph_lockstep import (  # noqa: E402
     add_graph_arguments,
     callback_times,
@@ -49,6 +57,8 @@ from graph_lockstep import (  # noqa: E402
     run_graph,
     runner_settings,
 )
+
+from ftc_ros.runtime import GC_TRACE_ENV  # noqa: E402
 
 from benchinfo import machine_info, median, percentile  # noqa: E402
 
@@ -61,14 +71,32 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--duration", type=float, default=60.0, help="simulated = wall s (default %(default)s)"
     )
+    ap.add_argument(
+        "--no-trace",
+        dest="trace",
+        action="store_false",
+        help="no /proc sampling nor collector trace (what ran in the worst seconds)",
+    )
+    ap.add_argument("--worst", type=int, default=5, help="windows explained (default 5)")
     add_graph_arguments(ap)
     args = ap.parse_args(argv)
     machine = machine_info()
     period_ns = 1_000_000
     with tempfile.TemporaryDirectory(prefix="bench_rt_") as tmp:
-        bag, stdout, wall, cmd = run_graph(args, "realtime", args.keep or Path(tmp))
+        sampler, gc_prefix = None, str(Path(tmp) / "gc")
+        if args.trace:
+            os.environ[GC_TRACE_ENV] = gc_prefix  # the runner's node processes inherit it
+            sampler = ProcSampler()
+            sampler.start()
+        try:
+            bag, stdout, wall, cmd = run_graph(args, "realtime", args.keep or Path(tmp))
+        finally:
+            os.environ.pop(GC_TRACE_ENV, None)
+            if sampler is not None:
+                sampler.stop()
         cpu_line = next((ln for ln in stdout.splitlines() if "CPU time per process" in ln), "")
         data = read_bag(bag, period_ns)
+        gc_events = read_gc_traces(gc_prefix) if args.trace else []
 
     plant = data["diagnostics"].get("puma_sim: plant", {})
     ctl = data["diagnostics"].get("ftc_controller: controller", {})
@@ -167,8 +195,59 @@ def main(argv=None) -> int:
         f"up to its last report at tick {k_report}, less the {missed} ticks it missed and "
         f"never sent): {lost}"
     )
+    if sampler is not None:
+        fig["bursts"] = bursts(data, series, log, sampler, gc_events, args.worst)
     finish("graph_realtime", argv, cmd, fig, machine, args.out)
     return 0
+
+
+def bursts(data, series, log, sampler, gc_events, worst: int) -> dict:
+    """What ran in the ``worst`` seconds with the most late ticks and around the ``worst``
+    longest gaps between two /joint_states (each gap widened to the sampler's period);
+    printed, and returned for the results file."""
+    seconds = [
+        (f"second {b[0]:.0f}", a[2], b[2], b[1] - a[1])
+        for a, b in zip(series, series[1:], strict=False)
+        if abs(b[0] - a[0] - 1.0) < 1e-6 and b[1] > a[1]
+    ]
+    seconds = sorted(seconds, key=lambda w: -w[3])[:worst]
+    gaps = sorted(range(len(log) - 1), key=lambda i: log[i] - log[i + 1])[:worst]
+    half = int(sampler.period * 5e8)
+    gap_windows = [
+        (f"gap of {(log[i + 1] - log[i]) / 1e6:.2f} ms", log[i] - half, log[i + 1] + half, "-")
+        for i in gaps
+    ]
+    by_gen = {}
+    for _, pause, gen, _, _ in gc_events:
+        n, tot, top = by_gen.get(gen, (0, 0, 0))
+        by_gen[gen] = (n + 1, tot + pause, max(top, pause))
+    gc_summary = {
+        f"gen{g}": {"collections": n, "total_ms": tot / 1e6, "longest_ms": top / 1e6}
+        for g, (n, tot, top) in sorted(by_gen.items())
+    }
+    print(
+        "garbage collector in the node processes over the run: "
+        + (
+            "; ".join(
+                f"{g}: {v['collections']} collections, {v['total_ms']:.2f} ms in all, longest "
+                f"{v['longest_ms']:.2f} ms"
+                for g, v in gc_summary.items()
+            )
+            or "no collection"
+        )
+    )
+    rows = {
+        "worst_seconds": explain(seconds, sampler, gc_events),
+        "longest_gaps": explain(gap_windows, sampler, gc_events),
+    }
+    if not seconds:
+        print("worst seconds: no second had a late tick")
+    for name, title in (("worst_seconds", "worst seconds"), ("longest_gaps", "longest gaps")):
+        if rows[name]:
+            print(f"{title} (what ran; bench/bursts.py):")
+        for r in rows[name]:
+            print("  " + describe_window(r))
+    return {"gc": gc_summary, **rows, "sample_period_s": sampler.period}
 
 
 if __name__ == "__main__":

@@ -21,6 +21,44 @@ EXECUTORS = ("single", "events")
 EXECUTOR_ENV = "FTC_EXECUTOR"
 
 
+#: Environment variable: a path prefix.  When set, a node process records every pause of the
+#: garbage collector while it spins and writes them at exit to ``<prefix>.<pid>.json``
+#: (:class:`GcTrace`; ``bench/graph_realtime.py`` sets it to tell its late ticks' causes).
+GC_TRACE_ENV = "FTC_GC_TRACE"
+
+
+class GcTrace:
+    """The collector's pauses as they happen: ``events`` holds (wall clock ns at the start,
+    pause ns, generation, objects collected) per collection; a ``gc.callbacks`` entry."""
+
+    def __init__(self):
+        import time
+
+        self._wall, self._mono = time.time_ns, time.perf_counter_ns
+        self.events = []
+        self._start = (0, 0)
+
+    def __call__(self, phase, info) -> None:
+        if phase == "start":
+            self._start = (self._wall(), self._mono())
+        else:
+            wall, mono = self._start
+            self.events.append((wall, self._mono() - mono, info["generation"], info["collected"]))
+
+    def write(self, prefix: str) -> None:
+        """The events as JSON (``{"pid", "events": [[wall_ns, pause_ns, gen, collected]]}``)
+        to ``<prefix>.<pid>.json``; a file that cannot be written is skipped silently (a
+        measurement aid, never a reason for a node to fail)."""
+        import json
+        import os
+
+        try:
+            with open(f"{prefix}.{os.getpid()}.json", "w", encoding="utf-8") as f:
+                json.dump({"pid": os.getpid(), "events": self.events}, f)
+        except OSError:
+            pass
+
+
 #: Environment variable: SCHED_FIFO priority (1-99) of the thread spinning a process's
 #: nodes; 0 or unset = the normal scheduler.  The runner sets it for real-time runs.
 RT_PRIORITY_ENV = "FTC_RT_PRIORITY"
@@ -250,6 +288,10 @@ def spin(nodes, kind: str | None = None, settings: ProcessSettings | None = None
     # left to the collector, a full collection of it stops the loop for 35 ms.
     gc.collect()
     gc.freeze()
+    trace_to = os.environ.get(GC_TRACE_ENV)
+    trace = GcTrace() if trace_to else None
+    if trace is not None:
+        gc.callbacks.append(trace)
     if kind == "single":
         executor = SingleThreadedExecutor(context=context)
     else:
@@ -277,6 +319,9 @@ def spin(nodes, kind: str | None = None, settings: ProcessSettings | None = None
             raise
     finally:
         executor.shutdown()
+        if trace is not None:
+            gc.callbacks.remove(trace)
+            trace.write(trace_to)
 
 
 def run_node(make_node, label: str, args=None, on_exit=None) -> int:
