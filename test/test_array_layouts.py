@@ -3,7 +3,8 @@ offsets derived from it.
 
 The literal offsets below are the ones the modules held by hand before their layouts were
 declared: the derived offsets must equal them for the paper preset's 3 joints and for a
-7-joint arm (compiled kernels and the record's readers index by them).
+7-joint arm (compiled kernels, the record's columns and the bags' readers all index by them),
+and every declaration must tile its array with no gap and no overlap.
 """
 
 import pytest
@@ -13,7 +14,7 @@ from ftc_observers import diagnosis as dg
 from ftc_observers import eso as es
 from ftc_observers import pipeline as obs
 from ftc_observers import super_twisting as st
-from ftc_observers.state import at
+from ftc_observers.state import PER_JOINT, Layout, at
 
 #: {module: {constant: (offset for n = 3, offset for n = 7)}}, and each array's length.
 LITERAL = {
@@ -66,6 +67,17 @@ SIZES = {
     "eso": (es.state_size, (15, 35)),
     "record": (cl.columns, (55, 127)),
 }
+LAYOUTS = {
+    "config": obs.CONFIG_LAYOUT,
+    "pstate": obs.PSTATE_LAYOUT,
+    "out": obs.OUT_LAYOUT,
+    "work": obs.WORK_LAYOUT,
+    "calibrated": dg.CALIBRATED_LAYOUT,
+    "noise_model": dg.NOISE_MODEL_LAYOUT,
+    "sto": st.LAYOUT,
+    "eso": es.LAYOUT,
+    "record": cl.RECORD,
+}
 
 
 def _offset(value, n: int) -> int:
@@ -85,3 +97,32 @@ def test_derived_offsets_equal_the_hand_written_ones(module, n):
 def test_array_lengths_equal_the_hand_written_ones(name):
     size, want = SIZES[name]
     assert (size(3), size(7)) == want
+
+
+@pytest.mark.parametrize("name", LAYOUTS)
+@pytest.mark.parametrize("n", (1, 3, 7))
+def test_a_declaration_tiles_its_array_without_gaps_or_overlaps(name, n):
+    layout = LAYOUTS[name]
+    spans = layout.spans(n)
+    assert [s[0] for s in spans] == list(layout.names)
+    end = 0
+    for _, start, stop in spans:
+        assert start == end and stop > start
+        end = stop
+    assert end == layout.size_for(n)
+
+
+def test_a_layout_refuses_a_repeated_name_or_a_bad_width():
+    with pytest.raises(ValueError, match="twice"):
+        Layout(("a", 1), ("a", PER_JOINT))
+    for width in (0, -1, 1.5, "two"):
+        with pytest.raises(ValueError, match="width"):
+            Layout(("a", width))
+
+
+def test_a_scalar_offset_is_a_plain_index_only_before_every_per_joint_quantity():
+    layout = Layout(("a", 1), ("b", 2), ("v", PER_JOINT), ("c", 1))
+    assert (layout.scalar("a"), layout.scalar("b")) == (0, 1)
+    with pytest.raises(ValueError, match="per-joint"):
+        layout.scalar("c")
+    assert layout.offset("c") == (1, 3) and layout.size_for(4) == 8

@@ -123,7 +123,8 @@ def run_loop(
     r_q, r_qd, r_y, r_x1, r_x2 = at(Q, nj), at(QD, nj), at(Y, nj), at(X1, nj), at(X2, nj)
     r_dh, r_delta, r_fh, r_zeq = at(DELTA_HAT, nj), at(DELTA, nj), at(FAULT_HAT, nj), at(Z_EQ, nj)
     r_fault, r_tau, r_sat = at(FAULT, nj), at(TAU, nj), at(SATURATED, nj)
-    r_ref, r_status, r_learning = at(Q_REF, nj), at(STATUS, nj), at(LEARNING, nj)
+    r_refs = (at(Q_REF, nj), at(QD_REF, nj), at(QDD_REF, nj))
+    r_status, r_learning = at(STATUS, nj), at(LEARNING, nj)
     r_torque, r_astatus = at(TORQUE_FAULT_HAT, nj), at(ACTUATOR_STATUS, nj)
     for k in range(n):
         t = (k * tick_ns) * 1e-9  # ftc_common.timebase.seconds
@@ -164,8 +165,8 @@ def run_loop(
         _put(rec, k, r_tau, tau)
         for i in range(nj):
             rec[k, r_sat + i] = 1.0 if sat[i] else 0.0
-        for r in range(3):  # Q_REF, QD_REF, QDD_REF follow each other
-            _put(rec, k, r_ref + r * nj, ref[r])
+        for r in range(3):  # q_d, qd_d, qdd_d
+            _put(rec, k, r_refs[r], ref[r])
         _put(rec, k, r_delta, true_uncertainty(delta, model, q, qd, scale, pwork, pmwork))
         if not diverged:
             diverged = plant_tick(

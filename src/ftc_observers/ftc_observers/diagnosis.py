@@ -54,12 +54,17 @@ _NOISE_NAMES = (
 )  # fmt: skip
 NOISE_MODEL_LAYOUT = Layout(*_COMMON, *((name, PER_JOINT) for name in _NOISE_NAMES))
 
+# The common part's offsets are the same in both layouts (declared first in each).
 _L = NOISE_MODEL_LAYOUT
-PHASE, ARMED_TIME, AUX = (at(_L.offset(name), 0) for name in ("phase", "armed_time", "aux"))
+PHASE, ARMED_TIME, AUX = _L.scalars("phase", "armed_time", "aux")
 THR, STATUS, ONSET, FLAG, RUN, MARK = _L.offsets("thr", "status", "onset", "flag", "run", "mark")
 PEAK = CALIBRATED_LAYOUT.offset("peak")
-A_THR, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, TORQUE = _L.offsets(*_NOISE_NAMES[:7])
-SLOW, S_THR, S_RUN, S_MARK, SA_THR, SA_RUN, SA_MARK = _L.offsets(*_NOISE_NAMES[7:])
+A_THR, A_STATUS, A_ONSET, A_FLAG, A_RUN, A_MARK, TORQUE = _L.offsets(
+    "a_thr", "a_status", "a_onset", "a_flag", "a_run", "a_mark", "torque"
+)
+SLOW, S_THR, S_RUN, S_MARK, SA_THR, SA_RUN, SA_MARK = _L.offsets(
+    "slow", "s_thr", "s_run", "s_mark", "sa_thr", "sa_run", "sa_mark"
+)
 
 
 def calibrated_size(n: int) -> int:

@@ -523,17 +523,17 @@ CONFIG_LAYOUT = Layout(
     ("r_sigma", PER_JOINT), ("r_bound", PER_JOINT),  # NoiseModelDiagnoser: sigma, torque bound
     ("rslow_sigma", PER_JOINT),  # the low-passed test's sigma
 )  # fmt: skip
-_C = {name: at(CONFIG_LAYOUT.offset(name), 0) for name in CONFIG_LAYOUT.names[:15]}
-C_TICK, C_ROBUST, C_IMPLICIT, C_ALPHA, C_LAMBDA, C_FILTER = (
-    _C[k] for k in ("tick", "robust", "implicit", "alpha", "lambda", "filter")
+C_TICK, C_ROBUST, C_IMPLICIT, C_ALPHA, C_LAMBDA, C_FILTER = CONFIG_LAYOUT.scalars(
+    "tick", "robust", "implicit", "alpha", "lambda", "filter"
 )
-C_LEARN_START, C_LEARN_DURATION, C_STOP_ON_FAULT = (
-    _C[k] for k in ("learn_start", "learn_duration", "stop_on_fault")
+C_LEARN_START, C_LEARN_DURATION, C_STOP_ON_FAULT = CONFIG_LAYOUT.scalars(
+    "learn_start", "learn_duration", "stop_on_fault"
 )
-C_DIAG, C_RZ, C_RPERSISTENCE, C_RSTARTUP = (
-    _C[k] for k in ("diag", "r_z", "r_persistence", "r_startup")
+C_DIAG, C_RZ, C_RPERSISTENCE, C_RSTARTUP = CONFIG_LAYOUT.scalars(
+    "diag", "r_z", "r_persistence", "r_startup"
 )
-C_ESO_LEAD, C_RSLOW_C = _C["eso_lead"], _C["rslow_c"]
+C_DIAG_WIDTH = CONFIG_LAYOUT.width("diag", 0)  # the values of FaultDiagnoser.config()
+C_ESO_LEAD, C_RSLOW_C = CONFIG_LAYOUT.scalars("eso_lead", "rslow_c")
 #: per joint (offset pairs, state.at)
 C_RSIGMA, C_RBOUND, C_RSLOW_SIGMA = CONFIG_LAYOUT.offsets("r_sigma", "r_bound", "rslow_sigma")
 # Pipeline state array: t0, t (s), learning, stopped (learning stopped on a flagged fault),
@@ -541,8 +541,8 @@ C_RSIGMA, C_RBOUND, C_RSLOW_SIGMA = CONFIG_LAYOUT.offsets("r_sigma", "r_bound", 
 PSTATE_LAYOUT = Layout(
     ("t0", 1), ("t", 1), ("learning", 1), ("stopped", 1), ("trained", 1), ("vnn", PER_JOINT)
 )
-P_T0, P_T, P_LEARNING, P_STOPPED, P_TRAINED = (
-    at(PSTATE_LAYOUT.offset(k), 0) for k in PSTATE_LAYOUT.names[:5]
+P_T0, P_T, P_LEARNING, P_STOPPED, P_TRAINED = PSTATE_LAYOUT.scalars(
+    "t0", "t", "learning", "stopped", "trained"
 )
 P_VNN = PSTATE_LAYOUT.offset("vnn")
 # Output array: the Estimate's fields, n values each (LEARNING: 1), offset pairs (state.at).
@@ -557,10 +557,13 @@ O_X1, O_X2, O_DELTA, O_FAULT, O_ZEQ, O_STATUS, O_ONSET = OUT_LAYOUT.offsets(
 O_LEARNING, O_THR, O_TORQUE, O_ASTATUS, O_AONSET = OUT_LAYOUT.offsets(
     "learning", "thr", "torque", "astatus", "aonset"
 )
-# Scratch rows of observer_step (``work``: WORK_ROWS x n): Δ̂, the fault estimate, ω̃, the
-# torque-space estimate, y_{k-1}, and two rows for the parts' own scratch.
-W_DELTA, W_FAULT, W_ERR, W_TORQUE, W_YPREV, W_PART = 0, 1, 2, 3, 4, 5
-WORK_ROWS = 7
+# Scratch rows of observer_step (``work``: WORK_ROWS x n), widths in rows: Δ̂, the fault
+# estimate, ω̃, the torque-space estimate, y_{k-1}, and two rows for the parts' own scratch.
+WORK_LAYOUT = Layout(
+    ("delta", 1), ("fault", 1), ("err", 1), ("torque", 1), ("yprev", 1), ("part", 2)
+)
+W_DELTA, W_FAULT, W_ERR, W_TORQUE, W_YPREV, W_PART = WORK_LAYOUT.scalars(*WORK_LAYOUT.names)
+WORK_ROWS = WORK_LAYOUT.size_for(0)
 
 
 def config_size(n: int) -> int:
@@ -635,7 +638,7 @@ def observer_step(
     o_v = at(P_VNN, n)
     v_prev = ps[o_v : o_v + n]  # rewritten only after its last use
     learning = ps[P_LEARNING] != 0.0
-    part = work[W_PART : W_PART + 2]
+    part = work[W_PART : W_PART + 2]  # WORK_LAYOUT's two "part" rows
     delta_hat = nn_output(V, W, inv_s, xbar, sig, y_prev, v_prev, u, work[W_DELTA])
     if robust:
         x1, x2, d = es.eso_step(eso, gains, model, mw, part, y, u, delta_hat, h)
@@ -835,7 +838,7 @@ class ObserverPipeline:
         cfg[C_LEARN_START], cfg[C_LEARN_DURATION] = p.learning_start, p.learning_duration
         cfg[C_STOP_ON_FAULT] = p.learning_stop_on_fault
         cfg[C_ESO_LEAD] = p.eso_lead
-        cfg[C_DIAG : C_DIAG + 5] = self.cdiag.config()
+        cfg[C_DIAG : C_DIAG + C_DIAG_WIDTH] = self.cdiag.config()
         sigma, bound, z, persistence, startup, slow_sigma, slow_c = self.rdiag.config()
         cfg[C_RZ], cfg[C_RPERSISTENCE], cfg[C_RSTARTUP] = z, persistence, startup
         cfg[C_RSLOW_C] = slow_c

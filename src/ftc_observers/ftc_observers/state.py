@@ -5,8 +5,11 @@ as tuples of n numbers.  Both observers of the velocity keep the last measuremen
 and x̂2 first.
 
 Every array's layout is declared once, as a :class:`Layout` (its quantities in order, each
-one value or one per joint); the offsets follow from it as pairs (a, b), the offset being
-a n + b for an arm of n joints (:func:`at`), so one compiled function serves every n.
+a fixed number of values or one per joint); the offsets follow from it as pairs (a, b), the
+offset being a n + b for an arm of n joints (:func:`at`), so one compiled function serves
+every n.  The modules take their named offsets from the declaration (module-level
+constants, which the compiled code reads as such); ``test/test_array_layouts.py`` holds
+them against the values they had when written by hand.
 """
 
 from __future__ import annotations
@@ -24,20 +27,29 @@ PER_JOINT = "per joint"
 class Layout:
     """Offsets of the quantities of one float array, in declaration order.
 
-    ``entries``: (name, size) pairs, size :data:`PER_JOINT` (n values) or a number of values.
-    ``offset(name)`` is the pair (a, b) of offset a n + b; ``size`` the array's, as a pair.
+    ``entries``: (name, width) pairs, width :data:`PER_JOINT` (n values) or a number of
+    values (an int >= 1).  ``offset(name)`` is the pair (a, b) of offset a n + b; ``size``
+    the array's, as a pair.  Each quantity starts where the one before it ends, so the
+    declaration tiles the array (:meth:`spans`); a name given twice is refused.
     """
 
     def __init__(self, *entries):
         self.names = tuple(name for name, _ in entries)
-        self._offsets = {}
+        self._offsets, self._widths = {}, {}
         a = b = 0
-        for name, size in entries:
-            self._offsets[name] = (a, b)
-            if size == PER_JOINT:
+        for name, width in entries:
+            if name in self._offsets:
+                raise ValueError(f"layout quantity {name!r} declared twice")
+            if width != PER_JOINT and not (type(width) is int and width >= 1):
+                raise ValueError(
+                    f"layout quantity {name!r}: width {width!r} is not {PER_JOINT!r} or an "
+                    "int >= 1"
+                )
+            self._offsets[name], self._widths[name] = (a, b), width
+            if width == PER_JOINT:
                 a += 1
             else:
-                b += int(size)
+                b += width
         self.size = (a, b)
 
     def offset(self, name: str) -> tuple:
@@ -47,6 +59,34 @@ class Layout:
     def offsets(self, *names) -> tuple:
         """:meth:`offset` of each of ``names``."""
         return tuple(self._offsets[name] for name in names)
+
+    def scalar(self, name: str) -> int:
+        """The index of ``name``, the same for every n: it must come before every per-joint
+        quantity (ValueError otherwise; use :meth:`offset` and :func:`at` there)."""
+        a, b = self._offsets[name]
+        if a:
+            raise ValueError(
+                f"layout quantity {name!r} follows a per-joint quantity: its index depends on n"
+            )
+        return b
+
+    def scalars(self, *names) -> tuple:
+        """:meth:`scalar` of each of ``names``."""
+        return tuple(self.scalar(name) for name in names)
+
+    def width(self, name: str, n: int) -> int:
+        """The number of values of ``name`` for n joints."""
+        w = self._widths[name]
+        return n if w == PER_JOINT else w
+
+    def spans(self, n: int) -> list:
+        """[(name, start, stop)] of every quantity for n joints, in declaration order."""
+        out = []
+        for name in self.names:
+            a, b = self._offsets[name]
+            start = a * n + b
+            out.append((name, start, start + self.width(name, n)))
+        return out
 
     def size_for(self, n: int) -> int:
         """The array's length for n joints."""
