@@ -129,10 +129,7 @@ def score(r) -> dict:
     pre = (t >= 1.0) & (t < tf)
     post = t >= tf + 1.0
     err = r["fault_hat"] - r["fault"]
-
-    def rms(x, m):
-        return np.sqrt((x[m] ** 2).mean(0)) if m.any() else np.full(3, math.nan)
-
+    rms = metrics.rms  # per joint over the rows of a mask, nan if none
     flag = first(t, r["status"]) - tf
     aflag = first(t, r["actuator_status"]) - tf
     return {

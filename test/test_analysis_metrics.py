@@ -4,6 +4,7 @@ estimate and the flag delay named apart, and isolation judged against the right 
 joints for acceleration faults)."""
 
 import math
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -231,3 +232,17 @@ def test_bag_readers_of_the_flag_times_actuator_view_and_injected_fault():
     }
     assert bag_series.injected_fault([]) == {}
     assert topics.FAULT_FLAG_TIME != topics.FAULT_ONSET  # named apart
+
+
+def test_the_one_rms_per_joint_over_a_mask_or_over_every_value():
+    x = np.array([[3.0, -1.0], [4.0, 1.0], [np.nan, 2.0]])
+    rows = np.array([True, True, False])
+    assert metrics.rms(x, rows).tolist() == [math.sqrt(12.5), 1.0]
+    assert metrics.rms(x[:2], axis=None) == math.sqrt(27.0 / 4.0)
+    assert np.isnan(metrics.rms(x)[0]) and metrics.rms(x)[1] == math.sqrt(2.0)
+    # nothing to average: nan in the shape of the result, no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        none = metrics.rms(x, np.zeros(3, dtype=bool))
+        assert none.shape == (2,) and np.isnan(none).all()
+        assert np.isnan(metrics.rms([], axis=None))

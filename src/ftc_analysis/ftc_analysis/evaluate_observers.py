@@ -31,6 +31,7 @@ import time
 
 import numpy as np
 
+from ftc_analysis.metrics import rms
 from ftc_common.timebase import seconds, tick_ns
 from ftc_observers.pipeline import ObserverParams, ObserverPipeline
 from puma560_model import akb_model as akb
@@ -150,10 +151,6 @@ def simulate(
     rec["update_us"] = 1e6 * busy / max(n, 1)
     rec["diverged"] = plant.diverged
     return rec
-
-
-def rms(x, axis=0):
-    return np.sqrt(np.mean(np.square(x), axis=axis))
 
 
 def metrics(rec, fault_time: float = FAULT_TIME):

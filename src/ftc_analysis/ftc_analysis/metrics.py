@@ -56,10 +56,25 @@ from fault_injector.faults import LOSS_OF_EFFECTIVENESS, NONE, TORQUE_BIAS
 TORQUE_SHAPES = (TORQUE_BIAS, LOSS_OF_EFFECTIVENESS)
 
 
+def rms(x, mask=None, axis=0):
+    """Root mean square sqrt(mean(x²)) of ``x`` over ``axis``: 0 per column (per joint of an
+    N x n series), None over every value; of the rows where ``mask`` (None: all rows).
+
+    nan (no warning) where nothing is left to average.  The one RMS of the analysis, the
+    campaign and the benchmarks, so that their figures agree to the last bit."""
+    x = np.asarray(x, dtype=float)
+    if mask is not None:
+        x = x[mask]
+    if x.size == 0 or (axis is not None and x.shape[axis] == 0):
+        shape = () if axis is None else x.shape[:axis] + x.shape[axis + 1 :]
+        return np.full(shape, math.nan)[()]
+    return np.sqrt(np.mean(x * x, axis=axis))
+
+
 def _rms(x, mask):
-    """Per column (joint) RMS of the rows of ``x`` (N, n) where ``mask``; nan if none."""
-    x = np.asarray(x)[mask]
-    return [float(v) for v in np.sqrt((x**2).mean(axis=0))] if len(x) else [math.nan] * x.shape[1]
+    """Per column (joint) RMS of the rows of ``x`` (N, n) where ``mask``, as floats (nan if
+    none)."""
+    return [float(v) for v in rms(x, mask)]
 
 
 def _max(x, mask):

@@ -29,6 +29,8 @@ import math
 
 import numpy as np
 
+from ftc_analysis import metrics as analysis_metrics
+
 NAN = float("nan")
 
 
@@ -161,8 +163,8 @@ def confusion_labels(truth: tuple, flagged: str):
 
 
 def rms(x) -> float:
-    x = np.asarray(x, dtype=float)
-    return float(np.sqrt(np.mean(x * x))) if x.size else NAN
+    """The RMS of every value of ``x`` (``ftc_analysis.metrics.rms``), nan if none."""
+    return float(analysis_metrics.rms(x, axis=None))
 
 
 def quantiles(x) -> dict:
