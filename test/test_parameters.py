@@ -399,3 +399,21 @@ def test_exponent_without_a_dot_is_a_number_on_the_command_line_and_in_files(tmp
     f = tmp_path / "s.yaml"
     f.write_text("puma_sim:\n  ros__parameters:\n    noise_std: 1e-5\n")
     assert read_yaml(f)["puma_sim"]["ros__parameters"]["noise_std"] == 1e-5
+
+
+def test_the_one_set_parser_reads_yaml_values_and_checks_the_node():
+    from ftc_analysis import paper
+    from ftc_common.parameters import parse_sets
+
+    nodes = ("puma_sim", "ftc_controller")
+    got = parse_sets(["ftc_controller.kp=[50, 50, 50]", "puma_sim.noise_std=1e-5"], nodes)
+    assert got == {"ftc_controller": {"kp": [50, 50, 50]}, "puma_sim": {"noise_std": 1e-5}}
+    with pytest.raises(ValueError, match="takes NODE.NAME=VALUE, got 'puma_sim=1'"):
+        parse_sets(["puma_sim=1"], nodes)
+    with pytest.raises(ValueError, match="unknown node 'puma_simm'; did you mean puma_sim?"):
+        parse_sets(["puma_simm.rate=1"], nodes)
+    with pytest.raises(ValueError, match="is not a YAML value"):
+        parse_sets(["puma_sim.rate=[1"], nodes)
+    # the paper's command: the scenario's nodes, a bad item exits with its message
+    with pytest.raises(SystemExit, match="unknown node 'ftc_observer'"):
+        paper.parse_sets(["ftc_observer.nn_k=[3,3,3]"])

@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 
 from ftc_analysis import figures, headless, metrics, report
-from ftc_common.parameters import parse_value
+from ftc_common import parameters
 
 
 def parse_args(argv=None):
@@ -97,18 +97,13 @@ def parse_args(argv=None):
 
 
 def parse_sets(items) -> dict:
-    """``["ftc_observers.nn_k=[3,3,3]"]`` -> {"ftc_observers": {"nn_k": [3, 3, 3]}}."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        node, dot, name = key.partition(".")
-        if not (sep and dot and name):
-            raise SystemExit(f"--set {item!r}: expected NODE.NAME=VALUE")
-        try:
-            out.setdefault(node, {})[name] = parse_value(value)
-        except ValueError as err:
-            raise SystemExit(f"--set {item!r}: {err}") from None
-    return out
+    """``["ftc_observers.nn_k=[3,3,3]"]`` -> {"ftc_observers": {"nn_k": [3, 3, 3]}}
+    (``ftc_common.parameters.parse_sets`` against the scenario's nodes); a bad item exits
+    with its message."""
+    try:
+        return parameters.parse_sets(items, headless.NODE_TABLES)
+    except ValueError as err:
+        raise SystemExit(str(err)) from None
 
 
 def _merge(base: dict, extra: dict) -> dict:

@@ -42,6 +42,7 @@ from std_srvs.srv import Trigger
 
 from ftc_bringup import idle_spin
 from ftc_bringup.processes import NodeProcess, ros_args, share_path
+from ftc_common import parameters
 from ftc_common.senders import foreign_publishers, named
 from ftc_ros import instrumentation, runtime, services, topics
 
@@ -332,7 +333,7 @@ def parse_args(argv=None):
                 f"--fault-onset must be a number of seconds or 'none', got {args.fault_onset!r}"
             )
     try:
-        args.overrides = parse_sets(args.set)
+        args.overrides = parameters.parse_sets(args.set, NODE_NAMES)
     except ValueError as err:
         ap.error(str(err))
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:

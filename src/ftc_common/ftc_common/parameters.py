@@ -426,6 +426,32 @@ def parse_value(text: str):
         raise ValueError(f"{text!r} is not a YAML value") from None
 
 
+def parse_sets(items, nodes) -> dict:
+    """{node: {name: value}} from command-line ``--set NODE.NAME=VALUE`` items, each value
+    read as YAML (:func:`parse_value`): the one reader of ``--set`` of every command.
+
+    ``nodes``: the known node names (a scenario file's sections).  ValueError naming the
+    item for one not of that form, of a node not in ``nodes`` (with the closest as a
+    suggestion) or with a value that is not YAML; the names within a node are checked with
+    the scenario file (:func:`validate_scenario`)."""
+    out: dict = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        node, dot, name = key.partition(".")
+        if not sep or not dot or not name:
+            raise ValueError(f"--set takes NODE.NAME=VALUE, got {item!r}")
+        if node not in nodes:
+            raise ValueError(
+                f"--set {item!r}: unknown node {node!r}{suggest(node, nodes)}; "
+                f"one of {', '.join(nodes)}"
+            )
+        try:
+            out.setdefault(node, {})[name] = parse_value(value)
+        except ValueError as err:
+            raise ValueError(f"--set {item!r}: {err}") from None
+    return out
+
+
 @functools.lru_cache(maxsize=64)
 def _parse_yaml(path: str, text: str):
     """The parsed document of ``text`` (cached: a campaign loads one scenario file per run)."""
