@@ -96,6 +96,32 @@ def test_flushed_data_survives_a_hard_kill_and_recovers(tmp_path):
     assert [m.position[0] for _, _, m in msgs] == list(range(count))
 
 
+def test_one_metadata_reader_for_the_analysis_the_player_and_the_tools(tmp_path, capsys):
+    from ftc_analysis.bag_series import BagError, recorded_scenario
+    from ftc_recording import bag_tools, playback
+    from ftc_recording.bag import BagMetadataError, read_metadata
+
+    write_bag(tmp_path / "bag", 5).close()
+    info = read_metadata(tmp_path / "bag")
+    assert info["relative_file_paths"] == ["bag_0.mcap"] and info["message_count"] == 5
+    assert recorded_scenario(tmp_path / "bag") == (None, "none recorded")
+    assert "Messages:          5" in bag_tools.info(tmp_path / "bag")
+    (tmp_path / "bare").mkdir()
+    (tmp_path / "odd").mkdir()
+    (tmp_path / "odd" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    for bad, why in (("nothing", "not a bag directory"), ("bare", "no metadata.yaml"),
+                     ("odd", "not rosbag2 metadata")):  # fmt: skip
+        with pytest.raises(BagMetadataError, match=why):
+            read_metadata(tmp_path / bad)
+        with pytest.raises(BagError, match=why):
+            recorded_scenario(tmp_path / bad)
+        if bad != "nothing":  # the player says so in its own words
+            with pytest.raises(playback.PlaybackError, match=why):
+                playback.load(tmp_path / bad)
+        assert bag_tools.main(["info", str(tmp_path / bad)]) == 2
+        assert why in capsys.readouterr().err
+
+
 def test_bag_pipe_writes_what_it_was_handed_and_finishes_the_bag(tmp_path):
     """The recorder's writer process (ftc_recording.bag_pipe): every message handed over is in
     the finished bag, in order, with its receive time, after any number of hand-overs."""

@@ -114,20 +114,13 @@ class Recording:
 
 
 def _metadata(path: Path) -> dict:
-    if not path.is_dir():
-        raise BagError(f"{path}: not a bag directory")
-    meta = path / "metadata.yaml"
-    if not meta.is_file():
-        raise BagError(
-            f"{path}: no metadata.yaml (a bag cut short by a hard kill? "
-            f"recover it: python -m ftc_recording.bag_tools recover {path})"
-        )
+    """The bag's rosbag2 metadata (``ftc_recording.bag.read_metadata``); BagError if none."""
+    from ftc_recording.bag import BagMetadataError, read_metadata
+
     try:
-        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-        info["relative_file_paths"]
-    except (yaml.YAMLError, KeyError, TypeError) as err:
-        raise BagError(f"{meta}: not rosbag2 metadata ({err})") from None
-    return info
+        return read_metadata(path)
+    except BagMetadataError as err:
+        raise BagError(str(err)) from None
 
 
 def recorded_scenario(path) -> tuple[str | None, str]:

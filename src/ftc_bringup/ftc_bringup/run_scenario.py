@@ -1249,11 +1249,10 @@ class GraphRun:
         self._read_bag_counts()
 
     def _read_bag_counts(self) -> None:
-        import yaml
+        from ftc_recording.bag import read_metadata
 
         try:
-            meta = yaml.safe_load((self.bag / "metadata.yaml").read_text())
-            info = meta["rosbag2_bagfile_information"]
+            info = read_metadata(self.bag)
             self.bag_counts = {
                 t["topic_metadata"]["name"]: t["message_count"]
                 for t in info["topics_with_message_count"]

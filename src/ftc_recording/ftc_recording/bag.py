@@ -309,6 +309,34 @@ def bag_metadata(
     }
 
 
+class BagMetadataError(ValueError):
+    """A bag directory whose rosbag2 metadata cannot be read; the message says why."""
+
+
+def read_metadata(path) -> dict:
+    """The ``rosbag2_bagfile_information`` of the bag directory ``path`` (its metadata.yaml):
+    the one reader of a bag's metadata, for the analysis, the player and the tools.
+
+    BagMetadataError (a ValueError) when ``path`` is not a directory, has no metadata.yaml
+    (the message gives the command that rebuilds it) or one that is not rosbag2 metadata
+    (no ``relative_file_paths``)."""
+    path = Path(path)
+    if not path.is_dir():
+        raise BagMetadataError(f"{path}: not a bag directory")
+    meta = path / "metadata.yaml"
+    if not meta.is_file():
+        raise BagMetadataError(
+            f"{path}: no metadata.yaml (a bag cut short by a hard kill? "
+            f"recover it: python -m ftc_recording.bag_tools recover {path})"
+        )
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        info["relative_file_paths"]
+    except (yaml.YAMLError, KeyError, TypeError) as err:
+        raise BagMetadataError(f"{meta}: not rosbag2 metadata ({err})") from None
+    return info
+
+
 class BagDiskError(OSError):
     """A bag could not be written (full disk, read-only file system...); says which."""
 

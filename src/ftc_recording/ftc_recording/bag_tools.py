@@ -19,25 +19,14 @@ import argparse
 import sys
 from pathlib import Path
 
-import yaml
-
-from ftc_recording.bag import BagDiskError, disk_error_cause, recover
+from ftc_recording.bag import BagDiskError, disk_error_cause, read_metadata, recover
 
 #: Exit code of a disk error (full, read-only), as the recorder's writer process uses it.
 EXIT_DISK_ERROR = 3
 
 
 def info(path: Path) -> str:
-    meta_path = path / "metadata.yaml"
-    if not meta_path.is_file():
-        raise FileNotFoundError(
-            f"{path}: no metadata.yaml (recover it: "
-            f"python -m ftc_recording.bag_tools recover {path})"
-        )
-    try:
-        m = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
-    except (yaml.YAMLError, KeyError, TypeError) as err:
-        raise ValueError(f"{meta_path}: not rosbag2 metadata ({err})") from None
+    m = read_metadata(path)  # a ValueError says what is missing
     lines = [
         f"Files:             {', '.join(m['relative_file_paths'])}",
         f"Storage id:        {m['storage_identifier']} (metadata version {m['version']})",

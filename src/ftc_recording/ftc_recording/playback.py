@@ -26,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from ftc_recording.bag import MCAP_MAGIC
+from ftc_recording.bag import MCAP_MAGIC, BagMetadataError, read_metadata
 
 
 class PlaybackError(ValueError):
@@ -72,20 +72,18 @@ def load(path) -> Bag:
         raise PlaybackError(f"{path}: no such bag directory")
     if not path.is_dir():
         raise PlaybackError(f"{path}: not a bag directory (a rosbag2 bag is a directory)")
-    meta_path = path / "metadata.yaml"
-    if not meta_path.is_file():
-        raise PlaybackError(
-            f"{path}: no metadata.yaml (a bag cut short by a hard kill? recover it: "
-            f"python -m ftc_recording.bag_tools recover {path})"
-        )
     try:
-        info = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
+        info = read_metadata(path)
+    except BagMetadataError as err:
+        raise PlaybackError(str(err)) from None
+    meta_path = path / "metadata.yaml"
+    try:
         files = list(info["relative_file_paths"])
         meta_topics = {
             t["topic_metadata"]["name"]: t["topic_metadata"]
             for t in info["topics_with_message_count"]
         }
-    except (yaml.YAMLError, KeyError, TypeError) as err:
+    except (KeyError, TypeError) as err:
         raise PlaybackError(f"{meta_path}: not rosbag2 metadata ({err})") from None
     if info.get("storage_identifier") != "mcap":
         raise PlaybackError(
