@@ -56,31 +56,29 @@ UNSTAMPED = ("/fault_injector/fault", "/ftc_observers/uncertainty", "/ftc_observ
 
 
 def read_bag(bag: Path, tick_ns: int) -> dict:
-    from mcap.reader import make_reader
     from rosbags.typesys import Stores, get_typestore
+
+    from ftc_recording.bag import mcap_messages
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     counts, stamps, js_log, diag = {}, {t: set() for t in STAMPED}, [], {}
     plant_late = []  # (simulated s, the plant's late-tick count so far)
     for f in sorted(bag.glob("*.mcap")):
-        with open(f, "rb") as fh:
-            for schema, channel, msg in make_reader(fh).iter_messages():
-                topic = channel.topic
-                counts[topic] = counts.get(topic, 0) + 1
-                if topic in stamps:
-                    m = ts.deserialize_cdr(msg.data, schema.name)
-                    stamps[topic].add(
-                        (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // tick_ns
-                    )
-                if topic == "/joint_states":
-                    js_log.append(msg.log_time)
-                elif topic == "/diagnostics":  # the newest report of each status name
-                    for st in ts.deserialize_cdr(msg.data, schema.name).status:
-                        diag[st.name] = {kv.key: kv.value for kv in st.values}
-                        if st.name == "puma_sim: plant":
-                            plant_late.append(
-                                (float(diag[st.name]["time_s"]), int(diag[st.name]["late_ticks"]))
-                            )
+        for schema, channel, msg in mcap_messages(f):
+            topic = channel.topic
+            counts[topic] = counts.get(topic, 0) + 1
+            if topic in stamps:
+                m = ts.deserialize_cdr(msg.data, schema.name)
+                stamps[topic].add((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // tick_ns)
+            if topic == "/joint_states":
+                js_log.append(msg.log_time)
+            elif topic == "/diagnostics":  # the newest report of each status name
+                for st in ts.deserialize_cdr(msg.data, schema.name).status:
+                    diag[st.name] = {kv.key: kv.value for kv in st.values}
+                    if st.name == "puma_sim: plant":
+                        plant_late.append(
+                            (float(diag[st.name]["time_s"]), int(diag[st.name]["late_ticks"]))
+                        )
     js_log.sort()
     return {
         "counts": counts,

@@ -122,6 +122,26 @@ def test_one_metadata_reader_for_the_analysis_the_player_and_the_tools(tmp_path,
         assert why in capsys.readouterr().err
 
 
+def test_one_mcap_reader_gives_the_messages_and_attachments_to_analysis_and_player(tmp_path):
+    from ftc_analysis.bag_series import SCENARIO_NAME, read_bag, recorded_scenario
+    from ftc_recording import playback
+    from ftc_recording.bag import mcap_attachments, mcap_messages
+
+    w = write_bag(tmp_path / "bag", 20)
+    w.attach(SCENARIO_NAME, "application/yaml", b"puma_sim: {}\n", 1_000_000_000)
+    w.close()
+    mcap = tmp_path / "bag" / "bag_0.mcap"
+    logged = [m.log_time for _, _, m in mcap_messages(mcap)]
+    assert logged == [1_000_000_000 + k * 1_000_000 for k in range(20)]
+    assert [a.name for a in mcap_attachments(mcap)] == [SCENARIO_NAME]
+    assert recorded_scenario(tmp_path / "bag") == ("puma_sim: {}\n", f"attachment {SCENARIO_NAME}")
+    rec = read_bag(tmp_path / "bag")
+    assert rec.attachments == {SCENARIO_NAME: b"puma_sim: {}\n"}
+    assert [r.log_ns for r in rec.messages["/joint_states"]] == logged
+    bag = playback.load(tmp_path / "bag")
+    assert [m.log_time_ns for m in bag.messages] == logged
+
+
 def test_bag_pipe_writes_what_it_was_handed_and_finishes_the_bag(tmp_path):
     """The recorder's writer process (ftc_recording.bag_pipe): every message handed over is in
     the finished bag, in order, with its receive time, after any number of hand-overs."""

@@ -128,14 +128,13 @@ def recorded_scenario(path) -> tuple[str | None, str]:
     path = Path(path)
     info = _metadata(path)
     if info.get("storage_identifier") == "mcap":
-        from mcap.reader import make_reader
+        from ftc_recording.bag import mcap_attachments
 
         for rel in info["relative_file_paths"]:
             try:
-                with open(path / rel, "rb") as f:
-                    for a in make_reader(f).iter_attachments():
-                        if a.name == SCENARIO_NAME:
-                            return a.data.decode("utf-8"), f"attachment {SCENARIO_NAME}"
+                for a in mcap_attachments(path / rel):
+                    if a.name == SCENARIO_NAME:
+                        return a.data.decode("utf-8"), f"attachment {SCENARIO_NAME}"
             except Exception:  # noqa: BLE001 - a damaged file: custom_data may still say it
                 break
     text = (info.get("custom_data") or {}).get(SCENARIO_NAME)
@@ -146,7 +145,7 @@ def recorded_scenario(path) -> tuple[str | None, str]:
 
 def read_bag(path) -> Recording:
     """Every message of the bag, decoded; undecodable ones skipped and counted per topic."""
-    from ftc_recording.bag import typestore
+    from ftc_recording.bag import mcap_attachments, mcap_messages, typestore
 
     path = Path(path)
     info = _metadata(path)
@@ -154,15 +153,11 @@ def read_bag(path) -> Recording:
     store = typestore()
     try:
         if info.get("storage_identifier") == "mcap":
-            from mcap.reader import make_reader
-
             for rel in info["relative_file_paths"]:
-                with open(path / rel, "rb") as f:
-                    reader = make_reader(f)
-                    for a in reader.iter_attachments():
-                        rec.attachments[a.name] = a.data
-                    for schema, channel, m in reader.iter_messages(log_time_order=False):
-                        _decode(rec, store, channel.topic, schema.name if schema else "", m)
+                for a in mcap_attachments(path / rel):
+                    rec.attachments[a.name] = a.data
+                for schema, channel, m in mcap_messages(path / rel, log_time_order=False):
+                    _decode(rec, store, channel.topic, schema.name if schema else "", m)
         else:
             _read_with_rosbags(rec, store)
     except BagError:

@@ -337,6 +337,25 @@ def read_metadata(path) -> dict:
     return info
 
 
+def mcap_messages(path, log_time_order: bool = True):
+    """(schema, channel, message) of every message of the finished MCAP file ``path``, in
+    log-time order or, with ``log_time_order`` False, in file order (mcap's reader:
+    ``mcap.reader.make_reader``).  With :func:`mcap_attachments`, the one way the project
+    reads an MCAP file; :func:`recover` alone scans the records of one cut short."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        yield from make_reader(f).iter_messages(log_time_order=log_time_order)
+
+
+def mcap_attachments(path):
+    """The attachments (name, media type, data, times) of the finished MCAP file ``path``."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        yield from make_reader(f).iter_attachments()
+
+
 class BagDiskError(OSError):
     """A bag could not be written (full disk, read-only file system...); says which."""
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from ftc_recording.bag import MCAP_MAGIC, BagMetadataError, read_metadata
+from ftc_recording.bag import MCAP_MAGIC, BagMetadataError, mcap_messages, read_metadata
 
 
 class PlaybackError(ValueError):
@@ -65,7 +65,6 @@ class Bag:
 def load(path) -> Bag:
     """Every message of the rosbag2 directory ``path``; PlaybackError if it cannot be read."""
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
 
     path = Path(path)
     if not path.exists():
@@ -100,22 +99,18 @@ def load(path) -> Bag:
     topics: dict = {}
     messages: list = []
     try:
-        with open(mcap_path, "rb") as f:
-            reader = make_reader(f)
-            for schema, channel, msg in reader.iter_messages(log_time_order=True):
-                if channel.topic not in topics:
-                    if schema is None:
-                        raise PlaybackError(f"{mcap_path}: topic {channel.topic} has no schema")
-                    md = meta_topics.get(channel.topic, {})
-                    qos = md.get("offered_qos_profiles")
-                    if qos is None or isinstance(qos, str):
-                        qos = yaml.safe_load(
-                            qos or channel.metadata.get("offered_qos_profiles", "[]")
-                        )
-                    topics[channel.topic] = Topic(
-                        channel.topic, md.get("type", schema.name), tuple(qos or ())
-                    )
-                messages.append(Message(channel.topic, msg.log_time, bytes(msg.data)))
+        for schema, channel, msg in mcap_messages(mcap_path, log_time_order=True):
+            if channel.topic not in topics:
+                if schema is None:
+                    raise PlaybackError(f"{mcap_path}: topic {channel.topic} has no schema")
+                md = meta_topics.get(channel.topic, {})
+                qos = md.get("offered_qos_profiles")
+                if qos is None or isinstance(qos, str):
+                    qos = yaml.safe_load(qos or channel.metadata.get("offered_qos_profiles", "[]"))
+                topics[channel.topic] = Topic(
+                    channel.topic, md.get("type", schema.name), tuple(qos or ())
+                )
+            messages.append(Message(channel.topic, msg.log_time, bytes(msg.data)))
     except PlaybackError:
         raise
     except (McapError, EOFError, OSError, ValueError, KeyError, struct.error) as err:
