@@ -22,7 +22,8 @@ parameter override ``weights_file:=<out>/nn_weights.npz``.
 :func:`ftc_analysis.headless.scenario_for`).
 
 ``--set ftc_observers.nn_k=[3,3,3]`` overrides a scenario parameter (the value is read as
-YAML) in every run, to measure a configuration with the same command.
+YAML; a node the scenario does not have is refused) in every run, to measure a
+configuration with the same command.
 
 Exit status 1 if a target is not met (targets are judged on the paper-as-printed in-run
 learning variant; the report says which rows), 0 otherwise.
