@@ -96,6 +96,52 @@ def test_flushed_data_survives_a_hard_kill_and_recovers(tmp_path):
     assert [m.position[0] for _, _, m in msgs] == list(range(count))
 
 
+def test_one_metadata_reader_for_the_analysis_the_player_and_the_tools(tmp_path, capsys):
+    from ftc_analysis.bag_series import BagError, recorded_scenario
+    from ftc_recording import bag_tools, playback
+    from ftc_recording.bag import BagMetadataError, read_metadata
+
+    write_bag(tmp_path / "bag", 5).close()
+    info = read_metadata(tmp_path / "bag")
+    assert info["relative_file_paths"] == ["bag_0.mcap"] and info["message_count"] == 5
+    assert recorded_scenario(tmp_path / "bag") == (None, "none recorded")
+    assert "Messages:          5" in bag_tools.info(tmp_path / "bag")
+    (tmp_path / "bare").mkdir()
+    (tmp_path / "odd").mkdir()
+    (tmp_path / "odd" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    for bad, why in (("nothing", "not a bag directory"), ("bare", "no metadata.yaml"),
+                     ("odd", "not rosbag2 metadata")):  # fmt: skip
+        with pytest.raises(BagMetadataError, match=why):
+            read_metadata(tmp_path / bad)
+        with pytest.raises(BagError, match=why):
+            recorded_scenario(tmp_path / bad)
+        if bad != "nothing":  # the player says so in its own words
+            with pytest.raises(playback.PlaybackError, match=why):
+                playback.load(tmp_path / bad)
+        assert bag_tools.main(["info", str(tmp_path / bad)]) == 2
+        assert why in capsys.readouterr().err
+
+
+def test_one_mcap_reader_gives_the_messages_and_attachments_to_analysis_and_player(tmp_path):
+    from ftc_analysis.bag_series import SCENARIO_NAME, read_bag, recorded_scenario
+    from ftc_recording import playback
+    from ftc_recording.bag import mcap_attachments, mcap_messages
+
+    w = write_bag(tmp_path / "bag", 20)
+    w.attach(SCENARIO_NAME, "application/yaml", b"puma_sim: {}\n", 1_000_000_000)
+    w.close()
+    mcap = tmp_path / "bag" / "bag_0.mcap"
+    logged = [m.log_time for _, _, m in mcap_messages(mcap)]
+    assert logged == [1_000_000_000 + k * 1_000_000 for k in range(20)]
+    assert [a.name for a in mcap_attachments(mcap)] == [SCENARIO_NAME]
+    assert recorded_scenario(tmp_path / "bag") == ("puma_sim: {}\n", f"attachment {SCENARIO_NAME}")
+    rec = read_bag(tmp_path / "bag")
+    assert rec.attachments == {SCENARIO_NAME: b"puma_sim: {}\n"}
+    assert [r.log_ns for r in rec.messages["/joint_states"]] == logged
+    bag = playback.load(tmp_path / "bag")
+    assert [m.log_time_ns for m in bag.messages] == logged
+
+
 def test_bag_pipe_writes_what_it_was_handed_and_finishes_the_bag(tmp_path):
     """The recorder's writer process (ftc_recording.bag_pipe): every message handed over is in
     the finished bag, in order, with its receive time, after any number of hand-overs."""

@@ -42,6 +42,7 @@ from std_srvs.srv import Trigger
 
 from ftc_bringup import idle_spin
 from ftc_bringup.processes import NodeProcess, ros_args, share_path
+from ftc_common import parameters
 from ftc_common.senders import foreign_publishers, named
 from ftc_ros import instrumentation, runtime, services, topics
 
@@ -332,7 +333,7 @@ def parse_args(argv=None):
                 f"--fault-onset must be a number of seconds or 'none', got {args.fault_onset!r}"
             )
     try:
-        args.overrides = parse_sets(args.set)
+        args.overrides = parameters.parse_sets(args.set, NODE_NAMES)
     except ValueError as err:
         ap.error(str(err))
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
@@ -1248,11 +1249,10 @@ class GraphRun:
         self._read_bag_counts()
 
     def _read_bag_counts(self) -> None:
-        import yaml
+        from ftc_recording.bag import read_metadata
 
         try:
-            meta = yaml.safe_load((self.bag / "metadata.yaml").read_text())
-            info = meta["rosbag2_bagfile_information"]
+            info = read_metadata(self.bag)
             self.bag_counts = {
                 t["topic_metadata"]["name"]: t["message_count"]
                 for t in info["topics_with_message_count"]

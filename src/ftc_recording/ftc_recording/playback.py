@@ -26,7 +26,7 @@ from pathlib import Path
 
 import yaml
 
-from ftc_recording.bag import MCAP_MAGIC
+from ftc_recording.bag import MCAP_MAGIC, BagMetadataError, mcap_messages, read_metadata
 
 
 class PlaybackError(ValueError):
@@ -65,27 +65,24 @@ class Bag:
 def load(path) -> Bag:
     """Every message of the rosbag2 directory ``path``; PlaybackError if it cannot be read."""
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
 
     path = Path(path)
     if not path.exists():
         raise PlaybackError(f"{path}: no such bag directory")
     if not path.is_dir():
         raise PlaybackError(f"{path}: not a bag directory (a rosbag2 bag is a directory)")
-    meta_path = path / "metadata.yaml"
-    if not meta_path.is_file():
-        raise PlaybackError(
-            f"{path}: no metadata.yaml (a bag cut short by a hard kill? recover it: "
-            f"python -m ftc_recording.bag_tools recover {path})"
-        )
     try:
-        info = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
+        info = read_metadata(path)
+    except BagMetadataError as err:
+        raise PlaybackError(str(err)) from None
+    meta_path = path / "metadata.yaml"
+    try:
         files = list(info["relative_file_paths"])
         meta_topics = {
             t["topic_metadata"]["name"]: t["topic_metadata"]
             for t in info["topics_with_message_count"]
         }
-    except (yaml.YAMLError, KeyError, TypeError) as err:
+    except (KeyError, TypeError) as err:
         raise PlaybackError(f"{meta_path}: not rosbag2 metadata ({err})") from None
     if info.get("storage_identifier") != "mcap":
         raise PlaybackError(
@@ -102,22 +99,18 @@ def load(path) -> Bag:
     topics: dict = {}
     messages: list = []
     try:
-        with open(mcap_path, "rb") as f:
-            reader = make_reader(f)
-            for schema, channel, msg in reader.iter_messages(log_time_order=True):
-                if channel.topic not in topics:
-                    if schema is None:
-                        raise PlaybackError(f"{mcap_path}: topic {channel.topic} has no schema")
-                    md = meta_topics.get(channel.topic, {})
-                    qos = md.get("offered_qos_profiles")
-                    if qos is None or isinstance(qos, str):
-                        qos = yaml.safe_load(
-                            qos or channel.metadata.get("offered_qos_profiles", "[]")
-                        )
-                    topics[channel.topic] = Topic(
-                        channel.topic, md.get("type", schema.name), tuple(qos or ())
-                    )
-                messages.append(Message(channel.topic, msg.log_time, bytes(msg.data)))
+        for schema, channel, msg in mcap_messages(mcap_path, log_time_order=True):
+            if channel.topic not in topics:
+                if schema is None:
+                    raise PlaybackError(f"{mcap_path}: topic {channel.topic} has no schema")
+                md = meta_topics.get(channel.topic, {})
+                qos = md.get("offered_qos_profiles")
+                if qos is None or isinstance(qos, str):
+                    qos = yaml.safe_load(qos or channel.metadata.get("offered_qos_profiles", "[]"))
+                topics[channel.topic] = Topic(
+                    channel.topic, md.get("type", schema.name), tuple(qos or ())
+                )
+            messages.append(Message(channel.topic, msg.log_time, bytes(msg.data)))
     except PlaybackError:
         raise
     except (McapError, EOFError, OSError, ValueError, KeyError, struct.error) as err:
