@@ -19,7 +19,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 #: Directories that hold build output, environments, recorded data or run results.
-SKIP_DIRS = {".git", ".venv", "build", "install", "log", "results", "node_modules", "__pycache__"}
+SKIP_DIRS = {".git", ".venv", "build", "install", "log", "node_modules", "__pycache__"}
+
+#: Top-level directories of run output (``docs/results/`` is documentation and is checked).
+SKIP_TOP = {"results", "bags"}
 
 #: Prefixes of repository paths that the docs name, checked from the repository root.
 PATH_PREFIXES = ("src/", "docs/", "bench/", "scripts/", "test/")
@@ -49,7 +52,7 @@ def markdown_files(root: Path = ROOT) -> list[Path]:
     found = []
     for path in sorted(root.rglob("*.md")):
         rel = path.relative_to(root)
-        if any(part in SKIP_DIRS for part in rel.parts[:-1]):
+        if any(part in SKIP_DIRS for part in rel.parts[:-1]) or rel.parts[0] in SKIP_TOP:
             continue
         found.append(path)
     return found
@@ -87,7 +90,12 @@ def wording_problems(md: Path, root: Path = ROOT) -> list[str]:
 
 def test_markdown_files_are_found():
     names = {p.relative_to(ROOT).as_posix() for p in markdown_files()}
-    assert {"README.md", "BENCHMARKS.md", "docs/graph_contract.md"} <= names
+    assert {
+        "README.md",
+        "BENCHMARKS.md",
+        "docs/graph_contract.md",
+        "docs/results/paper.md",
+    } <= names
 
 
 @pytest.mark.parametrize("md", markdown_files(), ids=lambda p: p.relative_to(ROOT).as_posix())
