@@ -28,15 +28,16 @@ DATACLASSES = (
     (law.ControllerParams, law.NODE_PARAMETERS),
     (faults.FaultSpec, fi.FAULT_PARAMETERS),
 )
-#: The table of every node a package README documents.
+#: The tables docs/parameters.md holds, one per node (the package READMEs link there).
 README_TABLES = {
-    "src/puma_sim/README.md": ["puma_sim.plant.NODE_PARAMETERS"],
-    "src/fault_injector/README.md": [
+    "docs/parameters.md": [
+        "puma_sim.plant.NODE_PARAMETERS",
         "fault_injector.injector.NODE_PARAMETERS",
         "fault_injector.injector.FAULT_PARAMETERS",
+        "ftc_observers.pipeline.NODE_PARAMETERS",
+        "ftc_controller.law.NODE_PARAMETERS",
+        "ftc_recording.recorder_parameters.NODE_PARAMETERS",
     ],
-    "src/ftc_observers/README.md": ["ftc_observers.pipeline.NODE_PARAMETERS"],
-    "src/ftc_controller/README.md": ["ftc_controller.law.NODE_PARAMETERS"],
 }
 
 
