@@ -9,7 +9,9 @@ says more than a file holds and never drifts from it:
   (``results/campaign/<set>/summary.json``, without the confusion matrices and with the
   per-sensor rows of the groups left out), with the set's description;
 * ``data/paper_<name>.json``: the ``metrics.json`` of ``python -m ftc_analysis.paper``
-  (what ``make report`` writes to ``results/paper/``), one per configuration.
+  (what ``make report`` writes to ``results/paper/``), one per configuration;
+* ``data/diagnosis_eval.json``: what ``python bench/diagnosis_eval.py --cases
+  sensors,actuator,large,oracle --json PATH`` wrote.
 
 Usage::
 
@@ -17,6 +19,7 @@ Usage::
     python docs/results/render.py --check    # exit 1 if a rendered file is out of date
     python docs/results/render.py --store-campaign standard [SUMMARY]   # default: results/...
     python docs/results/render.py --store-paper robust results/paper/metrics.json
+    python docs/results/render.py --store-diagnosis diagnosis_eval.json   # bench/diagnosis_eval.py
 
 ``--store-*`` copies a new result into ``data/`` (then render).  It reads JSON (and, for
 ``--store-campaign``, the set's YAML) only: no ROS, no numpy.
@@ -449,6 +452,146 @@ def render_paper() -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+# ---------------------------------------------------------------- diagnosis under real sensors
+
+#: The cases of bench/diagnosis_eval.py stored in data/diagnosis_eval.json.
+DIAG_COMMAND = "python bench/diagnosis_eval.py --cases sensors,actuator,large,oracle --json PATH"
+SENSORS = {
+    "none": "noise-free",
+    "quant": "quantization 2.5e-5 rad",
+    "noise": "noise 1e-5 rad",
+    "puma560": "`puma560_encoder`",
+}
+
+
+def flags(r: dict) -> str:
+    """The flag delays of joints 2 and 3 (ms), and joint 1 if it was flagged."""
+    f = r["flag"]
+    text = f"{ms(f[1])} / {ms(f[2])}"
+    return text + (f" (joint 1: {ms(f[0])})" if f[0] is not None else "")
+
+
+def act_flags(r: dict) -> str:
+    got = [f"{i + 1} at {ms(v)} ms" for i, v in enumerate(r["act_flag"]) if v is not None]
+    return ", ".join(got) or "none"
+
+
+def render_diagnosis() -> str | None:
+    doc = load("diagnosis_eval")
+    if not doc:
+        return None
+    rows = doc["rows"]
+    lines = [
+        "# Diagnosis under real sensors and faults",
+        "",
+        "Rendered by `python docs/results/render.py` from `docs/results/data/diagnosis_eval.json`"
+        f" (do not edit by hand), which `{doc['command']}` wrote: headless runs of the cores"
+        " with the paper scenario file, the paper's fault (φ = [0, 6, 4 sin t] rad/s² on"
+        " joints 2 and 3) at T_f = 10 s unless stated.  The flag delay is when the alarm was"
+        " raised after T_f, the onset estimate the diagnosis' date of the fault minus T_f;"
+        " the fault estimate error is the RMS of φ̂ − φ from T_f + 1 s; tracking is the RMS of"
+        " q_d − q over [1 s, T_f) (before) and from T_f + 1 s (after).  The cases:"
+        " `bench/diagnosis_eval.py`'s docstring; the methods:"
+        " [docs/observers.md](../observers.md).",
+        "",
+        "## Sensors (`sensors` case)",
+        "",
+    ]
+    body = []
+    for _case, sensor, method, mode, r in (x for x in rows if x[0] == "sensors"):
+        body.append(
+            [
+                SENSORS.get(sensor, sensor),
+                f"`{method}`",
+                f"`{mode}`",
+                flags(r),
+                f"{ms(r['onset'][1])} / {ms(r['onset'][2])}",
+                joints(r["phi_err"]),
+                joints(r["trk_pre"]),
+                joints(r["trk_post"]),
+                g3(r["alarm_before_Tf"]),
+            ]
+        )
+    hdr = [
+        "sensor",
+        "method",
+        "mode",
+        "flag delay j2 / j3 (ms)",
+        "onset estimate j2 / j3 (ms)",
+        "fault estimate error (rad/s²)",
+        "tracking before (rad)",
+        "tracking after (rad)",
+        "alarm before T_f",
+    ]
+    lines += table(hdr, body)
+    lines += ["", "## Actuator faults on actuator 2 (`actuator` case, quantization)", ""]
+    body = [
+        [str(sensor), f"`{method}`", flags(r), act_flags(r)]
+        for case, sensor, method, mode, r in (x for x in rows if x[0] == "actuator")
+    ]
+    lines += table(
+        ["fault", "method", "joint view: flag delay j2 / j3 (ms)", "actuator view"], body
+    )
+    lines += ["", "## Large constant faults on joint 2 (`large` case, quantization)", ""]
+    body = [
+        [
+            f"{g3(size)} rad/s²",
+            f"`{method}`",
+            ms(r["flag"][1]),
+            g3(r["max_trk"]),
+            g3(r["diverged"]),
+        ]
+        for case, size, method, mode, r in (x for x in rows if x[0] == "large")
+    ]
+    lines += table(
+        ["fault", "method", "flag delay j2 (ms)", "largest tracking error (rad)", "diverged"], body
+    )
+    lines += [
+        "",
+        "## The baselines with an exact observer (`oracle` case, noise-free)",
+        "",
+        "`oracle`: the controller fed the simulator's velocity and Δ (evaluation only).",
+        "",
+    ]
+    body = [
+        [
+            f"`{mode}`",
+            f"`{method}`",
+            joints(r["trk_pre"], lambda v: f"{v:.5g}"),
+            joints(r["trk_post"], lambda v: f"{v:.5g}"),
+            joints(r["max"], lambda v: f"{v:.5g}"),
+        ]
+        for case, mode, method, r in (x for x in rows if x[0] == "oracle")
+    ]
+    lines += table(
+        ["mode", "observer", "tracking before (rad)", "with the fault (rad)", "largest (rad)"],
+        body,
+    )
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def store_diagnosis(source: Path) -> Path:
+    """bench/diagnosis_eval.py's --json output (NaN: none) as data/diagnosis_eval.json."""
+    rows = json.loads(source.read_text())
+    cases = sorted({r[0] for r in rows})
+    if cases != ["actuator", "large", "oracle", "sensors"]:
+        raise SystemExit(f"--store-diagnosis: cases {cases}; run `{DIAG_COMMAND}`")
+
+    def clean(x):
+        if isinstance(x, float) and x != x:
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [clean(v) for v in x]
+        return x
+
+    doc = {"command": DIAG_COMMAND, "rows": clean(rows)}
+    out = DATA / "diagnosis_eval.json"
+    out.write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
+    return out
+
+
 # ---------------------------------------------------------------- the README's table
 
 
@@ -566,6 +709,9 @@ def outputs(out_dir: Path, readme: Path) -> dict[Path, str]:
         out_dir / "campaigns.md": render_campaigns(),
         out_dir / "paper.md": render_paper(),
     }
+    diagnosis = render_diagnosis()
+    if diagnosis:
+        files[out_dir / "diagnosis.md"] = diagnosis
     if readme.exists():
         files[readme] = readme_text(readme.read_text())
     return files
@@ -578,6 +724,7 @@ def main(argv=None) -> int:
     ap.add_argument("--readme", type=Path, default=README, help="README with the marked table")
     ap.add_argument("--store-campaign", nargs="+", metavar=("SET", "SUMMARY"))
     ap.add_argument("--store-paper", nargs=2, metavar=("NAME", "METRICS"))
+    ap.add_argument("--store-diagnosis", metavar="JSON", type=Path)
     args = ap.parse_args(argv)
     if args.store_campaign:
         set_name = args.store_campaign[0]
@@ -587,6 +734,9 @@ def main(argv=None) -> int:
             else f"results/campaign/{set_name}/summary.json"
         )
         print(f"wrote {store_campaign(set_name, src)}")
+        return 0
+    if args.store_diagnosis:
+        print(f"wrote {store_diagnosis(args.store_diagnosis)}")
         return 0
     if args.store_paper:
         print(f"wrote {store_paper(args.store_paper[0], Path(args.store_paper[1]))}")

@@ -1,11 +1,16 @@
-"""observer: NN uncertainty observer, super-twisting observer and fault diagnosis as a node.
+"""observer: the fault diagnosis of the graph as a node (:mod:`ftc_observers.pipeline`).
+
+By default (``method: robust``) an extended-state observer designed for the sensor's noise,
+a network trained once on fault-free operation and a diagnosis with stated false-alarm
+rates and actuator-space isolation; ``method: paper`` runs the paper's NN uncertainty
+observer, super-twisting observer and fault diagnosis (docs/observers.md).
 
 Subscribes to ``/joint_states`` (measured positions, rad) and ``/ftc_controller/torque``
 (JointState effort, N·m, stamped with the measurement it answers).  Per tick publishes
-``/ftc_observers/uncertainty`` (Δ̂), ``/ftc_observers/fault`` (φ̂ = z̄_eq), both
-Float64MultiArray in rad/s², ``/ftc_observers/torque_fault`` (the torque-space fault
-estimate M(x̂1)φ̂, N·m), then ``/ftc_observers/velocity`` (JointState: position = x̂1,
-velocity = x̂2, stamped t_k) last.
+``/ftc_observers/uncertainty`` (Δ̂), ``/ftc_observers/fault`` (the fault estimate φ̂: the
+extended-state observer's with ``robust``, z̄_eq with ``paper``), both Float64MultiArray in
+rad/s², ``/ftc_observers/torque_fault`` (the torque-space fault estimate, N·m), then
+``/ftc_observers/velocity`` (JointState: position = x̂1, velocity = x̂2, stamped t_k) last.
 
 Diagnosis, latched (transient local), each published when its content changes:
 

@@ -1,4 +1,4 @@
-"""The observer pipeline of one graph tick: NN observer, super-twisting observer, diagnosis.
+"""The observer pipeline of one graph tick: NN uncertainty estimate, state observer, diagnosis.
 
 One :class:`ObserverPipeline` serves the ``observer`` node and the headless run
 (docs/graph_contract.md, "The same loop without ROS")::
@@ -6,14 +6,29 @@ One :class:`ObserverPipeline` serves the ``observer`` node and the headless run
     est = pipe.reset(y0)                         # k = 0: x̂1 = y0, x̂2 = 0
     est = pipe.update(y_k, tau_{k-1}, t_k)       # every tick
 
-Within ``update`` (t_{k-1} -> t_k, step h):
+It runs one of two methods (``ObserverParams.method``; docs/observers.md):
+
+``robust`` (the default), within ``update`` (t_{k-1} -> t_k, step h):
+
+1. Δ̂ = Ŵσ(V̂ x̄_{k-1}), x̄ without the torque: the uncertainty estimate of a network
+   trained once on fault-free operation (loaded frozen by default).
+2. extended-state observer step (:mod:`ftc_observers.eso`, bandwidth designed against the
+   sensor's noise) with y_k: x̂1, x̂2, the disturbance d̂ (``z_eq``) and its rate; the fault
+   estimate published for the controller is d̂ advanced by ``eso_lead`` steps.
+3. NN observer state ω (eq. 8); eq. 10-11 only while learning and no residual is above
+   its threshold.
+4. diagnosis (:class:`~ftc_observers.diagnosis.NoiseModelDiagnoser`) of d̂ and of the
+   torque-space M(x̂1)d̂, each also low-passed, with thresholds from the model bound and the
+   noise model.
+
+``paper`` (the paper's method, Van & Kang 2013, Sec. 3-5.1):
 
 1. Δ̂ = Ŵσ(V̂ x̄_{k-1}), x̄_{k-1} = [y_{k-1}, x̂2_{k-1}, τ_{k-1}] (eq. 9/14): the uncertainty
    estimate used over the step, and the value published for t_k.
 2. super-twisting step (eq. 15) with y_k; EOI z_eq (eq. 20) and z̄ (eq. 21) = φ̂ (eq. 23).
 3. NN observer state ω (eq. 8) and, during the learning phase, eq. 10-11 with
    ω̃ = x̂2_k - ω_k: the STO's velocity estimate stands in for the unmeasured x2.
-4. diagnosis of φ̂ (:mod:`ftc_observers.diagnosis`).
+4. diagnosis of φ̂ (:class:`~ftc_observers.diagnosis.FaultDiagnoser`).
 
 The tick is one compiled function, :func:`observer_step` (numba), on the state arrays of
 the parts; :class:`ObserverPipeline` holds them and :meth:`ObserverPipeline.kernel_args`
