@@ -50,7 +50,7 @@ $(BUILT): $(STAMP) $(PKG_FILES)
 
 build: $(BUILT)
 
-## Main job: the paper's scenario over ROS 2 (the recorder and the four graph nodes, by default
+## Main job: the paper's scenario over ROS 2 (the recorder and the five graph nodes, by default
 ## in one graph_container process), recorded to bags/<run>/,
 ## then analysed into results/<run>/.  Options: make run RUN_ARGS="--mode ctc_nn --timing realtime"
 RUN_ARGS ?=

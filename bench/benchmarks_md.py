@@ -475,7 +475,7 @@ def lockstep(runs: dict[str, dict]) -> list[str]:
             "time of each process (start-up included; the recorder's writer process not counted)",
             "and each node's callback time per tick (its own `/diagnostics`: every callback of a",
             "tick, decoding included).  The runner's defaults are the container layout (recorder",
-            "and the four graph nodes in one `graph_container`) and the EventsExecutor.",
+            "and the five graph nodes in one `graph_container`) and the EventsExecutor.",
             "",
         ]
         + table(

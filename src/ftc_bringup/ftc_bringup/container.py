@@ -42,7 +42,7 @@ import sys
 #: Node names of the container, in start order: the recorder first (it sees every topic
 #: from the first message), the plant last (it is the clock).
 NODES = ("recorder", "injector", "observer", "controller", "state_publisher", "plant")
-#: What ``--nodes`` hosts by default: the graph's four nodes.
+#: What ``--nodes`` hosts by default: the graph's five nodes (all but the recorder).
 GRAPH_NODES = NODES[1:]
 
 
@@ -78,7 +78,7 @@ def main(args=None):
         nargs="+",
         choices=NODES,
         default=list(GRAPH_NODES),
-        help="nodes to host (default: the graph's four, without the recorder)",
+        help="nodes to host (default: the graph's five, without the recorder)",
     )
     runtime.add_process_arguments(ap)
     try:
