@@ -12,8 +12,9 @@ resolved through the ament index), then the bag it recorded is read with ``mcap`
 * lockstep ticks/s: ``/joint_states`` messages per second of recorder receive time
   (log_time), over the whole run and as the median of 1000-tick blocks (start-up and
   shutdown excluded by construction), and its ratio to the transport floor's 3-hop
-  ceilings (bench/results/transport_floor.json, SingleThreadedExecutor and EventsExecutor,
-  if present: measure it in the same sitting);
+  ceilings, SingleThreadedExecutor and EventsExecutor, measured by this run just before
+  the graph (``bench/transport_floor.py --repeats 1``; ``--no-floor``: the stored
+  bench/results/transport_floor.json instead, if present);
 * recorder losses: per stamped topic, the stamps 0..N missing from the bag; per
   unstamped topic, the count against ``/joint_states``;
 * CPU time of each process (the runner's figure) and each node's callback time per tick
@@ -295,16 +296,48 @@ def add_graph_arguments(ap) -> None:
     ap.add_argument("--out", type=Path, help="JSON output (default bench/results/<script>.json)")
 
 
+def measure_floor(out: Path, domain_id: int) -> dict | None:
+    """The transport floor's results (per executor: RTT, ring ceilings), measured now by
+    ``bench/transport_floor.py --repeats 1`` on a domain of its own; None if it failed."""
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve().parent / "transport_floor.py"),
+        "--repeats",
+        "1",
+        "--domain-id",
+        str((domain_id + 1) % 233),
+        "--out",
+        str(out),
+    ]
+    print("measuring the transport floor: " + " ".join(cmd[1:]), flush=True)
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    if run.returncode != 0 or not out.exists():
+        print(f"  transport floor failed (exit {run.returncode}): {run.stderr[-500:]}")
+        return None
+    return json.loads(out.read_text())["results"]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--duration", type=float, default=5.0, help="simulated s (default %(default)s)"
+    )
+    ap.add_argument(
+        "--no-floor",
+        dest="floor",
+        action="store_false",
+        help="take the 3-hop ceilings from bench/results/transport_floor.json instead of "
+        "measuring them in this run",
     )
     add_graph_arguments(ap)
     args = ap.parse_args(argv)
     machine = machine_info()
     rate, tick_ns = 1000.0, 1_000_000
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as tmp:
+        ceilings, floor_source = None, None
+        if args.floor:
+            ceilings = measure_floor(Path(tmp) / "transport_floor.json", args.domain_id)
+            floor_source = "measured in this run (bench/transport_floor.py --repeats 1)"
         bag, stdout, wall, cmd = run_graph(args, "lockstep", args.keep or Path(tmp))
         cpu_line = next((ln for ln in stdout.splitlines() if "CPU time per process" in ln), "")
         data = read_bag(bag, tick_ns)
@@ -325,9 +358,12 @@ def main(argv=None) -> int:
     unstamped = {t: data["counts"].get(t, 0) for t in UNSTAMPED}
     floor = floor_events = None
     tf = RESULTS / "transport_floor.json"
-    if tf.exists():
+    if ceilings is None and tf.exists():
         ceilings = json.loads(tf.read_text())["results"]
-        floor = ceilings["single"]["ring_ceiling_ticks_per_s"]["3"]
+        floor_source = "stored: bench/results/transport_floor.json"
+    if ceilings:
+        if "single" in ceilings:
+            floor = ceilings["single"]["ring_ceiling_ticks_per_s"]["3"]
         if "events" in ceilings:
             floor_events = ceilings["events"]["ring_ceiling_ticks_per_s"]["3"]
     fig = {
@@ -338,6 +374,7 @@ def main(argv=None) -> int:
         "floor_3hop_single_ticks_per_s": floor,
         "ratio_to_floor_3hop_events": (median(blocks) / floor_events) if floor_events else None,
         "floor_3hop_events_ticks_per_s": floor_events,
+        "floor_source": floor_source,
         "stamped_topics_missing_stamps": losses,
         "stamp_span_ticks": span,
         "unstamped_topic_counts": unstamped,
@@ -361,6 +398,8 @@ def main(argv=None) -> int:
         + ", ".join(f"{b:.0f}" for b in blocks)
         + ")"
     )
+    if floor or floor_events:
+        print(f"  3-hop transport ceilings: {floor_source}")
     if floor:
         print(
             f"  ratio to the 3-hop transport ceiling (single, {floor:.0f}/s): "
