@@ -140,3 +140,21 @@ def test_entry_is_the_compiled_code_for_the_arguments_types():
         want_m, want_h = dyn.mass_and_bias_into(np.empty((n, n)), np.empty(n), model, q, qd)
         np.testing.assert_array_equal(m, want_m)
         np.testing.assert_array_equal(h, want_h)
+
+
+def test_every_kernel_compiles_with_the_numpy_error_model():
+    """Each ``@njit`` of the workspace says ``error_model="numpy"``: a division by zero gives
+    inf or NaN (as the interpreted source's numpy arrays would) instead of a check per
+    division, which cost 8-10 % of the robust closed loop (docs/decisions.md); a kernel
+    compiled without it would also differ from its callers in what a zero divisor does."""
+    import re
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src"
+    found, missing = 0, []
+    for path in sorted(src.rglob("*.py")):
+        for m in re.finditer(r"^\s*@njit(\([^)]*\))?", path.read_text(), re.M):
+            found += 1
+            if 'error_model="numpy"' not in (m.group(1) or ""):
+                missing.append(f"{path.relative_to(src)}: {m.group(0).strip()}")
+    assert found > 100 and not missing, missing

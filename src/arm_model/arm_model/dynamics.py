@@ -81,7 +81,7 @@ def _is_closed_form(model):
     return lambda model: model.closed_form == AKB
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _akb_fill(m, out):
     """The AKB upper-triangle tuple as a symmetric 3 x 3 array."""
     m11, m12, m13, m22, m23, m33 = m
@@ -97,12 +97,12 @@ def _akb_fill(m, out):
 # fields, and a call that is not inlined copies them all.
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _akb_mass_matrix_into(out, q):
     return _akb_fill(akb.inertia_terms((q[0], q[1], q[2])), out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mass_matrix_into(out, model, q):
     """M(q) (kg m^2), armature on the diagonal, into ``out`` (n x n)."""
     if is_closed_form(model):
@@ -110,13 +110,13 @@ def mass_matrix_into(out, model, q):
     return kn.crba_into(out, model.chain, q)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _akb_bias_into(out, q, qd):
     out[0], out[1], out[2] = akb.bias_torque((q[0], q[1], q[2]), (qd[0], qd[1], qd[2]))
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def bias_into(out, model, q, qd):
     """h(q, qd) = C(q, qd) qd + g(q) (N m) into ``out`` (n)."""
     if is_closed_form(model):
@@ -124,7 +124,7 @@ def bias_into(out, model, q, qd):
     return kn.nonlinear_effects_into(out, model.chain, q, qd)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _akb_mass_and_bias_into(m, h, q, qd):
     mt, ht = akb.mass_and_bias((q[0], q[1], q[2]), (qd[0], qd[1], qd[2]))
     _akb_fill(mt, m)
@@ -132,14 +132,14 @@ def _akb_mass_and_bias_into(m, h, q, qd):
     return m, h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _generic_mass_and_bias_into(m, h, chain, q, qd):
     kn.crba_into(m, chain, q)
     kn.nonlinear_effects_into(h, chain, q, qd)
     return m, h
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mass_and_bias_into(m, h, model, q, qd):
     """M(q) into ``m`` and h(q, qd) into ``h`` (one trigonometry for the closed form)."""
     if is_closed_form(model):
@@ -147,14 +147,14 @@ def mass_and_bias_into(m, h, model, q, qd):
     return _generic_mass_and_bias_into(m, h, model.chain, q, qd)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _akb_acceleration(q, qd, tau, extra):
     mt, ht = akb.mass_and_bias(q, qd)
     b = (tau[0] - ht[0] - extra[0], tau[1] - ht[1] - extra[1], tau[2] - ht[2] - extra[2])
     return akb._solve_sym3(mt, b)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _generic_acceleration_into(out, chain, q, qd, tau, extra, m, h, work):
     kn.crba_into(m, chain, q)
     kn.nonlinear_effects_into(h, chain, q, qd)
@@ -163,7 +163,7 @@ def _generic_acceleration_into(out, chain, q, qd, tau, extra, m, h, work):
     return solve_into(out, m, h, work)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def acceleration_into(out, model, q, qd, tau, extra, m, h, work):
     """M(q)^-1 (tau - h(q, qd) - extra) (rad/s^2; ``extra``: a torque beside h, N m) into
     ``out``: what a forward-dynamics step needs, M, h and the solve in one call (on the
@@ -179,14 +179,14 @@ def acceleration_into(out, model, q, qd, tau, extra, m, h, work):
     return _generic_acceleration_into(out, model.chain, q, qd, tau, extra, m, h, work)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _akb_gravity_into(out, q):
     z = (0.0, 0.0, 0.0)
     out[0], out[1], out[2] = akb.bias_torque((q[0], q[1], q[2]), z)
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def gravity_into(out, model, q):
     """g(q) (N m): the torque that holds the arm still at q, into ``out``."""
     if is_closed_form(model):
@@ -194,21 +194,21 @@ def gravity_into(out, model, q):
     return kn.gravity_into(out, model.chain, q)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_into(x, m, b, work):
     """x = M^-1 b for a symmetric positive definite M (Cholesky); ``m`` is kept, ``work``
     (n x n) receives its factor.  Returns ``x``."""
     return kn._cholesky_solve_from(m, work, b, x)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve(m, b):
     """M^-1 b (allocating)."""
     n = b.shape[0]
     return solve_into(np.empty(n), m, b, np.empty((n, n)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mass_times_into(out, m, v):
     """M v into ``out`` (sums in column order, as the closed form's ``mass_times``)."""
     n = v.shape[0]
@@ -220,13 +220,13 @@ def mass_times_into(out, m, v):
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _akb_forward(q, qd, tau):
     mt, ht = akb.mass_and_bias(q, qd)
     return akb._solve_sym3(mt, (tau[0] - ht[0], tau[1] - ht[1], tau[2] - ht[2]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _generic_forward_into(out, chain, q, qd, tau, m, h, work):
     kn.crba_into(m, chain, q)
     kn.nonlinear_effects_into(h, chain, q, qd)
@@ -235,7 +235,7 @@ def _generic_forward_into(out, chain, q, qd, tau, m, h, work):
     return solve_into(out, m, h, work)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def forward_into(out, model, q, qd, tau, m, h, work):
     """f(q, qd, tau) = M(q)^-1 (tau - h(q, qd)) (rad/s^2, paper eq. 6) into ``out``, M, h
     and the solve in one call as :func:`acceleration_into`; ``m`` (n x n), ``h`` (n) and
@@ -248,7 +248,7 @@ def forward_into(out, model, q, qd, tau, m, h, work):
     return _generic_forward_into(out, model.chain, q, qd, tau, m, h, work)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nominal_acceleration_into(out, model, q, qd, tau):
     """f(q, qd, tau) = M(q)^-1 (tau - h(q, qd)) (rad/s^2, paper eq. 6) into ``out``
     (allocating its scratch; :func:`forward_into` takes it)."""
@@ -256,7 +256,7 @@ def nominal_acceleration_into(out, model, q, qd, tau):
     return forward_into(out, model, q, qd, tau, np.empty((n, n)), np.empty(n), np.empty((n, n)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def uncertainty_torque_into(out, model, q, qd, scale):
     """Delta'(q, qd) times ``scale`` (N m; paper eq. 27 for the PUMA preset) into ``out``:
     ``scale (viscous_i qd_i + amplitude_i sin(frequency_i q_i))``."""

@@ -67,7 +67,7 @@ Uncertainty = namedtuple("Uncertainty", ("viscous", "amplitude", "frequency"))
 # --- small 3-vector helpers (compiled inline) ------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _cross(a, b, out):
     x = a[1] * b[2] - a[2] * b[1]
     y = a[2] * b[0] - a[0] * b[2]
@@ -75,7 +75,7 @@ def _cross(a, b, out):
     out[0], out[1], out[2] = x, y, z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _matvec(r, v, out):
     x = r[0, 0] * v[0] + r[0, 1] * v[1] + r[0, 2] * v[2]
     y = r[1, 0] * v[0] + r[1, 1] * v[1] + r[1, 2] * v[2]
@@ -83,7 +83,7 @@ def _matvec(r, v, out):
     out[0], out[1], out[2] = x, y, z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _tmatvec(r, v, out):
     x = r[0, 0] * v[0] + r[1, 0] * v[1] + r[2, 0] * v[2]
     y = r[0, 1] * v[0] + r[1, 1] * v[1] + r[2, 1] * v[2]
@@ -91,7 +91,7 @@ def _tmatvec(r, v, out):
     out[0], out[1], out[2] = x, y, z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _placements(model, q, rot, pos):
     """rot[i], pos[i]: body i's frame in body i-1's frame at joint positions q."""
     n = q.shape[0]
@@ -120,7 +120,7 @@ def _placements(model, q, rot, pos):
                 pos[i, r] = model.pos[i, r]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _motion_subspace(model, i, sw, sv):
     """S_i = (sw, sv): angular and linear part of joint i's motion subspace, body frame."""
     for k in range(3):
@@ -130,7 +130,7 @@ def _motion_subspace(model, i, sw, sv):
             sw[k], sv[k] = model.axis[i, k], 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rnea(model, q, qd, qdd, g, with_armature, tau):
     """Recursive Newton-Euler in body frames, gravity ``g``: tau = M qdd + C qd + g(q)."""
     n = q.shape[0]
@@ -233,58 +233,58 @@ def _rnea(model, q, qd, qdd, g, with_armature, tau):
     return tau
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rnea_into(tau, model, q, qd, qdd):
     """tau = M(q) qdd + C(q, qd) qd + g(q) (N m), armature included, written into ``tau``."""
     return _rnea(model, q, qd, qdd, model.gravity, True, tau)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rnea(model, q, qd, qdd):
     """Inverse dynamics: tau = M(q) qdd + C(q, qd) qd + g(q) (N m), armature included."""
     return _rnea(model, q, qd, qdd, model.gravity, True, np.empty(q.shape[0]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gravity_into(out, model, q):
     """g(q) (N m): the torque that holds the chain still at q, written into ``out``."""
     z = np.zeros(q.shape[0])
     return _rnea(model, q, z, z, model.gravity, False, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gravity(model, q):
     """g(q) (N m): the torque that holds the chain still at q."""
     return gravity_into(np.empty(q.shape[0]), model, q)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coriolis_into(out, model, q, qd):
     """C(q, qd) qd (N m): the velocity-product (Coriolis and centrifugal) torque."""
     z = np.zeros(q.shape[0])
     return _rnea(model, q, qd, z, np.zeros(3), False, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coriolis(model, q, qd):
     """C(q, qd) qd (N m): the velocity-product (Coriolis and centrifugal) torque."""
     return coriolis_into(np.empty(q.shape[0]), model, q, qd)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nonlinear_effects_into(out, model, q, qd):
     """C(q, qd) qd + g(q) (N m), written into ``out``."""
     z = np.zeros(q.shape[0])
     return _rnea(model, q, qd, z, model.gravity, False, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nonlinear_effects(model, q, qd):
     """C(q, qd) qd + g(q) (N m)."""
     return nonlinear_effects_into(np.empty(q.shape[0]), model, q, qd)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_transformed_inertia(r, p, m, h, ib, hp, ibp):
     """Add body inertia (m, h, ib) given in a child frame placed at (r, p) to the parent's
     (m, hp, ibp) expressed in the parent frame (masses are added by the caller)."""
@@ -308,7 +308,7 @@ def _add_transformed_inertia(r, p, m, h, ib, hp, ibp):
         hp[a] += rh[a] + m * p[a]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def crba_into(out, model, q):
     """M(q), the joint-space inertia matrix (kg m^2), armature on the diagonal, into ``out``."""
     n = q.shape[0]
@@ -361,14 +361,14 @@ def crba_into(out, model, q):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def crba(model, q):
     """M(q), the joint-space inertia matrix (kg m^2), armature on the diagonal."""
     n = q.shape[0]
     return crba_into(np.empty((n, n)), model, q)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cholesky_solve_from(a, m, b, x):
     """x = a^-1 b for a symmetric positive definite a; ``m`` receives the factor (``m`` may
     be ``a``: then a is overwritten by its factor)."""
@@ -397,13 +397,13 @@ def _cholesky_solve_from(a, m, b, x):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cholesky_solve(m, b, x):
     """x = m^-1 b for a symmetric positive definite m; m is overwritten by its factor."""
     return _cholesky_solve_from(m, m, b, x)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def forward_dynamics_into(out, model, q, qd, tau):
     """qdd = M(q)^-1 (tau - C(q, qd) qd - g(q)) (rad/s^2), armature in M, into ``out``.
 
@@ -416,13 +416,13 @@ def forward_dynamics_into(out, model, q, qd, tau):
     return _cholesky_solve(m, b, out)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def forward_dynamics(model, q, qd, tau):
     """qdd = M(q)^-1 (tau - C(q, qd) qd - g(q)) (rad/s^2), armature in M."""
     return forward_dynamics_into(np.empty(q.shape[0]), model, q, qd, tau)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_placements(model, q):
     """World (base-frame) placement of every moving body: (rot (n,3,3), pos (n,3))."""
     n = q.shape[0]
@@ -447,7 +447,7 @@ def body_placements(model, q):
     return orot, opos
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def forward_kinematics_into(out, model, q):
     """4x4 homogeneous transform, base frame to each link frame (``frame_*``), into ``out``
     (shape (L, 4, 4))."""
@@ -479,7 +479,7 @@ def forward_kinematics_into(out, model, q):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def forward_kinematics(model, q):
     """4x4 homogeneous transform, base frame to each link frame, shape (L, 4, 4)."""
     return forward_kinematics_into(np.empty((model.frame_body.shape[0], 4, 4)), model, q)
@@ -488,7 +488,7 @@ def forward_kinematics(model, q):
 # --- Coriolis matrix (world-frame spatial algebra, 6-vectors [angular, linear]) ---------------
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cross_motion(v, u, out):
     """out = v x u (spatial motion cross product)."""
     out[0] = v[1] * u[2] - v[2] * u[1]
@@ -499,7 +499,7 @@ def _cross_motion(v, u, out):
     out[5] = v[0] * u[4] - v[1] * u[3] + v[3] * u[1] - v[4] * u[0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _skew_into(a, out, r0, c0, scale):
     """out[r0:r0+3, c0:c0+3] += scale * [a]x."""
     out[r0 + 0, c0 + 1] -= scale * a[2]
@@ -510,7 +510,7 @@ def _skew_into(a, out, r0, c0, scale):
     out[r0 + 2, c0 + 1] += scale * a[0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coriolis_matrix_into(out, model, q, qd):
     """C(q, qd) (kg m^2/s) with C qd = the velocity-product torque and dM/dt - 2 C skew:
     the Christoffel-consistent factorisation, as pinocchio's ``computeCoriolisMatrix``.
@@ -615,14 +615,14 @@ def coriolis_matrix_into(out, model, q, qd):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coriolis_matrix(model, q, qd):
     """C(q, qd) (kg m^2/s): C qd = the velocity-product torque, dM/dt - 2 C skew."""
     n = q.shape[0]
     return coriolis_matrix_into(np.empty((n, n)), model, q, qd)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def uncertainty_torque_into(out, unc, q, qd):
     """Delta'_i = viscous_i qd_i + amplitude_i sin(frequency_i q_i) (N m), into ``out``."""
     for i in range(q.shape[0]):
@@ -630,7 +630,7 @@ def uncertainty_torque_into(out, unc, q, qd):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def uncertainty_torque(unc, q, qd):
     """Delta'_i = viscous_i qd_i + amplitude_i sin(frequency_i q_i) (N m)."""
     return uncertainty_torque_into(np.empty(q.shape[0]), unc, q, qd)

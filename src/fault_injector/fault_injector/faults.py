@@ -78,7 +78,7 @@ SHAPE_CODE = {name: i for i, name in enumerate(SHAPES)}
 EIGENVALUE_SAMPLES, EIGENVALUE_SEED, EIGENVALUE_MARGIN = 4096, 0, 0.9
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _shape_into(out, shape, incipient, on, magnitude, frequency, phase, rates, t, onset):
     """beta_i into ``out``, then the acceleration shapes applied: True when ``out`` is the
     fault, False for the torque-space shapes (``out`` then holds beta)."""
@@ -113,7 +113,7 @@ def _shape_into(out, shape, incipient, on, magnitude, frequency, phase, rates, t
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fault_acceleration(
     out, model, shape, incipient, on, magnitude, frequency, phase, rates, t, onset, q, tau,
     torque_limits, mass, factor, rhs,
@@ -143,7 +143,7 @@ def fault_acceleration(
     return dyn.solve_into(out, mass, rhs, factor)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def shape_acceleration(out, shape, incipient, on, magnitude, frequency, phase, rates, t, onset):
     """:func:`fault_acceleration` of the shapes that need neither the model nor q, tau
     (none, constant, sinusoid, paper: the same operations), into ``out``; returns ``out``.

@@ -27,13 +27,13 @@ PROFILES = (ABRUPT, INCIPIENT)
 ONSET_TOLERANCE = 0.5e-9
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def has_started(t: float, onset: float) -> bool:
     """True once simulation time ``t`` (s) has reached the onset ``onset`` (s)."""
     return t - onset >= -ONSET_TOLERANCE
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def profile_value(t: float, onset: float, incipient: bool, rate: float) -> float:
     """beta_i(t - T_f) of eq. 2: 0 before the onset, then 1 (abrupt) or 1 - exp(-rate (t - T_f))
     (incipient; -expm1(-x) = 1 - exp(-x) without cancellation just after onset)."""

@@ -73,20 +73,20 @@ def column(rec, off, n: int) -> np.ndarray:
     return np.ascontiguousarray(rec[:, o : o + n])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _put(rec, k, o, v):
     for i in range(v.shape[0]):
         rec[k, o + i] = v[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def true_uncertainty(out, model, q, qd, scale, work, mwork):
     """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) of eq. 3 (rad/s^2), the plant's (its ``model``,
     :func:`puma_sim.plant.uncertainty_acceleration_into`), into ``out``: evaluation only."""
     return uncertainty_acceleration_into(out, model, q, qd, scale, work, mwork)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_loop(
     n, tick_ns, rec,
     model, q, qd, h, substeps, scale, plant_limits, max_speed, noise_std, noise, resolution,
@@ -252,7 +252,7 @@ def reference_table(controller, n: int, tick_ns: int) -> np.ndarray:
     return refs
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def observe_loop(
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k_nn, xbar, sig, omega, dgs, rds,
     obs_model, obs_mw, obs_work, out, y, tau, t, fault_hat, x2_hat,

@@ -44,7 +44,7 @@ DEFAULT_GAIN = 50.0
 MDOT_STEP = 1e-6
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mdot_qd(out, model, q, qd, qp, mp, mm):
     """Ṁ(q) q̇ into ``out`` (work: ``qp`` n, ``mp``, ``mm`` n x n; ``mp`` ends as Ṁ)."""
     e = MDOT_STEP
@@ -61,7 +61,7 @@ def _mdot_qd(out, model, q, qd, qp, mp, mm):
     return dyn.mass_times_into(out, mp, qd)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def residual_series(model, q, qd, tau, h, gain):
     """r (N x n, N·m) over series q (rad), qd (rad/s), tau (N·m), N x n, sampled every h s."""
     N, n = q.shape
@@ -86,7 +86,7 @@ def residual_series(model, q, qd, tau, h, gain):
     return r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _torque_to_acceleration(model, q, torque):
     N, n = q.shape
     out = np.empty((N, n))
@@ -97,7 +97,7 @@ def _torque_to_acceleration(model, q, torque):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _acceleration_to_torque(model, q, acc):
     N, n = q.shape
     out = np.empty((N, n))

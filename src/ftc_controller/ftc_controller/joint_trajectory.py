@@ -223,7 +223,7 @@ def from_points(names, times_ns, positions, velocities=None, accelerations=None)
 
 
 # --- interpolation (compiled) ----------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _segment(mode, T, tau, p0, v0, a0, p1, v1, a1, q, qd, qdd):
     """One segment of length T (s) at tau in [0, T]: fills q, qd, qdd (per joint)."""
     for j in range(q.shape[0]):
@@ -256,7 +256,7 @@ def _segment(mode, T, tau, p0, v0, a0, p1, v1, a1, q, qd, qdd):
             qdd[j] = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + 20.0 * c5 * tau))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sample(t, t_e, start, times, P, V, A, mode, c_p, c_v, c_a, q, qd, qdd):
     """The reference at t (s) of a trajectory (times, P, V, A, mode) starting at ``start``
     (s) that took effect at t_e (s) from the reference state (c_p, c_v, c_a); fills q, qd,
@@ -295,7 +295,7 @@ def sample(t, t_e, start, times, P, V, A, mode, c_p, c_v, c_a, q, qd, qdd):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sampled_extremes(mode, T, p0, v0, a0, p1, v1, a1, k, lo, hi):
     """Per joint min/max of q and max |qd|, |qdd| over k + 1 samples of one segment."""
     n = p0.shape[0]
@@ -310,7 +310,7 @@ def _sampled_extremes(mode, T, p0, v0, a0, p1, v1, a1, k, lo, hi):
     return qmin, qmax, vmax, amax
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _first_violation(mode, times, P, V, A, k, lo, hi, vl, al):
     """The first segment (index i: points i, i+1) whose sampled interpolation leaves the
     limits, or -1."""

@@ -373,7 +373,7 @@ def unpack_estimate(est):
         return x2, d, f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def computed_torque(
     tau, raw, sat, m, h, v, model, use_nn, use_fault, kp, kv, limits, ref, y, x2, dh, fh
 ):

@@ -80,13 +80,13 @@ class Trajectory:
         return tuple(out[0].tolist()), tuple(out[1].tolist()), tuple(out[2].tolist())
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _joint(q0: float, a: float, w: float, t: float):
     s, c = math.sin(w * t), math.cos(w * t)
     return q0 + a * (1.0 - c), a * w * s, a * w * w * c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reference_into(out, q0, amplitude, omega, t: float):
     """(q_d, qd_d, qdd_d) of the module docstring at t (s) into the rows of ``out`` (3 x n);
     ``omega`` = 2 pi f (rad/s), arrays of length n.  Returns ``out``."""
@@ -95,7 +95,7 @@ def reference_into(out, q0, amplitude, omega, t: float):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def blend_into(out, t: float, t0: float, q_hold, duration: float, ref):
     """:meth:`ResumeBlend.apply`: the reference ``ref`` (3 x n: q, qd, qdd) blended from
     ``q_hold`` (rad, n) into ``out`` (3 x n).  Returns ``out``."""

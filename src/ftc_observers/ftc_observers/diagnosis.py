@@ -102,7 +102,7 @@ def _new_state(size: int, n: int) -> np.ndarray:
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def calibrated_update(s, t, phi_hat, learning, startup, calibration, factor, floor, persistence):
     """One tick of :class:`FaultDiagnoser` on its state array ``s`` (module docstring);
     ``phi_hat``: φ̂ (n, rad/s²)."""
@@ -224,7 +224,7 @@ def _joints(joints) -> int:
     return int(joints)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _threshold_test(s, t, r, thr, st, on, fl, run, quiet, persistence):
     """Latched test |r_i| > thr_i on ``persistence`` ticks at state offsets st..quiet (array
     offsets for this n); returns whether any unflagged residual is above its threshold."""
@@ -245,7 +245,7 @@ def _threshold_test(s, t, r, thr, st, on, fl, run, quiet, persistence):
     return above
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _torque_view(m, v, sigma, torque_bound, z, tq, thr):
     """(M v, B + z sqrt(Σ_j M_ij² σ_j²)) per actuator into ``tq``, ``thr``: the torque-space
     residual (N·m) of an acceleration residual v and its thresholds."""
@@ -262,7 +262,7 @@ def _torque_view(m, v, sigma, torque_bound, z, tq, thr):
         thr[i] = torque_bound[i] + z * math.sqrt(sq)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def noise_model_update(
     s, t, d_hat, m, use_mass, sigma, torque_bound, z, persistence, startup, slow_sigma, slow_c,
     work,

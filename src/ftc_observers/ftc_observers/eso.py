@@ -176,7 +176,7 @@ def design_bandwidth(
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def eso_step(s, gains, model, mw, work, y_new, u, delta_hat, h):
     """Advance the state ``s`` t_{k-1} -> t_k with y_k (rad), torque u (N·m) and Δ̂ (rad/s²)
     held over the step of h (s), arrays of n; ``gains``: (l1, l2, l3, l4) per joint (n x 4,

@@ -67,7 +67,7 @@ def robot_name(robot: str) -> str:
     return load_robot(robot).name
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nn_output(V, W, inv_s, xbar, sig, x1, x2, u, out):
     """Δ̂ = Ŵ σ̄(V̂ x̄) (eq. 9/14, rad/s²) into ``out`` (n), returned; fills ``xbar``
     (3n + 1) and ``sig`` (hidden) for :func:`nn_learn`.  ``inv_s``: the 3n reciprocal
@@ -95,7 +95,7 @@ def nn_output(V, W, inv_s, xbar, sig, x1, x2, u, out):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nn_state_step(omega, k, x1, x2, u, U, h, model, mw, work):
     """Euler step of eq. 8 over h (s) of ``omega`` (rad/s, in place) with U (rad/s²) held;
     ``k`` the observer gains (1/s); ``model`` the arm of f, ``mw`` (``state.model_work``)
@@ -109,7 +109,7 @@ def nn_state_step(omega, k, x1, x2, u, U, h, model, mw, work):
     return omega
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nn_learn(V, W, xbar, sig, inv_k, rho, err, h, g):
     """Euler step of eq. 10-11 over h (s), ω̃ = ``err`` (rad/s), at the x̄ and σ of the last
     :func:`nn_output`; ``inv_k`` = 1/k, ``rho`` = ρ1..ρ4; ``g`` (n) scratch."""

@@ -596,13 +596,13 @@ def out_size(n: int) -> int:
     return OUT_LAYOUT.size_for(n)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_length(dt: float, tick: float) -> float:
     """The step the observer integrates over: the tick when dt is the tick within 1e-6."""
     return tick if abs(dt - tick) <= 1e-6 * tick else dt
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _learning(cfg, ps, t):
     """True while eq. 10-11 run over the step from t: learning_start <= t - t0 < end."""
     rel = t - ps[P_T0]
@@ -610,27 +610,27 @@ def _learning(cfg, ps, t):
     return ps[P_TRAINED] == 0.0 and dur > 0.0 and start - 1e-9 <= rel < start + dur
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _frozen(cfg, ps, t):
     """The weights are final (W0, V0 of eq. 13-14): loaded, no learning, or learning over."""
     dur = cfg[C_LEARN_DURATION]
     return ps[P_TRAINED] != 0.0 or dur <= 0.0 or t - ps[P_T0] >= cfg[C_LEARN_START] + dur
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _put(out, off, v):
     for i in range(v.shape[0]):
         out[off + i] = v[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _put_times(out, off, s, src, t0, n):
     """n times (s) from a diagnoser state at ``src``, shifted by t0 (it counts from 0)."""
     for i in range(n):
         out[off + i] = s[src + i] + t0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def observer_step(
     cfg, ps, sto, eso, gains, V, W, inv_s, inv_k, rho, k, xbar, sig, omega, dgs, rds,
     model, mw, work, y, u, t, use_nn_velocity, nn_velocity, out,

@@ -93,7 +93,7 @@ class Layout:
         return self.size[0] * n + self.size[1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def at(off, n):
     """The offset a n + b of a :class:`Layout` offset pair ``off`` = (a, b) for n joints."""
     return off[0] * n + off[1]
@@ -137,7 +137,7 @@ def model_work(n: int) -> np.ndarray:
     return np.zeros((2, n, n))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nominal_into(out, model, q, qd, u, mw, b):
     """f(q, qd, u) = M(q)^-1 (u - h(q, qd)) (rad/s², paper eq. 6) into ``out`` (n); ``mw``
     (2 x n x n, :func:`model_work`) and ``b`` (n) are scratch."""

@@ -70,7 +70,7 @@ def state_size(n: int) -> int:
     return LAYOUT.size_for(n)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def implicit_step(r: float, h: float, alpha: float, lam: float):
     """Solve e + hλ|e|^½ s + h²α s = r, s ∈ Sign(e) for (e, s) (one joint, rad and 1).
 
@@ -87,18 +87,18 @@ def implicit_step(r: float, h: float, alpha: float, lam: float):
     return s * z * z, s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sign(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def filter_gain(h: float, a: float) -> float:
     """Gain of the exact discretization of eq. 21 over h (s): 1 - exp(-h/a); 1 for a = 0."""
     return 1.0 if a == 0.0 else -math.expm1(-h / a)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sto_step(s, model, mw, work, y_new, u, delta_hat, h, alpha, lam, a, implicit):
     """Advance the state ``s`` (offsets Y..Z_BAR) from t_{k-1} to t_k = t_{k-1} + h (s).
 

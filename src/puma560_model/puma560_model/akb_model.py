@@ -44,7 +44,7 @@ IM1, IM2, IM3 = 1.14, 4.71, 0.827
 G1, G2, G3, G4, G5 = -37.2, -8.44, 1.02, 0.249, -0.0282
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _trig(q):
     q2, q3 = q[1], q[2]
     s2, c2 = sin(q2), cos(q2)
@@ -54,7 +54,7 @@ def _trig(q):
     return s2, c2, s3, c3, s23, c23, s223, c223
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _inertia(t):
     s2, c2, s3, c3, s23, c23, _, _ = t
     m11 = (
@@ -76,7 +76,7 @@ def _inertia(t):
     return m11, m12, m13, m22, m23, m33
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _bc_terms(t):
     """The independent entries (b112, b113, b123, b223, c12) of B(q) and C(q)."""
     s2, c2, s3, c3, s23, c23, s223, c223 = t
@@ -116,7 +116,7 @@ def _bc_terms(t):
     return b112, b113, b123, b223, c12
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _velocity_torque(t, qd):
     """B(q)[qd1 qd2, qd1 qd3, qd2 qd3] + C(q)[qd1^2, qd2^2, qd3^2]."""
     b112, b113, b123, b223, c12 = _bc_terms(t)
@@ -129,14 +129,14 @@ def _velocity_torque(t, qd):
     return v1, v2, v3
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _gravity(t):
     s2, c2, _, _, s23, c23, _, _ = t
     g3 = G2 * s23 + G4 * c23 + G5 * s23
     return 0.0, G1 * c2 + G3 * s2 + g3, g3
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _solve_sym3(m, b):
     """Solve M x = b for a symmetric positive definite 3x3 M (Cholesky)."""
     m11, m12, m13, m22, m23, m33 = m
@@ -158,13 +158,13 @@ def _solve_sym3(m, b):
 # --- scalar-tuple interface used on the hot paths (tuples or numpy arrays in) -------
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def inertia_terms(q):
     """Upper triangle (m11, m12, m13, m22, m23, m33) of M(q) in kg*m^2."""
     return _inertia(_trig(q))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def bias_torque(q, qd):
     """H(q, qd) = V_m(q, qd) qd + G(q) in N*m, as a 3-tuple."""
     t = _trig(q)
@@ -173,7 +173,7 @@ def bias_torque(q, qd):
     return v[0] + g[0], v[1] + g[1], v[2] + g[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def mass_and_bias(q, qd):
     """(M upper-triangle tuple, H tuple) sharing one evaluation of the trigonometry."""
     t = _trig(q)
@@ -182,13 +182,13 @@ def mass_and_bias(q, qd):
     return _inertia(t), (v[0] + g[0], v[1] + g[1], v[2] + g[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_inertia(m, b):
     """x = M^-1 b for M given as its upper-triangle tuple."""
     return _solve_sym3(m, b)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mass_times(m, v):
     """M v for M given as its upper-triangle tuple."""
     m11, m12, m13, m22, m23, m33 = m
@@ -199,7 +199,7 @@ def mass_times(m, v):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nominal_acceleration(q, qd, tau):
     """f(x1, x2, u) = M(q)^-1 (tau - H(q, qd)) in rad/s^2 (paper eq. 6), as a 3-tuple."""
     m, h = mass_and_bias(q, qd)

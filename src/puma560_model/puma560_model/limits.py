@@ -15,7 +15,7 @@ PUMA560_TORQUE_LIMITS = (97.6, 186.4, 89.4)
 MIN_INERTIA_EIGENVALUE = 1.08
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def saturate_into(out, flags, tau, limits):
     """``tau`` clipped to the symmetric ``limits`` (N*m) into ``out``, per-joint clipped flags
     into ``flags`` (bool), n joints (arrays, or a tuple ``tau``): the one clipping of the
@@ -27,7 +27,7 @@ def saturate_into(out, flags, tau, limits):
     return out, flags
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def saturate(tau, limits):
     """(tau clipped to the symmetric ``limits``, per-joint clipped flags), N*m: new arrays of
     n (:func:`saturate_into`)."""

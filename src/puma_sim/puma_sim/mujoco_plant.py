@@ -286,7 +286,7 @@ def measure_n(q, noise_std, draws, resolution) -> tuple:
     return tuple(y.tolist())
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reference_tick(model, unc_viscous, unc_amplitude, unc_frequency, q, qd, force, h, n):
     """``n`` RK4 steps of ``h`` s of ``arm_model.forward_dynamics`` with the generalized force
     ``force`` (N m) held and the uncertainty Delta' (per joint viscous qd + amplitude

@@ -86,7 +86,7 @@ def uncertainty_torque(q, qd, scale: float = 1.0, model=None) -> np.ndarray:
     return uncertainty_torque_into(np.empty(q.shape[0]), model, q, qd, float(scale))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def uncertainty_acceleration_into(out, model, q, qd, scale, work, mwork):
     """Delta(q, qd) = -M(q)^-1 Delta'(q, qd) in rad/s^2 (paper eq. 3) into ``out``."""
     m = mwork[0]
@@ -137,7 +137,7 @@ def _add_friction(d, qd, friction):
     return viscous_and_coulomb
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _acceleration(out, model, q, qd, tau, fault, scale, d, h, m, factor, friction):
     """:func:`true_acceleration` on the rows it uses (``d``, ``h``: n; ``m``, ``factor``:
     n x n), taken by the caller once per tick rather than per RK4 stage."""
@@ -149,7 +149,7 @@ def _acceleration(out, model, q, qd, tau, fault, scale, d, h, m, factor, frictio
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork, friction=None):
     """Joint acceleration of eq. 1/3 (rad/s^2) under ``tau`` (N*m) and ``fault`` (rad/s^2)
     into ``out`` (not a row of ``work`` other than the RK4 stages'); ``friction``: the
@@ -158,7 +158,7 @@ def true_acceleration(out, model, q, qd, tau, fault, scale, work, mwork, frictio
                          mwork[1], friction)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork, friction=None):
     """``substeps`` fixed RK4 steps of ``h`` s with ``tau`` and ``fault`` held: ``q`` and
     ``qd`` (arrays of n) advanced in place to the state one tick later.  The textbook RK4,
@@ -189,7 +189,7 @@ def rk4_tick(model, q, qd, tau, fault, h, substeps, scale, work, mwork, friction
     return q, qd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def plant_tick(
     model, q, qd, tau, fault, h, substeps, scale, torque_limits, max_speed, applied, sat,
     work, mwork, friction=None,
@@ -220,7 +220,7 @@ def plant_tick(
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measurement(y, q, noise_std, draws, resolution):
     """y = r round((q + sigma n) / r) per joint (rad) into ``y``: noise ``noise_std`` times
     the standard normal ``draws`` n, then the encoder ``resolution`` r (none where r = 0;
