@@ -159,6 +159,36 @@ def test_every_input_of_the_graph_has_its_sender_in_the_contract():
     assert rs.TICK_ORDER[0] == (topics.JOINT_STATES, "puma_sim")
 
 
+def test_the_tick_s_topics_edges_and_tick_order_as_declared():
+    """The graph's per-tick topics as the runner checks their edges (EDGES: topic, minimum
+    publishers, minimum subscribers) and as one lockstep tick publishes them (TICK_ORDER:
+    topic, publisher): one list of topics, held here as written out in full."""
+    assert rs.EDGES == (
+        ("/joint_states", 1, 3),
+        ("/puma_sim/ground_truth", 1, 2),
+        ("/clock", 1, 1),
+        ("/ftc_controller/torque", 1, 4),
+        ("/fault_injector/fault", 1, 2),
+        ("/ftc_observers/velocity", 1, 2),
+        ("/ftc_observers/uncertainty", 1, 2),
+        ("/ftc_observers/fault", 1, 2),
+        ("/ftc_observers/torque_fault", 1, 1),
+        ("/ftc_controller/reference", 1, 1),
+    )
+    assert rs.TICK_ORDER == (
+        ("/joint_states", "puma_sim"),
+        ("/puma_sim/ground_truth", "puma_sim"),
+        ("/clock", "puma_sim"),
+        ("/ftc_observers/velocity", "ftc_observers"),
+        ("/ftc_observers/uncertainty", "ftc_observers"),
+        ("/ftc_observers/fault", "ftc_observers"),
+        ("/ftc_observers/torque_fault", "ftc_observers"),
+        ("/ftc_controller/torque", "ftc_controller"),
+        ("/ftc_controller/reference", "ftc_controller"),
+        ("/fault_injector/fault", "fault_injector"),
+    )
+
+
 def test_supervisor_untrusted_input_holds_safely_for_good():
     s = Supervisor(stale_ticks=3, stale_timeout=0.0)
     s.measurement(0, now=0.0)
