@@ -44,6 +44,7 @@ from sensor_msgs.msg import JointState
 
 from ftc_bringup import run_scenario as rs
 from ftc_bringup.processes import pids_with
+from ftc_common import exit_codes
 from ftc_ros import messages, runtime, topics
 
 #: Fixed-rate topics: stamped (JointState, checked tick by tick) and unstamped (counted).
@@ -267,7 +268,7 @@ def main(argv=None) -> int:
             rec_code = graph.stop(plant_first=True)
         except rs.RunError as err:
             print(f"soak: {err}", file=sys.stderr)
-            rec_code = rs.EXIT_FAILED
+            rec_code = exit_codes.EXIT_FAILED
     except rs.RunError as err:
         return graph.failure(err)
     finally:

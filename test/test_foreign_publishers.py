@@ -16,6 +16,7 @@ import pytest
 
 from ftc_bringup import run_scenario as rs
 from ftc_bringup.processes import pids_with
+from ftc_common import exit_codes
 from ftc_ros import topics
 
 from rosutil import spin_until
@@ -122,7 +123,7 @@ def test_rogue_told_apart_the_run_is_the_headless_run(ros_env, tmp_path, topic, 
         said = rogue.said_before + _finish(rogue)
     out, err = "".join(r.out), "".join(r.err)
     assert "rogue: sent 800" in said, said
-    assert code == rs.EXIT_REFUSED, r.text()
+    assert code == exit_codes.EXIT_REFUSED, r.text()
     sender = topics.PUBLISHER[topic]
     assert f"foreign publisher: rogue on {topic} (the graph contract names {sender})" in out
     for node in receivers:
@@ -164,7 +165,7 @@ def test_rogue_not_told_apart_stops_the_run_naming_it(ros_env, tmp_path, topic, 
     said = _finish(rogue)
     err = "".join(r.err)
     assert "rogue: publishing" in said, said
-    assert code == rs.EXIT_REFUSED, r.text()
+    assert code == exit_codes.EXIT_REFUSED, r.text()
     said = f"run_scenario: ({receivers}) stopped trusting {topic}: another publisher than"
     assert re.search(said, err), err
     assert f"rogue on {topic} (the graph contract names {topics.PUBLISHER[topic]})" in err
@@ -204,7 +205,7 @@ def test_foreign_publisher_before_the_start_is_refused(ros_context, executor):
         )
         with pytest.raises(rs.RunError) as err:
             graph.go()
-        assert err.value.code == rs.EXIT_REFUSED
+        assert err.value.code == exit_codes.EXIT_REFUSED
         assert "rogue on /joint_states (the graph contract names puma_sim)" in str(err.value)
         assert "before the start" in str(err.value)
     finally:
@@ -232,7 +233,7 @@ def test_real_time_gap_reported_with_its_length_and_exit_code(ros_env, tmp_path)
     finally:
         r.kill()
     out, err = "".join(r.out), "".join(r.err)
-    assert code == rs.EXIT_TIMER_GAP, r.text()
+    assert code == exit_codes.EXIT_TIMER_GAP, r.text()
     said = re.findall(r"timer gap: the plant's timer did not run for ([\d.]+) s", out)
     gaps = [float(g) for g in said]
     assert gaps and 2.9 <= max(gaps) <= 10.0, out
@@ -265,7 +266,7 @@ def test_stall_names_every_topic_behind(ros_env, tmp_path):
     finally:
         r.kill()
     err = "".join(r.err)
-    assert code == rs.EXIT_STALLED, r.text()
+    assert code == exit_codes.EXIT_STALLED, r.text()
     assert "ftc_observers stopped publishing /ftc_observers/" in err, err
     assert "behind too: " in err and "/ftc_controller/torque (" in err, err
     assert "process stopped (SIGSTOP): " in err and "observer" in err, err

@@ -16,6 +16,7 @@ import yaml
 from ftc_analysis.headless import scenario_file
 from ftc_bringup import run_scenario as rs
 from ftc_bringup.processes import pids_with
+from ftc_common import exit_codes
 from ftc_ros import runtime
 
 
@@ -86,7 +87,7 @@ def test_bad_scenario_refused_before_anything_starts_and_the_name_stays_free(
     argv = ["--scenario", str(path), "--name", "r1", "--bags", str(bags)]
     argv += ["--results", str(results), "--no-analysis"] + (["--set", *sets] if sets else [])
     code, err, out = _main(capsys, argv)
-    assert code == rs.EXIT_USAGE, err + out
+    assert code == exit_codes.EXIT_USAGE, err + out
     lines = [ln for ln in err.splitlines() if ln.startswith("run_scenario")]
     assert len(lines) == 1 and says in lines[0], err
     assert "Traceback" not in err + out and "run r1:" not in out  # nothing started
@@ -336,7 +337,7 @@ def test_stalled_graph_detected_and_named(ros_env, tmp_path):
         os.kill(pid, signal.SIGSTOP)
         code = r.finish()
         err = "".join(r.err)
-        assert code == rs.EXIT_STALLED, r.text()
+        assert code == exit_codes.EXIT_STALLED, r.text()
         assert "stalled: simulated time has not advanced" in err, err
         assert "puma_sim" in err and "SIGSTOP" in err, err
         assert "Traceback" not in r.text()
@@ -380,7 +381,7 @@ def test_refusals_summarised_with_their_own_exit_code(ros_env, tmp_path):
         ctx.try_shutdown()
         r.kill()
     out = "".join(r.out)
-    assert code == rs.EXIT_REFUSED, r.text()
+    assert code == exit_codes.EXIT_REFUSED, r.text()
     assert "    fault_injector: /ftc_controller/torque: wrong_names 3" in out, out
     assert "late ticks: " in out, out
     info = subprocess.run(
@@ -419,7 +420,7 @@ def test_read_only_bag_directory_reported_with_its_cause(capsys, tmp_path, small
         ["--bags", str(ro), "--results", str(tmp_path / "results"), "--name", "x",
          "--no-analysis"],
     )  # fmt: skip
-    assert code == rs.EXIT_DISK, err + out
+    assert code == exit_codes.EXIT_DISK, err + out
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert len(lines) == 1 and "Read-only file system" in lines[0] and str(ro) in lines[0], err
     assert "run x:" not in out  # nothing started
@@ -438,7 +439,7 @@ def test_full_disk_during_the_run_reported_with_its_cause(ros_env, tmp_path, sma
     finally:
         r.kill()
     err = "".join(r.err)
-    assert code == rs.EXIT_DISK, r.text()
+    assert code == exit_codes.EXIT_DISK, r.text()
     assert "no space left on device" in err.splitlines()[0].lower(), err
     assert "Traceback" not in err
 
@@ -454,7 +455,7 @@ def test_ctrl_c_stops_every_node_without_a_traceback(ros_env, tmp_path):
         code = r.finish(timeout=60)
     finally:
         r.kill()
-    assert code == rs.EXIT_INTERRUPTED, r.text()
+    assert code == exit_codes.EXIT_INTERRUPTED, r.text()
     assert "Traceback" not in r.text(), r.text()
     assert "run_scenario: interrupted" in "".join(r.err)
     assert not pids_with(str(r.results)), "node processes left behind"

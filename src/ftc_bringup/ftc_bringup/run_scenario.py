@@ -42,19 +42,20 @@ from std_srvs.srv import Trigger
 
 from ftc_bringup import idle_spin
 from ftc_bringup.processes import NodeProcess, ros_args, share_path
+from ftc_common.exit_codes import (
+    EXIT_DISK,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_REFUSED,
+    EXIT_STALLED,
+    EXIT_TIMER_GAP,
+    EXIT_USAGE,
+)
 from ftc_common.senders import foreign_publishers, named
 from ftc_ros import instrumentation, runtime, services, topics
 
-#: Exit codes of the runner (also in ``--help`` and the package README).
-EXIT_OK = 0
-EXIT_FAILED = 1  # a node exited, the graph did not connect, the recorder missed messages
-EXIT_USAGE = 2  # bad options or scenario: refused before anything started
-EXIT_STALLED = 3  # the graph stopped making progress for --stall-timeout s
-EXIT_REFUSED = 4  # a node refused input (unless --tolerate-refusals)
-EXIT_DISK = 5  # the bag or the results could not be written (read-only, no space, ...)
-EXIT_TIMER_GAP = 6  # real time: the plant's timer had a gap (unless --tolerate-timer-gaps)
-EXIT_INTERRUPTED = 130  # Ctrl-C (SIGINT) or SIGTERM
-
+#: The runner's exit codes (ftc_common.exit_codes: one meaning per code for every tool).
 EXIT_CODES_HELP = """exit status:
   0    the run completed and was analysed
   1    the run failed: a node exited, the graph did not connect, the recorder missed messages
