@@ -36,8 +36,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from graph_lockstep import STAMPED, read_bag, scratch_as_placeholder  # noqa: E402
 
+from ftc_bringup.graph import PER_TICK  # noqa: E402
 from ftc_bringup.processes import pids_with  # noqa: E402
-from ftc_bringup.run_scenario import PER_TICK  # noqa: E402
 
 from benchinfo import machine_info, write_results  # noqa: E402
 

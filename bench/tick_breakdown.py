@@ -361,7 +361,7 @@ class GcWatch:
 def scenario_file(args, tmp: Path, run: str) -> Path:
     """The paper's scenario resolved as the runner does, with the bench's run control."""
     from ftc_bringup.processes import share_path
-    from ftc_bringup.run_scenario import resolve_scenario
+    from ftc_bringup.scenario_files import resolve_scenario
     from ftc_common.parameters import write_scenario
 
     rate = 1000.0

@@ -43,6 +43,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import JointState
 
 from ftc_bringup import run_scenario as rs
+from ftc_bringup.graph import LAYOUTS
+from ftc_bringup.phases import GraphRun, RunError
 from ftc_bringup.processes import pids_with
 from ftc_common import exit_codes
 from ftc_ros import messages, runtime, topics
@@ -95,7 +97,7 @@ def parse_args(argv=None):
     ap.add_argument("--out", type=Path, default=Path("results/soak"))
     ap.add_argument(
         "--layout",
-        choices=rs.LAYOUTS,
+        choices=LAYOUTS,
         default="container",
         help="process layout, as run_scenario --layout (default %(default)s)",
     )
@@ -217,12 +219,12 @@ def main(argv=None) -> int:
         print(f"soak: {out} exists and is not empty", file=sys.stderr)
         return 2
     ra = runner_args(args)
-    # The runner's phases (run_scenario.GraphRun): the plant without a duration, stopped
+    # The runner's phases (ftc_bringup.phases.GraphRun): the plant without a duration, stopped
     # when the time is up; the bag in <out>/bag, logs and the scenario as run in <out>.
-    graph = rs.GraphRun(ra, bag=out / "bag", results=out, duration=0.0)
+    graph = GraphRun(ra, bag=out / "bag", results=out, duration=0.0)
     try:
         graph.prepare()
-    except rs.RunError as err:
+    except RunError as err:
         print(f"soak: {err}", file=sys.stderr)
         return err.code
     bag, procs = graph.bag, graph.procs
@@ -266,10 +268,10 @@ def main(argv=None) -> int:
         sim_end = graph.watcher.sim_time
         try:
             rec_code = graph.stop(plant_first=True)
-        except rs.RunError as err:
+        except RunError as err:
             print(f"soak: {err}", file=sys.stderr)
             rec_code = exit_codes.EXIT_FAILED
-    except rs.RunError as err:
+    except RunError as err:
         return graph.failure(err)
     finally:
         graph.close()

@@ -15,7 +15,9 @@ from pathlib import Path
 import pytest
 
 from ftc_bringup import run_scenario as rs
+from ftc_bringup.phases import GraphRun, RunError
 from ftc_bringup.processes import pids_with
+from ftc_bringup.watcher import Watcher
 from ftc_common import exit_codes
 from ftc_ros import topics
 
@@ -191,8 +193,8 @@ def test_foreign_publisher_before_the_start_is_refused(ros_context, executor):
     import rclpy
     from sensor_msgs.msg import JointState
 
-    graph = rs.GraphRun(rs.parse_args(["--name", "before_start"]))
-    graph.watcher = rs.Watcher(ros_context)
+    graph = GraphRun(rs.parse_args(["--name", "before_start"]))
+    graph.watcher = Watcher(ros_context)
     nodes = [rclpy.create_node(n, context=ros_context) for n in ("puma_sim", "rogue")]
     pubs = [n.create_publisher(JointState, topics.JOINT_STATES, 10) for n in nodes]
     for n in nodes:
@@ -203,7 +205,7 @@ def test_foreign_publisher_before_the_start_is_refused(ros_context, executor):
             lambda: graph.watcher.node.count_publishers(topics.JOINT_STATES) == 2,
             what="both publishers in the runner's graph view",
         )
-        with pytest.raises(rs.RunError) as err:
+        with pytest.raises(RunError) as err:
             graph.go()
         assert err.value.code == exit_codes.EXIT_REFUSED
         assert "rogue on /joint_states (the graph contract names puma_sim)" in str(err.value)

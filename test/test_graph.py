@@ -97,7 +97,7 @@ def test_bag_has_every_topic_and_one_message_per_tick(run):
         assert least <= counts.get(topic, 0) <= least + 1, (topic, counts.get(topic))
     assert info["message_count"] == sum(counts.values())
     assert info["duration"]["nanoseconds"] > 0
-    from ftc_bringup.run_scenario import NODES
+    from ftc_bringup.graph import NODES
 
     processes = {"container": "1 process", "processes": f"{len(NODES)} processes"}[run["layout"]]
     assert "bag: " in run["stdout"] and f"graph connected: {processes}, " in run["stdout"]

@@ -84,7 +84,7 @@ def test_headless_is_deterministic_and_follows_the_scenario_file(runs):
 
 def test_the_observer_designs_for_the_plant_sensor_unless_the_scenario_says_otherwise():
     from ftc_analysis import headless
-    from ftc_bringup.run_scenario import resolve_scenario
+    from ftc_bringup.scenario_files import resolve_scenario
 
     enc = {"puma_sim": {"sensor_preset": "puma560_encoder"}}
     assert headless.Scenario.load(None, enc).observer["sensor_preset"] == "puma560_encoder"

@@ -3,7 +3,7 @@
 The runner's own view of the ROS graph can show a subscription that a publisher in another
 participant has not matched yet (what it publishes until then is lost to that
 subscription).  ``instrumentation.MatchReport`` puts the publisher's own count on ``/diagnostics``;
-``run_scenario.Watcher.missing_edges`` waits for it.  Real rclpy nodes, one Context (one
+``ftc_bringup.watcher.Watcher.missing_edges`` waits for it.  Real rclpy nodes, one Context (one
 DDS participant) each, as the graph's processes have.
 """
 
@@ -70,10 +70,11 @@ def test_match_report_sends_the_publishers_own_count_on_change_and_as_heartbeat(
 
 
 def test_runner_waits_for_the_publishers_report_not_only_the_graph(ros_context, monkeypatch):
-    from ftc_bringup import run_scenario
+    from ftc_bringup import watcher as runner_watcher
 
-    monkeypatch.setattr(run_scenario, "EDGES", ((TOPIC, 1, 1),))
-    watcher = run_scenario.Watcher(ros_context)
+    # The edges missing_edges reads: the watcher module's.
+    monkeypatch.setattr(runner_watcher, "EDGES", ((TOPIC, 1, 1),))
+    watcher = runner_watcher.Watcher(ros_context)
     others = [own_context(), own_context()]
     talker = rclpy.create_node("talker", context=others[0])
     recorder = rclpy.create_node("recorder", context=others[1])

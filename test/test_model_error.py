@@ -321,9 +321,10 @@ def test_run_scenario_takes_the_preset_s_design_for_the_robust_method(tmp_path):
     the nominal plant."""
     from ftc_analysis.fit_diagnosis import load_design
     from ftc_bringup import run_scenario as rs
+    from ftc_bringup.phases import GraphRun
 
     def design(*argv):
-        run = rs.GraphRun(rs.parse_args(["--results", str(tmp_path), *argv]))
+        run = GraphRun(rs.parse_args(["--results", str(tmp_path), *argv]))
         return run.design_for({})
 
     shipped = load_design("puma560_3dof", "typical")

@@ -20,8 +20,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from ftc_bringup import run_scenario as rs
+from ftc_bringup.graph import EDGES, NODES
 from ftc_bringup.processes import NodeProcess, pids_with, ros_args, share_path
+from ftc_bringup.watcher import Watcher
 from ftc_ros import messages, services, topics
 from puma560_model.akb_model import JOINT_NAMES
 from puma_sim.plant_node import PlantNode
@@ -165,8 +166,8 @@ def test_observer_dies_controller_holds_restart_resumes_bag_shows_the_gap(
             log_path=logs / f"{exe}.log",
         )
 
-    procs = {exe: proc(pkg, exe) for pkg, exe in rs.NODES}
-    watcher = rs.Watcher(ros_context)
+    procs = {exe: proc(pkg, exe) for pkg, exe in NODES}
+    watcher = Watcher(ros_context)
     restarted = None
     try:
         for p in procs.values():
@@ -374,7 +375,7 @@ def test_recorder_stalled_for_half_a_second_loses_nothing(tmp_path):
 
 def test_runner_finds_plant_topics_the_recorder_missed(ros_context):
     """The runner's end-of-run check reads the recorder's own per-topic counts."""
-    watcher = rs.Watcher(ros_context)
+    watcher = Watcher(ros_context)
     try:
         counts = {"/joint_states": 301, "/puma_sim/ground_truth": 300, "/rosout": 9}
         watcher.on_diag(
@@ -393,7 +394,7 @@ def test_runner_finds_plant_topics_the_recorder_missed(ros_context):
             "/clock (0 of 301)",
         ]
         assert watcher.unrecorded(300, "realtime") == ["/clock (0 of 300)"]
-        assert len(watcher.unrecorded(300, "lockstep")) == len(rs.EDGES) - 2
+        assert len(watcher.unrecorded(300, "lockstep")) == len(EDGES) - 2
     finally:
         watcher.node.destroy_node()
 

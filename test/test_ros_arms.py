@@ -108,7 +108,7 @@ def scenario_name(p) -> str:
 
 def test_the_state_publisher_draws_the_plant_s_robot_and_no_other():
     from ftc_analysis.headless import STATE_PUBLISHER, scenario_for
-    from ftc_bringup.run_scenario import resolve_scenario
+    from ftc_bringup.scenario_files import resolve_scenario
 
     panda = resolve_scenario(scenario_for("panda"), {})
     assert panda[STATE_PUBLISHER]["ros__parameters"]["robot"] == "panda"

@@ -15,7 +15,11 @@ import yaml
 
 from ftc_analysis.headless import scenario_file
 from ftc_bringup import run_scenario as rs
+from ftc_bringup.graph import NODES, TICK_ORDER, node_processes
 from ftc_bringup.processes import pids_with
+from ftc_bringup.report import disk_error
+from ftc_bringup.scenario_files import resolve_scenario
+from ftc_bringup.watcher import Watcher, refusal_summary, stall_reason
 from ftc_common import exit_codes
 from ftc_ros import runtime
 
@@ -96,7 +100,7 @@ def test_bad_scenario_refused_before_anything_starts_and_the_name_stays_free(
 
 def test_resolved_scenario_is_typed_as_the_nodes_declare(tmp_path):
     """A whole number for a float parameter, a list of them for a float list: floats."""
-    params = rs.resolve_scenario(
+    params = resolve_scenario(
         scenario_file(),
         {"puma_sim": {"noise_std": 0}, "ftc_controller": {"kp": [50, 50, 50]}},
     )
@@ -114,14 +118,14 @@ def test_resolved_scenario_is_typed_as_the_nodes_declare(tmp_path):
 
 # --- small parsers -------------------------------------------------------------------------
 def test_stall_reason_names_the_first_topic_behind():
-    counts = {t: 100 for t, _ in rs.TICK_ORDER}
-    assert rs.stall_reason(counts).startswith("puma_sim did not publish the next /joint_states")
+    counts = {t: 100 for t, _ in TICK_ORDER}
+    assert stall_reason(counts).startswith("puma_sim did not publish the next /joint_states")
     counts["/ftc_controller/torque"] = counts["/ftc_controller/reference"] = 99
     counts["/fault_injector/fault"] = 99
-    assert rs.stall_reason(counts).startswith(
+    assert stall_reason(counts).startswith(
         "ftc_controller stopped publishing /ftc_controller/torque"
     )
-    assert rs.stall_reason({}) == "no count from the recorder at all"
+    assert stall_reason({}) == "no count from the recorder at all"
 
 
 def test_disk_error_is_read_from_a_writer_log():
@@ -129,13 +133,13 @@ def test_disk_error_is_read_from_a_writer_log():
         "[INFO] recording /clock\nTraceback (most recent call last):\n  File ...\n"
         "OSError: [Errno 28] No space left on device\nrecorder: the writer exited with 1\n"
     )
-    assert rs.disk_error(log) == "[Errno 28] No space left on device"
-    assert rs.disk_error("FileNotFoundError: [Errno 2] No such file") is None
+    assert disk_error(log) == "[Errno 28] No space left on device"
+    assert disk_error("FileNotFoundError: [Errno 2] No such file") is None
     writer = (
         "recorder: bag writer failed: the writer of b exited with 3: bag_pipe: b: disk error, "
         "recording stopped: no space left on device (ENOSPC): b/b_0.mcap; what was flushed..."
     )
-    assert rs.disk_error(writer) == "no space left on device (ENOSPC): b/b_0.mcap"
+    assert disk_error(writer) == "no space left on device (ENOSPC): b/b_0.mcap"
 
 
 def test_process_settings_options_before_environment(monkeypatch):
@@ -156,10 +160,10 @@ def test_process_settings_options_before_environment(monkeypatch):
         runtime.parse_process_settings(["--cpu-latency", "soon"])
     # the runner passes the settings as options to every process, never through the env
     argv = runtime.process_argv("single", 7, "off")
-    procs = rs.node_processes("processes", Path("s.yaml"), argv, Path("logs"))
-    assert [p.cmd[1:7] for p in procs[1:]] == [argv] * (len(rs.NODES) - 1)
+    procs = node_processes("processes", Path("s.yaml"), argv, Path("logs"))
+    assert [p.cmd[1:7] for p in procs[1:]] == [argv] * (len(NODES) - 1)
     assert procs[0].cmd[1:7] == runtime.process_argv("single", 0, "off")  # the recorder
-    (container,) = rs.node_processes("container", Path("s.yaml"), argv, Path("logs"))
+    (container,) = node_processes("container", Path("s.yaml"), argv, Path("logs"))
     assert container.cmd[1 + container.cmd.index("plant") :][:6] == argv
     for p in (*procs, container):
         for k in (runtime.EXECUTOR_ENV, runtime.RT_PRIORITY_ENV, runtime.CPU_LATENCY_ENV):
@@ -217,7 +221,7 @@ def test_refusal_statuses_parsed_from_diagnostics(ros_context):
 
     from ftc_ros import topics
 
-    watcher = rs.Watcher(ros_context)
+    watcher = Watcher(ros_context)
     node = rclpy.create_node("refusing_node", context=ros_context)
     pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, topics.DATA_QOS)
 
@@ -246,7 +250,7 @@ def test_refusal_statuses_parsed_from_diagnostics(ros_context):
                 ("/fault_injector/fault", "wrong_length"): 1,
             }
         }
-        assert rs.refusal_summary(watcher.refusals) == [
+        assert refusal_summary(watcher.refusals) == [
             "puma_sim: /fault_injector/fault: wrong_length 1",
             "puma_sim: /ftc_controller/torque: non_finite 3",
         ]

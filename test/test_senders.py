@@ -5,7 +5,8 @@ untrusted input and on a real-time gap; the runner's stall message."""
 
 import pytest
 
-from ftc_bringup import run_scenario as rs
+from ftc_bringup.graph import EDGES, TICK_ORDER
+from ftc_bringup.watcher import stall_reason
 from ftc_common.senders import (
     FOREIGN,
     UNKNOWN_NODE,
@@ -154,16 +155,16 @@ def test_publishers_status_round_trip():
 
 
 def test_every_input_of_the_graph_has_its_sender_in_the_contract():
-    for topic, _, _ in rs.EDGES:
+    for topic, _, _ in EDGES:
         assert topic in topics.PUBLISHER
-    assert rs.TICK_ORDER[0] == (topics.JOINT_STATES, "puma_sim")
+    assert TICK_ORDER[0] == (topics.JOINT_STATES, "puma_sim")
 
 
 def test_the_tick_s_topics_edges_and_tick_order_as_declared():
     """The graph's per-tick topics as the runner checks their edges (EDGES: topic, minimum
     publishers, minimum subscribers) and as one lockstep tick publishes them (TICK_ORDER:
     topic, publisher): one list of topics, held here as written out in full."""
-    assert rs.EDGES == (
+    assert EDGES == (
         ("/joint_states", 1, 3),
         ("/puma_sim/ground_truth", 1, 2),
         ("/clock", 1, 1),
@@ -175,7 +176,7 @@ def test_the_tick_s_topics_edges_and_tick_order_as_declared():
         ("/ftc_observers/torque_fault", 1, 1),
         ("/ftc_controller/reference", 1, 1),
     )
-    assert rs.TICK_ORDER == (
+    assert TICK_ORDER == (
         ("/joint_states", "puma_sim"),
         ("/puma_sim/ground_truth", "puma_sim"),
         ("/clock", "puma_sim"),
@@ -215,12 +216,12 @@ def test_supervisor_counts_a_real_time_gap_as_missed_ticks():
 
 
 def test_stall_reason_names_every_topic_behind_and_what_came_before():
-    counts = {t: 100 for t, _ in rs.TICK_ORDER}
+    counts = {t: 100 for t, _ in TICK_ORDER}
     for t in (topics.TORQUE, topics.REFERENCE, topics.FAULT):
         counts[t] = 99
     refusals = {"puma_sim": {(topics.TORQUE, "future_stamp"): 3}}
     foreign = {topics.TORQUE: ["rogue"]}
-    why = rs.stall_reason(counts, refusals, foreign)
+    why = stall_reason(counts, refusals, foreign)
     assert why.startswith("ftc_controller stopped publishing /ftc_controller/torque (99 recorded")
     assert "behind too: /ftc_controller/reference (99), /fault_injector/fault (99)" in why
     assert "refused before it: puma_sim: /ftc_controller/torque: future_stamp 3" in why
