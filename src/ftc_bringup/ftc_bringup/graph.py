@@ -36,7 +36,9 @@ NODE_NAMES = {
 
 #: Process layouts of the graph (``--layout``).
 LAYOUTS = ("container", "processes")
-#: (topic, minimum publishers, minimum subscribers) once every node is up, recorder included.
+
+#: (topic, minimum publishers, minimum subscribers) once every node is up, recorder included:
+#: the one list of the tick's topics (PER_TICK and TICK_ORDER are made from it).
 EDGES = (
     (topics.JOINT_STATES, 1, 3),
     (topics.GROUND_TRUTH, 1, 2),
@@ -61,20 +63,18 @@ PER_TICK = {
     "realtime": (topics.JOINT_STATES, topics.GROUND_TRUTH, topics.CLOCK),
 }
 
-#: The per-tick topics in the order one lockstep tick publishes them, and their publisher.
+#: The nodes that publish the per-tick topics, in the order one lockstep tick runs them
+#: (docs/graph_contract.md, "One lockstep tick"): the plant's measurement, the observer's
+#: estimates, the controller's torque and reference, the injector's fault.
+TICK_NODES = ("puma_sim", "ftc_observers", "ftc_controller", "fault_injector")
+
+#: The per-tick topics in the order one lockstep tick publishes them, and their publisher:
+#: the topics of EDGES by their publisher's place in the tick, in EDGES' order within one
+#: node (what ``stall_reason`` reads to name the first topic behind).
 TICK_ORDER = tuple(
-    (t, topics.PUBLISHER[t])
-    for t in (
-        topics.JOINT_STATES,
-        topics.GROUND_TRUTH,
-        topics.CLOCK,
-        topics.VELOCITY_ESTIMATE,
-        topics.UNCERTAINTY_ESTIMATE,
-        topics.FAULT_ESTIMATE,
-        topics.TORQUE_FAULT_ESTIMATE,
-        topics.TORQUE,
-        topics.REFERENCE,
-        topics.FAULT,
+    sorted(
+        ((topic, topics.PUBLISHER[topic]) for topic, _, _ in EDGES),
+        key=lambda sent: TICK_NODES.index(sent[1]),
     )
 )
 
