@@ -46,7 +46,7 @@ from ftc_bringup import run_scenario as rs
 from ftc_bringup.graph import LAYOUTS
 from ftc_bringup.phases import GraphRun, RunError
 from ftc_bringup.processes import pids_with
-from ftc_common import exit_codes
+from ftc_common.exit_codes import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from ftc_ros import messages, runtime, topics
 
 #: Fixed-rate topics: stamped (JointState, checked tick by tick) and unstamped (counted).
@@ -217,7 +217,7 @@ def main(argv=None) -> int:
     out = args.out
     if out.exists() and any(out.iterdir()):
         print(f"soak: {out} exists and is not empty", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     ra = runner_args(args)
     # The runner's phases (ftc_bringup.phases.GraphRun): the plant without a duration, stopped
     # when the time is up; the bag in <out>/bag, logs and the scenario as run in <out>.
@@ -270,7 +270,7 @@ def main(argv=None) -> int:
             rec_code = graph.stop(plant_first=True)
         except RunError as err:
             print(f"soak: {err}", file=sys.stderr)
-            rec_code = exit_codes.EXIT_FAILED
+            rec_code = EXIT_FAILED
     except RunError as err:
         return graph.failure(err)
     finally:
@@ -345,7 +345,7 @@ def main(argv=None) -> int:
     print(json.dumps(result, indent=2, default=str))
     for name, ok in checks.items():
         print(f"  {'PASS' if ok else 'FAIL'}: {name}")
-    return 0 if all(checks.values()) else 1
+    return EXIT_OK if all(checks.values()) else EXIT_FAILED
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from mcap.reader import make_reader
 from ftc_analysis import analyze, bag_series
 from ftc_analysis.bag_series import series_from_bag
 from ftc_analysis.headless import scenario_file
+from ftc_common.exit_codes import EXIT_DISK
 from ftc_recording import bag as bagmod
 from ftc_recording import bag_pipe, bag_tools
 from ftc_recording.bag import BagWriter
@@ -376,7 +377,7 @@ def test_recover_on_a_full_or_read_only_disk_cleans_up(
     (killed / "metadata.yaml").unlink()  # as a hard kill leaves it
     before = {p.name: p.read_bytes() for p in killed.iterdir()}
     failing_write(monkeypatch, code)
-    assert bag_tools.main(["recover", str(killed)]) == 3
+    assert bag_tools.main(["recover", str(killed)]) == EXIT_DISK == 5
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0] and str(killed) in err[0], err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["killed"]  # no .recovering
@@ -388,7 +389,7 @@ def test_recover_on_a_full_or_read_only_disk_cleans_up(
 
 
 def test_the_writer_process_reports_a_disk_error_in_one_line(monkeypatch, capsys, tmp_path):
-    """The writer (bag_pipe.serve) on a full disk: one line naming the cause, exit code 3."""
+    """The writer (bag_pipe.serve) on a full disk: one line naming the cause, exit code 5."""
     import io
     import struct
 
@@ -402,7 +403,7 @@ def test_the_writer_process_reports_a_disk_error_in_one_line(monkeypatch, capsys
         stream.write(struct.pack("=cHQQQI", b"M", 0, 10**9 + k, 0, 0, len(data)) + data)
     stream.seek(0)
     failing_write(monkeypatch, errno.ENOSPC, after=50)
-    assert bag_pipe.serve(stream, tmp_path / "bag", "none") == bag_pipe.EXIT_DISK_ERROR
+    assert bag_pipe.serve(stream, tmp_path / "bag", "none") == EXIT_DISK
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert line.startswith(f"bag_pipe: {tmp_path / 'bag'}: disk error, recording stopped: ")
     assert "no space left on device (ENOSPC)" in line
@@ -417,9 +418,9 @@ def test_the_recorder_end_shows_why_its_writer_died(tmp_path):
     with pytest.raises(bag_pipe.WriterFailed) as err:
         pipe.hand_over()
     text = str(err.value)
-    assert "exited with 3" in text and "disk error, recording stopped: " in text, text
+    assert "exited with 5" in text and "disk error, recording stopped: " in text, text
     assert "not a directory (ENOTDIR)" in text, text
-    assert pipe.close() == 3
+    assert pipe.close() == EXIT_DISK
 
 
 def test_disk_error_cause_names_the_error():
@@ -429,14 +430,14 @@ def test_disk_error_cause_names_the_error():
     assert bagmod.disk_error_cause(OSError(errno.EROFS, "x")) == "read-only file system (EROFS)"
 
 
-def test_the_recorder_says_why_its_writer_failed_and_exits_3(executor, tmp_path, capfd):
+def test_the_recorder_says_why_its_writer_failed_and_exits_5(executor, tmp_path, capfd):
     """A recorder node whose writer process fails: one line on stderr naming the cause,
-    ERROR on /diagnostics, and SystemExit(3) out of the executor (the process's exit code)."""
+    ERROR on /diagnostics, and SystemExit(5) out of the executor (the process's exit code)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.parameter import Parameter
 
-    from ftc_recording.recorder_node import EXIT_WRITER_FAILED, Recorder
+    from ftc_recording.recorder_node import Recorder
     from ftc_ros import topics
 
     from rosutil import spin_until
@@ -459,7 +460,7 @@ def test_the_recorder_says_why_its_writer_failed_and_exits_3(executor, tmp_path,
     rec.bag.proc.wait(60)
     with pytest.raises(SystemExit) as stop:
         spin_until(executor, lambda: False, timeout=30, what="the recorder to give up")
-    assert stop.value.code == EXIT_WRITER_FAILED == 3
+    assert stop.value.code == EXIT_DISK == 5
     error = DiagnosticStatus.ERROR
     spin_until(executor, lambda: any(r.level == error for r in reports), what="an ERROR status")
     err = [r for r in reports if r.level == error][0]
@@ -468,7 +469,7 @@ def test_the_recorder_says_why_its_writer_failed_and_exits_3(executor, tmp_path,
     lines = [ln for ln in capfd.readouterr().err.splitlines() if "recorder: " in ln]
     (line,) = [ln for ln in lines if "bag writer failed" in ln]
     assert (
-        line.startswith("recorder: bag writer failed: the writer of ") and "exited with 3" in line
+        line.startswith("recorder: bag writer failed: the writer of ") and "exited with 5" in line
     )
     assert "disk error, recording stopped: not a directory (ENOTDIR)" in line
 

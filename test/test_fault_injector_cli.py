@@ -6,6 +6,7 @@ import sys
 
 from fault_injector.cli import parse_args, requested_parameters
 from fault_injector.injector_node import FaultInjectorNode
+from ftc_common.exit_codes import EXIT_REFUSED, EXIT_UNREACHABLE
 from ftc_ros import topics
 
 from rosutil import spin_until
@@ -61,11 +62,11 @@ def test_cli_injects_refuses_and_clears(ros_context, executor, ros_env):
     assert inj.core.spec.evolution_rate == (2.0, 2.0, 2.0)  # one value = every joint
 
     rc, out = run_cli(executor, ros_env, "--joints", "4")
-    assert rc == 1 and "fault.joints" in out, out
+    assert rc == EXIT_REFUSED and "fault.joints" in out, out
     assert inj.core.state == "armed" and inj.core.onset == 4.5  # refused: nothing changed
 
     rc, out = run_cli(executor, ros_env, "--shape", "loss_of_effectiveness", "--magnitude", "2")
-    assert rc == 1 and "refused: fault.magnitude" in out, out
+    assert rc == EXIT_REFUSED and "refused: fault.magnitude" in out, out
     assert inj.core.spec.shape == "constant"
 
     rc, out = run_cli(executor, ros_env, "--clear")
@@ -75,7 +76,7 @@ def test_cli_injects_refuses_and_clears(ros_context, executor, ros_env):
 
 def test_cli_without_injector_says_so(ros_context, executor, ros_env):
     rc, out = run_cli(executor, ros_env, "--node", "/no_such_injector", "--timeout", "0.5")
-    assert rc == 2 and "not available" in out, out
+    assert rc == EXIT_UNREACHABLE and "not available" in out, out
 
 
 def test_cli_request_is_the_whole_description():

@@ -5,9 +5,9 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
-import pytest
 
 from ftc_analysis import figures, metrics, paper
+from ftc_common.exit_codes import EXIT_USAGE
 from ftc_observers.pipeline import ObserverParams, ObserverPipeline
 
 H = 1e-3
@@ -109,11 +109,11 @@ def test_pretrain_workflow_saves_weights_and_runs_frozen(tmp_path):
     assert "stated for the paper-as-printed in-run" in report
 
 
-def test_pretrain_of_the_robust_default_is_refused_with_the_way_out(tmp_path):
+def test_pretrain_of_the_robust_default_is_refused_with_the_way_out(tmp_path, capsys):
     """The robust default loads a network trained once: --pretrain (in-run learning of the
     paper's network) would save that network unchanged, so it is refused, saying why."""
     args = ["--out", str(tmp_path), "--modes", "ftc", "--duration", "0.5", "--no-figures"]
-    with pytest.raises(SystemExit, match="method=paper"):
-        paper.main([*args, "--pretrain", "1.0"])
+    assert paper.main([*args, "--pretrain", "1.0"]) == EXIT_USAGE
+    assert "method=paper" in capsys.readouterr().err
     assert not (tmp_path / "nn_weights.npz").exists()
     assert not (tmp_path / "report.md").exists()  # refused before any run

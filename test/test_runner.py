@@ -136,7 +136,7 @@ def test_disk_error_is_read_from_a_writer_log():
     assert disk_error(log) == "[Errno 28] No space left on device"
     assert disk_error("FileNotFoundError: [Errno 2] No such file") is None
     writer = (
-        "recorder: bag writer failed: the writer of b exited with 3: bag_pipe: b: disk error, "
+        "recorder: bag writer failed: the writer of b exited with 5: bag_pipe: b: disk error, "
         "recording stopped: no space left on device (ENOSPC): b/b_0.mcap; what was flushed..."
     )
     assert disk_error(writer) == "no space left on device (ENOSPC): b/b_0.mcap"

@@ -13,6 +13,7 @@
   <exec_depend>fault_injector</exec_depend>
   <exec_depend>ftc_observers</exec_depend>
   <exec_depend>ftc_analysis</exec_depend>
+  <exec_depend>ftc_common</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

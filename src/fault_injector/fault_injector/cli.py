@@ -10,9 +10,10 @@ service, then calls ``~/inject`` (std_srvs/Trigger) and prints the answer::
     inject_fault --clear
 
 A vector option takes one value per joint of the injector's robot (its ``robot``
-parameter, asked first), or one value for all joints.  Exit code 0 when
-the injector accepted the request, 1 when it refused it (the reason names the field), 2
-when the injector could not be reached.
+parameter, asked first), or one value for all joints.  Exit codes
+(:mod:`ftc_common.exit_codes`): 0 the injector accepted the request, 2 a bad option, 4 the
+injector refused it (the reason names the field), 7 the injector could not be reached,
+130 Ctrl-C.
 
 Callable as ``inject_fault`` (on PATH after ``. install/setup.sh``), ``python -m
 fault_injector.cli`` or ``ros2 run fault_injector inject_fault``.
@@ -37,6 +38,7 @@ from std_srvs.srv import Trigger
 from fault_injector.faults import SHAPES
 from fault_injector.injector import FAULT_PARAMETERS
 from fault_injector.profiles import PROFILES
+from ftc_common.exit_codes import EXIT_INTERRUPTED, EXIT_OK, EXIT_REFUSED, EXIT_UNREACHABLE
 from ftc_common.parameters import joint_default, robot_joints
 from ftc_ros import services
 
@@ -104,6 +106,11 @@ def parse_args(argv=None):
     if not (args.timeout > 0 and math.isfinite(args.timeout)):
         # rclpy waits forever for a service with a negative timeout: refuse it here.
         ap.error(f"--timeout must be a finite number of seconds > 0, got {args.timeout!r}")
+    if args.onset != "now":
+        try:
+            float(args.onset)
+        except ValueError:
+            ap.error(f"--onset must be a number of seconds or 'now', got {args.onset!r}")
     return args
 
 
@@ -124,12 +131,7 @@ def requested_parameters(args, n: int | None = None) -> list:
             # One value means every joint; other lengths go through for the node to refuse.
             values[name] = given * joints if len(given) == 1 else list(given)
     if args.onset != "now":
-        try:
-            values["fault.onset"] = float(args.onset)
-        except ValueError:
-            raise SystemExit(
-                f"inject_fault: --onset must be a number of seconds or 'now', got {args.onset!r}"
-            ) from None
+        values["fault.onset"] = float(args.onset)  # a number: parse_args checked it
     return [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
 
 
@@ -156,11 +158,11 @@ def run(args, node) -> int:
         result = call(node, client, req, args.timeout).result
         if not result.successful:
             print(f"refused: {result.reason}")
-            return 1
+            return EXIT_REFUSED
     trigger = node.create_client(Trigger, base + ("/clear" if args.clear else "/inject"))
     answer = call(node, trigger, Trigger.Request(), args.timeout)
     print(("ok: " if answer.success else "refused: ") + answer.message)
-    return 0 if answer.success else 1
+    return EXIT_OK if answer.success else EXIT_REFUSED
 
 
 def main(argv=None):
@@ -171,9 +173,9 @@ def main(argv=None):
         return run(args, node)
     except TimeoutError as err:
         print(f"inject_fault: {err}; {unreachable_hint(args.node)}", file=sys.stderr)
-        return 2
+        return EXIT_UNREACHABLE
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -36,6 +36,7 @@ import numpy as np
 
 from ftc_analysis import figures, metrics, report
 from ftc_analysis.bag_series import BagError, scenario_of_bag, series_from_bag
+from ftc_common.exit_codes import EXIT_OK, EXIT_USAGE
 from ftc_common.parameters import parse_value
 
 #: Metrics of the observers, compared between the recorded run and a replay.
@@ -267,7 +268,7 @@ def _main(args, out: Path, tmp: Path) -> int:
         s = series_from_bag(args.bag, None, args.mode, sc)
     except (BagError, ValueError, OSError) as err:
         print(f"analyze_bag: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     m = metrics.of_series(s)
     m["saturation_counts"] = s.info["saturation_counts"]
     info = s.info
@@ -299,7 +300,7 @@ def _main(args, out: Path, tmp: Path) -> int:
             r = replay(s, scenario, overrides)
         except ValueError as err:
             print(f"analyze_bag: {err}", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
         rm = metrics.of_series(r)
         print(f"\nObservers on identical recorded data ({s.info['ticks']} ticks):")
         print(comparison_table({"recorded": m, r.mode: rm}))
@@ -309,7 +310,7 @@ def _main(args, out: Path, tmp: Path) -> int:
             diff = compare_headless(s, scenario)
         except ValueError as err:
             print(f"analyze_bag: {err}", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
         print(
             f"\nGraph vs headless, same scenario, {diff['ticks_compared']} ticks: largest "
             "|difference| "
@@ -324,7 +325,7 @@ def _main(args, out: Path, tmp: Path) -> int:
         f"\nwrote {out / 'bag_metrics.json'}"
         + (f" and {len(paths)} figures in {out / 'figures'}" if paths else "")
     )
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

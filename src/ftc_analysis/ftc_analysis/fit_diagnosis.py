@@ -67,6 +67,7 @@ import numpy as np
 from arm_model.robot import load_robot
 from ftc_analysis import headless as hl
 from ftc_analysis.paper import _merge, parse_sets
+from ftc_common.exit_codes import EXIT_OK, EXIT_USAGE
 from ftc_observers import pipeline as obs
 
 
@@ -250,7 +251,7 @@ def main(argv=None) -> int:
             raise ValueError("--model-error-seed needs --model-error (a preset other than ideal)")
     except (ValueError, FileNotFoundError) as err:
         print(f"fit_diagnosis: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     me = a.model_error
     stem = f"nn_weights_{robot.name}" + ("" if me == "ideal" else f"_{me}")
     out = Path(a.out) if a.out else obs.WEIGHTS_DIR / f"{stem}.npz"
@@ -333,7 +334,7 @@ def main(argv=None) -> int:
             f"diag_torque_bound: {fmt(a.margin * torque_peak)}   # N*m\n"
         )
         print(f"wrote {design}")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -37,6 +37,7 @@ import time
 from pathlib import Path
 
 from ftc_analysis import figures, headless, metrics, report
+from ftc_common.exit_codes import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 from ftc_common.parameters import parse_value
 
 
@@ -96,6 +97,11 @@ def parse_args(argv=None):
     return args
 
 
+class Refused(ValueError):
+    """A command line the report cannot run: said in one line, exit ``EXIT_USAGE``, before
+    any run."""
+
+
 def parse_sets(items) -> dict:
     """``["ftc_observers.nn_k=[3,3,3]"]`` -> {"ftc_observers": {"nn_k": [3, 3, 3]}}."""
     out = {}
@@ -103,11 +109,11 @@ def parse_sets(items) -> dict:
         key, sep, value = item.partition("=")
         node, dot, name = key.partition(".")
         if not (sep and dot and name):
-            raise SystemExit(f"--set {item!r}: expected NODE.NAME=VALUE")
+            raise Refused(f"--set {item!r}: expected NODE.NAME=VALUE")
         try:
             out.setdefault(node, {})[name] = parse_value(value)
         except ValueError as err:
-            raise SystemExit(f"--set {item!r}: {err}") from None
+            raise Refused(f"--set {item!r}: {err}") from None
     return out
 
 
@@ -162,7 +168,7 @@ def pretrain(args, overrides: dict, weights: Path):
     sc = headless.Scenario.load(args.scenario, overrides)
     start = sc.observer["learning_start"]
     if not args.pretrain > start:
-        raise SystemExit(f"--pretrain {args.pretrain:g} must exceed learning_start {start:g} s")
+        raise Refused(f"--pretrain {args.pretrain:g} must exceed learning_start {start:g} s")
     ov = _merge(
         overrides,
         {
@@ -194,6 +200,16 @@ def pretrain(args, overrides: dict, weights: Path):
 
 
 def main(argv=None) -> int:
+    """Every mode headless, the report and figures; EXIT_FAILED if a target is not met,
+    EXIT_USAGE (one line) for a command line it cannot run."""
+    try:
+        return _report(argv)
+    except Refused as err:
+        print(f"paper_report: {err}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _report(argv) -> int:
     args = parse_args(argv)
     command = " ".join(
         ["python -m ftc_analysis.paper", shlex.join(sys.argv[1:] if argv is None else argv)]
@@ -201,7 +217,7 @@ def main(argv=None) -> int:
     sets = parse_sets(args.set)
     sc = headless.Scenario.load(args.scenario, sets)
     if args.pretrain and sc.observer["method"] != "paper":
-        raise SystemExit(
+        raise Refused(
             "--pretrain trains the paper method's in-run NN (method robust loads a network "
             "trained once: bench/diagnosis_refit.py); add --set ftc_observers.method=paper"
         )
@@ -251,7 +267,7 @@ def main(argv=None) -> int:
     print(report.claims_table(by_mode, pre))
     n_fig = len(paths) + (len(pre["figures"]) if pre else 0)
     print(f"\nwrote {path}, {path.parent / 'metrics.json'} and {n_fig} figures")
-    return 0 if all(r[4] for r in rows) else 1
+    return EXIT_OK if all(r[4] for r in rows) else EXIT_FAILED
 
 
 if __name__ == "__main__":

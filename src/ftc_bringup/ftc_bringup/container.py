@@ -39,6 +39,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ftc_common.exit_codes import EXIT_USAGE
+
 #: Node names of the container, in start order: the recorder first (it sees every topic
 #: from the first message), the plant last (it is the clock).
 NODES = ("recorder", "injector", "observer", "controller", "state_publisher", "plant")
@@ -85,7 +87,7 @@ def main(args=None):
         own = remove_ros_args(argv)[1:]
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"graph_container: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     opts = ap.parse_args(own)
     return runtime.run_nodes(
         factories(opts.nodes), "graph_container", argv, settings=runtime.settings_from_args(opts)

@@ -20,6 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ftc_common.exit_codes import EXIT_OK
+
 #: Where Linux names the cpuidle driver in use ("none" if there is none).
 CPUIDLE_DRIVER = Path("/sys/devices/system/cpu/cpuidle/current_driver")
 
@@ -91,7 +93,7 @@ def main() -> int:
         f"{'needed' if needed() else 'not needed'} for a real-time run "
         f"({os.cpu_count()} CPUs)"
     )
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from ftc_campaign import methods, report, runner, sets
+from ftc_common.exit_codes import EXIT_OK, EXIT_USAGE
 
 
 def main(argv=None) -> int:
@@ -54,14 +55,14 @@ def main(argv=None) -> int:
         sset = sets.load(a.set)
     except sets.SetError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if a.cmd == "check":
         faulty = sum(1 for s in sset.runs if s.faulty)
         print(
             f"{sset.name}: {len(sset.runs)} runs ({faulty} faulty, {len(sset.runs) - faulty} "
             f"fault-free) + {len(sset.calibration)} calibration runs"
         )
-        return 0
+        return EXIT_OK
     if a.cmd == "series":
         return _series(sset, a.run_id, a.out)
     out = a.out or Path("results") / "campaign" / sset.name
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
         cal = runner.read_rows(out / "calibration.csv")
         report.write(rows, out, sset.name, sset.description, methods.calibrate(cal))
         print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
-        return 0
+        return EXIT_OK
     t0 = time.perf_counter()
     try:
         cal, rows, _ = runner.run_campaign(
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
         )  # fmt: skip
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     wall = time.perf_counter() - t0
     summary = report.write(rows, out, sset.name, sset.description, methods.calibrate(cal))
     print(f"{sset.name}: {len(rows)} runs in {out} ({wall:.1f} s wall this invocation)")
@@ -98,7 +99,7 @@ def main(argv=None) -> int:
                 f"{s['isolation_accuracy']:.3f}"
             )
     print(f"wrote {out / 'summary.json'} and {out / 'report.md'}")
-    return 0
+    return EXIT_OK
 
 
 def _series(sset, run_id, out) -> int:
@@ -114,7 +115,7 @@ def _series(sset, run_id, out) -> int:
     spec = {s.run_id: s for s in sset.runs + sset.calibration}.get(run_id)
     if spec is None:
         print(f"error: no run {run_id!r} in {sset.name}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     sc = methods.scenario(spec, methods.overrides_for(spec))
     s = headless.run(sc)
     fh, x2, flag_p, _, thr_p, armed_p = methods.replay(
@@ -134,7 +135,7 @@ def _series(sset, run_id, out) -> int:
         persistence=sc.observer["diag_persistence"], onset=spec.onset,
     )  # fmt: skip
     print(f"wrote {out}")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

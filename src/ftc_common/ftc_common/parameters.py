@@ -33,6 +33,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from ftc_common.exit_codes import EXIT_FAILED, EXIT_OK
+
 #: ``Param.field`` for a parameter of the node alone (no field of the core's dataclass).
 NODE_ONLY = None
 
@@ -704,8 +706,8 @@ def main(argv=None) -> int:
         print(f"{verb}: {f}")
     if not files:
         print("no file with a parameter marker", file=sys.stderr)
-        return 1
-    return 1 if (args.check and stale) else 0
+        return EXIT_FAILED
+    return EXIT_FAILED if (args.check and stale) else EXIT_OK
 
 
 if __name__ == "__main__":

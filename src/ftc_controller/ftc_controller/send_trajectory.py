@@ -14,11 +14,11 @@ The start (``header.stamp``) is ``--start`` s of simulation time, else the file'
 (names, values, times, its limits) and says why it refuses one; this tool only reads the
 file.
 
-Exit codes: 0 done (the reference reached the last point; for ``--stop``, took effect);
-1 refused (the reason is printed); 2 bad usage or a file that cannot be read; 3 no
-controller subscribed within ``--timeout`` s, or it went away before the trajectory was
-done; 4 replaced by another trajectory before it was done; 5 not done within
-``--wait-timeout`` s (wall); 130 interrupted.
+Exit codes (:mod:`ftc_common.exit_codes`): 0 done (the reference reached the last point;
+for ``--stop``, took effect); 2 bad usage or a file that cannot be read; 4 refused by the
+controller (the reason is printed); 7 no controller subscribed within ``--timeout`` s, or
+it went away before the trajectory was done; 8 replaced by another trajectory before it
+was done; 9 not done within ``--wait-timeout`` s (wall); 130 interrupted.
 
 Callable as ``send_trajectory`` (on PATH after ``. install/setup.sh``), ``python -m
 ftc_controller.send_trajectory`` or ``ros2 run ftc_controller send_trajectory``.
@@ -35,9 +35,20 @@ import math
 import sys
 import time
 
+from ftc_common.exit_codes import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_REFUSED,
+    EXIT_REPLACED,
+    EXIT_TIMEOUT,
+    EXIT_UNREACHABLE,
+    EXIT_USAGE,
+)
 from ftc_controller import joint_trajectory as jt
 
-DONE, REFUSED, USAGE, UNREACHABLE, REPLACED, WAIT_TIMEOUT = 0, 1, 2, 3, 4, 5
+#: The tool's outcomes, by their exit codes.
+DONE, REFUSED, USAGE = EXIT_OK, EXIT_REFUSED, EXIT_USAGE
+UNREACHABLE, REPLACED, WAIT_TIMEOUT = EXIT_UNREACHABLE, EXIT_REPLACED, EXIT_TIMEOUT
 STATUS = "ftc_controller: trajectory"
 
 
@@ -234,7 +245,7 @@ def main(argv=None):
     try:
         return run(args, node)
     except KeyboardInterrupt:
-        return 130
+        return EXIT_INTERRUPTED
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -24,7 +24,8 @@ recorder's last hand-over.
 
 A disk error (full disk, read-only file system) stops the writer: it prints one line,
 ``bag_pipe: <bag>: disk error, recording stopped: <cause>; ...`` on its standard error and
-exits with :data:`EXIT_DISK_ERROR` (3).  The recorder's end captures that standard error:
+exits with ``EXIT_DISK`` (5, :mod:`ftc_common.exit_codes`).  The recorder's end captures
+that standard error:
 :meth:`BagPipe.hand_over` then raises :class:`WriterFailed` whose message ends with that line.
 """
 
@@ -39,14 +40,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ftc_common.exit_codes import EXIT_DISK, EXIT_OK, EXIT_USAGE
 from ftc_recording.bag import check_new_bag, disk_error_cause
 
 _TOPIC = struct.Struct("=cI")
 _MESSAGE = struct.Struct("=cHQQQI")
 _ATTACHMENT = struct.Struct("=cII")
 _FLUSH = b"F"
-#: Exit code of the writer process after a disk error (as ``bag_tools`` uses it).
-EXIT_DISK_ERROR = 3
 
 
 class WriterFailed(RuntimeError):
@@ -194,7 +194,7 @@ def _read_exact(stream, n: int) -> bytes:
 
 def serve(stream, path, compression: str) -> int:
     """The writer process: apply the records of ``stream`` to a new bag at ``path`` until
-    end of file, then finish the bag; 0, or :data:`EXIT_DISK_ERROR` after a disk error."""
+    end of file, then finish the bag; 0, or ``EXIT_DISK`` after a disk error."""
     try:
         return _serve(stream, path, compression)
     except OSError as err:
@@ -203,7 +203,7 @@ def serve(stream, path, compression: str) -> int:
             f"what was flushed before it is on disk "
             f"(python -m ftc_recording.bag_tools recover {path})"
         )
-        return EXIT_DISK_ERROR
+        return EXIT_DISK
 
 
 def _serve(stream, path, compression: str) -> int:
@@ -243,7 +243,7 @@ def _serve(stream, path, compression: str) -> int:
         bag.close()
         raise
     bag.close()
-    return 0
+    return EXIT_OK
 
 
 def _say(line: str) -> None:
@@ -260,7 +260,7 @@ def main(argv=None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 2:
         _say("usage: python -m ftc_recording.bag_pipe <bag directory> <compression>")
-        return 2
+        return EXIT_USAGE
     return serve(sys.stdin.buffer, args[0], args[1])
 
 

@@ -8,9 +8,10 @@ from metadata.yaml.  ``recover`` rebuilds the MCAP index and metadata.yaml of a 
 recorder was killed (SIGKILL, power loss): every chunk the recorder flushed (once a second)
 is kept, an interrupted last chunk is dropped (:func:`ftc_recording.bag.recover`).  If the
 recovered bag cannot be written (a full disk, a read-only file system) the bag is left as it
-was, nothing else stays behind, and one line says why (exit code 3).
+was, nothing else stays behind, and one line says why (exit code 5).
 
-Exit codes: 0 done, 2 not a bag this tool can read or recover, 3 a disk error.
+Exit codes (:mod:`ftc_common.exit_codes`): 0 done, 2 not a bag this tool can read or
+recover, 5 a disk error.
 """
 
 from __future__ import annotations
@@ -21,10 +22,8 @@ from pathlib import Path
 
 import yaml
 
+from ftc_common.exit_codes import EXIT_DISK, EXIT_OK, EXIT_USAGE
 from ftc_recording.bag import BagDiskError, disk_error_cause, recover
-
-#: Exit code of a disk error (full, read-only), as the recorder's writer process uses it.
-EXIT_DISK_ERROR = 3
 
 
 def info(path: Path) -> str:
@@ -76,16 +75,16 @@ def main(argv=None) -> int:
         print(info(args.bag))
     except (FileNotFoundError, FileExistsError, ValueError) as err:
         print(f"bag_tools: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     except BagDiskError as err:
         print(f"bag_tools: {err}", file=sys.stderr)
-        return EXIT_DISK_ERROR
+        return EXIT_DISK
     except BrokenPipeError:
         raise  # our own output cut short (| head): not the bag's business
     except OSError as err:
         print(f"bag_tools: {args.bag}: {disk_error_cause(err)}", file=sys.stderr)
-        return EXIT_DISK_ERROR
-    return 0
+        return EXIT_DISK
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ import sys
 import threading
 import time
 
+from ftc_common.exit_codes import EXIT_OK
 from ftc_common.parameters import Param
 
 NODE_PARAMETERS = (
@@ -297,7 +298,7 @@ def main(args=None):
 
     if {"-h", "--help"} & set(remove_ros_args(sys.argv if args is None else args)[1:]):
         print(usage())
-        return 0
+        return EXIT_OK
 
     return runtime.run_node(
         make_node, "ftc_recording foxglove_bridge", args, on_exit=lambda node: node.close()

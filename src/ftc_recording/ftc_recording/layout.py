@@ -21,6 +21,8 @@ import json
 import sys
 from pathlib import Path
 
+from ftc_common.exit_codes import EXIT_FAILED, EXIT_OK, EXIT_USAGE
+
 LAYOUTS = Path(__file__).resolve().parents[3] / "docs" / "foxglove"
 TEMPLATE = "ftc_puma560_3dof.json"
 
@@ -109,15 +111,15 @@ def main(argv=None) -> int:
             text = render(layout_for(json.loads(template), robot, a.fault_joints))
     except (ValueError, OSError) as err:
         print(f"layout: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     out = Path(a.out) if a.out else LAYOUTS / f"ftc_{robot.name}.json"
     if a.check:
         same = out.is_file() and out.read_text() == text
         print(f"{out}: {'up to date' if same else 'stale (run without --check)'}")
-        return 0 if same else 1
+        return EXIT_OK if same else EXIT_FAILED
     out.write_text(text)
     print(f"wrote {out} ({robot.name}, {robot.n} joints)")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":

@@ -26,8 +26,9 @@ outputs are left out (it publishes them anew).  Recorded with the recorder, the 
 observer with changed parameters gives exactly the estimates of
 ``python -m ftc_analysis.analyze <bag> --replay <name>=<value>``.
 
-Exit codes: 0 played to the end (or stopped by SIGINT), 2 a bag that cannot be played or a
-bad option, 3 the node under test did not answer or the subscribers did not come.
+Exit codes (:mod:`ftc_common.exit_codes`): 0 played to the end (or stopped by SIGINT), 2 a
+bag that cannot be played or a bad option, 3 the node under test did not answer a tick, 7
+the subscribers did not come within ``--wait-timeout`` s.
 """
 
 from __future__ import annotations
@@ -38,6 +39,12 @@ import sys
 import threading
 import time
 
+from ftc_common.exit_codes import (
+    EXIT_OK,
+    EXIT_STALLED,
+    EXIT_UNREACHABLE,
+    EXIT_USAGE,
+)
 from ftc_recording.playback import TARGETS, PlaybackError, header_stamp_ns, load, select
 
 NODE_NAME = "ftc_player"
@@ -153,6 +160,10 @@ def parse_args(argv=None):
     if args.clock is not None and args.clock < 0:
         ap.error("--clock must be >= 0 Hz")
     return args, ros_args
+
+
+class NoSubscribers(TimeoutError):
+    """Not every subscriber came within ``--wait-timeout`` s (exit ``EXIT_UNREACHABLE``)."""
 
 
 class Player:
@@ -323,7 +334,7 @@ class Player:
                     f"; {t.node}: answer publisher "
                     f"{self.answer_sub.get_publisher_count()}, its report {self.reports or 'none'}"
                 )
-            raise TimeoutError(
+            raise NoSubscribers(
                 f"not every subscriber came within {self.args.wait_timeout:g} s "
                 f"(matched per topic {counts}{extra})"
             ) from None
@@ -466,7 +477,7 @@ def main(argv=None) -> int:
                 raise PlaybackError("--qos-profile-overrides-path: a mapping topic -> QoS")
     except (PlaybackError, ValueError) as err:
         print(f"play: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     context = rclpy.Context()
     rclpy.init(args=["play", *ros_args], context=context)
     try:
@@ -474,7 +485,7 @@ def main(argv=None) -> int:
     except PlaybackError as err:
         print(f"play: {err}", file=sys.stderr)
         context.try_shutdown()
-        return 2
+        return EXIT_USAGE
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(player.node)
     stop = threading.Event()
@@ -485,7 +496,7 @@ def main(argv=None) -> int:
 
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
-    code = 0
+    code = EXIT_OK
     try:
         if args.delay > 0:
             time.sleep(args.delay)
@@ -505,12 +516,15 @@ def main(argv=None) -> int:
             what = f"{n} messages"
         player.drain()
         print(f"play: done, {what} in {time.monotonic() - t0:.2f} s", file=sys.stderr)
+    except NoSubscribers as err:
+        print(f"play: {err}", file=sys.stderr)
+        code = EXIT_UNREACHABLE
     except TimeoutError as err:
         print(f"play: {err}", file=sys.stderr)
-        code = 3
+        code = EXIT_STALLED
     except PlaybackError as err:
         print(f"play: {err}", file=sys.stderr)
-        code = 2
+        code = EXIT_USAGE
     except KeyboardInterrupt:
         pass
     finally:

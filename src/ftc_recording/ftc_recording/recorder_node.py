@@ -33,9 +33,10 @@ analysis reads it back.
 Once a second (wall clock) it reports its per-topic counts on ``/diagnostics``.
 
 If the writer process fails (a full disk, a read-only file system) the recorder prints one
-line on standard error, ``recorder: bag writer failed: the writer of <bag> exited with 3:
+line on standard error, ``recorder: bag writer failed: the writer of <bag> exited with 5:
 bag_pipe: <bag>: disk error, recording stopped: <cause>; ...``, reports it on
-``/diagnostics`` (level ERROR) and exits with :data:`EXIT_WRITER_FAILED` (3).
+``/diagnostics`` (level ERROR) and exits with ``EXIT_DISK`` (5, :mod:`ftc_common.exit_codes`):
+the bag could not be written.
 """
 
 from __future__ import annotations
@@ -51,13 +52,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ftc_common.exit_codes import EXIT_DISK
 from ftc_recording.bag import SCENARIO_ATTACHMENT, message_definition
 from ftc_recording.bag_pipe import BagPipe, WriterFailed
 from ftc_recording.recorder_parameters import NODE_PARAMETERS
 from ftc_ros import params, runtime, topics
-
-#: Exit code of the recorder once its writer process has failed (e.g. a disk error).
-EXIT_WRITER_FAILED = 3
 
 
 def message_class(msgtype: str):
@@ -176,7 +175,7 @@ class Recorder(Node):
             self.failed = str(err)
             print(f"recorder: bag writer failed: {err}", file=sys.stderr, flush=True)
             self.report()
-            raise SystemExit(EXIT_WRITER_FAILED) from None
+            raise SystemExit(EXIT_DISK) from None
 
     def report(self) -> None:
         counts = [KeyValue(key=name, value=str(n)) for name, n in self.bag.counts.items()]

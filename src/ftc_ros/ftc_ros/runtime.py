@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ftc_common.exit_codes import EXIT_OK, EXIT_USAGE
+
 #: Executors a node can spin with (environment variable FTC_EXECUTOR, default "single").
 EXECUTORS = ("single", "events")
 #: Environment variable: the executor (one of EXECUTORS) when no ``--executor`` is given.
@@ -325,7 +327,7 @@ def run_nodes(factories, label: str, args=None, settings: ProcessSettings | None
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as err:  # noqa: BLE001 (rcl's RCLError: e.g. a params file it cannot parse)
         print(f"{label}: {err}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     nodes = []
     try:
         for make_node, on_exit in factories:
@@ -335,8 +337,8 @@ def run_nodes(factories, label: str, args=None, settings: ProcessSettings | None
         for node, _ in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-        return 2
-    code = 0
+        return EXIT_USAGE
+    code = EXIT_OK
     try:
         interrupt.stop_on_signal()
         spin([node for node, _ in nodes], settings=settings)
@@ -344,7 +346,7 @@ def run_nodes(factories, label: str, args=None, settings: ProcessSettings | None
         pass
     except ValueError as err:  # a bad FTC_EXECUTOR, FTC_RT_PRIORITY or FTC_CPU_LATENCY_US
         print(f"{label}: {err}", file=sys.stderr)
-        code = 2
+        code = EXIT_USAGE
     finally:
         interrupt.ignore_signals()
         for node, _ in nodes:

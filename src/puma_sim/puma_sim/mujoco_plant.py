@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit
 
 from arm_model import forward_dynamics, load_robot
+from ftc_common.exit_codes import EXIT_OK
 from puma_sim.plant import measurement
 
 #: The MuJoCo release this plant is written and checked against (requirements.txt).
@@ -405,7 +406,7 @@ def main() -> int:
     ):
         eq, ev = builtin_difference(**kw)
         print(f"  {label:16s} max |dq| {eq:.1e} rad, max |dqd| {ev:.1e} rad/s")
-    return 0
+    return EXIT_OK
 
 
 if __name__ == "__main__":
