@@ -266,7 +266,7 @@ def main(argv=None):
     import os
     import tempfile
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="evaluate_observers", description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=16.0, help="simulated seconds (s)")
     ap.add_argument(
         "--train",
