@@ -415,6 +415,6 @@ def test_the_one_set_parser_reads_yaml_values_and_checks_the_node():
         parse_sets(["puma_simm.rate=1"], nodes)
     with pytest.raises(ValueError, match="is not a YAML value"):
         parse_sets(["puma_sim.rate=[1"], nodes)
-    # the paper's command: the scenario's nodes, a bad item exits with its message
-    with pytest.raises(SystemExit, match="unknown node 'ftc_observer'"):
+    # the paper's command: the scenario's nodes, a bad item refused with its message (exit 2)
+    with pytest.raises(paper.Refused, match="unknown node 'ftc_observer'"):
         paper.parse_sets(["ftc_observer.nn_k=[3,3,3]"])

@@ -39,6 +39,7 @@ from pathlib import Path
 
 from ftc_analysis import figures, headless, metrics, report
 from ftc_common import parameters
+from ftc_common.exit_codes import EXIT_FAILED, EXIT_OK, EXIT_USAGE
 
 
 def parse_args(argv=None):
@@ -97,14 +98,19 @@ def parse_args(argv=None):
     return args
 
 
+class Refused(ValueError):
+    """A command line the report cannot run: said in one line, exit ``EXIT_USAGE``, before
+    any run."""
+
+
 def parse_sets(items) -> dict:
     """``["ftc_observers.nn_k=[3,3,3]"]`` -> {"ftc_observers": {"nn_k": [3, 3, 3]}}
-    (``ftc_common.parameters.parse_sets`` against the scenario's nodes); a bad item exits
-    with its message."""
+    (``ftc_common.parameters.parse_sets`` against the scenario's nodes); a bad item is
+    :class:`Refused`."""
     try:
         return parameters.parse_sets(items, headless.NODE_TABLES)
     except ValueError as err:
-        raise SystemExit(str(err)) from None
+        raise Refused(str(err)) from None
 
 
 def _merge(base: dict, extra: dict) -> dict:
@@ -158,7 +164,7 @@ def pretrain(args, overrides: dict, weights: Path):
     sc = headless.Scenario.load(args.scenario, overrides)
     start = sc.observer["learning_start"]
     if not args.pretrain > start:
-        raise SystemExit(f"--pretrain {args.pretrain:g} must exceed learning_start {start:g} s")
+        raise Refused(f"--pretrain {args.pretrain:g} must exceed learning_start {start:g} s")
     ov = _merge(
         overrides,
         {
@@ -190,6 +196,16 @@ def pretrain(args, overrides: dict, weights: Path):
 
 
 def main(argv=None) -> int:
+    """Every mode headless, the report and figures; EXIT_FAILED if a target is not met,
+    EXIT_USAGE (one line) for a command line it cannot run."""
+    try:
+        return _report(argv)
+    except Refused as err:
+        print(f"paper_report: {err}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _report(argv) -> int:
     args = parse_args(argv)
     command = " ".join(
         ["python -m ftc_analysis.paper", shlex.join(sys.argv[1:] if argv is None else argv)]
@@ -197,7 +213,7 @@ def main(argv=None) -> int:
     sets = parse_sets(args.set)
     sc = headless.Scenario.load(args.scenario, sets)
     if args.pretrain and sc.observer["method"] != "paper":
-        raise SystemExit(
+        raise Refused(
             "--pretrain trains the paper method's in-run NN (method robust loads a network "
             "trained once: bench/diagnosis_refit.py); add --set ftc_observers.method=paper"
         )
@@ -247,7 +263,7 @@ def main(argv=None) -> int:
     print(report.claims_table(by_mode, pre))
     n_fig = len(paths) + (len(pre["figures"]) if pre else 0)
     print(f"\nwrote {path}, {path.parent / 'metrics.json'} and {n_fig} figures")
-    return 0 if all(r[4] for r in rows) else 1
+    return EXIT_OK if all(r[4] for r in rows) else EXIT_FAILED
 
 
 if __name__ == "__main__":
