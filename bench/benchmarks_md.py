@@ -856,7 +856,7 @@ CAMPAIGN_STAGES = {
     "loop_compiled": "closed loop, compiled (`ftc_analysis.closed_loop`, what a campaign runs)",
     "loop_per_tick_calls": "closed loop, one Python call per core and tick (as the nodes)",
     "loop_interpreted": "closed loop interpreted (`NUMBA_DISABLE_JIT=1`, every core Python)",
-    "paper_replay": "`paper` method: observer replayed open loop (compiled)",
+    "paper_explicit_replay": "`paper_explicit` method: observer replayed open loop (compiled)",
     "momentum": "`momentum` residual (numba)",
     "run_one_total": "a whole campaign run: `default` and `robust` loops, replay, scoring",
 }

@@ -8,8 +8,8 @@ What is measured, in one invocation (no ROS):
   (``ftc_analysis.closed_loop``, what a campaign runs), the same loop over the cores' Python
   interface one call per core and tick (``headless.tick_loop``, what the nodes do), and the
   interpreted baseline: that loop with ``NUMBA_DISABLE_JIT=1`` (every core as plain Python,
-  in a subprocess, over ``--interpreted-duration`` s); the ``paper`` method's open-loop
-  replay of the observer (compiled), the momentum residual (numba) and a whole
+  in a subprocess, over ``--interpreted-duration`` s); the ``paper_explicit`` method's
+  open-loop replay of the observer (compiled), the momentum residual (numba) and a whole
   ``run_one`` (two closed loops: ``default`` and ``robust``, the replay, the momentum
   residual and the scoring); ``--repeats`` times, median (min-max);
 * **runs per minute** of ``ftc_campaign.methods.run_one`` (a full campaign run: loop, replay,
@@ -79,7 +79,7 @@ def stage_costs(duration, repeats, interpreted_duration):
         "loop_compiled": [],
         "loop_per_tick_calls": [],
         "loop_interpreted": [],
-        "paper_replay": [],
+        "paper_explicit_replay": [],
         "momentum": [],
         "run_one_total": [],
     }
@@ -92,8 +92,8 @@ def stage_costs(duration, repeats, interpreted_duration):
         out["loop_per_tick_calls"].append(b.wall_time / n * 1e6)
         out["loop_interpreted"].append(interpreted_cost(interpreted_duration))
         t0 = time.perf_counter()
-        methods.replay(sc, s, methods.METHODS["paper"]["overrides"])
-        out["paper_replay"].append((time.perf_counter() - t0) / n * 1e6)
+        methods.replay(sc, s, methods.METHODS["paper_explicit"]["overrides"])
+        out["paper_explicit_replay"].append((time.perf_counter() - t0) / n * 1e6)
         t0 = time.perf_counter()
         momentum.residual(s.y, s.x2_hat, s.tau, 1e-3)
         out["momentum"].append((time.perf_counter() - t0) / n * 1e6)

@@ -108,7 +108,7 @@ def test_a_fault_on_joint_seven_is_refused_for_the_ur5_and_taken_for_the_panda()
 def test_a_ur5_run_is_scored_by_each_method():
     s = sets.parse(doc("ur5", fault_class=["torque_bias"], magnitude=[10.0], duration=[9.4]))
     spec = s.runs[0]
-    names = ("paper_implicit", "paper", "momentum")
+    names = ("paper_implicit", "paper_explicit", "momentum")
     row = methods.run_one(spec, [3.0] * 6, methods=names, width=7)
     assert row["robot"] == "ur5" and not row["diverged"]
     for m in names:
@@ -190,7 +190,7 @@ def test_the_arms_set_covers_every_arm_fault_class_and_sensor_class():
         assert {c.sensor for c in s.calibration if c.robot == rb} == set(s.sensors)
     assert len(s.runs) + len(s.calibration) <= 60  # a few minutes on two cores
     # every fault is one its arm's injector takes (sized per arm)
-    runner.check_methods(s, ("paper_implicit", "paper", "momentum"))
+    runner.check_methods(s, ("paper_implicit", "paper_explicit", "momentum"))
     bad = sets.parse(doc("panda", fault_class=["torque_bias"], magnitude=[20.0]))
     with pytest.raises(ValueError, match=r"run g-00000 \(robot panda, torque_bias"):
         runner.check_methods(bad, ("momentum",))

@@ -2,6 +2,7 @@
 known answers, and the momentum residual against a known torque fault."""
 
 import math
+import re
 from dataclasses import asdict
 
 import numpy as np
@@ -262,7 +263,7 @@ def test_paper_implicit_rows_agree_with_an_independent_scoring_of_the_series():
 
 
 def test_replay_with_no_overrides_reproduces_the_loop_observer_bit_for_bit():
-    """The open-loop replay the ``paper`` method uses, given the loop's own observer
+    """The open-loop replay the ``paper_explicit`` method uses, given the loop's own observer
     parameters, recomputes exactly the estimates the loop's observer produced."""
     from ftc_analysis import headless
     from ftc_campaign import methods
@@ -318,15 +319,46 @@ def test_a_campaign_runs_the_methods_asked_for_and_refuses_to_resume_with_others
     smoke = sets.load("smoke")
     smoke.calibration = smoke.calibration[:1]
     _, rows, _ = runner.run_campaign(
-        smoke, tmp_path, serial=True, limit=2, quiet=True, names=("paper_implicit", "paper")
+        smoke,
+        tmp_path,
+        serial=True,
+        limit=2,
+        quiet=True,
+        names=("paper_implicit", "paper_explicit"),
     )
     assert len(rows) == 2
-    assert "paper_implicit_detected" in rows[0] and "paper_detected" in rows[0]
+    assert "paper_implicit_detected" in rows[0] and "paper_explicit_detected" in rows[0]
     assert "robust_detected" not in rows[0] and "momentum_detected" not in rows[0]
     with pytest.raises(ValueError, match="holds rows of the methods"):
         runner.run_campaign(smoke, tmp_path, serial=True, limit=2, quiet=True)
     with pytest.raises(ValueError, match="methods must be among"):
         runner.run_campaign(smoke, tmp_path / "x", serial=True, names=("nope",))
+    with pytest.raises(ValueError, match=r"got paper \(paper is now paper_explicit\)"):
+        runner.run_campaign(smoke, tmp_path / "x", serial=True, names=("paper",))
+
+
+def test_rows_of_a_method_under_its_former_name_are_refused_in_one_line(tmp_path, capsys):
+    """A directory written before ``paper`` was renamed ``paper_explicit`` (its columns
+    ``paper_detected``, ``velocity_rmse_paper``, ...): neither resumed nor reported."""
+    from ftc_campaign import cli, runner, sets
+
+    smoke = sets.load("smoke")
+    smoke.calibration = smoke.calibration[:1]
+    (tmp_path / "runs.csv").write_text(
+        "run_id,paper_implicit_detected,paper_detected,velocity_rmse_paper\nr-0,0,0,0.1\n"
+    )
+    why = r"runs.csv holds rows of the method paper \(now paper_explicit\).*--fresh.*--out"
+    with pytest.raises(ValueError, match=why):
+        runner.run_campaign(smoke, tmp_path, serial=True, limit=1, quiet=True)
+    assert cli.main(["report", "smoke", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and re.search(why, err)
+    assert not (tmp_path / "summary.json").exists()
+    # --fresh discards them and runs under the new name
+    args = dict(serial=True, limit=1, quiet=True, names=("paper_explicit",), fresh=True)
+    _, rows, _ = runner.run_campaign(smoke, tmp_path, **args)
+    assert len(rows) == 1 and "paper_explicit_detected" in rows[0]
+    assert "paper_detected" not in rows[0] and "velocity_rmse_paper_explicit" in rows[0]
 
 
 def test_a_campaign_resumes_only_with_the_inputs_its_rows_were_made_with(tmp_path, monkeypatch):
@@ -337,7 +369,7 @@ def test_a_campaign_resumes_only_with_the_inputs_its_rows_were_made_with(tmp_pat
 
     smoke = sets.load("smoke")
     smoke.calibration = smoke.calibration[:1]
-    args = dict(serial=True, limit=1, quiet=True, names=("paper",))
+    args = dict(serial=True, limit=1, quiet=True, names=("paper_explicit",))
     _, rows, _ = runner.run_campaign(smoke, tmp_path, **args)
     record = json.loads((tmp_path / runner.INPUTS_FILE).read_text())
     assert record == runner.inputs(smoke) and len(rows) == 1

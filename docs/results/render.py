@@ -121,7 +121,7 @@ def load(name: str) -> dict | None:
 
 
 #: The methods in the order of every table: the default first, then the paper's.
-METHOD_ORDER = ("robust", "paper", "paper_implicit", "momentum_tuned", "momentum")
+METHOD_ORDER = ("robust", "paper_explicit", "paper_implicit", "momentum_tuned", "momentum")
 
 
 def ordered(methods: dict) -> dict:

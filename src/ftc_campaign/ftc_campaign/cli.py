@@ -66,6 +66,11 @@ def main(argv=None) -> int:
         return _series(sset, a.run_id, a.out)
     out = a.out or Path("results") / "campaign" / sset.name
     if a.cmd == "report":
+        try:
+            runner.check_names(out)
+        except ValueError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
         rows = runner.read_rows(out / "runs.csv")
         cal = runner.read_rows(out / "calibration.csv")
         report.write(rows, out, sset.name, sset.description, methods.calibrate(cal))
@@ -102,10 +107,11 @@ def main(argv=None) -> int:
 
 
 def _series(sset, run_id, out) -> int:
-    """Rerun ``run_id`` (closed loop, the paper replay, the momentum residual) and save the
-    series a scorer needs: t, q, qd, y, x2_hat, fault_hat, fault (true), tau, status, the
-    paper replay's fault_hat_paper / x2_hat_paper, the momentum residual r (N·m), and the
-    diagnosis' thresholds, armed time and flag times."""
+    """Rerun ``run_id`` (closed loop, the ``paper_explicit`` replay, the momentum residual)
+    and save the series a scorer needs: t, q, qd, y, x2_hat, fault_hat, fault (true), tau,
+    status, the replay's fault_hat_paper_explicit / x2_hat_paper_explicit, the momentum
+    residual r (N·m), and the thresholds, armed time and flag times of the loop's diagnosis
+    (``*_default``, ``armed_time``) and of the replay's (``*_paper_explicit``)."""
     import numpy as np
 
     from ftc_analysis import headless
@@ -118,7 +124,7 @@ def _series(sset, run_id, out) -> int:
     sc = methods.scenario(spec, methods.overrides_for(spec))
     s = headless.run(sc)
     fh, x2, flag_p, _, thr_p, armed_p = methods.replay(
-        sc, s, methods.METHODS["paper"]["overrides"]
+        sc, s, methods.METHODS["paper_explicit"]["overrides"]
     )
     r = momentum.residual(
         s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"], model=methods.model_of(spec)
@@ -127,10 +133,11 @@ def _series(sset, run_id, out) -> int:
     np.savez(
         out,
         t=s.t, q=s.q, qd=s.qd, y=s.y, x2_hat=s.x2_hat, fault_hat=s.fault_hat, fault=s.fault,
-        tau=s.tau, status=s.status, fault_hat_paper=fh, x2_hat_paper=x2, momentum_r=r,
-        thresholds_default=np.array(s.info["thresholds"]), armed_time=s.info["armed_time"],
-        flag_time_default=np.array(s.info["flag_time"]), thresholds_paper=np.array(thr_p),
-        flag_time_paper=np.array(flag_p), armed_time_paper=armed_p,
+        tau=s.tau, status=s.status, fault_hat_paper_explicit=fh, x2_hat_paper_explicit=x2,
+        momentum_r=r, thresholds_default=np.array(s.info["thresholds"]),
+        armed_time=s.info["armed_time"], flag_time_default=np.array(s.info["flag_time"]),
+        thresholds_paper_explicit=np.array(thr_p), flag_time_paper_explicit=np.array(flag_p),
+        armed_time_paper_explicit=armed_p,
         persistence=sc.observer["diag_persistence"], onset=spec.onset,
     )  # fmt: skip
     print(f"wrote {out}")

@@ -7,7 +7,7 @@
   start-up, actuator-space isolation), designed for the run's sensor (its noise std and
   resolution, as a datasheet gives them), **in its own closed loop**: the controller
   applies its estimates, so its runs are the same scenarios (same y noise draws, fault,
-  trajectory) but not the same trajectories as the paper method's loop.  It alarms on
+  trajectory) but not the same trajectories as the ``paper_implicit`` loop.  It alarms on
   either view; a torque fault is isolated on its actuator-space flags, an acceleration
   fault on its joint flags.
 * ``paper_implicit``: the paper's method (``method: paper``: super-twisting observer and
@@ -15,11 +15,11 @@
   ``FaultDiagnoser``) with the project's set-valued (implicit) super-twisting step,
   inside the closed loop (:data:`LOOP_OBSERVER`): the alarms are the ones its own
   diagnosis raised in the loop.
-* ``paper``: the paper's diagnosis as printed — the same pipeline with the parameter
-  overrides below (explicit Euler super-twisting, a = 0.002 s), **replayed** over the
-  recorded measurement y and torque τ of the ``paper_implicit`` loop.  The paper gives no
-  threshold rule (it reads detection off its Fig. 4): its φ̂ is judged by the project's
-  ``FaultDiagnoser`` with the scenario's calibration parameters.
+* ``paper_explicit``: the paper's diagnosis as printed — the same pipeline with the
+  parameter overrides below (explicit Euler super-twisting, a = 0.002 s), **replayed**
+  over the recorded measurement y and torque τ of the ``paper_implicit`` loop.  The paper
+  gives no threshold rule (it reads detection off its Fig. 4): its φ̂ is judged by the
+  project's ``FaultDiagnoser`` with the scenario's calibration parameters.
 * ``momentum``: the generalized-momentum residual (:mod:`ftc_campaign.momentum`) fed by
   the ``paper_implicit`` loop's y, x̂2 and τ, with thresholds from held-out fault-free
   runs of the same sensor: the method a practitioner picks without a dynamic observer.
@@ -36,12 +36,12 @@
 Same runs, and where that holds: in mode ``ftc`` the controller applies φ̂ of the *loop's*
 observer whatever any diagnosis says, so a diagnoser that only reads the loop's series
 (``paper_implicit``'s thresholding, ``momentum``) scores exactly the run the graph would
-make with ``method: paper``.  A method that changes the observer itself (``paper``:
-another STO discretisation) would, run in the loop, feed the controller another x̂2 and φ̂
-and so change the trajectory; its replay is open-loop on the loop's y and τ: the same
-measurements, but not the run in which its own estimates would have been compensated.
-The numbers for ``paper`` are therefore those of its diagnosis on identical sensor data,
-not of its closed loop.
+make with ``method: paper``.  A method that changes the observer itself
+(``paper_explicit``: another STO discretisation) would, run in the loop, feed the
+controller another x̂2 and φ̂ and so change the trajectory; its replay is open-loop on the
+loop's y and τ: the same measurements, but not the run in which its own estimates would
+have been compensated.  The numbers for ``paper_explicit`` are therefore those of its
+diagnosis on identical sensor data, not of its closed loop.
 
 Every run is of its spec's arm (``spec.robot``): its base is that arm's shipped scenario
 file (:func:`ftc_analysis.headless.scenario_for`), per-joint overrides have its n values,
@@ -66,10 +66,11 @@ from ftc_campaign.sets import PRESET_ROBOT
 from ftc_observers import pipeline as obs
 
 #: name -> how the method is obtained (see the module docstring).
-#: The observer of the loop the ``paper_implicit``, ``paper`` and ``momentum`` columns read.
+#: The observer of the loop the ``paper_implicit``, ``paper_explicit`` and ``momentum``
+#: columns read (the graph's ``ftc_observers.method: paper``, its default implicit scheme).
 LOOP_OBSERVER = {"method": "paper"}
 METHODS = {
-    "paper": {
+    "paper_explicit": {
         "kind": "replay",
         "overrides": {"scheme": "explicit", "filter_time_constant": 0.002},
     },
@@ -90,6 +91,10 @@ TUNED_GAINS = (5.0, 10.0, 20.0, 50.0, 100.0)
 #: acceleration (rad/s²) on one joint at the arm's start, as torque M_jj(q0) x it.
 TUNED_FOR_FAULT = 2.0
 METHOD_NAMES = tuple(METHODS)
+#: Former method names -> their names now: rows written before a rename carry the old
+#: name's columns (``paper_detected``, ``velocity_rmse_paper``, ...), which no method
+#: reads any more (:func:`ftc_campaign.runner.check_names` refuses them).
+RENAMED = {"paper": "paper_explicit"}
 
 
 def joints_of(spec) -> int:
@@ -321,7 +326,7 @@ def robust_weights_missing(robot: str) -> str:
         f"the robust method on robot {robot} needs its packaged NN weights "
         f"ftc_observers/data/nn_weights_{robot}.npz ({have}), and the residual bounds in "
         f"its scenario file: make them with `python -m ftc_analysis.fit_diagnosis --robot "
-        f"{robot}`, or run without robust (--methods paper,paper_implicit,momentum)"
+        f"{robot}`, or run without robust (--methods paper_explicit,paper_implicit,momentum)"
     )
 
 
@@ -414,14 +419,24 @@ def run_one(
                 width=width,
             )
         )
-    if "paper" in methods:
-        fh, x2, flag, onset_est, thr, armed_p = replay(sc, s, METHODS["paper"]["overrides"])
+    if "paper_explicit" in methods:
+        ov = METHODS["paper_explicit"]["overrides"]
+        fh, x2, flag, onset_est, thr, armed_p = replay(sc, s, ov)
         row.update(
             _method_row(
-                "paper", spec, s, fh, flag, onset_est, thr, armed_p, persistence, width=width
+                "paper_explicit",
+                spec,
+                s,
+                fh,
+                flag,
+                onset_est,
+                thr,
+                armed_p,
+                persistence,
+                width=width,
             )
         )
-        row["velocity_rmse_paper"] = metrics.rms((x2 - s.qd)[settled])
+        row["velocity_rmse_paper_explicit"] = metrics.rms((x2 - s.qd)[settled])
     m = METHODS["momentum"]
     r = momentum.residual(s.y, s.x2_hat, s.tau, 1.0 / sc.plant["rate"], m["gain"], model)
     row["momentum_calibration_peak"] = " ".join(

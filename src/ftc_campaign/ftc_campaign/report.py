@@ -2,18 +2,23 @@
 
 ``summary.json`` (read by other tools)::
 
-    {"set": ..., "runs": ..., "methods": {
+    {"set": ..., "runs": ..., "momentum_thresholds_nm": {...}, "momentum_tuned": {...},
+      "methods": {
         "<method>": {"<sensor class>" | "all": {
             "runs", "faulty_runs", "fault_free_runs", "detection_rate", "missed_detections",
-            "false_alarms", "false_alarms_per_hour", "fault_free_hours",
-            "flag_delay_s": {"p50", "p95", "max", "n"}, "onset_error_s": {...},
-            "isolation_accuracy", "fault_rmse", "per_class": {class: {runs,
-            detection_rate, isolation_accuracy}}, "confusion": {true: {pred: count}}}}},
+            "false_alarms", "fault_free_hours", "false_alarms_per_hour",
+            "false_alarms_per_hour_upper95", "flag_delay_s": {"p50", "p95", "max", "n"},
+            "onset_error_s": {...}, "isolation_accuracy", "fault_rmse",
+            "fault_rmse_statistic", "per_class": {class: {runs, detection_rate,
+            isolation_accuracy}}, "by_fault_size": [{peak_rad_s2, runs, detection_rate,
+            isolation_accuracy}], "abrupt_faults_of_2_rad_s2_or_more": {...},
+            "confusion": {true: {pred: count}}}}},
       "robots": {"<robot>": {"<method>": {"<sensor class>" | "all": {...}}}},
       "families": {"<reference family>": {"<method>": {"<sensor class>" | "all": {...}}}},
       "model_errors": {"<model error preset>": {"<method>": {...}}},
       "plants": {"<plant of the set's plants>": {"<method>": {...}}},
-      "velocity_rmse", "tracking_rms_rad", "saturated_runs", "diverged_runs", ...}
+      "velocity_rmse_rad_s": {"loop", "paper_explicit_replay", "robust_loop"},
+      "tracking_rms_rad": {...}, "saturated_runs", "diverged_runs"}
 
 ``methods`` pools every run of the set; ``robots`` (only for a set with an arm other than
 the PUMA preset, so a set of the preset alone reads as before) has the same figures per
@@ -271,8 +276,8 @@ def summarize(rows, set_name="", thresholds=None) -> dict:
                 for g in groups
             }
     vel = {"loop": [_f(r["velocity_rmse_loop"]) for r in rows]}
-    if rows and "velocity_rmse_paper" in rows[0]:
-        vel["paper_replay"] = [_f(r["velocity_rmse_paper"]) for r in rows]
+    if rows and "velocity_rmse_paper_explicit" in rows[0]:
+        vel["paper_explicit_replay"] = [_f(r["velocity_rmse_paper_explicit"]) for r in rows]
     if rows and "velocity_rmse_robust" in rows[0]:
         vel["robust_loop"] = [_f(r["velocity_rmse_robust"]) for r in rows]
     out["velocity_rmse_rad_s"] = {k: metrics.quantiles(v) for k, v in vel.items()}
@@ -488,7 +493,7 @@ def markdown(summary, figs, set_name, description="") -> str:
     if description:
         lines += [description.strip(), ""]
     lines += [
-        f"{summary['runs']} runs.  Methods: `paper` (the paper's as printed: explicit "
+        f"{summary['runs']} runs.  Methods: `paper_explicit` (the paper's as printed: explicit "
         "super-twisting, a = 0.002 s, replayed open-loop on each run's y and τ), "
         "`paper_implicit` (the paper's method with the set-valued super-twisting step, in the "
         "loop), `robust` (the project's default, designed for the run's sensor, in a closed "

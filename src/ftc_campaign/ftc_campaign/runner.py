@@ -144,6 +144,20 @@ def check_inputs(out_dir: Path, current: dict, fresh: bool = False) -> None:
     record.write_text(json.dumps(current, indent=1) + "\n")
 
 
+def check_names(out_dir: Path) -> None:
+    """ValueError (one line) if ``out_dir`` holds rows of a method under a name it no longer
+    has (:data:`ftc_campaign.methods.RENAMED`): neither resuming nor reporting reads them."""
+    for path in (Path(out_dir) / "runs.csv", Path(out_dir) / "calibration.csv"):
+        rows = read_rows(path)
+        old = [m for m in methods.RENAMED if rows and f"{m}_detected" in rows[0]]
+        if old:
+            was = ", ".join(f"{m} (now {methods.RENAMED[m]})" for m in old)
+            raise ValueError(
+                f"{path} holds rows of the method {was} under its former name; rerun the "
+                f"campaign with --fresh to discard them, or choose another --out"
+            )
+
+
 def run_batch(
     specs, thresholds, ctc_nn_ids=(), names=methods.METHOD_NAMES, width=None, tuned=None
 ):
@@ -426,17 +440,24 @@ def run_campaign(
     """Run (or resume) the campaign of ``sset`` into ``out_dir`` with the methods ``names``;
     return (cal rows, rows, momentum thresholds).  A directory holds the rows of one set of
     methods and one record of inputs (:func:`check_inputs`): resuming with other methods or
-    other inputs is refused (ValueError); ``fresh`` discards the rows there first."""
+    other inputs, or rows of a method under a former name (:func:`check_names`), is refused
+    (ValueError); ``fresh`` discards the rows there first."""
     names = tuple(names)
     unknown = [m for m in names if m not in methods.METHOD_NAMES]
     if unknown or not names:
+        now = "".join(
+            f" ({m} is now {methods.RENAMED[m]})" for m in unknown if m in methods.RENAMED
+        )
         raise ValueError(
             f"methods must be among {', '.join(methods.METHOD_NAMES)}, got {', '.join(names)}"
+            + now
         )
     check_methods(sset, names)
     width = set_width(sset)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if not fresh:
+        check_names(out_dir)
     check_inputs(out_dir, inputs(sset), fresh)
     client = cluster = None
     if not serial:
