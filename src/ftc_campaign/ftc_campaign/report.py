@@ -31,7 +31,8 @@ than one reference family (``ftc_controller.families``: ``cosine``, ``point_to_p
 the built-in and the MuJoCo plant, the ``plant`` column).
 
 Units: s, hours, rad/s² (``fault_rmse``: RMS of the fault estimate against the true fault
-acceleration from the onset on; for ``momentum`` its residual mapped through M(y)⁻¹).
+acceleration from the onset on; for ``momentum`` and ``momentum_tuned`` the residual
+mapped through M(y)⁻¹).
 """
 
 from __future__ import annotations

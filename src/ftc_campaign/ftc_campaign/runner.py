@@ -7,9 +7,9 @@ one for a set with ``identify``:
    fault-free operation (``ftc_analysis.fit_diagnosis --model-error-seed``, one task per
    arm; :func:`identify_arms`): the robust method's design on that arm's runs, kept in
    ``designs/`` of the output directory and reused by a rerun;
-1. the set's held-out fault-free **calibration** runs (per arm, sensor and model error
-   preset), from which the momentum thresholds are taken
-   (:func:`ftc_campaign.methods.momentum_thresholds`);
+1. the set's held-out fault-free **calibration** runs (per arm, sensor, model error
+   preset and plant), from which the momentum methods' thresholds and ``momentum_tuned``'s
+   gain are taken (:func:`ftc_campaign.methods.calibrate`);
 2. the set's **runs**, each scored by every method.
 
 Runs are submitted in a seeded random order, so the rows of a campaign stopped early are a
@@ -54,8 +54,8 @@ from ftc_observers import pipeline as obs
 #: Columns that measure the machine, not the run (left out when rows are compared).
 TIMING_COLUMNS = ("wall_loop_s", "wall_s")
 
-#: The code a row is a function of: these packages whole, and of these two the modules
-#: that run and score a run (not the report's).
+#: The code a row is a function of: these packages whole, and of ftc_analysis,
+#: ftc_campaign and arm_model the modules that run and score a run (not the report's).
 INPUT_PACKAGES = (
     "puma560_model", "puma_sim", "fault_injector", "ftc_observers", "ftc_controller",
     "ftc_common",

@@ -1,5 +1,6 @@
-# Three short runs of two arms (the PUMA preset and the UR5): a test's set.  A group of
-# both arms on a reference family, and the paper's fault on each arm's own reference.
+# Three short runs of two arms (the PUMA preset and the UR5): a test's set.  A constant
+# fault on joint 3 of both arms and a fault-free run of the UR5, each arm on its own
+# scenario file's reference.
 name: arms_tiny
 description: Two arms (puma560_3dof, ur5), a constant fault and a fault-free run; seconds per run.
 seed: 3

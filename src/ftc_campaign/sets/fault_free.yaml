@@ -1,6 +1,7 @@
 # Ten hours of fault-free operation: the false-alarm rate of every method, over the five
 # sensors of the standard set, eight references and three NN seeds.  250 runs of 150 s:
-# 10.4 h monitored by methods armed from 0.5 s (robust), 9.8 h by those armed at 8.2 s.
+# 10.4 h monitored by methods armed from 0.5 s (robust, momentum_tuned), 9.8 h by those
+# armed at 8.2 s.
 name: fault_free
 description: >
   Fault-free set: 250 seeded random runs of 150 s (five sensors: noise-free, two encoder

@@ -4,9 +4,10 @@
 # friction, a payload), each run its own draw.  The robust method takes, for the typical
 # plants, the design identified on fault-free operation of that preset's plants
 # (ftc_analysis.fit_diagnosis --model-error typical; ftc_observers/data/
-# robust_puma560_3dof_typical.yaml); the momentum residual keeps its thresholds from
-# calibration runs of the nominal plant.  Realistic sensors (two encoder resolutions, two
-# noise levels); faulty runs of 10 s over every fault class, fault-free runs of 150 s.
+# robust_puma560_3dof_typical.yaml); the momentum residuals take their thresholds from
+# calibration runs of each preset's plants (each typical one its own draw).  Realistic
+# sensors (two encoder resolutions, two noise levels); faulty runs of 10 s over every
+# fault class, fault-free runs of 150 s.
 name: model_error
 description: >
   Model error: 420 seeded random runs on the nominal plant (ideal) or a draw of the
