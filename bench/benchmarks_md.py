@@ -152,7 +152,7 @@ def header(all_runs: list[dict]) -> list[str]:
         "The current figures of the graph and its cores, each with the command that reproduces",
         "it.  This file is generated from `bench/results/*.json` by",
         "`python bench/benchmarks_md.py` (`--check` fails when it is stale; "
-        "`test/test_benchmarks_md.py`",
+        "`test/repository/test_benchmarks_md.py`",
         "runs the check); edit the generator, not this file.  Benchmarks are separate scripts:",
         "nothing in the test suite asserts a timing.",
         "",
@@ -359,8 +359,8 @@ def cores(d: dict) -> list[str]:
         f"headless run is recorded first and replayed): a {s['ticks']:,}-tick window, "
         f"{s['repeats']} repeats from the same saved state, µs per tick = window time / ticks;",
         f"median, min and max over the repeats ({date(d)}).  Each core's tick is compiled by",
-        "numba (bit-identical to the interpreted source, `test/test_jit.py`) and called here",
-        "through its Python interface, as the nodes call it.",
+        "numba (bit-identical to the interpreted source, `test/model/test_jit.py`) and called",
+        "here through its Python interface, as the nodes call it.",
         "",
     ]
     out += table(["core", "median µs/tick", "min", "max"], rows)

@@ -1,5 +1,5 @@
 // A Foxglove WebSocket client built on Foxglove's own client library (@foxglove/ws-protocol),
-// for test/test_foxglove_bridge.py:
+// for test/recording/test_foxglove_bridge.py:
 //
 //   node client.mjs URL --subprotocol foxglove.sdk.v1 --topics /a,/b --count 3 \
 //       [--publish TOPIC SCHEMA_NAME ENCODING HEX_OR_JSON [--publish-for S]] [--timeout S]

@@ -18,7 +18,7 @@ reference counting of the model's arrays (in a plant tick's 40 RK4 stages, that 
 cost more than the closed form).  :func:`solve_into` is the Cholesky solve of
 ``kernels._cholesky_solve``; on a 3 x 3 matrix its operations are those of the AKB module's
 ``_solve_sym3`` in the same order, so the generic code path gives the preset's floats
-(``test/test_dynamics.py`` checks both against each other and against the closed form).
+(``test/model/test_dynamics.py`` checks both against each other and against the closed form).
 
 Units: rad, rad/s, rad/s^2, N m, kg m^2 (m, m/s, N, kg for prismatic joints).
 """

@@ -22,7 +22,7 @@ Python each call pays numba's argument typing (about 1-2 us for the 12 fields)::
 Units: rad, m, rad/s, m/s, N m (N for prismatic joints).  Conventions are pinocchio's
 (joint frame = child link frame, spatial algebra of Featherstone), and the results equal
 pinocchio's ``rnea``, ``crba``, ``computeGeneralizedGravity``, ``nonLinearEffects``,
-``computeCoriolisMatrix``, ``aba`` and ``forwardKinematics`` (test/test_arm_model.py).
+``computeCoriolisMatrix``, ``aba`` and ``forwardKinematics`` (test/model/test_arm_model.py).
 
 Every kernel writes into ``out`` in an ``..._into`` variant and allocates its result in the
 plain one; work arrays are allocated per call (a few 100 ns at n = 7; bench/model_costs.py).

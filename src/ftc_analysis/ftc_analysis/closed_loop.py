@@ -13,7 +13,7 @@ nodes call once per tick, on the cores' own state arrays:
 
 So a compiled run gives the floats of the per-tick loop over the cores' Python interface
 (``headless.run(..., compiled=False)``) and of the ROS graph, bit for bit
-(``test/test_closed_loop.py``, ``analyze --compare-headless``).  What the loop does not
+(``test/analysis/test_closed_loop.py``, ``analyze --compare-headless``).  What the loop does not
 model is what the headless run has no use for: fault injection or clearing mid-run through
 the service, the controller's safe hold and resume blend, lockstep waits.
 

@@ -8,7 +8,7 @@ Every array's layout is declared once, as a :class:`Layout` (its quantities in o
 a fixed number of values or one per joint); the offsets follow from it as pairs (a, b), the
 offset being a n + b for an arm of n joints (:func:`at`), so one compiled function serves
 every n.  The modules take their named offsets from the declaration (module-level
-constants, which the compiled code reads as such); ``test/test_array_layouts.py`` holds
+constants, which the compiled code reads as such); ``test/observers/test_array_layouts.py`` holds
 them against the values they had when written by hand.
 """
 

@@ -12,8 +12,8 @@ The server is the Foxglove SDK's (``foxglove-sdk``): it speaks the Foxglove WebS
 under the subprotocol name ``foxglove.sdk.v1`` only, as the official foxglove_bridge 3.x does,
 and closes at once a client that offers only the older name ``foxglove.websocket.v1`` (the
 default of ``@foxglove/ws-protocol`` 0.8.0's client, and of older Lichtblick releases).  The
-Foxglove app connects; ``test/test_foxglove_bridge.py`` connects with Foxglove's own client
-library asking for ``foxglove.sdk.v1``.
+Foxglove app connects; ``test/recording/test_foxglove_bridge.py`` connects with Foxglove's
+own client library asking for ``foxglove.sdk.v1``.
 
 A viewer may publish (the protocol's client publish) on the topics of ``client_topics``
 (default: the controller's trajectory input, ``/ftc_controller/joint_trajectory``), in

@@ -16,7 +16,7 @@ a well-formed message of the type raises :class:`ftc_ros.validation.BadMessage` 
 does not check them (publishers leave padding uninitialised, and rclpy's
 ``serialize_message`` appends bytes after the message).
 
-Checked against rclpy's and rosbags' serializers in ``test/test_cdr.py``.
+Checked against rclpy's and rosbags' serializers in ``test/ros/test_cdr.py``.
 """
 
 from __future__ import annotations

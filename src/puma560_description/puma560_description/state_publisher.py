@@ -21,7 +21,7 @@ The arms (frame prefixes): ``measured/`` from ``/joint_states`` (what the observ
 ``true/`` from ``/puma_sim/ground_truth`` (the plant's state) and ``reference/`` from
 ``/ftc_controller/reference`` (q_d): a fault shows as the true arm leaving the reference.
 The frames are the AKB model's (``puma560_model.kinematics``, checked against the URDF in
-``test/test_description.py``).  Only positions are read; messages that do not decode or
+``test/description/test_description.py``).  Only positions are read; messages that do not decode or
 carry not one position per joint are ignored and counted.
 """
 
@@ -99,7 +99,8 @@ def arm_transforms(prefix: str, q, stamp) -> list:
 
 def encode_tf_message(transforms) -> bytes:
     """tf2_msgs/TFMessage of ``(stamp_ns, parent, child, matrix)`` tuples, serialized (plain
-    little-endian CDR, the bytes rclpy's serializer gives; ``test/test_description.py``).
+    little-endian CDR, the bytes rclpy's serializer gives;
+    ``test/description/test_description.py``).
 
     About 10 times cheaper than building the message and letting rclpy serialize it, which
     at 150 messages per simulated second would cost the graph's executor 2 % of a tick."""

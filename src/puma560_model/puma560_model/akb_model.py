@@ -16,7 +16,7 @@ model 40 times per 1 ms graph tick (RK4 at 0.1 ms).  The scalar functions are
 compiled by numba (``njit``, compiled code cached on disk): the plant's tick
 then costs about 5 us instead of 140 us in the interpreter (BENCHMARKS.md,
 section 2).  Compiled and interpreted code give the same floats bit for bit
-(``test/test_jit.py``; ``NUMBA_DISABLE_JIT=1`` runs this source as plain
+(``test/model/test_jit.py``; ``NUMBA_DISABLE_JIT=1`` runs this source as plain
 Python).  Tuples and numpy arrays are accepted as inputs (indexed element by
 element); the tuple interface returns tuples, the array interface arrays.
 The tuple functions are inlined into their callers by numba (``inline="always"``): a call

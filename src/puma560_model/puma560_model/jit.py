@@ -11,7 +11,7 @@ one, silently.  Each module with cached compiled functions therefore ends with::
 which drops (``flush``) the cache of every cached function defined in the module whose
 index file is older than the module's source or the source of any module it calls into,
 found through the compiled functions and modules in its namespace, transitively.  numba
-then compiles it again at its first call and writes a new cache.  ``test/test_jit.py``
+then compiles it again at its first call and writes a new cache.  ``test/model/test_jit.py``
 shows the stale behaviour without it and the fix with it.
 """
 

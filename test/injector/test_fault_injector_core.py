@@ -223,7 +223,7 @@ def test_check_field_normalises():
 
 
 def test_default_parameter_file_is_the_paper_case():
-    path = Path(__file__).parents[1] / "src/fault_injector/config/injector.yaml"
+    path = Path(__file__).parents[2] / "src/fault_injector/config/injector.yaml"
     raw = load_node_parameters(path, "fault_injector")
     values = resolve(NODE_PARAMETERS + FAULT_PARAMETERS, raw)
     inj = FaultInjector(values["torque_limits"], values["max_fault"])

@@ -9,7 +9,7 @@ import pytest
 from puma560_model import akb_model
 from puma560_model import kinematics as k
 
-URDF = Path(__file__).resolve().parents[1] / "src/puma560_description/urdf/puma560_3dof.urdf"
+URDF = Path(__file__).resolve().parents[2] / "src/puma560_description/urdf/puma560_3dof.urdf"
 
 
 @pytest.fixture(scope="module")

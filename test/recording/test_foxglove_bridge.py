@@ -155,7 +155,7 @@ def test_bridge_serves_channels_to_a_foxglove_websocket_client(ros_context, exec
 
 #: Foxglove's own client library (@foxglove/ws-protocol, pinned in package.json; installed by
 #: ``make test``) driven by a small script.
-CLIENT = Path(__file__).with_name("foxglove_client") / "client.mjs"
+CLIENT = Path(__file__).resolve().parents[1] / "foxglove_client" / "client.mjs"
 
 
 def _bridge(port, *params):
@@ -337,7 +337,7 @@ def test_json_fields_become_the_ros_message():
 
 
 THREE_D = {"puma560_3dof": "3D!puma560"}  # the preset's panel id
-LAYOUTS = sorted((Path(__file__).resolve().parents[1] / "docs" / "foxglove").glob("ftc_*.json"))
+LAYOUTS = sorted((Path(__file__).resolve().parents[2] / "docs" / "foxglove").glob("ftc_*.json"))
 
 
 @pytest.mark.unit

@@ -150,7 +150,7 @@ def test_every_kernel_compiles_with_the_numpy_error_model():
     import re
     from pathlib import Path
 
-    src = Path(__file__).resolve().parents[1] / "src"
+    src = Path(__file__).resolve().parents[2] / "src"
     found, missing = 0, []
     for path in sorted(src.rglob("*.py")):
         for m in re.finditer(r"^\s*@njit(\([^)]*\))?", path.read_text(), re.M):

@@ -17,7 +17,7 @@ from ftc_controller import law
 from ftc_observers import pipeline as obs
 from puma_sim import plant as ps
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = sorted(ROOT.glob("src/*/config/*.yaml"))
 SCENARIOS = sorted(ROOT.glob("src/ftc_analysis/scenarios/*.yaml"))
 PAPER_SCENARIO = ROOT / "src/ftc_analysis/scenarios/paper_scenario.yaml"

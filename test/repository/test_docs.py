@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 #: Directories that hold build output, environments, recorded data or run results.
 SKIP_DIRS = {".git", ".venv", "build", "install", "log", "node_modules", "__pycache__"}

@@ -16,7 +16,7 @@ import pytest
 from arm_model.robot import load_robot, shipped_robots
 from ftc_analysis import headless as hl
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "src" / "ftc_analysis" / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "src" / "ftc_analysis" / "scenarios"
 ARMS = [r for r in shipped_robots() if r != "puma560_3dof"]
 ONSET = 10.0  # s, fault.onset of every scenario
 

@@ -11,7 +11,7 @@ from ftc_ros import topics
 
 from rosutil import spin_until
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 
 
 def test_observer_and_controller_do_not_subscribe_to_ground_truth(ros_context, executor):

@@ -11,7 +11,7 @@ from ftc_common import exit_codes
 
 pytestmark = pytest.mark.unit
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "exit_codes.md"
 ROW = re.compile(r"^\| (\d+) \| `(EXIT_\w+)` \|", re.M)
 #: A row of an exit code table: the interrupted code first in its row.

@@ -231,7 +231,7 @@ def test_no_calibration_while_learning():
 def test_params_yaml_and_table_agree():
     from pathlib import Path
 
-    cfg = Path(__file__).resolve().parents[1] / "src/ftc_observers/config/observer.yaml"
+    cfg = Path(__file__).resolve().parents[2] / "src/ftc_observers/config/observer.yaml"
     values = resolve(NODE_PARAMETERS, load_node_parameters(cfg, "ftc_observers"))
     assert params_from_values(values) == params_from_values(resolve(NODE_PARAMETERS))
     with pytest.raises(ValueError, match="scheme"):

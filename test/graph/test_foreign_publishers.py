@@ -25,7 +25,7 @@ from rosutil import spin_until
 
 pytestmark = pytest.mark.graph
 
-ROGUE = Path(__file__).with_name("rogue.py")
+ROGUE = Path(__file__).resolve().parents[1] / "rogue.py"
 
 
 def _domain():

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / "package.xml").is_file())
 #: Packages whose modules must not import rclpy or any ROS message package.
 ROS_FREE = {"puma560_model", "arm_model", "ftc_common"}

@@ -22,7 +22,7 @@ from rosutil import Collector, spin_until
 
 TICK_NS = 1_000_000  # 1 kHz graph
 Q, QD, TAU = [0.3, -0.6, 0.9], [0.5, -0.2, 0.1], [5.0, 30.0, -2.0]
-CONFIG = Path(__file__).parents[1] / "src/fault_injector/config/injector.yaml"
+CONFIG = Path(__file__).parents[2] / "src/fault_injector/config/injector.yaml"
 
 
 class Driver:
