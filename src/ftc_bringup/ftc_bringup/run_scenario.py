@@ -1,17 +1,18 @@
 """run_scenario: the paper's scenario over ROS 2, recorded to MCAP, then analysed.
 
-A run is six phases (:class:`ftc_bringup.phases.GraphRun`, one method each, which
+A run is seven phases (:class:`ftc_bringup.phases.GraphRun`, one method each, which
 ``scripts/soak.py`` reuses): **prepare** (the scenario file and the ``--set`` overrides
 validated in full and written, typed, to ``results/<run>/scenario.yaml``, the one parameter
 file every node is given; the run's own ROS domain), **start**, **wait for matching**,
 **inject**, **run** (until the duration, watching for a graph that stops making progress),
 **stop**, then **analyse**.
 
-Starts the recorder and the graph's four nodes (fault injector, observer, controller,
-plant) -- by default all five in one ``graph_container`` process, with ``--layout processes``
-each in its own -- every executable resolved through the ament index as ``ros2 run`` does and given
-the scenario's parameter file; waits until the graph is connected (polling the ROS graph);
-schedules the fault with the injector's services, as a user would with ``inject_fault``;
+Starts the recorder and the graph's five nodes (fault injector, observer, controller, state
+publisher, plant) -- by default all six in one ``graph_container`` process, with ``--layout
+processes`` each in its own -- every executable resolved through the ament index as ``ros2
+run`` does and given the scenario's parameter file; waits until the graph is connected
+(polling the ROS graph); schedules the fault with the injector's services, as a user would
+with ``inject_fault``;
 starts the plant; shows progress; stops every process cleanly (the recorder last, once it
 has written every message); and analyses the bag.  On a full ROS 2 install the same nodes
 run the same way with ``ros2 run <pkg> <exe> --ros-args --params-file <scenario>``.
