@@ -38,6 +38,8 @@ GRAPH_OPTIONS = (
     "--cpu-latency",
     "--idle-spin",
     "--compression",
+    "--robot",
+    "--load",
     "--set",
 )
 

@@ -71,9 +71,11 @@ class ProcSampler(threading.Thread):
     """Samples ``/proc`` every ``period`` s until :meth:`stop`: ``samples`` is a list of
     (wall ns, /proc/stat CPU fields, processes)."""
 
-    def __init__(self, period: float = 0.1):
+    def __init__(self, period: float = 0.1, exclude=()):
         super().__init__(daemon=True, name="proc-sampler")
         self.period = period
+        #: pids that descend from the benchmark but are not the graph's (a load it started)
+        self.exclude = set(exclude)
         self.samples = []
         self._halt = threading.Event()
         self.root = os.getpid()
@@ -91,13 +93,14 @@ class ProcSampler(threading.Thread):
         self.samples.append((time.time_ns(), _cpu_stat(), _processes()))
 
     def ours(self) -> set:
-        """The pids that descend from the benchmark's process (seen in any sample)."""
+        """The pids that descend from the benchmark's process (seen in any sample), but
+        those of ``exclude``."""
         parent = {}
         for _, _, procs in self.samples:
             for pid, (_, ppid, _) in procs.items():
                 parent[pid] = ppid
         mine = set()
-        for pid in parent:
+        for pid in set(parent) - self.exclude:
             p, seen = pid, set()
             while p in parent and p not in seen:
                 if parent[p] == self.root:

@@ -32,7 +32,12 @@ Read back from the bag:
   machine, the kernel's interrupts, steal and I/O wait, and a verdict per window
   (``--no-trace``: none of it).
 
+With ``--load N``, N CPU-bound processes at normal priority (``python -c "while True:
+pass"``) run beside the graph for the whole run: another user's work on the machine.  The
+trace counts them among the other processes.
+
     python bench/graph_realtime.py                      # 60 s, the runner's defaults
+    python bench/graph_realtime.py --load 2             # with both cores otherwise busy
     python bench/graph_realtime.py --duration 20 --layout processes --executor single
 """
 
@@ -40,6 +45,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -78,20 +84,33 @@ def main(argv=None) -> int:
         help="no /proc sampling nor collector trace (what ran in the worst seconds)",
     )
     ap.add_argument("--worst", type=int, default=5, help="windows explained (default 5)")
+    ap.add_argument(
+        "--load",
+        type=int,
+        default=0,
+        metavar="N",
+        help="N busy-loop processes at normal priority beside the graph (default 0)",
+    )
     add_graph_arguments(ap)
     args = ap.parse_args(argv)
     machine = machine_info()
     period_ns = 1_000_000
     with tempfile.TemporaryDirectory(prefix="bench_rt_") as tmp:
         sampler, gc_prefix = None, str(Path(tmp) / "gc")
+        load = [
+            subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.load)
+        ]
         if args.trace:
             os.environ[GC_TRACE_ENV] = gc_prefix  # the runner's node processes inherit it
-            sampler = ProcSampler()
+            sampler = ProcSampler(exclude={p.pid for p in load})
             sampler.start()
         try:
             bag, stdout, wall, cmd = run_graph(args, "realtime", args.keep or Path(tmp))
         finally:
             os.environ.pop(GC_TRACE_ENV, None)
+            for p in load:
+                p.kill()
+                p.wait()
             if sampler is not None:
                 sampler.stop()
         cpu_line = next((ln for ln in stdout.splitlines() if "CPU time per process" in ln), "")
@@ -159,8 +178,12 @@ def main(argv=None) -> int:
         "sim_s": args.duration,
         "mode": args.mode,
         "runner_settings": runner_settings(stdout),
+        "load_processes": args.load,
     }
-    print(describe(fig["runner_settings"]))
+    print(
+        describe(fig["runner_settings"])
+        + (f"; {args.load} busy-loop processes beside it" if args.load else "")
+    )
     print(
         f"real time 1 kHz, {args.duration:g} s: {ticks} ticks, {late} late "
         f"({100 * fig['late_share']:.3f} %); controller safe-hold entries "

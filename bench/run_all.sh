@@ -1,6 +1,6 @@
 #!/bin/sh
 # Run every benchmark of bench/ in one go, the transport floor first; figures go to stdout and
-# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 15 minutes)
+# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 25 minutes)
 # Benchmarks are not tests: nothing here asserts a timing.  Run on an otherwise idle machine
 # and compare figures of one run with each other (ratios), not across machines.
 set -e
@@ -28,6 +28,11 @@ for layout in container processes; do
     done
 done
 # Bag size and recorder CPU with chunk compression (the runner's default layout and executor).
+for robot in puma560_3dof panda; do
+    echo "== bench/graph_lockstep.py --robot $robot"
+    python bench/graph_lockstep.py --duration 10 --robot "$robot" \
+        --out "$R/graph_lockstep_robot_${robot}.json"
+done
 for compression in zstd lz4; do
     echo "== bench/graph_lockstep.py --compression $compression"
     python bench/graph_lockstep.py --duration 10 --compression "$compression" \
@@ -47,6 +52,11 @@ python bench/graph_realtime.py --duration 60 --idle-spin off \
 echo "== bench/graph_realtime.py --rt-priority 0"
 python bench/graph_realtime.py --duration 60 --rt-priority 0 \
     --out "$R/graph_realtime_rt_priority_0.json"
+echo "== bench/graph_realtime.py --load 2"
+python bench/graph_realtime.py --duration 60 --load 2 --out "$R/graph_realtime_load_2.json"
+echo "== bench/graph_realtime.py --robot panda"
+python bench/graph_realtime.py --duration 60 --robot panda \
+    --out "$R/graph_realtime_robot_panda.json"
 echo "== bench/graph_realtime.py --layout processes --executor events"
 python bench/graph_realtime.py --duration 60 --layout processes --executor events \
     --out "$R/graph_realtime_processes_events.json"
@@ -54,7 +64,11 @@ echo "== bench/recorder_stall.py"
 python bench/recorder_stall.py
 echo "== bench/message_costs.py"
 python bench/message_costs.py
+echo "== bench/tick_breakdown.py"
+python bench/tick_breakdown.py
 echo "== bench/campaign_throughput.py"
 python bench/campaign_throughput.py
+echo "== bench/campaign_throughput.py --plant mujoco"
+python bench/campaign_throughput.py --plant mujoco
 echo "== bench/benchmarks_md.py"
 python bench/benchmarks_md.py
