@@ -860,7 +860,7 @@ CAMPAIGN_STAGES = {
     "loop_interpreted": "closed loop interpreted (`NUMBA_DISABLE_JIT=1`, every core Python)",
     "paper_explicit_replay": "`paper_explicit` method: observer replayed open loop (compiled)",
     "momentum": "`momentum` residual (numba)",
-    "run_one_total": "a whole campaign run: `default` and `robust` loops, replay, scoring",
+    "run_one_total": "a whole campaign run: `paper_implicit` and `robust` loops, replay, scoring",
 }
 
 

@@ -10,7 +10,7 @@ What is measured, in one invocation (no ROS):
   interpreted baseline: that loop with ``NUMBA_DISABLE_JIT=1`` (every core as plain Python,
   in a subprocess, over ``--interpreted-duration`` s); the ``paper_explicit`` method's
   open-loop replay of the observer (compiled), the momentum residual (numba) and a whole
-  ``run_one`` (two closed loops: ``default`` and ``robust``, the replay, the momentum
+  ``run_one`` (two closed loops: ``paper_implicit`` and ``robust``, the replay, the momentum
   residual and the scoring); ``--repeats`` times, median (min-max);
 * **runs per minute** of ``ftc_campaign.methods.run_one`` (a full campaign run: loop, replay,
   momentum, scoring) serially in this process, on the first ``--runs`` runs of the
