@@ -315,6 +315,8 @@ def test_inject_fault_is_on_path_and_explains_the_domain():
 def test_inject_fault_time_out_names_the_likely_cause():
     from conftest import DOMAIN_ID
 
+    from ftc_common.exit_codes import EXIT_UNREACHABLE
+
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     out = subprocess.run(
         [sys.executable, "-m", "fault_injector.cli", "--timeout", "0.5", "--node", "/nobody"],
@@ -323,6 +325,6 @@ def test_inject_fault_time_out_names_the_likely_cause():
         timeout=60,
         env=env,
     )
-    assert out.returncode == 2
+    assert out.returncode == EXIT_UNREACHABLE
     assert f"no injector /nobody answered on ROS_DOMAIN_ID={DOMAIN_ID}" in out.stderr
     assert "Traceback" not in out.stderr, out.stderr
