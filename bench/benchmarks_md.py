@@ -608,7 +608,7 @@ def bursts_lines(runs: dict[str, dict]) -> list[str]:
             "",
         ]
         for r in b["worst_seconds"] + b["longest_gaps"]:
-            out.append("* " + describe_window(r))
+            out.append("* " + describe_window(r, d["machine"].get("nproc") or 1))
         out.append("")
     return out
 
@@ -898,7 +898,8 @@ def campaign(d: dict, mj: dict | None = None) -> list[str]:
         ms, md = mj["serial"], mj["dask"]
         out += [
             f"The same {ms['runs']} runs on the MuJoCo plant (`{command(mj, stem + '_mujoco')}`, "
-            f"{date(mj)}; the per-tick loop): serially {ms['wall_s']:.1f} s = "
+            f"`bench/results/{stem}_mujoco.json`, {date(mj)}; the per-tick loop): serially "
+            f"{ms['wall_s']:.1f} s = "
             f"{ms['runs_per_min']:.0f} runs/min; on {md['workers']} Dask workers "
             f"{md['runs_per_min']:.0f} runs/min ({md['in_worker_s_per_run']:.2f} s per run in "
             f"the worker, against {dk['in_worker_s_per_run']:.2f} s on the built-in plant).",

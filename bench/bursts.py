@@ -32,9 +32,11 @@ from pathlib import Path
 
 #: /proc/stat's CPU fields after the label, in order.
 STAT_FIELDS = ("user", "nice", "system", "idle", "iowait", "irq", "softirq", "steal")
-#: A window is put down to a cause when that cause took at least this share of it
-#: (per core for CPU: a 1 s window on 2 cores has 2,000 ms of CPU).
-MARK = {"gc_ms": 2.0, "other_cpu_share": 0.25, "kernel_share": 0.1}
+#: A window is put down to a cause when that cause took at least this much of it: the
+#: collector 2 ms; other processes a quarter of one core; the kernel's interrupts and I/O
+#: wait a tenth of every core; the hypervisor (steal: the host ran something else on this
+#: guest's vCPU) one clock tick, the least /proc/stat counts.
+MARK = {"gc_ms": 2.0, "other_cpu_share": 0.25, "kernel_share": 0.1, "steal_ms": 10.0}
 
 
 def _read(path: str) -> str | None:
@@ -164,16 +166,7 @@ def explain(windows, sampler: ProcSampler, gc_events) -> list:
         use = window_usage(sampler, a, b)
         pauses = [e for e in gc_events if a - e[1] <= e[0] <= b]
         gc_ms = sum(e[1] for e in pauses) / 1e6
-        span = max(use["span_ms"], 1e-9)
         others = sum(use["others_ms"].values())
-        kernel = sum(use["kernel_ms"].values())
-        causes = []
-        if gc_ms >= MARK["gc_ms"]:
-            causes.append("gc")
-        if others >= MARK["other_cpu_share"] * span:
-            causes.append("other process")
-        if kernel >= MARK["kernel_share"] * span * sampler.cores:
-            causes.append("kernel")
         out.append(
             {
                 "window": label,
@@ -190,14 +183,34 @@ def explain(windows, sampler: ProcSampler, gc_events) -> list:
                 "busiest_ours": sorted(use["ours_ms"].items(), key=lambda x: -x[1])[:3],
                 "kernel_ms": use["kernel_ms"],
                 "sampled_span_ms": use["span_ms"],
-                "verdict": ", ".join(causes) or "unexplained",
             }
         )
+        out[-1]["verdict"] = verdict(out[-1], sampler.cores)
     return out
 
 
-def describe(row: dict) -> str:
-    """One line for a window of :func:`explain`."""
+def verdict(row: dict, cores: int) -> str:
+    """What a window of :func:`explain` is put down to (:data:`MARK`): ``gc``, ``other
+    process``, ``kernel``, ``hypervisor`` (steal), several of them, or ``unexplained``."""
+    span = max(row["sampled_span_ms"], 1e-9)
+    k = row["kernel_ms"]
+    causes = []
+    if row["gc_ms"] >= MARK["gc_ms"]:
+        causes.append("gc")
+    if row["others_cpu_ms"] >= MARK["other_cpu_share"] * span:
+        causes.append("other process")
+    if k["irq"] + k["softirq"] + k["iowait"] >= MARK["kernel_share"] * span * cores:
+        causes.append("kernel")
+    if k["steal"] >= MARK["steal_ms"]:
+        causes.append("hypervisor")
+    return ", ".join(causes) or "unexplained"
+
+
+def describe(row: dict, cores: int | None = None) -> str:
+    """One line for a window of :func:`explain` (its verdict judged again with ``cores``,
+    when given: a stored row read with today's :data:`MARK`)."""
+    if cores is not None:
+        row = {**row, "verdict": verdict(row, cores)}
     k = row["kernel_ms"]
     busy = ", ".join(f"{n} {v:.0f}" for n, v in row["busiest_others"]) or "none"
     gens = "/".join(map(str, row["gc_generations"])) or "-"

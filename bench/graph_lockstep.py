@@ -13,7 +13,8 @@ resolved through the ament index), then the bag it recorded is read with ``mcap`
   (log_time), over the whole run and as the median of 1000-tick blocks (start-up and
   shutdown excluded by construction), and its ratio to the transport floor's 3-hop
   ceilings, SingleThreadedExecutor and EventsExecutor, measured by this run just before
-  the graph (``bench/transport_floor.py --repeats 1``; ``--no-floor``: the stored
+  the graph (``bench/transport_floor.py``, three repeats interleaved: one repeat's ceiling
+  varied 4,200-8,200 ticks/s from run to run; ``--no-floor``: the stored
   bench/results/transport_floor.json instead, if present);
 * recorder losses: per stamped topic, the stamps 0..N missing from the bag; per
   unstamped topic, the count against ``/joint_states``;
@@ -298,12 +299,11 @@ def add_graph_arguments(ap) -> None:
 
 def measure_floor(out: Path, domain_id: int) -> dict | None:
     """The transport floor's results (per executor: RTT, ring ceilings), measured now by
-    ``bench/transport_floor.py --repeats 1`` on a domain of its own; None if it failed."""
+    ``bench/transport_floor.py`` (its three repeats) on a domain of its own; None if it
+    failed."""
     cmd = [
         sys.executable,
         str(Path(__file__).resolve().parent / "transport_floor.py"),
-        "--repeats",
-        "1",
         "--domain-id",
         str((domain_id + 1) % 233),
         "--out",
@@ -337,7 +337,7 @@ def main(argv=None) -> int:
         ceilings, floor_source = None, None
         if args.floor:
             ceilings = measure_floor(Path(tmp) / "transport_floor.json", args.domain_id)
-            floor_source = "measured in this run (bench/transport_floor.py --repeats 1)"
+            floor_source = "measured in this run (bench/transport_floor.py)"
         bag, stdout, wall, cmd = run_graph(args, "lockstep", args.keep or Path(tmp))
         cpu_line = next((ln for ln in stdout.splitlines() if "CPU time per process" in ln), "")
         data = read_bag(bag, tick_ns)

@@ -1,6 +1,6 @@
 #!/bin/sh
 # Run every benchmark of bench/ in one go, the transport floor first; figures go to stdout and
-# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 25 minutes)
+# bench/results/*.json.  Usage (from anywhere):  bench/run_all.sh     (about 15 minutes)
 # Benchmarks are not tests: nothing here asserts a timing.  Run on an otherwise idle machine
 # and compare figures of one run with each other (ratios), not across machines.
 set -e

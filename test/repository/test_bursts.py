@@ -55,10 +55,15 @@ def test_kernel_time_and_nothing_at_all():
     ]
     s = sampler_with(samples)
     (row,) = bursts.explain([("second 1", 0, 1000 * MS, 2)], s, [])
-    assert row["verdict"] == "kernel" and row["kernel_ms"]["irq"] == 300.0
+    assert row["verdict"] == "kernel, hypervisor" and row["kernel_ms"]["irq"] == 300.0
     s.samples[1] = (1000 * MS, stat(irq=1), {10: ("plant", 1, 5)})
     (row,) = bursts.explain([("second 1", 0, 1000 * MS, 2)], s, [])
     assert row["verdict"] == "unexplained"
+    s.samples[1] = (1000 * MS, stat(steal=1), {10: ("plant", 1, 5)})
+    (row,) = bursts.explain([("second 1", 0, 1000 * MS, 2)], s, [])
+    assert row["verdict"] == "hypervisor" and row["kernel_ms"]["steal"] == 10.0
+    # a stored row judged again: the same verdict from its fields
+    assert "verdict hypervisor" in bursts.describe(row, cores=2)
 
 
 def test_the_sampler_reads_this_machine():
