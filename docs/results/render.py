@@ -41,7 +41,20 @@ README = ROOT / "README.md"
 
 #: Campaign sets in the order of docs/results/campaigns.md, each with what its stored
 #: summary was produced with (the local cluster of a 2-core machine).
-CAMPAIGN_SETS = ("standard", "model_error", "model_error_identified", "plants")
+CAMPAIGN_SETS = (
+    "standard",
+    "fault_free",
+    "families",
+    "trajectories",
+    "arms",
+    "arms_tiny",
+    "smoke",
+    "paper",
+    "model_error",
+    "model_error_fault_free",
+    "model_error_identified",
+    "plants",
+)
 WORKERS = 2
 
 #: Paper-scenario configurations: name, title, command (as run, without ``--out``).
