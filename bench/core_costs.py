@@ -271,6 +271,16 @@ def _at(p, rec, k0):
     return p
 
 
+def repo_relative(path) -> str:
+    """``path`` relative to the repository when it is inside it (a results file names no
+    directory of this machine), else as it is."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        return str(Path(path).resolve().relative_to(root))
+    except ValueError:
+        return str(path)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
@@ -417,7 +427,7 @@ def main(argv=None) -> int:
                 "ticks": args.ticks,
                 "repeats": args.repeats,
                 "scenario_repeats": args.scenario_repeats,
-                "scenario": sc.path,
+                "scenario": repo_relative(sc.path),
             },
             "cores_us_per_tick": cores,
             "sum_ftc_tick_us": tick,

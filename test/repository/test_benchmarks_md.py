@@ -36,3 +36,12 @@ def test_every_result_file_is_in_benchmarks_md():
         stem = path.stem
         named = f"bench/results/{stem}.json" in text or f"`python bench/{stem}.py" in text
         assert named, f"{path.name} is not in BENCHMARKS.md"
+
+
+def test_no_result_file_names_a_directory_of_this_machine():
+    """Results are read on other machines: a path inside them is repository-relative."""
+    root = str(ROOT)
+    for path in sorted((ROOT / "bench" / "results").glob("*.json")) + sorted(
+        (ROOT / "docs" / "results" / "data").glob("*.json")
+    ):
+        assert root not in path.read_text(), f"{path.name} names {root}"
